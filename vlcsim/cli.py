@@ -1,0 +1,56 @@
+"""``vlcsim`` command line. Subcommands live in :mod:`vlcsim.commands`, one module each.
+
+Every module there defines ``register(subparsers)``, which adds a parser whose ``func(args)``
+returns an exit status. Bad input (:class:`vlcsim.errors.ParameterError`) prints one line to stderr
+and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import pkgutil
+import sys
+
+from vlcsim import __version__, commands
+from vlcsim.errors import ParameterError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every subcommand found in :mod:`vlcsim.commands`."""
+    parser = argparse.ArgumentParser(prog="vlcsim", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"vlcsim {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
+        importlib.import_module(f"vlcsim.commands.{info.name}").register(sub)
+    return parser
+
+
+def print_json(obj) -> None:
+    """Print ``obj`` as one JSON line (the last line of a ``--json`` command's output)."""
+    print(json.dumps(obj, default=_json_default), flush=True)
+
+
+def _json_default(o):
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    raise TypeError(f"not JSON serializable: {type(o).__name__}")
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``vlcsim`` script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ParameterError as err:
+        print(f"vlcsim {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, IsADirectoryError) as err:
+        print(f"vlcsim {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""CLI subcommands: every module here defines ``register(subparsers)``; ``vlcsim.cli`` finds them."""

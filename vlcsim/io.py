@@ -1,0 +1,131 @@
+"""File I/O shared by the stages: atomic writes, float32 OpenEXR with metadata, PNG.
+
+OpenCV's wheel cannot read or write EXR, so EXR goes through the ``OpenEXR`` package; PNG through
+OpenCV. Every writer writes to a temporary file next to the target and renames it, so a failed or
+interrupted write never leaves a half-written file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from vlcsim.errors import ParameterError
+
+METADATA_KEY = "vlcsim"
+
+
+@contextlib.contextmanager
+def atomic_path(path, suffix: str | None = None):
+    """Yield a temporary path next to ``path``; rename it onto ``path`` if the block succeeds."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
+                               suffix=suffix if suffix is not None else path.suffix)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_exr(path, image: np.ndarray, metadata: dict | None = None) -> Path:
+    """Write ``image`` (H×W, H×W×1 or H×W×3) as float32 EXR; ``metadata`` goes to a header string.
+
+    Channels are R, G, B for three channels and Y for one.
+    """
+    import OpenEXR
+
+    image = np.asarray(image, dtype=np.float32)
+    if image.ndim == 3 and image.shape[2] == 1:
+        image = image[..., 0]
+    if image.ndim == 2:
+        channels = {"Y": np.ascontiguousarray(image)}
+    elif image.ndim == 3 and image.shape[2] == 3:
+        channels = {c: np.ascontiguousarray(image[..., i]) for i, c in enumerate("RGB")}
+    else:
+        raise ParameterError("image", f"array of shape {image.shape}", "H×W or H×W×3")
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    if metadata is not None:
+        header[METADATA_KEY] = json.dumps(metadata, default=_to_builtin)
+    with atomic_path(path) as tmp:
+        with OpenEXR.File(header, channels) as f:
+            f.write(str(tmp))
+    return Path(path)
+
+
+def read_exr(path) -> tuple[np.ndarray, dict]:
+    """Read an EXR written by :func:`write_exr`: (float32 H×W×C image, metadata dict)."""
+    import OpenEXR
+
+    path = _existing(path)
+    with OpenEXR.File(str(path), separate_channels=True) as f:
+        channels = f.channels()
+        meta = f.header().get(METADATA_KEY)  # the header dict empties when the file closes
+        names = [c for c in "RGB" if c in channels] or sorted(channels)
+        image = np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in names], -1)
+    return image, (json.loads(meta) if meta else {})
+
+
+def write_png(path, image: np.ndarray) -> Path:
+    """Write a uint8 or uint16 image (H×W or H×W×3, RGB order) as PNG, atomically."""
+    import cv2
+
+    image = np.asarray(image)
+    if image.dtype not in (np.uint8, np.uint16):
+        raise ParameterError("image.dtype", str(image.dtype), "uint8 or uint16")
+    if image.ndim == 3:
+        image = image[..., ::-1]
+    with atomic_path(path) as tmp:
+        if not cv2.imwrite(str(tmp), np.ascontiguousarray(image)):
+            raise OSError(f"could not write PNG {path}")
+    return Path(path)
+
+
+def read_image(path) -> np.ndarray:
+    """Read a PNG/JPEG/TIFF (any bit depth) as an array, RGB order; clear errors if unreadable."""
+    import cv2
+
+    path = _existing(path)
+    if path.stat().st_size == 0:
+        raise ParameterError("image", str(path), "a non-empty image file")
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None or image.size == 0:
+        raise ParameterError("image", str(path), "a readable PNG, JPEG or TIFF image")
+    if image.ndim == 3:
+        image = image[..., 2::-1] if image.shape[2] >= 3 else image[..., 0]
+    return image
+
+
+def preview_png(path, linear: np.ndarray, *, percentile: float = 99.5) -> Path:
+    """Write an 8-bit sRGB preview of a linear image, scaled so ``percentile`` maps to white."""
+    import colour
+
+    linear = np.asarray(linear, dtype=np.float64)
+    scale = np.percentile(linear, percentile)
+    scaled = np.clip(linear / scale if scale > 0 else linear, 0.0, 1.0)
+    encoded = colour.cctf_encoding(scaled, function="sRGB")
+    return write_png(path, np.round(encoded * 255).astype(np.uint8).squeeze())
+
+
+def _existing(path) -> Path:
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no such file: {path}")
+    if path.is_dir():
+        raise IsADirectoryError(f"is a directory, not a file: {path}")
+    return path
+
+
+def _to_builtin(o):
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    raise TypeError(f"not JSON serializable: {type(o).__name__}")
