@@ -17,11 +17,18 @@ from vlcsim import __version__, commands
 from vlcsim.errors import ParameterError
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr, exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every subcommand found in :mod:`vlcsim.commands`."""
-    parser = argparse.ArgumentParser(prog="vlcsim", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="vlcsim", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"vlcsim {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         importlib.import_module(f"vlcsim.commands.{info.name}").register(sub)
     return parser

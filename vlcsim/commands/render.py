@@ -1,0 +1,115 @@
+"""``vlcsim render SCENE --out FILE.exr|FILE.png``: render one rolling-shutter frame.
+
+EXR keeps the linear radiance (float32, metadata in the header); PNG runs the camera sensor model
+(``--camera``, ``--iso``) and writes the camera's 8-bit output. A PNG preview accompanies an EXR.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from vlcsim.errors import ParameterError
+
+WAVEFORM_CHOICES = ("square", "sine", "constant", "ook")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("render", help="render a rolling-shutter frame of a scene")
+    p.add_argument("scene", help="bundled scene name (see 'vlcsim scenes') or a scene .xml file")
+    p.add_argument("--out", required=True, help="output .exr (linear radiance) or .png (camera)")
+    p.add_argument("--strategy", default="single-pass",
+                   choices=("single-pass", "basis", "row-by-row"))
+    p.add_argument("--camera", default="iphone6", help="camera preset (see 'vlcsim cameras')")
+    p.add_argument("--width", type=int, help="image width in pixels (preset scaled)")
+    p.add_argument("--height", type=int, help="image height in pixels (preset scaled)")
+    p.add_argument("--exposure-s", type=float, help="exposure time per row (s)")
+    p.add_argument("--row-time-s", type=float, help="row readout time τ_row (s)")
+    p.add_argument("--blanking-s", type=float, help="vertical blanking per frame (s)")
+    p.add_argument("--t0-s", type=float, default=0.0, help="exposure start of row 0 (s)")
+    p.add_argument("--frequency-hz", type=float, help="override every LED's frequency (Hz)")
+    p.add_argument("--waveform", choices=WAVEFORM_CHOICES, help="override every LED's waveform")
+    p.add_argument("--duty", type=float, help="override every LED's duty cycle (0, 1)")
+    p.add_argument("--bits", help="OOK bit sequence, e.g. 10110010 (with --waveform ook)")
+    p.add_argument("--symbol-rate-hz", type=float, help="OOK bit rate (bits/s)")
+    p.add_argument("--spp", type=int, default=16, help="samples per pixel")
+    p.add_argument("--seed", type=int, default=0, help="sampler seed")
+    p.add_argument("--iso", type=float, help="ISO for PNG (camera) output")
+    p.add_argument("--no-preview", action="store_true", help="no PNG preview next to an EXR")
+    p.add_argument("--json", action="store_true", help="print the frame metadata as JSON")
+    p.set_defaults(func=run)
+
+
+def override_waveforms(leds, *, waveform=None, frequency_hz=None, duty=None, bits=None,
+                       symbol_rate_hz=None) -> dict:
+    """``led_id → Waveform`` after applying the CLI's overrides to every LED (empty if none)."""
+    from vlcsim.waveforms import waveform_from_dict
+
+    if waveform is None and frequency_hz is None and duty is None:
+        return {}
+    out = {}
+    for led in leds:
+        spec = led.waveform.to_dict()
+        kind = waveform or spec["kind"]
+        f = frequency_hz if frequency_hz is not None else spec.get("frequency_hz")
+        phase = spec.get("phase_rad", 0.0)
+        if kind == "constant":
+            new = {"kind": "constant"}
+        elif kind == "ook":
+            if not bits or symbol_rate_hz is None:
+                raise ParameterError("--bits/--symbol-rate-hz", bits,
+                                     "both given with --waveform ook")
+            new = {"kind": "ook", "bits": list(bits), "symbol_rate_hz": symbol_rate_hz,
+                   "phase_rad": phase}
+        elif f is None:
+            raise ParameterError("--frequency-hz", None, f"a frequency for LED {led.led_id}")
+        elif kind == "sine":
+            new = {"kind": "sine", "frequency_hz": f, "phase_rad": phase}
+        else:
+            new = {"kind": "square", "frequency_hz": f, "phase_rad": phase,
+                   "duty": duty if duty is not None else spec.get("duty", 0.5)}
+        out[led.led_id] = waveform_from_dict(new)
+    return out
+
+
+def run(args) -> int:
+    from vlcsim.cli import print_json
+    from vlcsim.io import preview_png
+    from vlcsim.render import render, resolve_camera
+    from vlcsim.scene import parse_leds, scene_path
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".exr", ".png"):
+        raise ParameterError("--out", args.out, "a path ending in .exr or .png")
+    if args.iso is not None and out.suffix.lower() != ".png":
+        raise ParameterError("--iso", args.iso, "only with a .png output (camera model)")
+    camera = resolve_camera(args.camera, args.width, args.height)
+    leds = parse_leds(scene_path(args.scene))
+    waveforms = override_waveforms(leds, waveform=args.waveform, frequency_hz=args.frequency_hz,
+                                   duty=args.duty, bits=args.bits,
+                                   symbol_rate_hz=args.symbol_rate_hz)
+    frame = render(args.scene, camera=camera, exposure_s=args.exposure_s,
+                   row_time_s=args.row_time_s, blanking_s=args.blanking_s, t0_s=args.t0_s,
+                   spp=args.spp, seed=args.seed, strategy=args.strategy, waveforms=waveforms,
+                   progress=True)
+    if out.suffix.lower() == ".exr":
+        frame.write_exr(out)
+        if not args.no_preview:
+            preview_png(out.with_suffix(".preview.png"), frame.radiance)
+    else:
+        from vlcsim.io import write_png
+        from vlcsim.sensor import apply_sensor
+
+        kwargs = {} if args.iso is None else {"iso": args.iso}
+        sensed = apply_sensor(frame.radiance, camera=camera,
+                              exposure_s=frame.metadata["timing"]["exposure_s"],
+                              seed=args.seed, **kwargs)
+        write_png(out, sensed.image)
+    summary = {"out": str(out), **{k: frame.metadata[k] for k in
+                                   ("scene", "strategy", "spp", "seed", "variant", "timing")}}
+    if args.json:
+        print_json(summary)
+    else:
+        t = frame.metadata["timing"]
+        print(f"wrote {out} ({camera.width}x{camera.height}, {args.strategy}, {args.spp} spp, "
+              f"exposure {t['exposure_s']:g} s, row time {t['row_time_s']:g} s)")
+    return 0
