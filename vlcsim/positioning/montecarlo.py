@@ -1,0 +1,182 @@
+"""Monte Carlo evaluation of the LED + IMU EKF, vectorized across trials (thesis §4.6.3).
+
+All trials share one true trajectory (:func:`vlcsim.imu.handheld_walk`) and LED layout; each trial
+draws its own IMU noise, pixel noise and initial error (from the initial covariance ``P0``), all
+from one seeded generator. Metrics follow the OpenVINS evaluation: per-step RMSE across trials,
+average NEES per step with its two-sided 95% χ² band (``χ²_{0.025, 0.975}(N·d) / N`` for N
+trials, d = 3), the fraction of steps whose average NEES lies in the band, and the fraction of
+error components inside ±3σ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.stats import chi2
+
+from vlcsim.camera import get_preset
+from vlcsim.errors import ParameterError, check_int, check_non_negative, check_positive
+from vlcsim.imu import ImuNoise, handheld_walk, simulate_camera, simulate_imu
+from vlcsim.positioning import quaternion as jpl
+from vlcsim.positioning.ekf import FilterState, error_state, run_filter
+from vlcsim.positioning.geometry import FRONT_CAMERA
+
+DEFAULT_LEDS_M = ((0.0, 0.0, 2.8),)
+
+
+@dataclass(frozen=True)
+class MonteCarloConfig:
+    """The evaluated setting; defaults are the thesis's (one LED, 50 × 120 s, σ = 4 px, 10 fps,
+    100 Hz, BMI160, initial position σ = 0.1 m). Angles in rad, positions in m."""
+
+    trials: int = 50
+    duration_s: float = 120.0
+    seed: int = 0
+    imu_rate_hz: float = 100.0
+    camera_rate_hz: float = 10.0
+    pixel_sigma_px: float = 4.0
+    camera: str = "generic640"
+    led_positions_m: tuple = DEFAULT_LEDS_M
+    noise: ImuNoise = field(default_factory=ImuNoise)
+    sigma_position0_m: float = 0.1
+    sigma_velocity0_m_s: float = 0.02
+    sigma_angle0_rad: float = 1e-3
+    blocked_s: tuple = ((30.0, 33.0), (75.0, 79.0))
+
+    def __post_init__(self):
+        check_int("trials", self.trials, 1)
+        check_positive("duration_s", self.duration_s, "s")
+        check_int("seed", self.seed, 0)
+        check_positive("imu_rate_hz", self.imu_rate_hz, "Hz")
+        check_positive("camera_rate_hz", self.camera_rate_hz, "Hz")
+        ratio = self.imu_rate_hz / self.camera_rate_hz
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ParameterError("camera_rate_hz", self.camera_rate_hz,
+                                 f"a divisor of imu_rate_hz={self.imu_rate_hz:g}")
+        check_non_negative("pixel_sigma_px", self.pixel_sigma_px, "px")
+        for name in ("sigma_position0_m", "sigma_velocity0_m_s", "sigma_angle0_rad"):
+            check_non_negative(name, getattr(self, name))
+        get_preset(self.camera)
+        leds = np.asarray(self.led_positions_m, dtype=float)
+        if leds.ndim != 2 or leds.shape[1] != 3 or not np.all(np.isfinite(leds)):
+            raise ParameterError("led_positions_m", self.led_positions_m,
+                                 "a non-empty list of (x, y, z) positions in m")
+
+    def to_dict(self) -> dict:
+        """Plain dict, with the discrete noise σ added."""
+        d = asdict(self)
+        sa, sg = self.noise.discrete_sigma(self.imu_rate_hz)
+        d["noise"]["accel_discrete_sigma_m_s2"] = sa
+        d["noise"]["gyro_discrete_sigma_rad_s"] = sg
+        d["led_positions_m"] = [list(map(float, p)) for p in self.led_positions_m]
+        d["blocked_s"] = [list(b) for b in self.blocked_s]
+        return d
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """Per-frame errors and statistics. Arrays over frames have length F; per-trial ones (N, F, ·).
+
+    ``position_error_m``/``angle_error_rad`` are true − estimate (world frame), ``*_sigma`` the
+    filter's 1σ, ``nees_*`` the trial-averaged NEES, ``nees_band`` its 95% interval.
+    """
+
+    config: MonteCarloConfig
+    t_s: np.ndarray
+    leds_visible: np.ndarray
+    position_error_m: np.ndarray
+    angle_error_rad: np.ndarray
+    position_sigma_m: np.ndarray
+    angle_sigma_rad: np.ndarray
+    rmse_position_m: np.ndarray
+    rmse_angle_rad: np.ndarray
+    nees_position: np.ndarray
+    nees_orientation: np.ndarray
+    nees_band: tuple
+    summary: dict
+
+
+def _nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    return np.einsum("...i,...i->...", err, np.linalg.solve(cov, err[..., None])[..., 0])
+
+
+def run_monte_carlo(config: MonteCarloConfig = MonteCarloConfig()) -> MonteCarloResult:
+    """Simulate ``config.trials`` runs, filter them all at once and compute the statistics."""
+    rng = np.random.default_rng(config.seed)
+    camera = get_preset(config.camera)
+    leds = np.asarray(config.led_positions_m, dtype=float)
+    stride = round(config.imu_rate_hz / config.camera_rate_hz)
+    n_steps = int(round(config.duration_s * config.imu_rate_hz))
+    n_steps -= n_steps % stride
+    t_imu = np.arange(n_steps + 1) / config.imu_rate_hz
+    truth = handheld_walk(centre_m=tuple(leds[0, :2])).sample(t_imu)
+    imu = simulate_imu(truth, rate_hz=config.imu_rate_hz, noise=config.noise,
+                       trials=config.trials, rng=rng)
+    frame_idx = np.arange(0, n_steps + 1, stride)
+    frame_truth = type(truth)(*(getattr(truth, f)[frame_idx] for f in truth.__dataclass_fields__))
+    frames = simulate_camera(frame_truth, leds, camera=camera, extrinsics=FRONT_CAMERA,
+                             pixel_sigma_px=config.pixel_sigma_px, blocked_s=config.blocked_s,
+                             trials=config.trials, rng=rng)
+    sig0 = np.repeat([config.sigma_angle0_rad, config.sigma_position0_m,
+                      config.sigma_velocity0_m_s], 3)
+    p0 = np.diag(sig0**2)
+    e0 = rng.normal(size=(config.trials, 9)) * sig0       # true = estimate ⊕ e0
+    q0 = jpl.multiply(truth.quaternion[0], jpl.conjugate(jpl.small_angle(e0[:, 0:3])))
+    initial = FilterState(jpl.normalize(q0), truth.position_m[0] - e0[:, 3:6],
+                          truth.velocity_m_s[0] - e0[:, 6:9],
+                          np.broadcast_to(p0, (config.trials, 9, 9)).copy())
+    run = run_filter(initial, gyro_rad_s=imu.gyro_rad_s,
+                     accel_m_s2=imu.accel_m_s2, imu_rate_hz=config.imu_rate_hz,
+                     frame_pixels=frames.pixels, frame_visible=frames.visible,
+                     frame_stride=stride, led_positions_m=leds, camera=camera,
+                     pixel_sigma_px=config.pixel_sigma_px,
+                     accel_density_m_s2_rt_hz=config.noise.accel_density_m_s2_rt_hz,
+                     gyro_density_rad_s_rt_hz=config.noise.gyro_density_rad_s_rt_hz)
+    err = error_state(frame_truth.quaternion[None], frame_truth.position_m[None],
+                      frame_truth.velocity_m_s[None], run.q, run.p_m, run.v_m_s)
+    return evaluate(config, run.t_s, frames.visible.sum(-1), err, run.cov)
+
+
+def evaluate(config: MonteCarloConfig, t_s: np.ndarray, leds_visible: np.ndarray,
+             err: np.ndarray, cov: np.ndarray) -> MonteCarloResult:
+    """Statistics of errors ``err`` (N, F, 9) against filter covariances ``cov`` (N, F, 9, 9)."""
+    n = err.shape[0]
+    e_th, e_p = err[..., 0:3], err[..., 3:6]
+    c_th, c_p = cov[..., 0:3, 0:3], cov[..., 3:6, 3:6]
+    sig_th = np.sqrt(np.diagonal(c_th, axis1=-2, axis2=-1))
+    sig_p = np.sqrt(np.diagonal(c_p, axis1=-2, axis2=-1))
+    nees_p = _nees(e_p, c_p).mean(0)
+    nees_th = _nees(e_th, c_th).mean(0)
+    band = (float(chi2.ppf(0.025, 3 * n) / n), float(chi2.ppf(0.975, 3 * n) / n))
+    rmse_p = np.sqrt((np.linalg.norm(e_p, axis=-1) ** 2).mean(0))
+    rmse_th = np.sqrt((np.linalg.norm(e_th, axis=-1) ** 2).mean(0))
+    norm_p, norm_th = np.linalg.norm(e_p, axis=-1), np.linalg.norm(e_th, axis=-1)
+    in_band = lambda x: float(np.mean((x >= band[0]) & (x <= band[1])))  # noqa: E731
+    yaw_nees = (e_th[..., 2] ** 2 / c_th[..., 2, 2]).mean(0)
+    summary = {
+        "trials": n,
+        "duration_s": float(t_s[-1]),
+        "frames": int(t_s.size),
+        "frames_with_led_fraction": float(np.mean(leds_visible > 0)),
+        "max_position_error_m": float(norm_p.max()),
+        "max_position_error_after_10s_m": float(norm_p[:, t_s >= 10].max()),
+        "final_position_error_rmse_m": float(rmse_p[-1]),
+        "rmse_position_m": float(np.sqrt(np.mean(rmse_p**2))),
+        "max_orientation_error_rad": float(norm_th.max()),
+        "rmse_orientation_rad": float(np.sqrt(np.mean(rmse_th**2))),
+        "final_orientation_error_rmse_rad": float(rmse_th[-1]),
+        "nees_band": list(band),
+        "nees_position_mean": float(nees_p.mean()),
+        "nees_orientation_mean": float(nees_th.mean()),
+        "nees_yaw_mean_1dof": float(yaw_nees.mean()),
+        "nees_position_in_band_fraction": in_band(nees_p),
+        "nees_orientation_in_band_fraction": in_band(nees_th),
+        "position_within_3sigma_fraction": float(np.mean(np.abs(e_p) <= 3 * sig_p)),
+        "orientation_within_3sigma_fraction": float(np.mean(np.abs(e_th) <= 3 * sig_th)),
+        "final_yaw_sigma_rad": float(np.sqrt(c_th[:, -1, 2, 2]).mean()),
+        "final_roll_pitch_sigma_rad": float(np.sqrt(c_th[:, -1, 0, 0] + c_th[:, -1, 1, 1]).mean()
+                                            / np.sqrt(2)),
+    }
+    return MonteCarloResult(config, t_s, leds_visible, e_p, e_th, sig_p, sig_th, rmse_p,
+                            rmse_th, nees_p, nees_th, band, summary)
