@@ -1,0 +1,292 @@
+"""LED-ID detection in rolling-shutter images (thesis ch. 3 §3.2–3.5, Algorithm 1, and §4.3).
+
+:func:`detect` turns one frame into LED ids with image positions:
+
+1. the readout axis and the camera at the image's size (:func:`resolve_camera`);
+2. LED candidates: threshold, connected components, merging of band-split parts, area/shape
+   filters (:mod:`.blobs`) — or, with ``roi="frame"``, the whole frame (a wall lit by tags);
+3. optional background removal against a second frame (:mod:`.background`, Eq. 3.9);
+4. the row profile along the readout axis over each region, minus a polynomial (Algorithm 1);
+5. DTFT (Goertzel) at each candidate frequency, SNR per Eq. 3.6, decision at 14 dB
+   (:mod:`.spectrum`); unmodulated lights have no candidate above it and are dropped.
+
+Submodules: :mod:`.spectrum`, :mod:`.blobs`, :mod:`.background`, :mod:`.limits`,
+:mod:`.calibration` (τ_row from a frequency sweep), :mod:`.ook` (Manchester decoding).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from vlcsim.camera import CameraPreset, get_preset
+from vlcsim.detect.background import (
+    BACKGROUND_METHODS,
+    align_ecc,
+    detrend,
+    profile,
+    remove_background,
+    to_gray,
+)
+from vlcsim.detect.blobs import Blob, find_blobs, readout_extent
+from vlcsim.detect.limits import limits
+from vlcsim.detect.spectrum import (
+    SNR_THRESHOLD_DB,
+    SPECTRUM_METHODS,
+    WINDOWS,
+    analyze,
+    find_peak,
+    goertzel,
+    noise_power,
+    prepare,
+    refine_peak,
+)
+from vlcsim.errors import ParameterError, check_choice, check_int
+
+__all__ = ["Blob", "Detection", "ROIS", "detect", "find_blobs", "readout_axis_from_bands",
+           "resolve_camera"]
+
+#: Regions the spectrum is taken over (``roi=``).
+ROIS = ("blobs", "frame")
+
+#: Largest relative aspect-ratio mismatch accepted between an image and its camera preset.
+ASPECT_TOLERANCE = 0.01
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One detected LED.
+
+    ``led_id`` is the candidate's key (its index when the candidates are a list; ``None`` when no
+    candidates were given and the frequency was estimated). ``frequency_hz`` is the candidate's
+    frequency (or the estimate), ``peak_frequency_hz`` the spectral peak refined between bins.
+    ``centroid_px`` is ``(x, y)`` and ``bbox_px`` ``(x0, y0, x1, y1)`` (end exclusive), image
+    pixels; ``samples`` is the profile length (rows); ``readout_axis`` the image axis of the rows.
+    """
+
+    led_id: object
+    frequency_hz: float
+    peak_frequency_hz: float
+    snr_db: float
+    centroid_px: tuple
+    bbox_px: tuple
+    area_px: int
+    samples: int
+    readout_axis: int
+
+    def to_dict(self) -> dict:
+        """Plain-dict form (for ``--json``)."""
+        d = asdict(self)
+        d["centroid_px"], d["bbox_px"] = list(self.centroid_px), list(self.bbox_px)
+        return d
+
+
+def resolve_camera(shape, camera: CameraPreset | str, *, readout_axis="auto", gray=None
+                   ) -> tuple[CameraPreset, int]:
+    """The camera at the image's size and the image axis along which its rows are read out.
+
+    An image whose aspect ratio matches the preset's (within 1%) has its rows along image y
+    (axis 0); one that matches the transposed ratio (a portrait photo of a landscape sensor) has
+    them along image x (axis 1). When both fit (a square sensor) the axis with more band energy
+    wins (:func:`readout_axis_from_bands`, needs ``gray``). The preset is scaled to the image's
+    size in sensor orientation (:meth:`CameraPreset.scaled`).
+    """
+    cam = get_preset(camera) if isinstance(camera, str) else camera
+    h, w = (int(s) for s in shape[:2])
+    if h < 1 or w < 1:
+        raise ParameterError("image", f"{w}×{h} pixels", "a non-empty image")
+    ratio = cam.width / cam.height
+    fits = [abs((w / h) / ratio - 1) <= ASPECT_TOLERANCE,
+            abs((h / w) / ratio - 1) <= ASPECT_TOLERANCE]
+    if readout_axis == "auto":
+        if fits[0] and fits[1]:
+            if gray is None:
+                raise ParameterError("readout_axis", "auto", "0 or 1 (square sensor, no image)")
+            axis = readout_axis_from_bands(gray)
+        elif fits[0] or fits[1]:
+            axis = 0 if fits[0] else 1
+        else:
+            raise ParameterError("image", f"{w}×{h} pixels",
+                                 f"the aspect ratio {cam.width}:{cam.height} of camera "
+                                 f"'{cam.name}' (landscape or portrait)")
+    else:
+        axis = check_int("readout_axis", readout_axis, 0, 1)
+        if not fits[axis]:
+            raise ParameterError("image", f"{w}×{h} pixels",
+                                 f"the aspect ratio {cam.width}:{cam.height} of camera "
+                                 f"'{cam.name}' with readout_axis={axis}")
+    sw, sh = (w, h) if axis == 0 else (h, w)
+    if (sw, sh) != (cam.width, cam.height):
+        cam = cam.scaled(sw, sh)
+    return cam, axis
+
+
+def readout_axis_from_bands(gray, *, degree: int = 3) -> int:
+    """The image axis with the stronger band energy: the relative variance of each axis's
+    detrended profile (rolling-shutter bands vary along the readout axis only)."""
+    g = np.asarray(gray, dtype=np.float64)
+    energy = []
+    for axis in (0, 1):
+        p = profile(g, readout_axis=axis)
+        energy.append(np.mean(detrend(p, degree=degree) ** 2) / max(np.mean(p) ** 2, 1e-300))
+    return int(np.argmax(energy))
+
+
+def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=None,
+           background_method: str = "division", method: str = "dtft", window: str = "hann",
+           snr_threshold_db: float = SNR_THRESHOLD_DB, roi: str = "blobs", readout_axis="auto",
+           detrend_degree: int = 3, align: str | None = None, threshold: float | None = None,
+           threshold_fraction: float = 0.25, merge_gap_px: float | None = None,
+           min_area_px: float | None = None, max_aspect: float = 8.0) -> list[Detection]:
+    """Detect LED ids and their image positions in one rolling-shutter frame.
+
+    Parameters
+    ----------
+    image : array (H, W) or (H, W, 3)
+        The frame (any dtype; gamma-encoded is fine).
+    camera : CameraPreset or str
+        The camera (preset name or object) at any size with its aspect ratio; scaled to the image.
+    candidates_hz : sequence or mapping of float, optional
+        Tag frequencies (Hz): a list (ids = indices) or ``{led_id: frequency_hz}``. Without it the
+        strongest peak between f_min and f_max (:func:`vlcsim.detect.limits.limits`) is reported.
+    background : array, optional
+        Background frame (same size) for ``background_method`` (``division``, ``log``,
+        ``subtraction``; ``highpass`` and ``none`` need none).
+    method, window : str
+        Spectrum value at a candidate (:data:`SPECTRUM_METHODS`: ``dtft`` Goertzel, ``fft``
+        nearest bin) and window (:data:`WINDOWS`).
+    snr_threshold_db : float
+        Decision level (dB, Eq. 3.6).
+    roi : {"blobs", "frame"}
+        ``blobs``: one id per bright LED blob; ``frame``: the whole frame's profile (tags seen on
+        a lit surface), every candidate that passes and is the strongest within a main lobe.
+    readout_axis : "auto", 0 or 1
+        Image axis of the sensor rows (see :func:`resolve_camera`).
+    detrend_degree : int
+        Degree of the polynomial subtracted from each profile.
+    align : str, optional
+        ECC motion model (``translation``, ``euclidean``, ``affine``, ``homography``) to align
+        ``background`` onto the frame first.
+    threshold, threshold_fraction, merge_gap_px, min_area_px, max_aspect
+        Blob search (:func:`vlcsim.detect.blobs.find_blobs`); ``merge_gap_px`` defaults to one
+        band period of the lowest candidate (at most a tenth of the frame).
+
+    Returns
+    -------
+    list of Detection, strongest first within each region; regions largest first.
+    """
+    check_choice("roi", roi, ROIS)
+    check_choice("method", method, sorted(SPECTRUM_METHODS))
+    check_choice("window", window, sorted(WINDOWS))
+    check_choice("background_method", background_method, sorted(BACKGROUND_METHODS))
+    check_int("detrend_degree", detrend_degree, 0)
+    threshold_db = float(snr_threshold_db)
+    if not np.isfinite(threshold_db):
+        raise ParameterError("snr_threshold_db", snr_threshold_db, "a finite number of dB")
+    gray = to_gray(image)
+    cam, axis = resolve_camera(gray.shape, camera, readout_axis=readout_axis, gray=gray)
+    tau = cam.row_time_s
+    ids, freqs = _candidates(candidates_hz, cam)
+
+    bg = None
+    if background is not None:
+        bg = to_gray(background)
+        if bg.shape != gray.shape:
+            raise ParameterError("background", f"{bg.shape[1]}×{bg.shape[0]} pixels",
+                                 f"the frame's size {gray.shape[1]}×{gray.shape[0]}")
+        if align is not None:
+            bg, _ = align_ecc(bg, gray, motion=align)
+
+    # Without a background frame, the methods that need one fall back to no removal.
+    removal = background_method if bg is not None or background_method in ("none", "highpass") \
+        else "none"
+
+    rows = gray.shape[axis]
+    if roi == "frame":
+        h, w = gray.shape
+        regions = [((0, 0, w, h), ((w - 1) / 2, (h - 1) / 2), h * w)]
+    else:
+        f_low = float(freqs.min()) if freqs is not None else limits(cam, window=window).f_min_hz
+        period = min(1.0 / (f_low * tau), 0.1 * rows)
+        gap = period if merge_gap_px is None else merge_gap_px
+        blobs = find_blobs(gray, readout_axis=axis, threshold=threshold,
+                           threshold_fraction=threshold_fraction, merge_gap_px=gap,
+                           min_area_px=min_area_px, max_aspect=max_aspect)
+        base = float(np.median(gray[::4, ::4]))
+        regions = []
+        for b in blobs:
+            start, stop = readout_extent(gray, b, readout_axis=axis, period_rows=gap, base=base)
+            x0, y0, x1, y1 = b.bbox_px
+            box = (x0, start, x1, stop) if axis == 0 else (start, y0, stop, y1)
+            regions.append((box, b.centroid_px, b.area_px))
+
+    out = []
+    for (x0, y0, x1, y1), centroid, area in regions:
+        bg_region = None if bg is None else bg[y0:y1, x0:x1]
+        values = remove_background(gray[y0:y1, x0:x1], bg_region, method=removal,
+                                   readout_axis=axis)
+        prof = profile(values, readout_axis=axis)
+        if prof.size < max(8, detrend_degree + 2):
+            continue
+        prof = detrend(prof, degree=detrend_degree)
+        hits = _decide(prof, ids=ids, freqs=freqs, cam=cam, window=window, method=method,
+                       threshold_db=threshold_db, single=roi == "blobs")
+        out += [Detection(led_id=led_id, frequency_hz=f, peak_frequency_hz=peak, snr_db=snr,
+                          centroid_px=tuple(float(c) for c in centroid),
+                          bbox_px=(int(x0), int(y0), int(x1), int(y1)), area_px=int(area),
+                          samples=int(prof.size), readout_axis=axis)
+                for led_id, f, peak, snr in hits]
+    return out
+
+
+def _candidates(candidates_hz, cam: CameraPreset):
+    if candidates_hz is None:
+        return None, None
+    if isinstance(candidates_hz, Mapping):
+        ids, values = list(candidates_hz), list(candidates_hz.values())
+    else:
+        values = list(np.atleast_1d(np.asarray(candidates_hz, dtype=object)))
+        ids = list(range(len(values)))
+    try:
+        freqs = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterError("candidates_hz", candidates_hz, "frequencies in Hz") from None
+    if freqs.size == 0 or not np.all(np.isfinite(freqs)) or np.any(freqs <= 0) \
+            or np.any(freqs >= 0.5 / cam.row_time_s):
+        raise ParameterError("candidates_hz", candidates_hz,
+                             f"frequencies in (0, {0.5 / cam.row_time_s:g}) Hz (row Nyquist of "
+                             f"camera '{cam.name}' at {cam.width}×{cam.height})")
+    return ids, freqs
+
+
+def _decide(prof, *, ids, freqs, cam, window, method, threshold_db, single):
+    """(led_id, frequency_hz, peak_frequency_hz, snr_db) of the tags found in one profile."""
+    tau = cam.row_time_s
+    n = prof.size
+    xw = prepare(prof, window=window)
+    half_lobe = WINDOWS[window].main_lobe_bins / (2 * n)
+    if freqs is None:
+        lim = limits(cam, window=window, samples=n)
+        lo, hi = lim.f_min_hz * tau, min(lim.f_max_hz * tau, 0.5 - 1.0 / n)
+        if not hi > lo:
+            return []
+        nu = find_peak(xw, band_cycles=(lo, hi), window=window)
+        snr = 10 * np.log10(np.abs(goertzel(xw, nu)) ** 2
+                            / noise_power(xw, window=window, exclude_cycles=[nu]))
+        return [(None, nu / tau, nu / tau, float(snr))] if snr >= threshold_db else []
+    spec = analyze(prof, row_time_s=tau, candidates_hz=freqs, window=window, method=method)
+    power, snr = np.asarray(spec.power), np.asarray(spec.snr_db)
+    nu = freqs * tau
+    order = np.argsort(-power, kind="stable")
+    chosen = []
+    for i in order[:1] if single else order:
+        if snr[i] < threshold_db:
+            break
+        if any(abs(nu[i] - nu[j]) < 2 * half_lobe for j in chosen):
+            continue  # inside a stronger tag's main lobe: its leakage, not a tag
+        chosen.append(i)
+    return [(ids[i], float(freqs[i]),
+             refine_peak(xw, cycles_per_row=nu[i], half_width_cycles=half_lobe) / tau,
+             float(snr[i])) for i in chosen]
