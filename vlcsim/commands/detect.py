@@ -1,0 +1,77 @@
+"""``vlcsim detect IMAGE --camera PRESET``: LED ids, frequencies, SNR and centroids in one frame.
+
+The readout axis is found from the image (a portrait photo of a landscape sensor has its rows
+along image x); an image of another size than the sensor is taken as the preset scaled to it.
+"""
+
+from __future__ import annotations
+
+from vlcsim.errors import ParameterError
+
+
+def register(sub) -> None:
+    from vlcsim.detect import ROIS
+    from vlcsim.detect.background import BACKGROUND_METHODS
+    from vlcsim.detect.spectrum import SNR_THRESHOLD_DB, SPECTRUM_METHODS, WINDOWS
+
+    p = sub.add_parser("detect", help="detect LED ids (tag frequencies) and centroids in an image")
+    p.add_argument("image", help="PNG/JPEG/TIFF frame from a rolling-shutter camera")
+    p.add_argument("--camera", required=True, help="camera preset (see 'vlcsim cameras')")
+    p.add_argument("--candidates-hz", help="comma-separated tag frequencies F1,F2,… (Hz); "
+                   "without it the strongest peak per blob is estimated")
+    p.add_argument("--background", help="background frame (long exposure, no bands)")
+    p.add_argument("--background-method", default="division", choices=sorted(BACKGROUND_METHODS))
+    p.add_argument("--align", choices=("translation", "euclidean", "affine", "homography"),
+                   help="align the background onto the frame (OpenCV ECC) first")
+    p.add_argument("--method", default="dtft", choices=sorted(SPECTRUM_METHODS))
+    p.add_argument("--window", default="hann", choices=sorted(WINDOWS))
+    p.add_argument("--snr-threshold-db", type=float, default=SNR_THRESHOLD_DB)
+    p.add_argument("--roi", default="blobs", choices=ROIS,
+                   help="blobs: visible LEDs; frame: tags seen on a lit surface")
+    p.add_argument("--json", action="store_true", help="print one JSON object last")
+    p.set_defaults(func=run)
+
+
+def parse_frequencies(text: str | None):
+    """``"2000,2500"`` → ``[2000.0, 2500.0]`` (None stays None)."""
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        values = []
+    if not values:
+        raise ParameterError("--candidates-hz", text, "comma-separated frequencies in Hz")
+    return values
+
+
+def run(args) -> int:
+    from vlcsim.camera import get_preset
+    from vlcsim.cli import print_json
+    from vlcsim.detect import detect, resolve_camera
+    from vlcsim.io import read_image
+
+    camera = get_preset(args.camera)
+    candidates = parse_frequencies(args.candidates_hz)
+    image = read_image(args.image)
+    background = None if args.background is None else read_image(args.background)
+    detections = detect(image, camera=camera, candidates_hz=candidates, background=background,
+                        background_method=args.background_method, method=args.method,
+                        window=args.window, snr_threshold_db=args.snr_threshold_db,
+                        roi=args.roi, align=args.align)
+    used, axis = resolve_camera(image.shape, camera)
+    print(f"{args.image}: {image.shape[1]}×{image.shape[0]}, camera {camera.name} at "
+          f"{used.width}×{used.height} (row time {used.row_time_s * 1e6:.3f} µs), rows along "
+          f"image {'y' if axis == 0 else 'x'}; {len(detections)} detection(s)")
+    print(f"{'id':>4} {'freq Hz':>9} {'peak Hz':>9} {'SNR dB':>7} {'centroid x,y px':>18} "
+          f"{'bbox x0,y0,x1,y1':>24} {'rows':>5}")
+    for d in detections:
+        cx, cy = d.centroid_px
+        print(f"{'-' if d.led_id is None else d.led_id!s:>4} {d.frequency_hz:9.1f} "
+              f"{d.peak_frequency_hz:9.1f} {d.snr_db:7.1f} {f'{cx:.1f},{cy:.1f}':>18} "
+              f"{','.join(map(str, d.bbox_px)):>24} {d.samples:5d}")
+    if args.json:
+        print_json({"image": str(args.image), "camera": camera.name,
+                    "width": used.width, "height": used.height, "row_time_s": used.row_time_s,
+                    "readout_axis": axis, "detections": [d.to_dict() for d in detections]})
+    return 0
