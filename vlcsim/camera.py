@@ -1,5 +1,9 @@
 """Camera presets: intrinsics, rolling-shutter timing and sensor parameters in one object.
 
+The sensor parameters (lens, quantum efficiency, noise, gain, ADC) are used by
+:mod:`vlcsim.sensor`; their meaning and units are documented on :class:`CameraPreset` and in
+``docs/sensor.md``.
+
 Pose convention (used by every stage): a camera pose is ``world_from_camera``, a 4×4 matrix whose
 columns are the camera's x (image right), y (image down) and z (optical axis, forward) axes and its
 centre, in world coordinates (OpenCV's camera frame). World frame: x, y horizontal, z up (metres).
@@ -11,16 +15,48 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from vlcsim.errors import ParameterError, check_int
+from vlcsim.errors import (
+    ParameterError,
+    check_int,
+    check_non_negative,
+    check_positive,
+    check_range,
+)
 from vlcsim.timing import RollingShutter
+
+BAYER_PATTERNS = ("RGGB", "BGGR", "GRBG", "GBRG")
 
 
 @dataclass(frozen=True)
 class CameraPreset:
-    """A camera: image size, pinhole intrinsics, OpenCV distortion and rolling-shutter timing.
+    """A camera: image size, pinhole intrinsics, OpenCV distortion, rolling-shutter timing, sensor.
 
-    Attributes are in pixels (``*_px``), seconds (``*_s``) or metres (``*_m``).
-    ``distortion`` is OpenCV's ``(k1, k2, p1, p2, k3)``.
+    Attributes are in pixels (``*_px``), seconds (``*_s``), metres (``*_m``), electrons (``*_e``)
+    or digital numbers (``*_dn``). ``distortion`` is OpenCV's ``(k1, k2, p1, p2, k3)``.
+
+    Sensor attributes (EMVA 1288 model; every noise value is an input-referred standard deviation):
+
+    f_number, lens_transmittance : float
+        Relative aperture N and lens transmittance T of Eq. 2.2–2.3.
+    vignetting_corner : float
+        Optical vignetting v(θ) at the image corner (1 = none); v falls quadratically with the
+        normalized image radius. The natural cos⁴θ fall-off is applied separately.
+    quantum_efficiency : tuple
+        Band-averaged QE of the R, G, B channels (electrons per photon, CFA included).
+    full_well_e, read_noise_e, dark_current_e_per_s : float
+        Full-well capacity, temporal read noise, mean dark current.
+    prnu : float
+        Photo-response non-uniformity, relative standard deviation of the per-pixel gain.
+    dsnu_e, row_noise_e, column_fpn_e : float
+        Dark-signal non-uniformity (fixed per pixel), row noise (a new random offset per row in
+        every frame) and column fixed-pattern noise (fixed per column).
+    bit_depth, black_level_dn : int, float
+        ADC resolution (white level ``2**bit_depth - 1``) and the black-level offset.
+    base_iso, base_gain_dn_per_e : float
+        ISO at analog gain 1 and the system gain K there; K scales with ISO/base_iso.
+        ``base_gain_dn_per_e=None`` means the full well just fills the ADC range at base ISO.
+    bayer_pattern : str
+        Colour-filter layout used when the sensor is asked for a mosaic (``bayer=True``).
     """
 
     name: str
@@ -36,6 +72,81 @@ class CameraPreset:
     blanking_s: float = 0.0
     pixel_pitch_m: float = 1.5e-6
     source: str = ""
+    f_number: float = 2.0
+    lens_transmittance: float = 0.9
+    vignetting_corner: float = 1.0
+    quantum_efficiency: tuple = (0.45, 0.55, 0.45)
+    full_well_e: float = 6000.0
+    read_noise_e: float = 2.0
+    dark_current_e_per_s: float = 10.0
+    prnu: float = 0.01
+    dsnu_e: float = 0.5
+    row_noise_e: float = 0.3
+    column_fpn_e: float = 0.3
+    bit_depth: int = 10
+    black_level_dn: float = 64.0
+    base_iso: float = 100.0
+    base_gain_dn_per_e: float | None = None
+    bayer_pattern: str = "RGGB"
+
+    def __post_init__(self):
+        for name in ("width", "height"):
+            object.__setattr__(self, name, check_int(name, getattr(self, name), 1))
+        for name in ("fx_px", "fy_px", "row_time_s", "exposure_s", "pixel_pitch_m", "f_number",
+                     "full_well_e", "base_iso"):
+            check_positive(name, getattr(self, name))
+        for name in ("blanking_s", "read_noise_e", "dark_current_e_per_s", "prnu", "dsnu_e",
+                     "row_noise_e", "column_fpn_e"):
+            check_non_negative(name, getattr(self, name))
+        check_range("lens_transmittance", self.lens_transmittance, 0, 1, low_open=True)
+        check_range("vignetting_corner", self.vignetting_corner, 0, 1, low_open=True)
+        qe = tuple(float(q) for q in np.ravel(self.quantum_efficiency))
+        if len(qe) != 3:
+            raise ParameterError("quantum_efficiency", self.quantum_efficiency,
+                                 "three values (R, G, B)")
+        for q in qe:
+            check_range("quantum_efficiency", q, 0, 1, low_open=True)
+        object.__setattr__(self, "quantum_efficiency", qe)
+        object.__setattr__(self, "distortion", tuple(float(d) for d in self.distortion))
+        object.__setattr__(self, "bit_depth", check_int("bit_depth", self.bit_depth, 1, 16))
+        check_range("black_level_dn", self.black_level_dn, 0, self.white_level_dn, high_open=True)
+        if self.base_gain_dn_per_e is not None:
+            check_positive("base_gain_dn_per_e", self.base_gain_dn_per_e, "DN/e-")
+        if self.bayer_pattern not in BAYER_PATTERNS:
+            raise ParameterError("bayer_pattern", self.bayer_pattern,
+                                 "one of " + ", ".join(BAYER_PATTERNS))
+
+    @property
+    def white_level_dn(self) -> int:
+        """Largest ADC output, ``2**bit_depth - 1`` (DN)."""
+        return 2 ** self.bit_depth - 1
+
+    @property
+    def gain_at_base_iso_dn_per_e(self) -> float:
+        """System gain K at base ISO (DN/e⁻)."""
+        if self.base_gain_dn_per_e is not None:
+            return float(self.base_gain_dn_per_e)
+        return self.white_level_dn / self.full_well_e
+
+    def gain_dn_per_e(self, iso: float) -> float:
+        """System gain K at ``iso``: ``K_base · iso / base_iso`` (DN/e⁻)."""
+        iso = check_positive("iso", iso)
+        return self.gain_at_base_iso_dn_per_e * iso / self.base_iso
+
+    @property
+    def unity_gain_iso(self) -> float:
+        """The ISO at which K = 1 DN/e⁻."""
+        return self.base_iso / self.gain_at_base_iso_dn_per_e
+
+    def saturation_capacity_e(self, iso: float) -> float:
+        """Signal (e⁻ above black) at which the output saturates: full well or ADC range."""
+        adc_e = (self.white_level_dn - self.black_level_dn) / self.gain_dn_per_e(iso)
+        return min(self.full_well_e, adc_e)
+
+    @property
+    def pixel_area_m2(self) -> float:
+        """Light-collecting pixel area, pitch² (m²); the QE includes the fill factor."""
+        return self.pixel_pitch_m ** 2
 
     @property
     def camera_matrix(self) -> np.ndarray:
@@ -72,6 +183,13 @@ class CameraPreset:
         scale with the image, τ_row scales by ``old_rows/new_rows`` and the pixel pitch grows.
         ``height`` defaults to the value that keeps the aspect ratio. An aspect ratio that differs
         from the preset's by more than 1% is refused.
+
+        The sensor behaves like the full sensor averaged over ``n = bx·by`` pixel bins
+        (``bx = old_width/width``, ``by = old_height/height``): a binned pixel collects n times the
+        light, so full well and dark current scale by n and the gain by 1/n (same DN for the same
+        radiance); independent noises add in quadrature (read noise and DSNU ×√n, PRNU ×1/√n);
+        a row offset is shared by the bx pixels of a row (row noise ×bx·√by), a column offset by
+        the by pixels of a column (column FPN ×by·√bx).
         """
         width = check_int("width", width, 1)
         if height is None:
@@ -82,15 +200,27 @@ class CameraPreset:
             raise ParameterError("height", height, f"about {width * self.height / self.width:.0f} "
                                  f"(the aspect ratio {self.width}:{self.height} of camera "
                                  f"'{self.name}')")
+        bx, by = 1 / sx, 1 / sy
+        n = bx * by
         return replace(self, width=width, height=height, fx_px=self.fx_px * sx,
                        fy_px=self.fy_px * sy, cx_px=(self.cx_px + 0.5) * sx - 0.5,
                        cy_px=(self.cy_px + 0.5) * sy - 0.5,
-                       row_time_s=self.row_time_s / sy, pixel_pitch_m=self.pixel_pitch_m / sx)
+                       row_time_s=self.row_time_s / sy,
+                       pixel_pitch_m=self.pixel_pitch_m * float(np.sqrt(n)),
+                       full_well_e=self.full_well_e * n,
+                       dark_current_e_per_s=self.dark_current_e_per_s * n,
+                       base_gain_dn_per_e=self.gain_at_base_iso_dn_per_e / n,
+                       read_noise_e=self.read_noise_e * float(np.sqrt(n)),
+                       dsnu_e=self.dsnu_e * float(np.sqrt(n)),
+                       prnu=self.prnu / float(np.sqrt(n)),
+                       row_noise_e=self.row_noise_e * bx * float(np.sqrt(by)),
+                       column_fpn_e=self.column_fpn_e * by * float(np.sqrt(bx)))
 
     def to_dict(self) -> dict:
         """Plain-dict form (for metadata and ``vlcsim cameras --json``)."""
         d = asdict(self)
         d["distortion"] = list(self.distortion)
+        d["quantum_efficiency"] = list(self.quantum_efficiency)
         return d
 
 
@@ -101,20 +231,60 @@ def _centred(width: int, height: int) -> dict:
 PRESETS: dict[str, CameraPreset] = {
     p.name: p for p in [
         # Thesis §3.1/Fig. 3.2: iPhone 6 rear camera at 3264×2448, τ_row = 12.65 µs measured,
-        # exposures 1/1000 s. Focal length 4.15 mm, 1.5 µm pixels (Apple spec) → 2767 px.
+        # exposures 1/1000 s. Focal length 4.15 mm, f/2.2, 1.5 µm pixels (Apple spec) → 2767 px.
+        # ISO range 32–2112 (AVCaptureDevice min/maxISO of the iPhone 6 back camera). The sensor
+        # (Sony 8 MP, 1.5 µm BSI) has no public datasheet: full well, read/row/column noise, dark
+        # current, PRNU/DSNU and QE are typical values for 1.5 µm BSI phone pixels (estimates;
+        # cf. ISETCam's IMX363 below), 10-bit readout with black level 64 as Sony phone sensors.
         CameraPreset(name="iphone6", **_centred(3264, 2448), fx_px=2767.0, fy_px=2767.0,
                      row_time_s=12.65e-6, exposure_s=1e-3, pixel_pitch_m=1.5e-6,
-                     source="Li 2016 thesis §3.1 (τ_row); Apple iPhone 6 spec (4.15 mm, 1.5 µm)"),
+                     f_number=2.2, lens_transmittance=0.9, vignetting_corner=0.8,
+                     quantum_efficiency=(0.45, 0.55, 0.45), full_well_e=4500.0,
+                     read_noise_e=2.5, dark_current_e_per_s=25.0, prnu=0.008, dsnu_e=0.5,
+                     row_noise_e=0.5, column_fpn_e=0.3, bit_depth=10, black_level_dn=64.0,
+                     base_iso=32.0,
+                     source="Li 2016 thesis §3.1 (τ_row); Apple iPhone 6 spec (4.15 mm, f/2.2, "
+                            "1.5 µm); sensor noise: typical 1.5 µm BSI values (estimates)"),
+        # Google Pixel 4 main camera, Sony IMX363: ISETCam sensorIMX363.m (rowcol [3024 4032],
+        # 1.4 µm, isounitygain 55 = ISO at analog gain 1, 10 bit, digital black level 64, white
+        # level 1023, well capacity 6000 e-, read noise 5 e-, PRNU 0.7 %, DSNU 0, dark voltage 0;
+        # conversion gain = voltage swing / well capacity, so K = 1023/6000 DN/e- at ISO 55).
+        # ISETCam has no row or column noise. Lens: 4.38 mm, f/1.7 (Google spec) → 3129 px.
+        # τ_row: full 3024-row readout in 1/30 s (estimate; not published).
+        CameraPreset(name="pixel4", **_centred(4032, 3024), fx_px=3129.0, fy_px=3129.0,
+                     row_time_s=1 / (30 * 3024), exposure_s=1e-3, pixel_pitch_m=1.4e-6,
+                     f_number=1.7, lens_transmittance=0.9, vignetting_corner=1.0,
+                     quantum_efficiency=(0.45, 0.55, 0.45), full_well_e=6000.0,
+                     read_noise_e=5.0, dark_current_e_per_s=0.0, prnu=0.007, dsnu_e=0.0,
+                     row_noise_e=0.0, column_fpn_e=0.0, bit_depth=10, black_level_dn=64.0,
+                     base_iso=55.0, base_gain_dn_per_e=1023 / 6000,
+                     source="ISETCam sensorIMX363.m (Pixel 4 / IMX363); Google Pixel 4 spec "
+                            "(4.38 mm, f/1.7); τ_row estimated from 30 fps readout"),
         # Luxapose (Kuo et al., MobiCom 2014), lab11/vlc-localization lumia_1020_back.py:
-        # 7712×4352, row rate 47.54 kHz, Zf = 5620 px; EXIF exposure 60 µs.
+        # 7712×4352, row rate 47.54 kHz, Zf = 5620 px; EXIF exposure 60 µs, ISO 100.
+        # Nokia spec: f/2.2, 1.12 µm pixels, ISO 100–4000. Sensor noise: typical 1.12 µm BSI
+        # values (estimates).
         CameraPreset(name="lumia1020", **_centred(7712, 4352), fx_px=5620.0, fy_px=5620.0,
                      row_time_s=1 / 47.54e3, exposure_s=60e-6, pixel_pitch_m=1.12e-6,
+                     f_number=2.2, lens_transmittance=0.9, vignetting_corner=0.8,
+                     quantum_efficiency=(0.4, 0.5, 0.4), full_well_e=3500.0,
+                     read_noise_e=2.5, dark_current_e_per_s=20.0, prnu=0.01, dsnu_e=0.5,
+                     row_noise_e=0.5, column_fpn_e=0.3, bit_depth=10, black_level_dn=64.0,
+                     base_iso=100.0,
                      source="Luxapose, lab11/vlc-localization processing/phones/cameras/"
-                            "lumia_1020_back.py"),
-        # Generic VGA webcam-class camera: 60° horizontal FoV, 30 fps frame period.
+                            "lumia_1020_back.py; Nokia Lumia 1020 spec (f/2.2, 1.12 µm); "
+                            "sensor noise: typical values (estimates)"),
+        # Generic VGA webcam-class camera: 60° horizontal FoV, 30 fps frame period; 3 µm
+        # pixels, f/2.0, 8-bit ADC with black level 16 (typical webcam values, estimates).
         CameraPreset(name="generic640", **_centred(640, 480), fx_px=554.26, fy_px=554.26,
                      row_time_s=1 / (30 * 480), exposure_s=1e-3, pixel_pitch_m=3.0e-6,
-                     source="generic VGA camera: 60° horizontal FoV, 30 fps"),
+                     f_number=2.0, lens_transmittance=0.9, vignetting_corner=0.9,
+                     quantum_efficiency=(0.4, 0.5, 0.4), full_well_e=10000.0,
+                     read_noise_e=4.0, dark_current_e_per_s=50.0, prnu=0.01, dsnu_e=1.0,
+                     row_noise_e=1.0, column_fpn_e=0.5, bit_depth=8, black_level_dn=16.0,
+                     base_iso=100.0,
+                     source="generic VGA camera: 60° horizontal FoV, 30 fps; sensor values "
+                            "typical of 3 µm webcam pixels (estimates)"),
     ]
 }
 

@@ -1,0 +1,503 @@
+"""Camera sensor model: linear radiance → photons → electrons → noise → ISO gain → ADC → encoding.
+
+Radiometry (the one place where the unit conversion is defined; ``docs/sensor.md`` repeats it)
+------------------------------------------------------------------------------------------------
+The renderer's output is Mitsuba radiance: each RGB channel ``c`` of a pixel is the radiance
+``L_c`` (W·sr⁻¹·m⁻²) carried by that channel's band, averaged over the row's exposure window
+(the scene's emitter values are read in that unit). The lens turns it into sensor-plane
+irradiance and, over the exposure time ``t``, into radiant exposure (thesis Eq. 2.2–2.3)::
+
+    H_c = q · L_c · t / N²            (J·m⁻²)
+    q   = (π/4) · T · v(θ) · cos⁴θ
+
+with the f-number ``N``, lens transmittance ``T``, the optical vignetting ``v(θ)`` (1 on axis,
+``vignetting_corner`` at the image corner, quadratic in the image radius) and the natural
+fall-off ``cos⁴θ``, where θ is the angle between the pixel's ray and the optical axis from the
+pinhole intrinsics: ``tan²θ = ((u − cx)/fx)² + ((v − cy)/fy)²`` at pixel centre (u, v). The mean
+number of photons a pixel of area ``A = pixel_pitch_m²`` collects, and the mean number of
+photo-electrons, are::
+
+    n_photons,c = H_c · A · λ_c / (h · c₀)      n_e,c = QE_c · n_photons,c
+
+with one representative wavelength per channel, :data:`CHANNEL_WAVELENGTHS_M` (R 610 nm,
+G 540 nm, B 465 nm; photon energies 2.03, 2.30, 2.67 eV) and the preset's band-averaged
+quantum efficiency ``QE_c``. A single-channel (H×W) radiance is a monochrome sensor with the
+green channel's wavelength and QE.
+
+Electronics (EMVA 1288 linear model and beyond)
+-----------------------------------------------
+Per pixel: ``λ = n_e·(1 + PRNU map) + I_dark·t`` → shot noise (Poisson; Gaussian with the same
+mean and variance above :data:`GAUSSIAN_SHOT_MIN_E` electrons) → full-well clip → + read noise
++ DSNU map + row offset (new every frame) + column offset (fixed) → ``DN = K·e + black``
+with ``K = K_base·ISO/ISO_base`` → round and clip to ``[0, 2**bits − 1]``. PRNU, DSNU and
+column maps are fixed by ``sensor_seed`` (default: derived from the camera name); every
+temporal draw comes from ``numpy.random.Generator(SFC64(seed))``. Every source can be switched off
+with :class:`NoiseSwitches`.
+
+Output encoding: ``x = (DN − black)/(white − black)`` clipped to [0, 1], then
+``"gamma"`` ``V = V_max·x^(1/γ)`` (Eq. 2.1, γ = 2.2), ``"srgb"`` the sRGB OETF (colour-science),
+``"linear"`` ``V = V_max·x``, or ``"raw"`` (the DN themselves); ``V_max = 2**bit_depth_out − 1``.
+"""
+
+from __future__ import annotations
+
+import functools
+import zlib
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+from scipy import constants
+
+from vlcsim.camera import CameraPreset
+from vlcsim.errors import ParameterError, check_choice, check_int, check_positive
+
+#: Representative wavelength of the R, G, B channels (m); sets the photon energy h·c₀/λ.
+CHANNEL_WAVELENGTHS_M = (610e-9, 540e-9, 465e-9)
+#: Mean electron count from which shot noise is drawn as a Gaussian with the Poisson's mean and
+#: variance (skewness 1/√λ ≤ 0.18) instead of numpy's Poisson sampler, 2–3× slower per sample.
+GAUSSIAN_SHOT_MIN_E = 30.0
+#: Output encodings of :func:`apply_sensor`.
+OUTPUTS = ("gamma", "srgb", "linear", "raw")
+_GREEN = 1
+
+
+@dataclass(frozen=True)
+class NoiseSwitches:
+    """Which noise sources are on (all by default). ``dark_current`` also removes dark signal."""
+
+    shot: bool = True
+    dark_current: bool = True
+    read: bool = True
+    row: bool = True
+    column: bool = True
+    prnu: bool = True
+    dsnu: bool = True
+    quantization: bool = True
+
+    @classmethod
+    def off(cls) -> NoiseSwitches:
+        """Every source off: the noiseless, unquantized mean response."""
+        return cls(**{f.name: False for f in fields(cls)})
+
+    @classmethod
+    def only(cls, *names: str) -> NoiseSwitches:
+        """Only the named sources on, e.g. ``NoiseSwitches.only("row")``."""
+        known = [f.name for f in fields(cls)]
+        for n in names:
+            check_choice("noise source", n, known)
+        return cls(**{k: k in names for k in known})
+
+
+@dataclass(frozen=True)
+class SensorOutput:
+    """One sensor frame.
+
+    Attributes
+    ----------
+    image : numpy.ndarray
+        Encoded output, uint8 or uint16, H×W or H×W×3 (``raw_dn`` when ``output="raw"``).
+    raw_dn : numpy.ndarray
+        ADC output (DN): uint16 when quantized, else float32. H×W mosaic when ``bayer``.
+    electrons : numpy.ndarray
+        Read-out charge per pixel (e⁻, float32): shot-noisy signal clipped at the full well plus
+        read, row, column and DSNU noise, so ``raw_dn = clip(round(K·electrons + black))``.
+    gain_dn_per_e : float
+        System gain K used (DN/e⁻).
+    """
+
+    image: np.ndarray
+    raw_dn: np.ndarray
+    electrons: np.ndarray
+    camera: str
+    exposure_s: float
+    iso: float
+    gain_dn_per_e: float
+    black_level_dn: float
+    white_level_dn: int
+    seed: int
+    sensor_seed: int
+    output: str
+    bit_depth_out: int
+    gamma: float
+    bayer: bool
+    noise: NoiseSwitches = field(default_factory=NoiseSwitches)
+
+    @property
+    def metadata(self) -> dict:
+        """The parameters used, as a JSON-ready dict."""
+        d = {f.name: getattr(self, f.name) for f in fields(self)
+             if f.name not in ("image", "raw_dn", "electrons")}
+        d["noise"] = asdict(self.noise)
+        return d
+
+
+def lens_falloff(camera: CameraPreset) -> np.ndarray:
+    """Relative illumination ``v(θ)·cos⁴θ`` per pixel (H×W float32, 1 on the optical axis)."""
+    u = (np.arange(camera.width, dtype=np.float64) - camera.cx_px) / camera.fx_px
+    v = (np.arange(camera.height, dtype=np.float64) - camera.cy_px) / camera.fy_px
+    tan2 = v[:, None] ** 2 + u[None, :] ** 2
+    cos4 = 1.0 / (1.0 + tan2) ** 2
+    corner = (0.5 * camera.width / camera.fx_px) ** 2 + (0.5 * camera.height / camera.fy_px) ** 2
+    vignetting = 1.0 - (1.0 - camera.vignetting_corner) * tan2 / corner
+    return (cos4 * np.clip(vignetting, 0.0, 1.0)).astype(np.float32)
+
+
+def photons_per_radiance(camera: CameraPreset, exposure_s: float) -> np.ndarray:
+    """On-axis photons per pixel per unit radiance, per R, G, B channel (photons/(W·sr⁻¹·m⁻²)).
+
+    ``(π/4)·T·t/N² · A · λ_c/(h·c₀)``; multiply by :func:`lens_falloff` off axis.
+    """
+    exposure_s = check_positive("exposure_s", exposure_s, "s")
+    geometry = (np.pi / 4) * camera.lens_transmittance * exposure_s / camera.f_number ** 2
+    energy_j = constants.h * constants.c / np.asarray(CHANNEL_WAVELENGTHS_M)
+    return geometry * camera.pixel_area_m2 / energy_j
+
+
+def radiance_to_photons(radiance, *, camera: CameraPreset, exposure_s: float,
+                        falloff: bool = True) -> np.ndarray:
+    """Mean photons per pixel (float32, same shape as ``radiance``: H×W×3 RGB or H×W mono).
+
+    ``falloff=False`` drops ``v(θ)·cos⁴θ`` (a flat field stays flat).
+    """
+    radiance = _check_image("radiance", radiance, camera)
+    _check_values("radiance", radiance)
+    scale = photons_per_radiance(camera, exposure_s).astype(np.float32)
+    photons = radiance * (scale if radiance.ndim == 3 else scale[_GREEN])
+    if falloff:
+        f = _lens_falloff(camera)
+        photons *= f[..., None] if photons.ndim == 3 else f
+    return photons
+
+
+def apply_sensor(radiance, *, camera: CameraPreset, exposure_s: float | None = None,
+                 iso: float | None = None, seed: int = 0, noise: NoiseSwitches | None = None,
+                 output: str = "gamma", bit_depth_out: int = 8, gamma: float = 2.2,
+                 sensor_seed: int | None = None, bayer: bool = False,
+                 falloff: bool = True) -> SensorOutput:
+    """Turn rendered linear radiance into a camera image.
+
+    Parameters
+    ----------
+    radiance : array_like
+        float32 linear radiance (W·sr⁻¹·m⁻² per channel, see the module docstring), H×W×3 or
+        H×W, matching ``camera.height``×``camera.width``.
+    camera : CameraPreset
+        Intrinsics and sensor parameters (use ``preset.scaled(w)`` for small renders).
+    exposure_s : float, optional
+        Exposure time (s); default ``camera.exposure_s``.
+    iso : float, optional
+        ISO speed; default ``camera.base_iso``. Sets K = K_base·iso/base_iso.
+    seed : int
+        Seed of the temporal noise (shot, read, row); same seed ⇒ identical bytes.
+    noise : NoiseSwitches, optional
+        Sources to include; ``None`` means all (``NoiseSwitches.off()`` for none).
+    output : {"gamma", "srgb", "linear", "raw"}
+        Encoding of ``image``.
+    bit_depth_out : {8, 16}
+        Bits of ``image`` (ignored for ``"raw"``).
+    gamma : float
+        γ of the ``"gamma"`` encoding (Eq. 2.1).
+    sensor_seed : int, optional
+        Seed of the fixed-pattern maps (PRNU, DSNU, columns); default from the camera name.
+    bayer : bool
+        Sample one colour per pixel through ``camera.bayer_pattern`` and demosaic (OpenCV).
+    falloff : bool
+        Apply the ``v(θ)·cos⁴θ`` lens fall-off.
+    """
+    options = _check_options(camera, exposure_s, iso, seed, noise, output, bit_depth_out, gamma,
+                             sensor_seed, bayer)
+    radiance = _check_image("radiance", radiance, camera)
+    _check_values("radiance", radiance)
+    scale = photons_per_radiance(camera, options["exposure_s"]).astype(np.float32)
+    return _expose(radiance, scale, falloff=falloff, **options)
+
+
+def expose_photons(photons, *, camera: CameraPreset, exposure_s: float | None = None,
+                   iso: float | None = None, seed: int = 0, noise: NoiseSwitches | None = None,
+                   output: str = "gamma", bit_depth_out: int = 8, gamma: float = 2.2,
+                   sensor_seed: int | None = None, bayer: bool = False) -> SensorOutput:
+    """The sensor from mean photons per pixel on (the EMVA 1288 input ``μ_p``) to the image.
+
+    Same parameters as :func:`apply_sensor`, with ``photons`` (H×W×3 or H×W, photons per pixel
+    over the exposure, lens fall-off included if wanted) in place of radiance. ``exposure_s``
+    only sets the dark signal here.
+    """
+    options = _check_options(camera, exposure_s, iso, seed, noise, output, bit_depth_out, gamma,
+                             sensor_seed, bayer)
+    photons = _check_image("photons", photons, camera)
+    _check_values("photons", photons)
+    return _expose(photons, np.ones(3, np.float32), falloff=False, **options)
+
+
+def _check_options(camera, exposure_s, iso, seed, noise, output, bit_depth_out, gamma,
+                   sensor_seed, bayer) -> dict:
+    """Validated keyword arguments of :func:`_expose` (defaults filled from the camera)."""
+    if not isinstance(camera, CameraPreset):
+        raise ParameterError("camera", camera, "a CameraPreset (vlcsim.camera.get_preset)")
+    exposure_s = check_positive("exposure_s",
+                                camera.exposure_s if exposure_s is None else exposure_s, "s")
+    iso = check_positive("iso", camera.base_iso if iso is None else iso)
+    seed = check_int("seed", seed, 0)
+    sensor_seed = _default_sensor_seed(camera) if sensor_seed is None else sensor_seed
+    sensor_seed = check_int("sensor_seed", sensor_seed, 0)
+    noise = NoiseSwitches() if noise is None else noise
+    if not isinstance(noise, NoiseSwitches):
+        raise ParameterError("noise", noise, "a NoiseSwitches or None")
+    check_choice("output", output, OUTPUTS)
+    bit_depth_out = check_int("bit_depth_out", bit_depth_out, 8, 16)
+    check_choice("bit_depth_out", bit_depth_out, (8, 16))
+    gamma = check_positive("gamma", gamma)
+    if bayer and not noise.quantization:
+        raise ParameterError("noise.quantization", False,
+                             "True when bayer=True (OpenCV demosaics integer raw only)")
+    return dict(camera=camera, exposure_s=exposure_s, iso=iso, seed=seed, noise=noise,
+                output=output, bit_depth_out=bit_depth_out, gamma=gamma,
+                sensor_seed=sensor_seed, bayer=bool(bayer))
+
+
+def _expose(source: np.ndarray, factor: np.ndarray, *, camera, exposure_s, iso, seed, noise,
+            output, bit_depth_out, gamma, sensor_seed, bayer, falloff) -> SensorOutput:
+    """The pipeline on validated input: ``photons = source · factor[channel]`` (· fall-off).
+
+    Works in blocks of rows that fit in the CPU cache (about 2¹⁸ samples): the same numbers in
+    the same order for a given seed, whatever the image.
+    """
+    height, width = camera.height, camera.width
+    mono = source.ndim == 2
+    if bayer and mono:
+        raise ParameterError("radiance", f"shape {source.shape}", "H×W×3 when bayer=True")
+    shape = (height, width) if (mono or bayer) else (height, width, 3)
+    qe = np.asarray(camera.quantum_efficiency, dtype=np.float32) * factor
+    if bayer:
+        cfa = _cfa_index(camera.bayer_pattern, height, width)
+        qe = qe[cfa]
+    elif mono:
+        qe = qe[_GREEN]
+    gain_map = _gain_map(camera, sensor_seed, shape, noise.prnu, falloff)
+    offset_map = _offset_map(camera, sensor_seed, shape, noise.dsnu, noise.column)
+    dark_e = camera.dark_current_e_per_s * exposure_s if noise.dark_current else 0.0
+    gain = camera.gain_dn_per_e(iso)
+    white = camera.white_level_dn
+    read_e = camera.read_noise_e if noise.read else 0.0
+
+    # SFC64: the fastest of numpy's bit generators for normal draws (~15 % over PCG64 here)
+    rng = np.random.Generator(np.random.SFC64(seed))
+    row_e = None
+    if noise.row and camera.row_noise_e > 0:
+        row_e = rng.standard_normal(height, dtype=np.float32) * np.float32(camera.row_noise_e)
+    electrons = np.empty(shape, np.float32)
+    raw_dn = np.empty(shape, np.uint16 if noise.quantization else np.float32)
+    encode_now = noise.quantization and not bayer and output != "raw"
+    lut = _lut(output, camera.black_level_dn, white, bit_depth_out, gamma) if encode_now else None
+    image = np.empty(shape, lut.dtype) if encode_now else None
+    per_row = width * (1 if len(shape) == 2 else 3)
+    block = max(2, (2 ** 18 // per_row) // 2 * 2)
+    for r0 in range(0, height, block):
+        rows = slice(r0, r0 + block)
+        if bayer:
+            lam = np.take_along_axis(source[rows], cfa[rows, :, None], axis=2)[..., 0]
+            lam *= qe[rows]
+        else:
+            lam = source[rows] * qe
+        if gain_map is not None:
+            lam *= gain_map[rows]
+        if dark_e > 0:
+            lam += np.float32(dark_e)
+        charge = electrons[rows]
+        _charge(lam, rng, out=charge, full_well_e=camera.full_well_e, read_e=read_e,
+                shot=noise.shot)
+        if offset_map is not None:
+            charge += offset_map[rows]
+        if row_e is not None:
+            charge += row_e[rows, None, None] if charge.ndim == 3 else row_e[rows, None]
+        dn = np.multiply(charge, np.float32(gain), out=lam)
+        # +0.5 then truncation (the cast below) rounds to the nearest DN
+        dn += np.float32(camera.black_level_dn + (0.5 if noise.quantization else 0.0))
+        np.clip(dn, 0, white, out=dn)
+        raw_dn[rows] = dn
+        if encode_now:
+            image[rows] = lut[raw_dn[rows]]
+
+    if image is None:
+        planar = raw_dn
+        if bayer:
+            import cv2
+
+            planar = cv2.cvtColor(raw_dn, _OPENCV_DEMOSAIC[camera.bayer_pattern])
+        image = _encode(planar, output=output, black=camera.black_level_dn, white=white,
+                        bits=bit_depth_out, gamma=gamma)
+    return SensorOutput(image=image, raw_dn=raw_dn, electrons=electrons, camera=camera.name,
+                        exposure_s=exposure_s, iso=iso, gain_dn_per_e=gain,
+                        black_level_dn=camera.black_level_dn, white_level_dn=white, seed=seed,
+                        sensor_seed=sensor_seed, output=output, bit_depth_out=bit_depth_out,
+                        gamma=gamma, bayer=bayer, noise=noise)
+
+
+def _charge(lam: np.ndarray, rng: np.random.Generator, *, out: np.ndarray, full_well_e: float,
+            read_e: float, shot: bool) -> None:
+    """Read-out charge (e⁻) into ``out``: shot noise, full-well clip, read noise.
+
+    Three regimes, chosen by λ alone (so each draw has its exact distribution):
+    λ < GAUSSIAN_SHOT_MIN_E: numpy's Poisson sampler, then read noise; the bulk: one normal draw
+    with variance λ + σ_read² (shot and read noise together; the full well is > 6σ away);
+    within 6√FW of the full well: Gaussian shot noise, clip at the full well, then read noise.
+    """
+    flat, o = lam.reshape(-1), out.reshape(-1)
+    rng.standard_normal(dtype=np.float32, out=o)
+    read = np.float32(read_e)
+    full = np.float32(full_well_e)
+    if not shot:
+        o *= read
+        o += np.minimum(flat, full)
+        return
+    sd = np.add(flat, read * read)
+    np.sqrt(sd, out=sd)
+    o *= sd
+    o += flat
+    if flat.min() < GAUSSIAN_SHOT_MIN_E:
+        low = np.flatnonzero(flat < GAUSSIAN_SHOT_MIN_E)
+        o[low] = (rng.poisson(flat[low]).astype(np.float32)
+                  + read * rng.standard_normal(low.size, dtype=np.float32))
+    near_full = full_well_e - 6.0 * np.sqrt(full_well_e)
+    if flat.max() >= near_full:
+        high = np.flatnonzero(flat >= near_full)
+        lam_high = flat[high]
+        signal = lam_high + np.sqrt(lam_high) * rng.standard_normal(high.size, dtype=np.float32)
+        np.clip(signal, 0, full, out=signal)
+        o[high] = signal + read * rng.standard_normal(high.size, dtype=np.float32)
+
+
+@functools.lru_cache(maxsize=8)
+def _lens_falloff(camera: CameraPreset) -> np.ndarray:
+    f = lens_falloff(camera)
+    f.setflags(write=False)
+    return f
+
+
+@functools.lru_cache(maxsize=2)
+def _gain_map(camera: CameraPreset, sensor_seed: int, shape: tuple, prnu: bool,
+              falloff: bool) -> np.ndarray | None:
+    """Per-pixel gain: PRNU ``1 + σ·z`` (fixed by the sensor seed) times the lens fall-off."""
+    g = None
+    if prnu and camera.prnu > 0:
+        g = _fixed_normal(sensor_seed, 0, shape)
+        g *= np.float32(camera.prnu)
+        g += np.float32(1.0)
+    if falloff:
+        f = _lens_falloff(camera)
+        f = f[..., None] if len(shape) == 3 else f
+        g = np.broadcast_to(f, shape).astype(np.float32) if g is None else g * f
+    if g is not None:
+        g.setflags(write=False)
+    return g
+
+
+@functools.lru_cache(maxsize=2)
+def _offset_map(camera: CameraPreset, sensor_seed: int, shape: tuple, dsnu: bool,
+                column: bool) -> np.ndarray | None:
+    """Fixed offsets (e⁻): DSNU per pixel plus column fixed-pattern noise."""
+    m = None
+    if dsnu and camera.dsnu_e > 0:
+        m = _fixed_normal(sensor_seed, 1, shape)
+        m *= np.float32(camera.dsnu_e)
+    if column and camera.column_fpn_e > 0:
+        col = _fixed_normal(sensor_seed, 2, (shape[1],)) * np.float32(camera.column_fpn_e)
+        col = col[None, :, None] if len(shape) == 3 else col[None, :]
+        m = np.broadcast_to(col, shape).astype(np.float32) if m is None else m + col
+    if m is not None:
+        m.setflags(write=False)
+    return m
+
+
+def _fixed_normal(sensor_seed: int, stream: int, shape: tuple) -> np.ndarray:
+    """Standard normal map of one fixed-pattern stream (0 PRNU, 1 DSNU, 2 columns)."""
+    return np.random.default_rng([sensor_seed, 1288, stream]).standard_normal(
+        shape, dtype=np.float32)
+
+
+def _encode(raw_dn: np.ndarray, *, output: str, black: float, white: int, bits: int,
+            gamma: float) -> np.ndarray:
+    """Encode DN to the output code values (uint8/uint16); integer DN go through a lookup table."""
+    if output == "raw":
+        return raw_dn if raw_dn.dtype == np.uint16 else np.round(raw_dn).astype(np.uint16)
+    if raw_dn.dtype == np.uint16:
+        return _lut(output, black, white, bits, gamma)[raw_dn]
+    encoded = encode_linear(_normalize(raw_dn, black, white), output=output, gamma=gamma)
+    return np.round((2 ** bits - 1) * encoded).astype(np.uint8 if bits == 8 else np.uint16)
+
+
+@functools.lru_cache(maxsize=16)
+def _lut(output: str, black: float, white: int, bits: int, gamma: float) -> np.ndarray:
+    x = _normalize(np.arange(white + 1, dtype=np.float64), black, white)
+    lut = np.round((2 ** bits - 1) * encode_linear(x, output=output, gamma=gamma))
+    lut = lut.astype(np.uint8 if bits == 8 else np.uint16)
+    lut.setflags(write=False)
+    return lut
+
+
+def _normalize(dn: np.ndarray, black: float, white: int) -> np.ndarray:
+    return np.clip((dn - black) / (white - black), 0.0, 1.0)
+
+
+def encode_linear(x, *, output: str = "gamma", gamma: float = 2.2) -> np.ndarray:
+    """Encode linear values in [0, 1]: ``x**(1/γ)`` (Eq. 2.1), the sRGB OETF or identity."""
+    check_choice("output", output, ("gamma", "srgb", "linear"))
+    x = np.asarray(x, dtype=np.float64)
+    if output == "gamma":
+        return x ** (1.0 / gamma)
+    if output == "srgb":
+        import colour
+
+        return colour.cctf_encoding(x, function="sRGB")
+    return x
+
+
+def decode_image(image, *, output: str = "gamma", gamma: float = 2.2) -> np.ndarray:
+    """Inverse of the encoding: linear values in [0, 1] from uint8/uint16 code values."""
+    check_choice("output", output, ("gamma", "srgb", "linear"))
+    image = np.asarray(image)
+    v = image.astype(np.float64) / np.iinfo(image.dtype).max
+    if output == "gamma":
+        return v ** gamma
+    if output == "srgb":
+        import colour
+
+        return colour.cctf_decoding(v, function="sRGB")
+    return v
+
+
+_CFA_CHANNEL = {"R": 0, "G": 1, "B": 2}
+# OpenCV names a Bayer layout by the 2×2 block starting at the second row and column
+# (``COLOR_BayerBG2RGB`` demosaics an RGGB sensor); checked by tests/test_sensor.py.
+_OPENCV_DEMOSAIC = {"RGGB": 46, "BGGR": 48, "GRBG": 49, "GBRG": 47}
+
+
+def _cfa_index(pattern: str, height: int, width: int) -> np.ndarray:
+    """H×W channel index (0 R, 1 G, 2 B) of a Bayer pattern such as ``"RGGB"``."""
+    block = np.array([[_CFA_CHANNEL[pattern[0]], _CFA_CHANNEL[pattern[1]]],
+                      [_CFA_CHANNEL[pattern[2]], _CFA_CHANNEL[pattern[3]]]])
+    return np.tile(block, ((height + 1) // 2, (width + 1) // 2))[:height, :width]
+
+
+def _default_sensor_seed(camera: CameraPreset) -> int:
+    return zlib.crc32(camera.name.encode())
+
+
+def _check_image(name: str, a, camera: CameraPreset) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float32)
+    if a.ndim == 3 and a.shape[2] == 1:
+        a = a[..., 0]
+    if not (a.ndim == 2 or (a.ndim == 3 and a.shape[2] == 3)):
+        raise ParameterError(name, f"array of shape {a.shape}", "H×W or H×W×3")
+    if a.shape[:2] != (camera.height, camera.width):
+        raise ParameterError(name, f"array of shape {a.shape}",
+                             f"{camera.height}×{camera.width} (camera '{camera.name}'; use "
+                             "camera.scaled(width, height))")
+    return a
+
+
+def _check_values(name: str, a: np.ndarray) -> None:
+    """Finite and >= 0, checked with two reductions (no temporary arrays)."""
+    lo, hi = a.min(), a.max()
+    if not (lo >= 0 and np.isfinite(hi)):
+        raise ParameterError(name, f"values in [{lo}, {hi}]", "finite values >= 0")
