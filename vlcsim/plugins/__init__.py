@@ -62,7 +62,7 @@ def _make_classes(mi):
 
             self.led_id = props.get("led_id", props.id())
             self.radiance = props.get_emissive_texture("radiance")
-            names = [n for n in props.property_names() if n not in ("led_id", "radiance")]
+            names = [n for n in props.keys() if n not in ("led_id", "radiance")]
             self.waveform_spec = waveform_spec_from_properties({n: props.get(n) for n in names})
             self.scale = dr.opaque(mi.Float, 1.0)
             self.table = dr.opaque(mi.Float, 1.0, 1)

@@ -1,0 +1,225 @@
+"""Rolling-shutter rendering checked against closed forms (tiny images, few spp, seeded)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from vlcsim.camera import get_preset
+from vlcsim.errors import ParameterError
+from vlcsim.io import read_exr
+from vlcsim.render import render, row_means, timing_for
+from vlcsim.scene import load_scene, parse_leds
+from vlcsim.waveforms import Constant, Square
+
+CAM = get_preset("iphone6").scaled(160)  # 160×120, τ_row = 258 µs, Nyquist 1937 Hz
+EXPOSURE_S = 1 / 8000
+
+
+@pytest.fixture(scope="module")
+def wall():
+    return load_scene("wall_plain", camera=CAM, spp=8)
+
+
+def row_stats(image):
+    """Per-row mean over columns of the green channel and its standard error."""
+    g = image[..., 1].astype(np.float64)
+    return g.mean(axis=1), g.std(axis=1, ddof=1) / np.sqrt(g.shape[1])
+
+
+def test_row_ratio_equals_analytic_window_mean(wall):
+    """(a) modulated / constant render per row = exact window mean of the square wave."""
+    mod = render(wall, spp=8, seed=1, exposure_s=EXPOSURE_S)
+    const = render(wall, spp=8, seed=2, exposure_s=EXPOSURE_S, waveforms={"tag": Constant()})
+    m = row_means(wall, timing_for(CAM, exposure_s=EXPOSURE_S))["tag"]
+    assert 0.0 <= m.min() < 0.05 and m.max() > 0.95  # real on/off bands at this exposure
+    mod_mean, mod_err = row_stats(mod.radiance)
+    const_mean, const_err = row_stats(const.radiance)
+    z = (mod_mean - m * const_mean) / np.hypot(mod_err, m * const_err).clip(1e-12)
+    assert np.max(np.abs(z)) < 5.0
+    assert np.mean(z**2) < 2.0  # z-scores are consistent with pure Monte Carlo noise
+
+
+def test_three_strategies_agree(wall):
+    """(b) single-pass, basis and row-by-row agree within Monte Carlo error, row by row."""
+    frames = {s: render(wall, spp=8, seed=10 + i, exposure_s=EXPOSURE_S, strategy=s)
+              for i, s in enumerate(["single-pass", "basis", "row-by-row"])}
+    ref_mean, ref_err = row_stats(frames["single-pass"].radiance)
+    for name in ("basis", "row-by-row"):
+        mean, err = row_stats(frames[name].radiance)
+        z = (mean - ref_mean) / np.hypot(err, ref_err).clip(1e-12)
+        assert np.max(np.abs(z)) < 5.0, name
+        assert np.mean(z**2) < 2.0, name
+
+
+def test_row_profile_peak_at_digital_frequency(wall):
+    """(c) the row profile's spectral peak sits at f·τ_row cycles per row."""
+    f_hz = 700.0
+    mod = render(wall, spp=8, seed=3, exposure_s=EXPOSURE_S, waveforms={"tag": Square(f_hz)})
+    const = render(wall, spp=8, seed=3, exposure_s=EXPOSURE_S, waveforms={"tag": Constant()})
+    profile = mod.radiance[..., 1].mean(1) / const.radiance[..., 1].mean(1)
+    profile -= profile.mean()
+    nu = np.linspace(0.01, 0.5, 20001)  # cycles per row, dense DTFT (not FFT bins)
+    rows = np.arange(profile.size)
+    spectrum = np.abs(np.exp(-2j * np.pi * np.outer(nu, rows)) @ profile)
+    expected = f_hz * CAM.row_time_s
+    assert abs(nu[np.argmax(spectrum)] - expected) < 0.25 / profile.size
+
+
+def test_contrast_vanishes_for_whole_periods(wall):
+    """(d) τ_exp equal to a whole number of periods leaves no bands; 1.5 periods does."""
+    f_hz = 800.0
+
+    def contrast(exposure_s):
+        mod = render(wall, spp=8, seed=4, exposure_s=exposure_s, waveforms={"tag": Square(f_hz)})
+        const = render(wall, spp=8, seed=4, exposure_s=exposure_s, waveforms={"tag": Constant()})
+        ratio = mod.radiance[..., 1].mean(1) / const.radiance[..., 1].mean(1)
+        return (ratio.max() - ratio.min()) / (ratio.max() + ratio.min())
+
+    assert contrast(2 / f_hz) < 1e-3
+    assert contrast(1.5 / f_hz) > 0.1
+
+
+EDGE_SCENE = """<scene version="3.0.0">
+    <default name="width" value="160"/> <default name="height" value="120"/>
+    <default name="spp" value="4"/> <default name="fx" value="100"/> <default name="fy" value="100"/>
+    <default name="cx" value="79.5"/> <default name="cy" value="59.5"/>
+    <default name="max_depth" value="2"/>
+    <integrator type="path"><integer name="max_depth" value="$max_depth"/></integrator>
+    <sensor type="vlc_rolling_shutter">
+        <float name="fx" value="$fx"/> <float name="fy" value="$fy"/>
+        <float name="cx" value="$cx"/> <float name="cy" value="$cy"/>
+        <transform name="to_world"><lookat origin="0, 0, 0" target="0, 1, 0" up="0, 0, 1"/></transform>
+        <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="$width"/>
+            <integer name="height" value="$height"/><rfilter type="box"/>
+            <string name="pixel_format" value="rgb"/><string name="component_format" value="float32"/>
+        </film>
+    </sensor>
+    <emitter type="constant"><rgb name="radiance" value="1"/></emitter>
+    <shape type="rectangle" id="white">
+        <transform name="to_world"><scale x="2" y="2"/><rotate x="1" angle="90"/>
+            <translate x="-2" y="2" z="0"/></transform>
+        <bsdf type="diffuse"><rgb name="reflectance" value="0.9"/></bsdf>
+    </shape>
+    <shape type="rectangle" id="black">
+        <transform name="to_world"><scale x="2" y="2"/><rotate x="1" angle="90"/>
+            <translate x="2" y="2" z="0"/></transform>
+        <bsdf type="diffuse"><rgb name="reflectance" value="0.05"/></bsdf>
+    </shape>
+</scene>
+"""
+
+
+def edge_columns(image):
+    """Sub-pixel column of the white→black edge in every row (half-level crossing)."""
+    g = image[..., 1].astype(np.float64)
+    half = 0.5 * (np.median(g[:, :20]) + np.median(g[:, -20:]))
+    cols = []
+    for row in g:
+        i = int(np.argmax(row < half))
+        cols.append(i - 1 + (row[i - 1] - half) / (row[i - 1] - row[i]))
+    return np.array(cols)
+
+
+def test_moving_camera_shears_a_vertical_edge(tmp_path):
+    """(e) a camera translating sideways during readout shears a vertical edge by
+    fx·v·Δt/Z pixels between the first and last row (edge 2 m away)."""
+    path = tmp_path / "edge.xml"
+    path.write_text(EDGE_SCENE)
+    cam = get_preset("generic640").scaled(160)
+    scene = load_scene(path, camera=cam, spp=8)
+    base = scene.world_from_camera
+    speed_m_s, distance_m = 4.0, 2.0
+
+    def pose(t_s):
+        p = base.copy()
+        p[0, 3] += speed_m_s * t_s
+        return p
+
+    static = edge_columns(render(scene, spp=8, seed=5).radiance)
+    moving = edge_columns(render(scene, spp=8, seed=5, camera_pose=pose).radiance)
+    rows = np.arange(cam.height)
+    slope_px_per_row = np.polyfit(rows, moving - static, 1)[0]
+    expected = -cam.fx_px * speed_m_s * cam.row_time_s / distance_m  # world moves left in view
+    assert slope_px_per_row == pytest.approx(expected, rel=0.05)
+    assert abs(np.polyfit(rows, static, 1)[0]) < 0.02
+    row_by_row = edge_columns(render(scene, spp=8, seed=6, camera_pose=pose,
+                                     strategy="row-by-row").radiance)
+    assert np.polyfit(rows, row_by_row - static, 1)[0] == pytest.approx(expected, rel=0.05)
+    with pytest.raises(ParameterError, match="static camera"):
+        render(scene, spp=8, camera_pose=pose, strategy="basis")
+
+
+def test_scene_leds_have_geometry_and_distinct_frequencies():
+    office = load_scene("office", camera=CAM, spp=1)
+    freqs = [led.waveform.frequency_hz for led in office.leds]
+    assert len(office.leds) >= 4 and len(set(freqs)) == len(freqs)
+    for led in office.leds:
+        assert led.centre_m[2] == pytest.approx(2.99)
+        np.testing.assert_allclose(led.normal, [0, 0, -1], atol=1e-6)
+        assert led.area_m2 == pytest.approx(0.15**2, rel=1e-5)
+    # The camera looks straight up from 1.2 m at the room centre (OpenCV z axis = up).
+    np.testing.assert_allclose(office.world_from_camera[:3, 3], [2, 2, 1.2], atol=1e-6)
+    np.testing.assert_allclose(office.world_from_camera[:3, 2], [0, 0, 1], atol=1e-6)
+    assert [led.led_id for led in parse_leds("wall")] == ["tag"]
+
+
+def test_led_centres_project_where_the_leds_are_rendered():
+    office = load_scene("office", camera=CAM, spp=4)
+    frame = render(office, spp=4, waveforms={k: Constant() for k in office.textures})
+    image = frame.radiance[..., 1]
+    cam_from_world = np.linalg.inv(office.world_from_camera)
+    for led in office.leds:
+        pc = cam_from_world[:3, :3] @ led.centre_m + cam_from_world[:3, 3]
+        u, v = CAM.fx_px * pc[0] / pc[2] + CAM.cx_px, CAM.fy_px * pc[1] / pc[2] + CAM.cy_px
+        assert image[round(v), round(u)] > 0.5 * image.max()
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "vlcsim.cli", *args], capture_output=True,
+                          text=True)
+
+
+def test_cli_render_writes_exr_with_metadata(tmp_path):
+    out = tmp_path / "wall.exr"
+    r = run_cli("render", "wall_plain", "--out", str(out), "--width", "80", "--spp", "2",
+                "--exposure-s", "0.000125", "--frequency-hz", "600", "--json")
+    assert r.returncode == 0, r.stderr
+    image, meta = read_exr(out)
+    assert image.dtype == np.float32 and image.shape == (60, 80, 3)
+    assert meta["leds"][0]["waveform"]["frequency_hz"] == 600.0
+    assert meta["timing"]["exposure_s"] == 0.000125
+    assert json.loads(r.stdout.strip().splitlines()[-1])["scene"] == "wall_plain"
+    assert (tmp_path / "wall.preview.png").exists()
+    scenes = json.loads(run_cli("scenes", "--json").stdout.strip().splitlines()[-1])
+    office = next(s for s in scenes if s["name"] == "office")
+    assert {d["id"]: d["frequency_hz"] for d in office["leds"]}["A"] == 1250.0
+
+
+@pytest.mark.parametrize("args, name", [
+    (["--exposure-s", "-1"], "exposure_s"),
+    (["--exposure-s", "1"], "exposure_s"),  # longer than the frame
+    (["--frequency-hz", "5000"], "frequency_hz"),  # at/above the row Nyquist (968 Hz at 80 px)
+    (["--spp", "0"], "spp"),
+    (["--width", "0"], "width"),
+    (["--row-time-s", "0"], "row_time_s"),
+    (["--duty", "1.5"], "duty"),
+    (["--strategy", "fast"], "--strategy"),
+    (["--spp", "abc"], "--spp"),
+])
+def test_cli_bad_input_is_one_line_exit_2_and_no_output(tmp_path, args, name):
+    out = tmp_path / "bad.exr"
+    r = run_cli("render", "wall_plain", "--out", str(out), "--width", "80", *args)
+    assert r.returncode == 2
+    assert len(r.stderr.strip().splitlines()) == 1 and name in r.stderr
+    assert not any(tmp_path.iterdir())
+
+
+def test_cli_unknown_scene_and_bad_suffix(tmp_path):
+    r = run_cli("render", "nosuchscene", "--out", str(tmp_path / "a.exr"))
+    assert r.returncode == 2 and "scene" in r.stderr and len(r.stderr.splitlines()) == 1
+    r = run_cli("render", "wall", "--out", str(tmp_path / "a.jpg"))
+    assert r.returncode == 2 and "--out" in r.stderr
