@@ -216,6 +216,18 @@ class CameraPreset:
                        row_noise_e=self.row_noise_e * bx * float(np.sqrt(by)),
                        column_fpn_e=self.column_fpn_e * by * float(np.sqrt(bx)))
 
+    def cropped(self, width: int, height: int) -> CameraPreset:
+        """A centred ``width``×``height`` region of interest of the same sensor.
+
+        Pixels, focal lengths and τ_row are unchanged (the frame period shrinks with the rows);
+        the principal point moves with the crop.
+        """
+        width = check_int("width", width, 1, self.width)
+        height = check_int("height", height, 1, self.height)
+        x0, y0 = (self.width - width) // 2, (self.height - height) // 2
+        return replace(self, width=width, height=height, cx_px=self.cx_px - x0,
+                       cy_px=self.cy_px - y0)
+
     def to_dict(self) -> dict:
         """Plain-dict form (for metadata and ``vlcsim cameras --json``)."""
         d = asdict(self)
