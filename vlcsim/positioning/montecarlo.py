@@ -180,3 +180,97 @@ def evaluate(config: MonteCarloConfig, t_s: np.ndarray, leds_visible: np.ndarray
     }
     return MonteCarloResult(config, t_s, leds_visible, e_p, e_th, sig_p, sig_th, rmse_p,
                             rmse_th, nees_p, nees_th, band, summary)
+
+
+def format_report(result: MonteCarloResult) -> str:
+    """The human-readable configuration, per-step RMSE (every 10 s) and summary."""
+    cfg, s = result.config, result.summary
+    sa, sg = cfg.noise.discrete_sigma(cfg.imu_rate_hz)
+    lines = [
+        "configuration",
+        f"  trials × duration     {cfg.trials} × {cfg.duration_s:g} s, seed {cfg.seed}",
+        f"  IMU                   {cfg.imu_rate_hz:g} Hz; accel {cfg.noise.accel_density_m_s2_rt_hz:.3e}"
+        f" m/s²/√Hz → σ_d {sa:.3e} m/s²; gyro {cfg.noise.gyro_density_rad_s_rt_hz:.3e}"
+        f" rad/s/√Hz → σ_d {sg:.3e} rad/s (σ_d = σ_c·√rate)",
+        f"  biases (σ)            accel {cfg.noise.accel_bias_sigma_m_s2:g} m/s², gyro "
+        f"{cfg.noise.gyro_bias_sigma_rad_s:g} rad/s (not estimated)",
+        f"  camera                {cfg.camera}, {cfg.camera_rate_hz:g} fps, pixel σ "
+        f"{cfg.pixel_sigma_px:g} px, LEDs {len(cfg.led_positions_m)}",
+        f"  blocked intervals     {list(cfg.blocked_s)} s; frames with an LED "
+        f"{100 * s['frames_with_led_fraction']:.1f}%",
+        f"  initial σ             angle {cfg.sigma_angle0_rad:g} rad, position "
+        f"{cfg.sigma_position0_m:g} m, velocity {cfg.sigma_velocity0_m_s:g} m/s (per axis)",
+        "",
+        "   t (s)  LEDs  RMSE pos (m)  RMSE ori (rad)  NEES pos  NEES ori",
+    ]
+    every = max(1, int(round(10 * cfg.camera_rate_hz)))
+    for i in list(range(0, result.t_s.size, every)) + [result.t_s.size - 1]:
+        lines.append(f"  {result.t_s[i]:6.1f}  {result.leds_visible[i]:4d}  "
+                     f"{result.rmse_position_m[i]:12.4f}  {result.rmse_angle_rad[i]:14.2e}  "
+                     f"{result.nees_position[i]:8.2f}  {result.nees_orientation[i]:8.2f}")
+    lo, hi = result.nees_band
+    lines += [
+        "",
+        f"max position error      {s['max_position_error_m']:.4f} m (after 10 s: "
+        f"{s['max_position_error_after_10s_m']:.4f} m; thesis 0.1941 m)",
+        f"RMSE position           {s['rmse_position_m']:.4f} m (final "
+        f"{s['final_position_error_rmse_m']:.4f} m)",
+        f"max orientation error   {s['max_orientation_error_rad']:.4f} rad (thesis 0.0018 rad);"
+        f" final yaw σ {s['final_yaw_sigma_rad']:.2e} rad vs roll/pitch σ "
+        f"{s['final_roll_pitch_sigma_rad']:.2e} rad",
+        f"NEES position           mean {s['nees_position_mean']:.2f}, in 95% band "
+        f"[{lo:.2f}, {hi:.2f}] on {100 * s['nees_position_in_band_fraction']:.1f}% of steps",
+        f"NEES orientation        mean {s['nees_orientation_mean']:.2f}, in band on "
+        f"{100 * s['nees_orientation_in_band_fraction']:.1f}% of steps (yaw alone, 1 dof: "
+        f"{s['nees_yaw_mean_1dof']:.2f})",
+        f"inside ±3σ              position {100 * s['position_within_3sigma_fraction']:.2f}%,"
+        f" orientation {100 * s['orientation_within_3sigma_fraction']:.2f}% of components",
+    ]
+    return "\n".join(lines)
+
+
+def plot_errors(result: MonteCarloResult, out_dir) -> list:
+    """Thesis Fig. 4.16/4.17-style PNGs (error per axis, every trial, ±3σ) and NEES with its
+    band; returns the written paths."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vlcsim.io import atomic_path
+
+    out_dir = Path(out_dir)
+    paths = []
+    t = result.t_s
+    for name, err, sig, unit in (("position", result.position_error_m, result.position_sigma_m,
+                                  "m"),
+                                 ("orientation", result.angle_error_rad, result.angle_sigma_rad,
+                                  "rad")):
+        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        for i, ax in enumerate(axes):
+            ax.plot(t, err[:, :, i].T, lw=0.4, alpha=0.5)
+            bound = 3 * sig[:, :, i].mean(0)
+            ax.plot(t, bound, "r--", t, -bound, "r--", lw=1.2)
+            ax.set_ylabel(f"{'xyz'[i] if name == 'position' else 'δθ_' + 'xyz'[i]} ({unit})")
+        axes[0].set_title(f"{name} error of {err.shape[0]} trials and ±3σ (red)")
+        axes[-1].set_xlabel("t (s)")
+        path = out_dir / f"ekf_{name}_error.png"
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+        plt.close(fig)
+        paths.append(path)
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.plot(t, result.nees_position, lw=0.8, label="position NEES")
+    ax.plot(t, result.nees_orientation, lw=0.8, label="orientation NEES")
+    ax.axhspan(*result.nees_band, color="grey", alpha=0.3, label="95% χ² band")
+    ax.set_yscale("log")
+    ax.set_xlabel("t (s)")
+    ax.legend(loc="upper right")
+    path = out_dir / "ekf_nees.png"
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    paths.append(path)
+    return paths

@@ -1,0 +1,59 @@
+"""``vlcsim position``: Monte Carlo of the LED + IMU EKF (thesis §4.6.3 setting by default)."""
+
+from __future__ import annotations
+
+from vlcsim.errors import ParameterError
+
+
+def _leds(text: str) -> tuple:
+    try:
+        leds = tuple(tuple(float(c) for c in item.split(",")) for item in text.split(";") if item)
+    except ValueError:
+        leds = ()
+    if not leds or any(len(p) != 3 for p in leds):
+        raise ParameterError("--leds", text, "'x,y,z;x,y,z;…' LED positions in m")
+    return leds
+
+
+def register(subparsers) -> None:
+    """Add the ``position`` subcommand."""
+    p = subparsers.add_parser("position", help="EKF positioning Monte Carlo (one LED + IMU)",
+                              description=__doc__)
+    p.add_argument("--trials", type=int, default=50)
+    p.add_argument("--duration-s", type=float, default=120.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--leds", default="0,0,2.8",
+                   help="LED positions 'x,y,z;x,y,z' in m (the walk circles the first)")
+    p.add_argument("--pixel-sigma-px", type=float, default=4.0)
+    p.add_argument("--camera", default="generic640")
+    p.add_argument("--sigma-position0-m", type=float, default=0.1)
+    p.add_argument("--sigma-angle0-rad", type=float, default=1e-3)
+    p.add_argument("--plots", default=None, metavar="DIR",
+                   help="write error/NEES PNGs into DIR (e.g. renders)")
+    p.add_argument("--json", action="store_true", help="print one JSON object last")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Run the Monte Carlo and print the report (and JSON)."""
+    from vlcsim.cli import print_json
+    from vlcsim.positioning.montecarlo import (
+        MonteCarloConfig,
+        format_report,
+        plot_errors,
+        run_monte_carlo,
+    )
+
+    cfg = MonteCarloConfig(trials=args.trials, duration_s=args.duration_s, seed=args.seed,
+                           led_positions_m=_leds(args.leds), pixel_sigma_px=args.pixel_sigma_px,
+                           camera=args.camera, sigma_position0_m=args.sigma_position0_m,
+                           sigma_angle0_rad=args.sigma_angle0_rad)
+    result = run_monte_carlo(cfg)
+    print(format_report(result))
+    summary = dict(result.summary)
+    if args.plots:
+        summary["plots"] = [str(p) for p in plot_errors(result, args.plots)]
+        print("plots: " + ", ".join(summary["plots"]))
+    if args.json:
+        print_json(summary | {"config": cfg.to_dict()})
+    return 0
