@@ -268,11 +268,16 @@ def _decide(prof, *, ids, freqs, cam, window, method, threshold_db, single):
     xw = prepare(prof, window=window)
     half_lobe = WINDOWS[window].main_lobe_bins / (2 * n)
     if freqs is None:
+        # The detrend removed DC, so the search starts half a main lobe above it (limits()
+        # keeps a whole lobe), or at the flicker / frame-rate limit if higher.
         lim = limits(cam, window=window, samples=n)
-        lo, hi = lim.f_min_hz * tau, min(lim.f_max_hz * tau, 0.5 - 1.0 / n)
+        lo = max(half_lobe, 200.0 * tau, tau / cam.frame_period_s)
+        hi = min(lim.f_max_hz * tau, 0.5 - 1.0 / n)
         if not hi > lo:
             return []
         nu = find_peak(xw, band_cycles=(lo, hi), window=window)
+        if nu is None:
+            return []
         snr = 10 * np.log10(np.abs(goertzel(xw, nu)) ** 2
                             / noise_power(xw, window=window, exclude_cycles=[nu]))
         return [(None, nu / tau, nu / tau, float(snr))] if snr >= threshold_db else []

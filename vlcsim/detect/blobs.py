@@ -157,7 +157,7 @@ def readout_extent(gray, blob: Blob, *, readout_axis: int = 0, period_rows: floa
     over the blob's cross-axis span, smoothed over one band period (``period_rows``), is followed
     outwards while it stays above ``base + level_fraction·(peak − base)`` (a hysteresis
     threshold; ``base`` defaults to the image median), by at most the core's extent (or two
-    periods) on each side.
+    periods) on each side, and ends at the outermost rows above that level.
     """
     g = np.asarray(gray, dtype=np.float32)
     axis = check_int("readout_axis", readout_axis, 0, 1)
@@ -173,12 +173,18 @@ def readout_extent(gray, blob: Blob, *, readout_axis: int = 0, period_rows: floa
                                             mode="nearest")
     if base is None:
         base = float(np.median(g[::4, ::4]))
+    raw = strip.mean(axis=1, dtype=np.float64)
     level = base + level_fraction * (smooth[r0 - a0:r1 - a0].max() - base)
+    # Walk outwards from the core while the smoothed profile (which bridges dark bands) stays
+    # above the level, then trim to the outermost rows that are themselves above it, so that a
+    # sharp-edged LED's region does not take in dark rows past its edge.
     above = smooth > level
     i0, i1 = r0 - a0, r1 - a0
-    # Walk outwards from the core to the first row below the level on each side.
     below_before = np.flatnonzero(~above[:i0])
     below_after = np.flatnonzero(~above[i1:])
-    start = a0 + (below_before[-1] + 1 if below_before.size else 0)
-    stop = a0 + (i1 + below_after[0] if below_after.size else above.size)
-    return int(start), int(stop)
+    start = below_before[-1] + 1 if below_before.size else 0
+    stop = i1 + below_after[0] if below_after.size else above.size
+    lit = np.flatnonzero(raw[start:stop] > level)
+    if lit.size:
+        start, stop = start + lit[0], start + lit[-1] + 1
+    return int(a0 + min(start, i0)), int(a0 + max(stop, i1))

@@ -45,7 +45,12 @@ def peak_digital_frequency(profile_values, *, window: str = "hann", band_cycles=
     xw = prepare(prof, window=window)
     if band_cycles is None:
         band_cycles = (WINDOWS[window].main_lobe_bins / xw.size, 0.5)
-    return find_peak(xw, band_cycles=tuple(band_cycles), window=window)
+    nu = find_peak(xw, band_cycles=tuple(band_cycles), window=window)
+    if nu is None:
+        raise ParameterError("profile", "a spectrum with no peak in the band",
+                             f"a tone between {band_cycles[0]:.4g} and {band_cycles[1]:.4g} "
+                             "cycles/row")
+    return nu
 
 
 def fit_row_time(frequencies_hz, peak_cycles_per_row) -> RowTimeFit:

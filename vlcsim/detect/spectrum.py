@@ -178,21 +178,26 @@ def refine_peak(windowed, *, cycles_per_row: float, half_width_cycles: float) ->
     return float(res.x)
 
 
-def find_peak(windowed, *, band_cycles: tuple, window: str, oversample: int = 8) -> float:
+def find_peak(windowed, *, band_cycles: tuple, window: str, oversample: int = 8) -> float | None:
     """The strongest spectral peak (cycles/row) of ``windowed`` within ``band_cycles``.
 
-    A zero-padded FFT (``oversample``× finer than the bins) finds the coarse peak, then
+    A zero-padded FFT (``oversample``× finer than the bins) finds the highest local maximum
+    inside the band (a spectrum that just falls away from DC has none: ``None``), then
     :func:`refine_peak` places it between the grid points.
     """
     n = windowed.size
     lo, hi = band_cycles
     grid = np.fft.rfftfreq(oversample * n)
     power = np.abs(np.fft.rfft(windowed, oversample * n)) ** 2
-    inside = (grid >= lo) & (grid <= hi)
-    if not inside.any():
+    inside = np.flatnonzero((grid >= lo) & (grid <= hi))
+    if inside.size == 0:
         raise ParameterError("band_cycles", band_cycles, f"a band within (0, 0.5) wider than "
                              f"{1 / (oversample * n):.3g} cycles/row")
-    nu0 = grid[inside][np.argmax(power[inside])]
+    inside = inside[(inside > 0) & (inside < power.size - 1)]
+    peaks = inside[(power[inside] > power[inside - 1]) & (power[inside] >= power[inside + 1])]
+    if peaks.size == 0:
+        return None
+    nu0 = grid[peaks[np.argmax(power[peaks])]]
     return refine_peak(windowed, cycles_per_row=nu0, half_width_cycles=1.0 / (oversample * n))
 
 

@@ -1,0 +1,54 @@
+"""``vlcsim detect``: the JSON contract, the table and one-line errors with exit status 2."""
+
+import json
+
+import numpy as np
+import pytest
+
+from vlcsim.camera import get_preset
+from vlcsim.cli import main
+from vlcsim.detect.synthetic import DiscLed, band_frame, to_uint8
+from vlcsim.io import write_png
+from vlcsim.waveforms import Square
+
+
+@pytest.fixture(scope="module")
+def frame_png(tmp_path_factory):
+    cam = get_preset("iphone6").scaled(320, 240)
+    leds = [DiscLed((80, 70), 22, Square(500.0)), DiscLed((230, 160), 26, Square(1000.0, 0.5, 1.0))]
+    img = to_uint8(band_frame(cam, leds=leds, exposure_s=1e-4, ambient=0.03, noise_sigma=0.01),
+                   white=1.0)
+    path = tmp_path_factory.mktemp("detect") / "frame.png"
+    write_png(path, np.stack([img] * 3, axis=-1))
+    return path
+
+
+def test_json_contract(frame_png, capsys):
+    assert main(["detect", str(frame_png), "--camera", "iphone6", "--candidates-hz",
+                 "500,1000,1500", "--json"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    out = json.loads(lines[-1])
+    assert out["width"] == 320 and out["readout_axis"] == 0
+    dets = sorted(out["detections"], key=lambda d: d["frequency_hz"])
+    assert [d["frequency_hz"] for d in dets] == [500.0, 1000.0]
+    assert dets[0]["centroid_px"] == pytest.approx([80, 70], abs=2)
+    assert dets[1]["centroid_px"] == pytest.approx([230, 160], abs=2)
+    assert all(d["snr_db"] >= 14 for d in dets)
+    assert any("SNR dB" in line for line in lines[:-1])  # the table comes first
+
+
+def test_errors_are_one_line_with_status_2(tmp_path, frame_png, capsys):
+    empty = tmp_path / "empty.png"
+    empty.write_bytes(b"")
+    junk = tmp_path / "junk.png"
+    junk.write_bytes(b"not an image")
+    square = tmp_path / "square.png"
+    write_png(square, np.zeros((50, 50), np.uint8))
+    cases = [[str(tmp_path / "missing.png")], [str(empty)], [str(junk)], [str(square)],
+             [str(frame_png), "--candidates-hz", "abc"],
+             [str(frame_png), "--candidates-hz", "1e6"]]
+    for extra in cases:
+        capsys.readouterr()
+        assert main(["detect", *extra, "--camera", "iphone6"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("vlcsim detect: error:") and "\n" not in err
