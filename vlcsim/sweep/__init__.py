@@ -1,0 +1,136 @@
+"""Parameter sweeps: a TOML config → one labelled ``xarray.Dataset`` in Zarr (DESIGN.md §5).
+
+Points that share a scene, camera pose, spp and render seed form a *render group*: its basis
+images are rendered once (on a worker) and every point of the group is composed on the host
+(:mod:`vlcsim.sweep.pipeline`), then passed through the sensor, the detector and the metrics
+(:mod:`vlcsim.sweep.metrics`). Results go to a Zarr store, one point per chunk, as points finish
+(:mod:`vlcsim.sweep.store`); ``resume=True`` computes only the missing points. Executors
+(:mod:`vlcsim.sweep.executors`): local processes (default) or a Dask cluster, same code path.
+
+>>> from vlcsim.sweep import load_config, run_sweep
+>>> ds = run_sweep(load_config("experiments/example_sweep.toml"), "renders/example.zarr")
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from vlcsim.sweep.config import PARAMETERS, SweepConfig, config_from_dict, load_config
+from vlcsim.sweep.executors import make_executor, resolve_shared
+from vlcsim.sweep.metrics import METRICS, Metric
+from vlcsim.sweep.pipeline import (
+    evaluate_point,
+    group_key,
+    noise_seed,
+    prepare_group,
+    render_params,
+)
+from vlcsim.sweep.store import done_mask, open_store, write_points
+
+__all__ = ["METRICS", "PARAMETERS", "Metric", "SweepConfig", "compute_point", "config_from_dict",
+           "load_config", "plan", "run_sweep"]
+
+MAX_POINTS_PER_TASK = 32
+
+
+def plan(config: SweepConfig, indices) -> dict:
+    """``{group key: (render params, [point index, …])}`` for the given point indices."""
+    groups: dict = {}
+    for index in indices:
+        params = render_params(config, config.point(index))
+        key = group_key(params)
+        groups.setdefault(key, (params, []))[1].append(tuple(int(i) for i in index))
+    return groups
+
+
+def run_points(config: SweepConfig, shared_setup, indices: list) -> list:
+    """Worker task: ``[(index, metrics, noise_seed), …]`` for points of one render group."""
+    setup = resolve_shared(shared_setup)
+    out = []
+    for index in indices:
+        point = config.point(index)
+        out.append((tuple(index), evaluate_point(config, setup, point), noise_seed(config, point)))
+    return out
+
+
+def compute_point(config: SweepConfig, index: tuple) -> dict:
+    """One point computed on its own, in this process (basis rendered for it): its metrics."""
+    point = config.point(tuple(index))
+    setup = prepare_group(config, render_params(config, point))
+    return evaluate_point(config, setup, point)
+
+
+def _task_size(n: int, workers: int) -> int:
+    return max(1, min(MAX_POINTS_PER_TASK, math.ceil(n / (4 * workers))))
+
+
+def run_sweep(config: SweepConfig | str | Path, out, *, scheduler=None, workers: int | None = None,
+              resume: bool = False, overwrite: bool = False, progress: bool = True,
+              on_point: Callable | None = None):
+    """Run (or resume) a sweep into the Zarr store ``out``; returns the opened Dataset.
+
+    Parameters
+    ----------
+    config : SweepConfig or path to a TOML file
+    out : path
+        Zarr store to create (or to complete with ``resume=True``).
+    scheduler : str or distributed.Client, optional
+        Dask scheduler address (``tcp://host:8786``) or client; default: local processes.
+    workers : int, optional
+        Local worker processes (default: one per core; 0 runs in this process).
+    resume, overwrite : bool
+        Complete an existing store made by the same config / replace an existing store.
+    progress : bool
+        Show a progress bar (points done/total and rate).
+    on_point : callable, optional
+        ``on_point(index, metrics)`` after each point is stored (raising stops the sweep; the
+        store keeps every point stored so far).
+    """
+    import xarray as xr
+    from tqdm import tqdm
+
+    if not isinstance(config, SweepConfig):
+        config = load_config(config)
+    group = open_store(out, config, resume=resume, overwrite=overwrite)
+    done = done_mask(group, config.shape)
+    missing = [idx for idx in np.ndindex(*config.shape) if not done[idx]]
+    bar = tqdm(total=config.size, initial=config.size - len(missing), unit="point",
+               desc=config.name, disable=not progress, smoothing=0.1)
+    if missing:
+        executor = make_executor(scheduler=scheduler, workers=workers)
+        try:
+            _execute(executor, config, plan(config, missing), group, bar, on_point)
+        finally:
+            executor.close()
+            bar.close()
+    else:
+        bar.close()
+    return xr.open_zarr(str(out))
+
+
+def _execute(executor, config, groups, group, bar, on_point) -> None:
+    renders = {executor.submit(prepare_group, config, params): key
+               for key, (params, _) in groups.items()}
+    pending = set(renders)
+    while pending:
+        for future in executor.wait_first(pending):
+            pending.discard(future)
+            if future in renders:
+                key = renders.pop(future)
+                handle = executor.share(future)
+                indices = groups[key][1]
+                size = _task_size(len(indices), executor.workers)
+                for start in range(0, len(indices), size):
+                    pending.add(executor.submit(run_points, config, handle,
+                                                indices[start:start + size]))
+                continue
+            results = future.result()
+            write_points(group, results, config.metrics)
+            bar.update(len(results))
+            if on_point is not None:
+                for index, metrics, _ in results:
+                    on_point(index, metrics)

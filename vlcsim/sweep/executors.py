@@ -1,0 +1,147 @@
+"""Executors with one interface: local processes (default), Dask distributed, or in-process.
+
+The engine calls the same methods whatever runs the work (``submit``, ``wait_first``,
+``share`` — turn a finished task's result into an argument for later tasks — and ``close``):
+
+* :class:`LocalExecutor` (default): a ``spawn`` process pool sized to the cores (``spawn``, not
+  ``fork``, so no worker inherits a half-initialised Dr.Jit). Shared objects (basis images) go
+  to a temporary pickle file that each worker reads once and caches.
+* :class:`DaskExecutor`: a ``distributed.Client`` on a scheduler address (or a Client); a shared
+  result stays on the cluster as a future that Dask moves to the workers that need it.
+* :class:`SerialExecutor`: in this process (``workers=0``), for debugging and small runs.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import multiprocessing
+import os
+import pickle
+import tempfile
+from collections import OrderedDict
+from pathlib import Path
+
+from vlcsim.errors import ParameterError, check_int
+
+_SHARED_CACHE: OrderedDict = OrderedDict()
+_SHARED_CACHE_SIZE = 4
+
+
+def resolve_shared(handle):
+    """The object behind a shared handle (a pickle path for local workers, else the object)."""
+    if not isinstance(handle, SharedFile):
+        return handle
+    obj = _SHARED_CACHE.get(handle.path)
+    if obj is None:
+        with open(handle.path, "rb") as f:
+            obj = pickle.load(f)
+        _SHARED_CACHE[handle.path] = obj
+        while len(_SHARED_CACHE) > _SHARED_CACHE_SIZE:
+            _SHARED_CACHE.popitem(last=False)
+    return obj
+
+
+class SharedFile:
+    """Handle of an object pickled to a file that worker processes load once."""
+
+    def __init__(self, path: str):
+        self.path = path
+
+
+class SerialExecutor:
+    """Runs each task at submission, in this process."""
+
+    workers = 1
+    name = "serial"
+
+    def submit(self, fn, *args):
+        future = concurrent.futures.Future()
+        try:
+            future.set_result(fn(*args))
+        except BaseException as err:  # re-raised by future.result()
+            future.set_exception(err)
+        return future
+
+    def share(self, future):
+        return future.result()
+
+    def wait_first(self, pending):
+        return set(pending)
+
+    def close(self):
+        pass
+
+
+class LocalExecutor:
+    """A pool of ``workers`` spawned processes (default: one per core)."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None):
+        self.workers = check_int("workers", workers or os.cpu_count() or 1, 1, 1024)
+        self._pool = concurrent.futures.ProcessPoolExecutor(
+            max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
+        self._tmp = tempfile.TemporaryDirectory(prefix="vlcsim-sweep-")
+        self._count = 0
+
+    def submit(self, fn, *args):
+        return self._pool.submit(fn, *args)
+
+    def share(self, future):
+        obj = future.result()
+        self._count += 1
+        path = Path(self._tmp.name) / f"shared{self._count}.pickle"
+        with open(path, "wb") as f:
+            pickle.dump(obj, f, protocol=pickle.HIGHEST_PROTOCOL)
+        return SharedFile(str(path))
+
+    def wait_first(self, pending):
+        done, _ = concurrent.futures.wait(pending, return_when=concurrent.futures.FIRST_COMPLETED)
+        return done
+
+    def close(self):
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        self._tmp.cleanup()
+
+
+class DaskExecutor:
+    """Tasks on a Dask distributed cluster (``address`` string, Client, or cluster object)."""
+
+    name = "dask"
+
+    def __init__(self, scheduler):
+        import distributed
+
+        self._own = not isinstance(scheduler, distributed.Client)
+        try:
+            self.client = scheduler if not self._own else distributed.Client(scheduler)
+        except (OSError, TimeoutError, ValueError) as err:
+            raise ParameterError("scheduler", str(scheduler),
+                                 f"the address of a running Dask scheduler ({err})") from None
+        self.workers = max(1, sum(self.client.nthreads().values()))
+
+    def submit(self, fn, *args):
+        return self.client.submit(fn, *args, pure=False)
+
+    def share(self, future):
+        future.result()  # raise a failed render here
+        return future  # stays on the cluster; Dask moves it to the workers that need it
+
+    def wait_first(self, pending):
+        import distributed
+
+        done, _ = distributed.wait(list(pending), return_when="FIRST_COMPLETED")
+        return set(done)
+
+    def close(self):
+        if self._own:
+            self.client.close()
+
+
+def make_executor(*, scheduler=None, workers: int | None = None):
+    """The Dask executor when ``scheduler`` is given, else local processes (serial if 0)."""
+    if scheduler is not None:
+        return DaskExecutor(scheduler)
+    if workers == 0:
+        return SerialExecutor()
+    return LocalExecutor(workers)

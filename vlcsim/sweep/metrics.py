@@ -1,0 +1,187 @@
+"""Metrics recorded per sweep point: a registry ``name → Metric`` (function, unit, description).
+
+Each metric is a function of a :class:`vlcsim.sweep.pipeline.PointContext` returning a float
+(NaN when undefined, e.g. the SNR of an LED the detector did not report). Detection metrics go
+through the sensor and the detector; ``*_radiance`` metrics use the noise-free composed frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from vlcsim.sweep.config import POSE_PARAMETERS
+
+
+@dataclass(frozen=True)
+class Metric:
+    """A recorded quantity: ``fn(ctx) -> float``, its unit and a one-line description."""
+
+    fn: Callable
+    unit: str
+    description: str
+
+    def __call__(self, ctx) -> float:
+        return self.fn(ctx)
+
+
+def _best(ctx, led_id):
+    """The swept LED's strongest detection (any SNR), or None."""
+    hits = [d for d in ctx.detections if d.led_id == led_id]
+    return max(hits, key=lambda d: d.snr_db) if hits else None
+
+
+def detected(ctx) -> float:
+    """1 if the detector reports the swept LED at ≥ the SNR threshold, else 0."""
+    d = _best(ctx, ctx.led)
+    return float(d is not None and d.snr_db >= ctx.threshold_db)
+
+
+def detection_rate(ctx) -> float:
+    """Fraction of the modulated LEDs reported at ≥ the SNR threshold."""
+    ids = list(ctx.candidates_hz)
+    found = {d.led_id for d in ctx.detections if d.snr_db >= ctx.threshold_db}
+    return len(found & set(ids)) / len(ids)
+
+
+def snr_db(ctx) -> float:
+    """SNR (Eq. 3.6, dB) of the swept LED's frequency in its strongest region."""
+    d = _best(ctx, ctx.led)
+    return d.snr_db if d is not None else float("nan")
+
+
+def _region(ctx):
+    """Rows × columns slice the contrast is measured over: the frame for ``roi='frame'``, else
+    the box of the swept LED's strongest detection (None if it was not found)."""
+    if ctx.config.detect.get("roi", "blobs") == "frame":
+        return slice(None), slice(None)
+    d = _best(ctx, ctx.led)
+    if d is None:
+        return None
+    x0, y0, x1, y1 = d.bbox_px
+    return slice(y0, y1), slice(x0, x1)
+
+
+def tone_depth(image, *, frequency_hz: float, row_time_s: float, degree: int = 3) -> float:
+    """Relative amplitude of the tone at ``frequency_hz`` in the row profile of a linear image.
+
+    Row profile ``p(r)`` (mean over columns and channels), divided by its degree-``degree``
+    polynomial trend (which removes the smooth illumination and lens fall-off); the amplitude
+    ``2|X(ν)|/Σw`` of ``p/trend − 1`` at ``ν = f·τ_row`` with a Hann window (Goertzel DTFT).
+    """
+    from vlcsim.detect.spectrum import get_window, goertzel
+
+    img = np.asarray(image, dtype=np.float64)
+    p = img.reshape(img.shape[0], -1).mean(axis=1)
+    if p.size < degree + 2 or not np.all(np.isfinite(p)) or p.mean() <= 0:
+        return float("nan")
+    r = np.arange(p.size, dtype=np.float64)
+    trend = np.polynomial.Polynomial.fit(r, p, degree)(r)
+    if np.any(trend <= 0):
+        return float("nan")
+    w = get_window("hann", p.size)
+    x = (p / trend - 1.0) * w
+    return float(2 * np.abs(goertzel(x, frequency_hz * row_time_s)) / w.sum())
+
+
+def _contrast_of(ctx, image) -> float:
+    region = _region(ctx)
+    if region is None:
+        return float("nan")
+    return tone_depth(image[region], frequency_hz=ctx.candidates_hz[ctx.led],
+                      row_time_s=ctx.timing.row_time_s)
+
+
+def contrast(ctx) -> float:
+    """Band contrast in the camera's raw data: tone depth of the swept LED in ``raw − black``."""
+    s = ctx.sensor
+    return _contrast_of(ctx, np.asarray(s.raw_dn, dtype=np.float64) - s.black_level_dn)
+
+
+def contrast_radiance(ctx) -> float:
+    """Band contrast of the noise-free composed radiance (tone depth, no sensor)."""
+    return _contrast_of(ctx, ctx.radiance)
+
+
+def contrast_model(ctx) -> float:
+    """Closed form of the tone depth: ``(2 sin(πD)/π)·|sinc(f·τ_exp)| · b̄/(b̄·D + ā)``.
+
+    A square wave of duty D has a fundamental of amplitude ``(2/π) sin(πD)``; averaging it over
+    the exposure window multiplies it by ``sinc(f·τ_exp)`` (thesis §3.2); ``b̄`` is the swept
+    LED's basis image and ``ā`` everything else (other LEDs at their mean level, ambient) over
+    the measured region.
+    """
+    region = _region(ctx)
+    if region is None:
+        return float("nan")
+    basis = ctx.setup.basis
+    b = float(np.mean(basis.leds[ctx.led][region]))
+    other = float(np.mean(basis.ambient[region])) * float(ctx.point.get("ambient_scale") or 1.0)
+    for k, img in basis.leds.items():
+        if k != ctx.led:
+            other += ctx.waveforms[k].average * float(np.mean(img[region]))
+    w = ctx.waveforms[ctx.led]
+    duty = getattr(w, "duty", 0.5)
+    denominator = b * duty + other
+    if denominator <= 0:
+        return float("nan")
+    fundamental = 2 * np.sin(np.pi * duty) / np.pi
+    return float(fundamental * abs(np.sinc(w.frequency_hz * ctx.timing.exposure_s))
+                 * b / denominator)
+
+
+def saturated_fraction(ctx) -> float:
+    """Fraction of raw values at the ADC white level."""
+    raw = np.asarray(ctx.sensor.raw_dn)
+    return float(np.mean(raw >= ctx.sensor.white_level_dn))
+
+
+def position_error_m(ctx) -> float:
+    """Camera position error (m) of a PnP fix from the detected LED centroids.
+
+    The strongest detection of each LED id at ≥ the threshold is matched to that LED's world
+    centre; OpenCV's SQPnP (≥ 4 LEDs) gives the pose. NaN with fewer than 4 LEDs.
+    """
+    import cv2
+
+    best = {}
+    for d in ctx.detections:
+        if d.snr_db >= ctx.threshold_db and (d.led_id not in best or d.snr_db > best[d.led_id].snr_db):
+            best[d.led_id] = d
+    centres = {led.led_id: led.centre_m for led in ctx.setup.leds}
+    ids = [k for k in best if k in centres]
+    if len(ids) < 4:
+        return float("nan")
+    obj = np.array([centres[k] for k in ids], dtype=np.float64)
+    img = np.array([best[k].centroid_px for k in ids], dtype=np.float64)
+    ok, rvec, tvec = cv2.solvePnP(obj, img, ctx.camera.camera_matrix, np.zeros(5),
+                                  flags=cv2.SOLVEPNP_SQPNP)
+    if not ok:
+        return float("nan")
+    rot, _ = cv2.Rodrigues(rvec)
+    position = -rot.T @ tvec.ravel()
+    return float(np.linalg.norm(position - ctx.setup.world_from_camera[:3, 3]))
+
+
+METRICS: dict[str, Metric] = {
+    "detected": Metric(detected, "1", "swept LED detected at >= the SNR threshold (0/1)"),
+    "detection_rate": Metric(detection_rate, "1", "fraction of modulated LEDs detected"),
+    "snr_db": Metric(snr_db, "dB", "SNR of the swept LED's frequency (Eq. 3.6)"),
+    "contrast": Metric(contrast, "1", "tone depth of the swept LED in the raw data"),
+    "contrast_radiance": Metric(contrast_radiance, "1",
+                                "tone depth of the swept LED in the noise-free radiance"),
+    "contrast_model": Metric(contrast_model, "1",
+                             "closed-form tone depth (2/π)sin(πD)|sinc(f·τ_exp)|·share"),
+    "saturated_fraction": Metric(saturated_fraction, "1", "fraction of raw values at white level"),
+    "position_error_m": Metric(position_error_m, "m", "PnP camera position error"),
+}
+
+
+def default_metrics(axes: dict) -> list:
+    """Detection, SNR and contrast; plus the position error when the camera pose is swept."""
+    out = ["detected", "detection_rate", "snr_db", "contrast"]
+    if any(p in axes for p in POSE_PARAMETERS):
+        out.append("position_error_m")
+    return out

@@ -1,0 +1,219 @@
+"""The per-point pipeline: basis images per render group, then compose → sensor → detect → metrics.
+
+A *render group* is the set of points that share every ``render``-level parameter (scene, pose,
+spp, render seed): its basis images (each LED alone plus the ambient light, DESIGN.md §2) are
+rendered once by :func:`prepare_group`, and every point of the group is a host-side composition
+(:func:`evaluate_point`), so only the groups ever touch Mitsuba.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from vlcsim.camera import CameraPreset
+from vlcsim.errors import ParameterError
+from vlcsim.sweep.config import DEFAULTS, PARAMETERS, POSE_PARAMETERS, WAVEFORM_PARAMETERS
+
+#: Detection threshold used when asking the detector for every candidate's SNR; the decision at
+#: the configured threshold (14 dB by default) is taken afterwards.
+REPORT_ALL_DB = -300.0
+
+
+@dataclass(frozen=True)
+class GroupSetup:
+    """Everything the points of one render group need: basis images, LEDs, camera and pose."""
+
+    key: tuple
+    basis: object
+    leds: tuple
+    camera: CameraPreset
+    world_from_camera: np.ndarray
+    variant: str
+
+
+def render_params(config, point: dict) -> dict:
+    """The render-level values of a point (the key of its group), defaults filled."""
+    out = {}
+    for name, p in PARAMETERS.items():
+        if p.level == "render":
+            out[name] = point.get(name, config.scene if name == "scene" else DEFAULTS[name])
+    if out["render_seed"] is None:
+        out["render_seed"] = config.seed
+    return out
+
+
+def group_key(params: dict) -> tuple:
+    """Hashable key of a render group."""
+    return tuple(sorted(params.items()))
+
+
+def sweep_camera(config) -> CameraPreset:
+    """The config's camera preset at the config's size."""
+    from vlcsim.render import resolve_camera
+
+    return resolve_camera(config.camera, config.width, config.height)
+
+
+def shifted_pose(world_from_camera: np.ndarray, params: dict) -> np.ndarray:
+    """The scene pose translated by ``camera_d{x,y,z}_m`` (world frame, m)."""
+    pose = np.array(world_from_camera, dtype=np.float64)
+    pose[:3, 3] += [float(params.get(p, 0.0)) for p in POSE_PARAMETERS]
+    return pose
+
+
+_SCENES: dict = {}
+
+
+def load_cached_scene(scene: str, camera: CameraPreset, spp: int, max_depth: int):
+    """Load a scene once per process for a camera/spp (kernel compilation is cached too)."""
+    from vlcsim.scene import load_scene
+
+    key = (scene, camera, spp, max_depth)
+    if key not in _SCENES:
+        _SCENES[key] = load_scene(scene, camera=camera, spp=spp, max_depth=max_depth)
+    return _SCENES[key]
+
+
+def prepare_group(config, params: dict) -> GroupSetup:
+    """Render the basis images of one render group (runs on a worker; imports Mitsuba)."""
+    from vlcsim.render import render_basis
+    from vlcsim.variant import mitsuba
+
+    camera = sweep_camera(config)
+    scene = load_cached_scene(params["scene"], camera, params["spp"], config.max_depth)
+    original = scene.sensor.world_from_camera
+    pose = shifted_pose(original, params)
+    # render_basis renders from the sensor's own pose: move it for this group, then restore.
+    scene.sensor.world_from_camera = pose
+    try:
+        basis = render_basis(scene, spp=params["spp"], seed=params["render_seed"])
+    finally:
+        scene.sensor.world_from_camera = original
+    return GroupSetup(key=group_key(params), basis=basis, leds=tuple(scene.leds), camera=camera,
+                      world_from_camera=pose, variant=mitsuba().variant())
+
+
+def noise_seed(config, point: dict) -> int:
+    """Sensor-noise seed of a point: the ``seed`` parameter if given, else derived from the base
+    seed and the point's parameter values (independent of the order points run in)."""
+    if point.get("seed") is not None:
+        return int(point["seed"])
+    text = repr(sorted((k, v) for k, v in point.items() if k != "seed"))
+    state = np.random.SeedSequence([config.seed, zlib.crc32(text.encode())]).generate_state(1)
+    return int(state[0] & 0x7FFFFFFF)
+
+
+@dataclass(frozen=True)
+class PointContext:
+    """What a metric sees: the point's parameters and every stage's output."""
+
+    config: object
+    point: dict
+    setup: GroupSetup
+    camera: CameraPreset
+    timing: object
+    waveforms: dict
+    radiance: np.ndarray
+    sensor: object
+    detections: list
+    threshold_db: float
+    seed: int
+
+    @property
+    def led(self) -> str:
+        return self.config.led
+
+    @property
+    def candidates_hz(self) -> dict:
+        return candidates(self.waveforms)
+
+
+def candidates(waveforms: dict) -> dict:
+    """``{led_id: frequency_hz}`` of the modulated (square/sine) LEDs."""
+    return {k: float(w.frequency_hz) for k, w in waveforms.items() if hasattr(w, "frequency_hz")}
+
+
+def point_waveforms(config, setup: GroupSetup, point: dict) -> dict:
+    """The LEDs' waveforms at a point: the scene's, with the swept LED's square-wave fields set."""
+    waveforms = {led.led_id: led.waveform for led in setup.leds}
+    changes = {p: float(point[p]) for p in WAVEFORM_PARAMETERS if point.get(p) is not None}
+    if changes:
+        waveforms[config.led] = dataclasses.replace(waveforms[config.led], **changes)
+    return waveforms
+
+
+def point_camera(setup: GroupSetup, point: dict) -> CameraPreset:
+    """The group's camera with the point's exposure and row time."""
+    changes = {k: float(point[k]) for k in ("exposure_s", "row_time_s") if point.get(k) is not None}
+    return dataclasses.replace(setup.camera, **changes) if changes else setup.camera
+
+
+def compose_point(config, setup: GroupSetup, point: dict):
+    """(camera, timing, waveforms, radiance) of a point: the composed frame, float32 (H, W, 3)."""
+    from vlcsim.render import compose, timing_for
+
+    camera = point_camera(setup, point)
+    timing = timing_for(camera, t0_s=float(point.get("t0_s") or 0.0))
+    waveforms = point_waveforms(config, setup, point)
+    windows = timing.row_windows()
+    for led_id, f in candidates(waveforms).items():
+        timing.check_frequency(f, name=f"{led_id}.frequency_hz")
+    means = {k: w.mean(windows[:, 0], windows[:, 1]) for k, w in waveforms.items()}
+    radiance = compose(setup.basis, means)
+    scale = point.get("ambient_scale")
+    if scale is not None and scale != 1.0:
+        radiance += np.float32(scale - 1.0) * setup.basis.ambient
+    return camera, timing, waveforms, radiance
+
+
+def evaluate_point(config, setup: GroupSetup, point: dict) -> dict:
+    """Metrics of one point: compose → sensor → detect → every configured metric (floats)."""
+    from vlcsim.detect import detect
+    from vlcsim.sensor import apply_sensor
+    from vlcsim.sweep.metrics import METRICS
+
+    camera, timing, waveforms, radiance = compose_point(config, setup, point)
+    seed = noise_seed(config, point)
+    sensor = apply_sensor(radiance, camera=camera, exposure_s=timing.exposure_s,
+                          iso=point.get("iso"), seed=seed)
+    options = {k: v for k, v in config.detect.items() if k != "snr_threshold_db"}
+    cands = candidates(waveforms)
+    if not cands:
+        raise ParameterError("scene", config.scene, "a scene with at least one modulated LED")
+    detections = detect(sensor.image, camera=camera, candidates_hz=cands,
+                        snr_threshold_db=REPORT_ALL_DB, readout_axis=0, **options)
+    ctx = PointContext(config=config, point=point, setup=setup, camera=camera, timing=timing,
+                       waveforms=waveforms, radiance=radiance, sensor=sensor,
+                       detections=detections, seed=seed,
+                       threshold_db=float(config.detect.get("snr_threshold_db", 14.0)))
+    return {name: float(METRICS[name](ctx)) for name in config.metrics}
+
+
+def project_leds(leds, world_from_camera: np.ndarray, camera: CameraPreset) -> dict:
+    """``{led_id: (centre_px (2,), bbox_px (4,) or None, in_front)}`` by pinhole projection.
+
+    The renderer is an undistorted pinhole, so no lens distortion is applied. The box bounds the
+    projected corners of the LED's world bounding box (x0, y0, x1, y1), clipped to the image.
+    """
+    camera_from_world = np.linalg.inv(world_from_camera)
+    out = {}
+    for led in leds:
+        half = np.asarray(led.size_m) / 2
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        pts = np.vstack([led.centre_m, led.centre_m + corners * half])
+        cam = pts @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
+        front = bool(np.all(cam[:, 2] > 1e-9))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = camera.fx_px * cam[:, 0] / cam[:, 2] + camera.cx_px
+            v = camera.fy_px * cam[:, 1] / cam[:, 2] + camera.cy_px
+        box = None
+        if front:
+            x0, x1 = np.clip([u[1:].min(), u[1:].max() + 1], 0, camera.width)
+            y0, y1 = np.clip([v[1:].min(), v[1:].max() + 1], 0, camera.height)
+            box = (float(x0), float(y0), float(x1), float(y1)) if x1 > x0 and y1 > y0 else None
+        out[led.led_id] = (np.array([u[0], v[0]]), box, front)
+    return out
