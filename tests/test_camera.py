@@ -1,0 +1,84 @@
+"""Camera presets: intrinsics, timing and sensor parameters; scaling and cropping."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from vlcsim.camera import PRESETS, CameraPreset, get_preset
+from vlcsim.errors import ParameterError
+
+
+def test_presets_of_the_issue():
+    iphone = get_preset("iphone6")
+    assert (iphone.width, iphone.height, iphone.row_time_s) == (3264, 2448, 12.65e-6)
+    pixel = get_preset("pixel4")
+    assert {pixel.width, pixel.height} == {3024, 4032}
+    assert pixel.pixel_pitch_m == 1.4e-6 and pixel.base_iso == 55 and pixel.bit_depth == 10
+    assert pixel.black_level_dn == 64 and pixel.full_well_e == 6000 and pixel.read_noise_e == 5
+    assert pixel.prnu == 0.007
+    # ISETCam: K = white level / well capacity at analog gain 1 (ISO 55)
+    assert pixel.gain_dn_per_e(55) == pytest.approx(1023 / 6000)
+    assert pixel.unity_gain_iso == pytest.approx(55 * 6000 / 1023)
+    lumia = get_preset("lumia1020")
+    assert (lumia.width, lumia.height, lumia.fx_px) == (7712, 4352, 5620.0)
+    assert 1 / lumia.row_time_s == pytest.approx(47.54e3)
+    generic = get_preset("generic640")
+    assert (generic.width, generic.height) == (640, 480)
+    for p in PRESETS.values():
+        assert p.source
+        assert p.exposure_s < p.frame_period_s
+
+
+def test_gain_scales_with_iso_and_saturation_is_the_first_clip():
+    cam = get_preset("iphone6")
+    assert cam.gain_dn_per_e(2 * cam.base_iso) == pytest.approx(2 * cam.gain_dn_per_e(cam.base_iso))
+    high = cam.saturation_capacity_e(1600)
+    assert high == pytest.approx((cam.white_level_dn - cam.black_level_dn)
+                                 / cam.gain_dn_per_e(1600))
+    low = dataclasses.replace(cam, base_gain_dn_per_e=0.05).saturation_capacity_e(cam.base_iso)
+    assert low == cam.full_well_e
+    with pytest.raises(ParameterError, match="iso"):
+        cam.gain_dn_per_e(-100)
+
+
+def test_scaled_keeps_fov_and_frame_period_and_bins_the_sensor():
+    cam = get_preset("iphone6")
+    s = cam.scaled(816)
+    assert (s.width, s.height) == (816, 612)
+    assert s.frame_period_s == pytest.approx(cam.frame_period_s)
+    assert s.fov_x_deg == pytest.approx(cam.fov_x_deg, rel=1e-3)
+    assert s.fov_y_deg == pytest.approx(cam.fov_y_deg, rel=1e-3)
+    n = 16
+    assert s.full_well_e == pytest.approx(n * cam.full_well_e)
+    assert s.gain_at_base_iso_dn_per_e == pytest.approx(cam.gain_at_base_iso_dn_per_e / n)
+    assert s.read_noise_e == pytest.approx(4 * cam.read_noise_e)
+    assert s.pixel_area_m2 == pytest.approx(n * cam.pixel_area_m2)
+    assert s.rolling_shutter().frame_period_s == pytest.approx(cam.frame_period_s)
+    with pytest.raises(ParameterError):
+        cam.scaled(816, 100)
+
+
+def test_cropped_keeps_pixels_and_moves_principal_point():
+    cam = get_preset("pixel4")
+    c = cam.cropped(64, 48)
+    assert (c.width, c.height) == (64, 48)
+    assert c.row_time_s == cam.row_time_s and c.fx_px == cam.fx_px
+    assert c.full_well_e == cam.full_well_e
+    assert c.cx_px == pytest.approx((64 - 1) / 2) and c.cy_px == pytest.approx((48 - 1) / 2)
+    with pytest.raises(ParameterError):
+        cam.cropped(10_000, 48)
+
+
+def test_to_dict_round_trips_and_camera_matrix():
+    for p in PRESETS.values():
+        d = p.to_dict()
+        assert CameraPreset(**d) == dataclasses.replace(
+            p, base_gain_dn_per_e=d["base_gain_dn_per_e"])
+        k = p.camera_matrix
+        np.testing.assert_allclose(k, [[p.fx_px, 0, p.cx_px], [0, p.fy_px, p.cy_px], [0, 0, 1]])
+
+
+def test_get_preset_lists_names():
+    with pytest.raises(ParameterError, match="iphone6"):
+        get_preset("nokia3310")
