@@ -1,0 +1,158 @@
+"""Rendering benchmark: plain Mitsuba vs the three rolling-shutter strategies vs brute force.
+
+All timings in one run, same scene (``office``), same spp, warm kernel cache (each timed call is
+preceded by an untimed warm-up call):
+
+- plain: the same scene with Mitsuba's stock ``perspective`` sensor and unmodulated LEDs;
+- single-pass, row-by-row: :func:`vlcsim.render.render`;
+- basis: the K+1 renders once, then frames per second of :func:`vlcsim.render.compose`;
+- brute force (the peer method of ISETCam's rolling-shutter script and Blender-based pipelines):
+  ``rows + τ_exp/τ_row`` global-shutter sub-exposure renders per frame, each row summing the
+  slices inside its window. It runs at a smaller size (``--brute-width``) where it finishes, and
+  single-pass is timed again at that size for the ratio.
+
+Usage: ``python experiments/bench_render.py [--width 640] [--spp 16] [--json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from vlcsim.cli import print_json
+from vlcsim.render import compose, render, render_basis, resolve_camera, row_means, timing_for
+from vlcsim.scene import load_scene, scene_path
+from vlcsim.variant import mitsuba
+
+
+def plain_scene_xml(path: Path, camera) -> str:
+    """The scene with a stock perspective sensor (same FoV) and LEDs as constant area lights."""
+    root = ET.parse(path).getroot()
+    for sensor in root.iter("sensor"):
+        sensor.set("type", "perspective")
+        for el in list(sensor):
+            if el.tag == "float" and el.get("name") in ("fx", "fy", "cx", "cy"):
+                sensor.remove(el)
+        ET.SubElement(sensor, "float", name="fov", value=f"{camera.fov_x_deg}")
+        ET.SubElement(sensor, "string", name="fov_axis", value="x")
+    for emitter in root.iter("emitter"):
+        for tex in list(emitter):
+            if tex.tag == "texture" and tex.get("type") == "vlc_led":
+                value = next(el.get("value") for el in tex if el.get("name") == "radiance")
+                emitter.remove(tex)
+                ET.SubElement(emitter, "rgb", name="radiance", value=value)
+    return ET.tostring(root, encoding="unicode")
+
+
+def timed(fn, repeats: int = 2) -> float:
+    """Best wall time (s) of ``repeats`` calls after one warm-up call."""
+    fn()
+    best = math.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def brute_force(scene, timing, spp: int, seed: int) -> np.ndarray:
+    """Sum global-shutter sub-exposures of length τ_row: ``rows + τ_exp/τ_row`` renders."""
+    mi = mitsuba()
+    waves = {led.led_id: led.waveform for led in scene.leds}
+    n_slices = timing.rows + math.ceil(timing.exposure_s / timing.row_time_s)
+    tau = timing.row_time_s
+    out = np.zeros((timing.rows, timing.columns, 3), np.float64)
+    starts = timing.row_start_s()
+    for j in range(n_slices):
+        t_a = timing.t0_s + j * tau
+        for led_id, tex in scene.textures.items():
+            tex.set_rows(table=np.ones(1), scale=float(waves[led_id].mean(t_a, t_a + tau)),
+                         row_time_s=tau)
+        sub = np.array(mi.render(scene.mi_scene, seed=seed + j, spp=spp), dtype=np.float64)
+        # Fraction of slice j inside each row's window [start, start + τ_exp].
+        overlap = np.clip(np.minimum(t_a + tau, starts + timing.exposure_s)
+                          - np.maximum(t_a, starts), 0.0, None) / timing.exposure_s
+        out += overlap[:, None, None] * sub
+    return out.astype(np.float32)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", default="office")
+    ap.add_argument("--camera", default="iphone6")
+    ap.add_argument("--width", type=int, default=640)
+    ap.add_argument("--brute-width", type=int, default=320)
+    ap.add_argument("--spp", type=int, default=16)
+    ap.add_argument("--exposure-s", type=float, default=1 / 8000)
+    ap.add_argument("--compose-frames", type=int, default=200)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    mi = mitsuba()
+    cam = resolve_camera(args.camera, args.width)
+    scene = load_scene(args.scene, camera=cam, spp=args.spp)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        plain_path = Path(tmp) / "plain.xml"
+        plain_path.write_text(plain_scene_xml(scene_path(args.scene), cam))
+        plain = mi.load_file(str(plain_path), width=cam.width, height=cam.height, spp=args.spp,
+                             max_depth=4)
+        plain_s = timed(lambda: np.array(mi.render(plain, seed=1, spp=args.spp)))
+
+    kw = {"spp": args.spp, "exposure_s": args.exposure_s}
+    single_s = timed(lambda: render(scene, seed=1, **kw))
+    row_s = timed(lambda: render(scene, seed=1, strategy="row-by-row", **kw), repeats=1)
+    t = time.perf_counter()
+    basis = render_basis(scene, spp=args.spp, seed=1)
+    basis_render_s = time.perf_counter() - t
+    rng = np.random.default_rng(0)
+    timings = [timing_for(cam, exposure_s=args.exposure_s, t0_s=float(t0))
+               for t0 in rng.uniform(0, 1, args.compose_frames)]
+    means = [row_means(scene, tm) for tm in timings]
+    compose(basis, means[0])
+    t = time.perf_counter()
+    for m in means:
+        compose(basis, m)
+    compose_fps = args.compose_frames / (time.perf_counter() - t)
+
+    small_cam = resolve_camera(args.camera, args.brute_width)
+    small = load_scene(args.scene, camera=small_cam, spp=args.spp)
+    small_timing = timing_for(small_cam, exposure_s=args.exposure_s)
+    brute_s = timed(lambda: brute_force(small, small_timing, args.spp, 7), repeats=1)
+    small_single_s = timed(lambda: render(small, seed=1, **kw))
+
+    result = {
+        "scene": args.scene, "width": cam.width, "height": cam.height, "spp": args.spp,
+        "variant": mi.variant(), "kernel_cache": "warm",
+        "plain_s": plain_s, "single_pass_s": single_s, "row_by_row_s": row_s,
+        "single_pass_over_plain": single_s / plain_s, "row_by_row_over_plain": row_s / plain_s,
+        "basis_renders_s": basis_render_s, "basis_compose_frames_per_s": compose_fps,
+        "brute_force_width": small_cam.width, "brute_force_height": small_cam.height,
+        "brute_force_renders": small_cam.height + math.ceil(args.exposure_s
+                                                            / small_cam.row_time_s),
+        "brute_force_s": brute_s, "single_pass_small_s": small_single_s,
+        "brute_force_speedup": brute_s / small_single_s,
+    }
+    print(f"office {cam.width}x{cam.height}, {args.spp} spp, {mi.variant()}, warm kernel cache")
+    rows = [("plain Mitsuba render", plain_s, 1.0),
+            ("single-pass", single_s, single_s / plain_s),
+            ("row-by-row", row_s, row_s / plain_s),
+            (f"basis: {len(basis.leds) + 1} renders", basis_render_s, basis_render_s / plain_s)]
+    for name, sec, ratio in rows:
+        print(f"  {name:28s} {sec:8.3f} s   {ratio:6.2f}x plain")
+    print(f"  basis compose                {compose_fps:8.0f} frames/s")
+    print(f"  brute force at {small_cam.width}x{small_cam.height} "
+          f"({result['brute_force_renders']} renders) {brute_s:.2f} s vs single-pass "
+          f"{small_single_s:.4f} s: {result['brute_force_speedup']:.0f}x")
+    if args.json:
+        print_json(result)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
