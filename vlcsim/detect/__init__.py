@@ -139,7 +139,8 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
            snr_threshold_db: float = SNR_THRESHOLD_DB, roi: str = "blobs", readout_axis="auto",
            detrend_degree: int = 3, align: str | None = None, threshold: float | None = None,
            threshold_fraction: float = 0.25, merge_gap_px: float | None = None,
-           min_area_px: float | None = None, max_aspect: float = 8.0) -> list[Detection]:
+           min_area_px: float | None = None, max_aspect: float = 8.0,
+           downsample: int | None = None) -> list[Detection]:
     """Detect LED ids and their image positions in one rolling-shutter frame.
 
     Parameters
@@ -169,7 +170,7 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
     align : str, optional
         ECC motion model (``translation``, ``euclidean``, ``affine``, ``homography``) to align
         ``background`` onto the frame first.
-    threshold, threshold_fraction, merge_gap_px, min_area_px, max_aspect
+    threshold, threshold_fraction, merge_gap_px, min_area_px, max_aspect, downsample
         Blob search (:func:`vlcsim.detect.blobs.find_blobs`); ``merge_gap_px`` defaults to one
         band period of the lowest candidate (at most a tenth of the frame).
 
@@ -213,7 +214,8 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
         gap = period if merge_gap_px is None else merge_gap_px
         blobs = find_blobs(gray, readout_axis=axis, threshold=threshold,
                            threshold_fraction=threshold_fraction, merge_gap_px=gap,
-                           min_area_px=min_area_px, max_aspect=max_aspect)
+                           min_area_px=min_area_px, max_aspect=max_aspect,
+                           downsample=downsample)
         base = float(np.median(gray[::4, ::4]))
         regions = []
         for b in blobs:

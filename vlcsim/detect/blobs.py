@@ -129,8 +129,7 @@ def find_blobs(gray, *, readout_axis: int = 0, threshold: float | None = None,
             continue
         ys, xs = np.nonzero(full)
         blobs.append(Blob(bbox_px=(int(fx0), int(fy0), int(fx0 + bw), int(fy0 + bh)),
-                          centroid_px=(float(fx0 + xs.mean() + 0.5 * (ds - 1)),
-                                       float(fy0 + ys.mean() + 0.5 * (ds - 1))),
+                          centroid_px=(float(fx0 + xs.mean()), float(fy0 + ys.mean())),
                           area_px=area, mask=full))
     return sorted(blobs, key=lambda b: -b.area_px)
 

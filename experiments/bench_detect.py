@@ -1,0 +1,97 @@
+"""Benchmark: LED-ID detection time per full-resolution iPhone 6 frame (3264×2448, 4 LEDs).
+
+The frame is a synthetic rolling-shutter frame (exact waveform window means per row, seeded
+noise, 8-bit RGB), so the figure measures the detector alone. Runs on one core (CPU affinity and
+OpenCV's thread count). Prints the median time of ``--repeats`` runs per variant and its ratio to
+the 100 ms target, then (with ``--json``) one JSON object.
+
+    .venv/bin/python experiments/bench_detect.py [--quick] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from vlcsim.camera import get_preset  # noqa: E402
+from vlcsim.cli import print_json  # noqa: E402
+from vlcsim.detect import detect  # noqa: E402
+from vlcsim.detect.synthetic import DiscLed, band_frame, to_uint8  # noqa: E402
+from vlcsim.waveforms import Square  # noqa: E402
+
+TARGET_MS = 100.0
+# Channels 1.7 kHz apart: the Hann main lobe of a ~190-row LED blob (limits(samples=190)).
+CANDIDATES = [2000.0, 3700.0, 5400.0, 7100.0, 8800.0, 10500.0]
+LEDS = [((700, 600), 110, 2000.0), ((2500, 650), 95, 5400.0), ((900, 1800), 100, 7100.0),
+        ((2600, 1900), 120, 10500.0)]
+
+
+def make_frame(seed: int = 0) -> np.ndarray:
+    cam = get_preset("iphone6")
+    rng = np.random.default_rng(seed)
+    leds = [DiscLed(c, r, Square(f, phase_rad=rng.uniform(0, 2 * np.pi)), level=1.0)
+            for c, r, f in LEDS]
+    frame = band_frame(cam, leds=leds, exposure_s=5e-5, ambient=0.03, noise_sigma=0.01, seed=seed)
+    gray = to_uint8(frame, white=1.0)
+    return np.stack([gray] * 3, axis=-1)
+
+
+def one_core() -> None:
+    import cv2
+
+    cv2.setNumThreads(1)
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+
+
+def time_ms(fn, repeats: int) -> tuple[float, object]:
+    result = fn()  # warm-up (imports, caches)
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - t)
+    return 1e3 * float(np.median(times)), result
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats")
+    ap.add_argument("--json", action="store_true", help="print one JSON object last")
+    args = ap.parse_args(argv)
+    one_core()
+    repeats = 3 if args.quick else 15
+    image = make_frame()
+    variants = {
+        "dtft (default)": lambda: detect(image, camera="iphone6", candidates_hz=CANDIDATES),
+        "fft nearest bin": lambda: detect(image, camera="iphone6", candidates_hz=CANDIDATES,
+                                          method="fft"),
+        "no candidates (peak search)": lambda: detect(image, camera="iphone6"),
+        "blob search at full resolution": lambda: detect(image, camera="iphone6",
+                                                         candidates_hz=CANDIDATES, downsample=1),
+    }
+    rows = {}
+    print(f"frame 3264×2448 RGB uint8, {len(LEDS)} LEDs, one core, median of {repeats}")
+    print(f"{'variant':32} {'ms/frame':>9} {'/target':>8} {'ids':>5}")
+    for name, fn in variants.items():
+        ms, dets = time_ms(fn, repeats)
+        correct = sorted(round(d.frequency_hz, -1) for d in dets) == sorted(f for _, _, f in LEDS)
+        rows[name] = {"ms": ms, "ratio_to_target": ms / TARGET_MS, "detections": len(dets),
+                      "correct": bool(correct)}
+        print(f"{name:32} {ms:9.1f} {ms / TARGET_MS:8.2f} {len(dets):5d}"
+              f"{'' if correct else '  (wrong ids)'}")
+    if args.json:
+        print_json({"frame": [3264, 2448], "leds": len(LEDS), "target_ms": TARGET_MS,
+                    "repeats": repeats, "variants": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
