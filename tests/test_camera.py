@@ -82,3 +82,20 @@ def test_to_dict_round_trips_and_camera_matrix():
 def test_get_preset_lists_names():
     with pytest.raises(ParameterError, match="iphone6"):
         get_preset("nokia3310")
+
+
+def test_cameras_command_json_list(capsys):
+    import json
+
+    from vlcsim.cli import main
+
+    assert main(["cameras", "--json"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    listing = json.loads(lines[-1])
+    assert isinstance(listing, list) and len(lines) > len(listing)  # table first, JSON last
+    by_name = {d["name"]: d for d in listing}
+    assert set(by_name) == set(PRESETS)
+    for name, d in by_name.items():
+        p = PRESETS[name]
+        assert (d["width"], d["height"], d["row_time_s"]) == (p.width, p.height, p.row_time_s)
+        assert d["frame_period_s"] == pytest.approx(p.frame_period_s)
