@@ -31,7 +31,6 @@ from vlcsim.detect.background import (
     to_gray,
 )
 from vlcsim.detect.blobs import Blob, find_blobs, readout_extent
-from vlcsim.detect.limits import limits
 from vlcsim.detect.spectrum import (
     SNR_THRESHOLD_DB,
     SPECTRUM_METHODS,
@@ -50,6 +49,9 @@ __all__ = ["Blob", "Detection", "ROIS", "detect", "find_blobs", "readout_axis_fr
 
 #: Regions the spectrum is taken over (``roi=``).
 ROIS = ("blobs", "frame")
+
+#: Lowest tag frequency searched without candidates (Hz): the flicker limit of §3.2.1.
+FLICKER_HZ = 200.0
 
 #: Largest relative aspect-ratio mismatch accepted between an image and its camera preset.
 ASPECT_TOLERANCE = 0.01
@@ -209,7 +211,7 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
         h, w = gray.shape
         regions = [((0, 0, w, h), ((w - 1) / 2, (h - 1) / 2), h * w)]
     else:
-        f_low = float(freqs.min()) if freqs is not None else limits(cam, window=window).f_min_hz
+        f_low = float(freqs.min()) if freqs is not None else FLICKER_HZ
         period = min(1.0 / (f_low * tau), 0.1 * rows)
         gap = period if merge_gap_px is None else merge_gap_px
         blobs = find_blobs(gray, readout_axis=axis, threshold=threshold,
@@ -271,10 +273,11 @@ def _decide(prof, *, ids, freqs, cam, window, method, threshold_db, single):
     half_lobe = WINDOWS[window].main_lobe_bins / (2 * n)
     if freqs is None:
         # The detrend removed DC, so the search starts half a main lobe above it (limits()
-        # keeps a whole lobe), or at the flicker / frame-rate limit if higher.
-        lim = limits(cam, window=window, samples=n)
-        lo = max(half_lobe, 200.0 * tau, tau / cam.frame_period_s)
-        hi = min(lim.f_max_hz * tau, 0.5 - 1.0 / n)
+        # keeps a whole lobe), or at the flicker / frame-rate limit if higher; it ends half a
+        # lobe below the row Nyquist (the frame's exposure, which sets limits()' f_max, is
+        # not known here).
+        lo = max(half_lobe, FLICKER_HZ * tau, tau / cam.frame_period_s)
+        hi = 0.5 - half_lobe
         if not hi > lo:
             return []
         nu = find_peak(xw, band_cycles=(lo, hi), window=window)
