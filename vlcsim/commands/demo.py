@@ -1,0 +1,83 @@
+"""``vlcsim demo``: the README's main job — the whole chain on the bundled default scene.
+
+render (office, single-pass) → sensor → detector → PnP position against the ground truth, then a
+small frequency × exposure sweep (``experiments/example_sweep.toml``) and its plots.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+DEFAULT_SCENE = "office"
+
+
+def register(sub) -> None:
+    p = sub.add_parser("demo", help="run the whole chain on the default scene (README main job)")
+    p.add_argument("--out-dir", default="renders", help="output folder")
+    p.add_argument("--scene", default=DEFAULT_SCENE)
+    p.add_argument("--camera", default="iphone6")
+    p.add_argument("--width", type=int, default=640)
+    p.add_argument("--spp", type=int, default=16)
+    p.add_argument("--exposure-s", type=float, default=1 / 8000)
+    p.add_argument("--iso", type=float, default=None)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-sweep", action="store_true", help="skip the example sweep")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from vlcsim.cli import print_json
+    from vlcsim.io import preview_png, write_png
+    from vlcsim.pipeline import run_chain
+    from vlcsim.render import resolve_camera
+
+    out = Path(args.out_dir)
+    camera = resolve_camera(args.camera, args.width)
+    print(f"[1/4] render {args.scene} at {camera.width}x{camera.height}, {args.spp} spp, "
+          f"exposure {args.exposure_s:g} s (camera {camera.name}, row time "
+          f"{camera.row_time_s * 1e6:.2f} us)")
+    res = run_chain(args.scene, camera=camera, exposure_s=args.exposure_s, iso=args.iso,
+                    spp=args.spp, seed=args.seed)
+    exr = res["frame"].write_exr(out / f"{args.scene}.exr")
+    preview_png(out / f"{args.scene}.preview.png", res["frame"].radiance)
+    png = write_png(out / f"{args.scene}_camera.png", res["image"])
+    print(f"      wrote {exr}, {png}")
+    print(f"[2/4] detect: {len(res['detections'])} LED(s)")
+    print(f"      {'id':>4s} {'f (Hz)':>8s} {'SNR dB':>7s} {'centroid (px)':>18s}")
+    for d in res["detections"]:
+        print(f"      {d.led_id!s:>4s} {d.frequency_hz:8.1f} {d.snr_db:7.1f} "
+              f"({d.centroid_px[0]:7.1f}, {d.centroid_px[1]:7.1f})")
+    summary = {"scene": args.scene, "exr": str(exr), "camera_png": str(png),
+               "detections": [{"led_id": d.led_id, "frequency_hz": d.frequency_hz,
+                               "snr_db": d.snr_db, "centroid_px": list(d.centroid_px)}
+                              for d in res["detections"]]}
+    if res["pose"] is not None:
+        print(f"[3/4] position ({res['pose'].method}): error {res['position_error_m'] * 1e3:.1f} mm,"
+              f" orientation error {res['orientation_error_rad'] * 1e3:.2f} mrad "
+              f"(true camera at {res['true_position_m'].round(3).tolist()} m)")
+        summary.update(position_error_m=res["position_error_m"],
+                       orientation_error_rad=res["orientation_error_rad"])
+    else:
+        print("[3/4] position: fewer than 3 LEDs detected, no PnP fix")
+    if not args.no_sweep:
+        summary["sweep"] = _sweep(out)
+    if args.json:
+        print_json(summary)
+    return 0
+
+
+def _sweep(out: Path) -> str:
+    from vlcsim.sweep import run_sweep
+
+    config = Path(__file__).resolve().parents[2] / "experiments" / "example_sweep.toml"
+    store = out / "example_sweep.zarr"
+    print(f"[4/4] sweep {config.name} -> {store}")
+    run_sweep(config, store, resume=True)
+    try:
+        from vlcsim.plots import plot_result
+    except ImportError:
+        return str(store)
+    for path in plot_result(store, out_dir=out):
+        print(f"      wrote {path}")
+    return str(store)
