@@ -54,8 +54,9 @@ from vlcsim.errors import ParameterError, check_choice, check_int, check_positiv
 #: Representative wavelength of the R, G, B channels (m); sets the photon energy h·c₀/λ.
 CHANNEL_WAVELENGTHS_M = (610e-9, 540e-9, 465e-9)
 #: Mean electron count from which shot noise is drawn as a Gaussian with the Poisson's mean and
-#: variance (skewness 1/√λ ≤ 0.18) instead of numpy's Poisson sampler, 2–3× slower per sample.
-GAUSSIAN_SHOT_MIN_E = 30.0
+#: variance (skewness 1/√λ ≤ 0.2) instead of numpy's Poisson sampler (5–10× slower per sample);
+#: the same split as ISETCam's ``noiseShot`` (``poissonCriterion = 25``).
+GAUSSIAN_SHOT_MIN_E = 25.0
 #: Output encodings of :func:`apply_sensor`.
 OUTPUTS = ("gamma", "srgb", "linear", "raw")
 _GREEN = 1

@@ -1,0 +1,99 @@
+"""Sensor throughput (megapixels per second) at the full iPhone 6 resolution, on one core.
+
+Every noise source on (shot, dark current, read, row, column, PRNU, DSNU, quantization), 8-bit
+gamma output. Three radiance fields: a banded VLC frame (a lit wall with rolling-shutter bands
+and a bright LED, electrons from ~0 to the full well), a bright flat field (all Gaussian shot
+noise) and a dark one (all exact Poisson). RGB (three samples per pixel) and Bayer (one sample per
+pixel, OpenCV demosaicing). Times are the best of ``--repeats`` warm calls (the fixed-pattern maps
+are cached after the first call, whose time is reported as "cold").
+
+Run: ``.venv/bin/python experiments/bench_sensor.py [--quick] [--json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+
+from vlcsim.camera import get_preset  # noqa: E402
+from vlcsim.sensor import apply_sensor, photons_per_radiance  # noqa: E402
+
+TARGET_MPX_S = 20.0
+
+
+def fields(camera, *, exposure_s: float, iso: float) -> dict:
+    """Radiance fields (W·sr⁻¹·m⁻², H×W×3 float32) scaled to this camera's sensitivity."""
+    h, w = camera.height, camera.width
+    e_per_l = photons_per_radiance(camera, exposure_s)[1] * camera.quantum_efficiency[1]
+    full = camera.saturation_capacity_e(iso) / e_per_l  # radiance that saturates on axis
+    rows = np.arange(h)[:, None]
+    bands = 0.55 + 0.45 * np.sign(np.sin(2 * np.pi * rows * 12.65e-6 * 1000.0))  # 1 kHz tag
+    texture = 0.6 + 0.4 * np.random.default_rng(0).random((h, w), np.float32)
+    wall = (0.25 * full * bands * texture).astype(np.float32)
+    yy, xx = np.ogrid[:h, :w]
+    wall[(yy - h / 3) ** 2 + (xx - w / 2) ** 2 < (h / 12) ** 2] = 2 * full  # the LED, clipped
+    banded = np.stack([0.9 * wall, wall, 0.8 * wall], axis=-1)
+    return {"banded": banded,
+            "bright": np.full((h, w, 3), 0.5 * full, np.float32),
+            "dark": np.full((h, w, 3), 5.0 / e_per_l, np.float32)}
+
+
+def bench(camera, radiance, *, bayer: bool, repeats: int, exposure_s: float, iso: float):
+    times = []
+    for i in range(repeats + 1):
+        t = time.perf_counter()
+        apply_sensor(radiance, camera=camera, exposure_s=exposure_s, iso=iso, seed=i, bayer=bayer)
+        times.append(time.perf_counter() - t)
+    return times[0], min(times[1:])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="banded frame only, 2 repeats")
+    parser.add_argument("--json", action="store_true", help="print one JSON object last")
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args(argv)
+    try:
+        import cv2
+
+        cv2.setNumThreads(1)
+    except ImportError:
+        pass
+    camera = get_preset("iphone6")
+    exposure_s, iso = 1e-3, 400.0
+    radiances = fields(camera, exposure_s=exposure_s, iso=iso)
+    names = ["banded"] if args.quick else list(radiances)
+    repeats = 2 if args.quick else args.repeats
+    mpx = camera.width * camera.height / 1e6
+    results = {}
+    print(f"sensor throughput, {camera.name} {camera.width}×{camera.height} ({mpx:.2f} Mpx), "
+          f"all noise on, 1 core; target {TARGET_MPX_S:g} Mpx/s")
+    print(f"{'field':8s} {'mode':6s} {'cold s':>7s} {'warm s':>7s} {'Mpx/s':>7s} {'/target':>8s}")
+    for name in names:
+        for bayer in (False, True):
+            cold, warm = bench(camera, radiances[name], bayer=bayer, repeats=repeats,
+                               exposure_s=exposure_s, iso=iso)
+            mode = "bayer" if bayer else "rgb"
+            rate = mpx / warm
+            results[f"{name}_{mode}"] = {"cold_s": cold, "warm_s": warm, "mpx_per_s": rate,
+                                         "ratio_to_target": rate / TARGET_MPX_S}
+            print(f"{name:8s} {mode:6s} {cold:7.3f} {warm:7.3f} {rate:7.1f} "
+                  f"{rate / TARGET_MPX_S:8.2f}")
+    if args.json:
+        from vlcsim.cli import print_json
+
+        print_json({"camera": camera.name, "megapixels": mpx, "target_mpx_per_s": TARGET_MPX_S,
+                    "results": results})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
