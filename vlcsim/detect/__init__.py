@@ -5,7 +5,8 @@
 1. the readout axis and the camera at the image's size (:func:`resolve_camera`);
 2. LED candidates: threshold, connected components, merging of band-split parts, area/shape
    filters (:mod:`.blobs`) — or, with ``roi="frame"``, the whole frame (a wall lit by tags);
-3. optional background removal against a second frame (:mod:`.background`, Eq. 3.9);
+3. optional background removal against a second frame (:mod:`.background`, Eq. 3.9; division
+   as the ratio of the two frames' row means, :func:`.background.division_profile`);
 4. the row profile along the readout axis over each region, minus a polynomial (Algorithm 1);
 5. DTFT (Goertzel) at each candidate frequency, SNR per Eq. 3.6, decision at 14 dB
    (:mod:`.spectrum`); unmodulated lights have no candidate above it and are dropped.
@@ -26,6 +27,7 @@ from vlcsim.detect.background import (
     BACKGROUND_METHODS,
     align_ecc,
     detrend,
+    division_profile,
     profile,
     remove_background,
     to_gray,
@@ -229,9 +231,11 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
     out = []
     for (x0, y0, x1, y1), centroid, area in regions:
         bg_region = None if bg is None else bg[y0:y1, x0:x1]
-        values = remove_background(gray[y0:y1, x0:x1], bg_region, method=removal,
-                                   readout_axis=axis)
-        prof = profile(values, readout_axis=axis)
+        if removal == "division":
+            prof = division_profile(gray[y0:y1, x0:x1], bg_region, readout_axis=axis)
+        else:
+            prof = profile(remove_background(gray[y0:y1, x0:x1], bg_region, method=removal,
+                                             readout_axis=axis), readout_axis=axis)
         if prof.size < max(8, detrend_degree + 2):
             continue
         prof = detrend(prof, degree=detrend_degree)

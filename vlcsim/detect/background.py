@@ -161,6 +161,25 @@ def profile(image, *, readout_axis: int = 0, mask=None) -> np.ndarray:
     return out
 
 
+def division_profile(signal, background, *, readout_axis: int = 0) -> np.ndarray:
+    """Eq. 3.9 on row means: ``profile(signal)/profile(background)``.
+
+    Under the model ``p = b·(ρ + s(r))``, ``p0 = b·ρ0`` (``s`` varies along the readout axis
+    only) the ratio of row sums is exactly ``(ρ + s)/ρ0`` for any reflectance ``b``, as the
+    per-pixel ratio is, but it does not blow up the noise of pixels where the background is
+    nearly black (the detector's default for ``division``). NaN pixels (no aligned background)
+    are left out of both sums.
+    """
+    s = np.asarray(signal, dtype=np.float64)
+    b = np.asarray(_need(background), dtype=np.float64)
+    if b.shape != s.shape:
+        raise ParameterError("background", f"shape {b.shape}", f"the frame's shape {s.shape}")
+    valid = np.isfinite(s) & np.isfinite(b)
+    num = profile(np.where(valid, s, np.nan), readout_axis=readout_axis)
+    den = profile(np.where(valid, b, np.nan), readout_axis=readout_axis)
+    return num / np.maximum(den, EPS)
+
+
 def detrend(profile_values, *, degree: int = 3) -> np.ndarray:
     """The profile minus its least-squares polynomial of ``degree`` (Algorithm 1 step 5)."""
     y = np.asarray(profile_values, dtype=np.float64)
