@@ -1,0 +1,77 @@
+"""Spectral option (host side): camera channel responses to an LED spectrum → raw RGB weights.
+
+A camera channel ``c`` with spectral sensitivity ``s_c(λ)`` (relative electrons per photon; the
+colour-science datasets ``colour.MSDS_CAMERA_SENSITIVITIES``) sees an emitter of spectral
+radiance ``L(λ)`` (W·sr⁻¹·m⁻²·nm⁻¹) as ``∫ L(λ)·λ/(h·c₀)·s_c(λ) dλ`` photo-electron-weighted
+photons. :func:`channel_response` integrates that on the sensitivities' wavelength grid
+(colour-science aligns and interpolates the SPD); :func:`raw_rgb_weights` normalizes it, which
+is the RGB radiance to give an LED in an RGB render so the sensor model's per-channel QE and
+photon energy reproduce the spectral result (:func:`equivalent_rgb_radiance`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import constants
+
+from vlcsim.errors import ParameterError
+
+DEFAULT_CAMERA = "Nikon 5100 (NPL)"
+DEFAULT_LED = "Phosphor LED YAG"
+
+
+def camera_sensitivities(name: str = DEFAULT_CAMERA):
+    """A colour-science camera sensitivity dataset (``MultiSpectralDistributions``, R, G, B)."""
+    import colour
+
+    if name not in colour.MSDS_CAMERA_SENSITIVITIES:
+        raise ParameterError("camera_sensitivities", name,
+                             "one of " + ", ".join(sorted(colour.MSDS_CAMERA_SENSITIVITIES)))
+    return colour.MSDS_CAMERA_SENSITIVITIES[name]
+
+
+def led_spd(name: str = DEFAULT_LED):
+    """A colour-science light-source SPD (default: a phosphor-converted white LED, YAG)."""
+    import colour
+
+    if name not in colour.SDS_LIGHT_SOURCES:
+        raise ParameterError("led_spd", name, "a key of colour.SDS_LIGHT_SOURCES")
+    return colour.SDS_LIGHT_SOURCES[name]
+
+
+def channel_response(spd, sensitivities) -> np.ndarray:
+    """``∫ L(λ)·λ/(h·c₀)·s_c(λ) dλ`` per channel (3,), on the sensitivities' grid (trapezoid).
+
+    ``spd`` is a colour-science ``SpectralDistribution`` of spectral radiance
+    (W·sr⁻¹·m⁻²·nm⁻¹): the result is photons·s⁻¹·sr⁻¹·m⁻² weighted by each channel's relative
+    sensitivity.
+    """
+    wl = np.asarray(sensitivities.wavelengths, dtype=np.float64)
+    spd = spd.copy().align(sensitivities.shape)
+    radiance = np.asarray(spd.values, dtype=np.float64)
+    sens = np.asarray(sensitivities.values, dtype=np.float64)  # (n, 3)
+    photons = radiance * wl * 1e-9 / (constants.h * constants.c)
+    return np.trapezoid(photons[:, None] * sens, wl, axis=0)
+
+
+def raw_rgb_weights(spd, sensitivities) -> np.ndarray:
+    """Channel responses normalized to sum to 1 (the LED's raw RGB colour on that camera)."""
+    r = channel_response(spd, sensitivities)
+    return r / r.sum()
+
+
+def equivalent_rgb_radiance(spd, sensitivities, *, quantum_efficiency,
+                            wavelengths_m=None) -> np.ndarray:
+    """RGB radiance (W·sr⁻¹·m⁻² per channel) that gives the sensor model the spectral electrons.
+
+    The sensor model turns channel radiance ``L_c`` into electrons ∝ ``L_c·λ_c·QE_c``
+    (:mod:`vlcsim.sensor`); the spectral camera gives ∝ ``channel_response``. Equating them with
+    the sensitivities scaled so their peak is the preset's QE gives ``L_c``.
+    """
+    from vlcsim.sensor import CHANNEL_WAVELENGTHS_M
+
+    lam = np.asarray(CHANNEL_WAVELENGTHS_M if wavelengths_m is None else wavelengths_m)
+    qe = np.asarray(quantum_efficiency, dtype=np.float64)
+    sens = np.asarray(sensitivities.values, dtype=np.float64)
+    electrons = channel_response(spd, sensitivities) * qe / sens.max(axis=0)
+    return electrons * constants.h * constants.c / (lam * qe)
