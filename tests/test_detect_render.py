@@ -1,0 +1,55 @@
+"""Detector on rendered + sensor frames of the bundled ``office`` and ``wall_plain`` scenes."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mitsuba")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
+
+from detection_sweep import match, office_source  # noqa: E402
+from readout_calibration import wall_source  # noqa: E402
+
+from vlcsim.camera import get_preset  # noqa: E402
+from vlcsim.detect import detect  # noqa: E402
+from vlcsim.detect.background import profile, to_gray  # noqa: E402
+from vlcsim.detect.calibration import calibrate_row_time  # noqa: E402
+from vlcsim.waveforms import Constant, Square  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def office():
+    return office_source(width=640, spp=2)
+
+
+def test_office_ids_and_centroids(office):
+    cam, centres, frame = office
+    tags = {"A": 1400.0, "B": 2800.0, "C": 4200.0, "D": 5600.0}  # one Hann lobe apart
+    waves = {k: Square(f, phase_rad=0.7 * i) for i, (k, f) in enumerate(tags.items())}
+    dets = detect(frame(waves, 1e-4, noise_seed=3), camera=cam, candidates_hz=tags)
+    assert sorted(d.led_id for d in dets) == sorted(tags)
+    found = match(dets, centres, max_px=3.0)  # centroid within 3 px of the projected centre
+    assert sorted(found) == sorted(tags)
+    for k, d in found.items():
+        assert d.led_id == k and d.snr_db >= 14
+
+
+def test_office_unmodulated_and_dark_frames_give_no_ids(office):
+    cam, centres, frame = office
+    tags = {"A": 1400.0, "B": 2800.0, "C": 4200.0, "D": 5600.0}
+    for level in (0.0, 1.0):
+        img = frame({k: Constant(level) for k in centres}, 1e-4, noise_seed=5)
+        assert detect(img, camera=cam, candidates_hz=tags) == []
+
+
+def test_row_time_recovered_from_rendered_wall_frames():
+    cam = get_preset("iphone6").scaled(408)
+    frame, _ = wall_source(cam, spp=2)
+    freqs = np.array([230.0, 520.0, 870.0, 1230.0, 1610.0, 1980.0])
+    profiles = [profile(to_gray(frame(Square(f, phase_rad=0.3 * i), 1e-4, noise_seed=i)))
+                for i, f in enumerate(freqs)]
+    fit = calibrate_row_time(profiles, freqs)
+    assert fit.row_time_s == pytest.approx(cam.row_time_s, rel=0.01)
+    assert fit.stderr_s < 0.005 * cam.row_time_s
