@@ -119,7 +119,8 @@ DEFAULTS = {"spp": 16, "render_seed": None, "camera_dx_m": 0.0, "camera_dy_m": 0
 SWEEP_KEYS = {"name", "scene", "camera", "width", "height", "led", "seed", "metrics", "max_depth"}
 DETECT_KEYS = {"roi": ("blobs", "frame"), "window": ("rect", "hann", "hamming", "blackman"),
                "snr_threshold_db": None, "background_method": ("none", "highpass"),
-               "detrend_degree": None}
+               "detrend_degree": None, "threshold_fraction": None, "min_area_px": None,
+               "max_aspect": None}
 TABLES = {"sweep", "fixed", "axes", "detect"}
 RANGE_KEYS = {"start", "stop", "num", "step", "log"}
 MAX_POINTS = 10_000_000
@@ -264,6 +265,10 @@ def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
     if "snr_threshold_db" in detect:
         detect["snr_threshold_db"] = Parameter("dB", "sensor", "").check(
             "detect.snr_threshold_db", detect["snr_threshold_db"])
+    for k in ("threshold_fraction", "min_area_px", "max_aspect"):
+        if k in detect:
+            detect[k] = Parameter("1", "sensor", "", low=0.0, low_open=True).check(f"detect.{k}",
+                                                                                 detect[k])
     if "detrend_degree" in detect:
         detect["detrend_degree"] = check_int("detect.detrend_degree", detect["detrend_degree"], 0, 9)
 

@@ -1,0 +1,79 @@
+"""``vlcsim sweep CONFIG.toml --out RESULT.zarr``: run a parameter sweep into a Zarr store.
+
+The config is validated before any work starts; ``--resume`` completes a store made by the same
+config (computing only its missing points); ``--scheduler ADDRESS`` runs on a Dask cluster.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("sweep", help="run a parameter sweep (TOML config) into a Zarr store")
+    p.add_argument("config", help="sweep config (TOML), e.g. experiments/example_sweep.toml")
+    p.add_argument("--out", help="Zarr store to write (default: renders/<config name>.zarr)")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786); default: "
+                   "local processes")
+    p.add_argument("--workers", type=int, help="local worker processes (default: one per core; "
+                   "0 = in this process)")
+    p.add_argument("--resume", action="store_true", help="complete an interrupted store")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing store")
+    p.add_argument("--check", action="store_true", help="validate the config and exit")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print one JSON object last")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from vlcsim.cli import print_json
+    from vlcsim.errors import ParameterError
+    from vlcsim.sweep import load_config, run_sweep
+
+    config = load_config(args.config)
+    if args.workers is not None and args.workers < 0:
+        raise ParameterError("--workers", args.workers, "an integer >= 0")
+    out = Path(args.out) if args.out else Path("renders") / f"{config.name}.zarr"
+    groups = _group_count(config)
+    summary = {"config": str(args.config), "out": str(out), "points": config.size,
+               "axes": {k: len(v) for k, v in config.axes.items()}, "render_groups": groups,
+               "metrics": list(config.metrics)}
+    if args.check:
+        print(f"config OK: {config.size} points in {groups} render group(s), axes "
+              + ", ".join(f"{k}[{n}]" for k, n in summary["axes"].items()))
+        if args.json:
+            print_json(summary)
+        return 0
+    start = time.perf_counter()
+    ds = run_sweep(config, out, scheduler=args.scheduler, workers=args.workers,
+                   resume=args.resume, overwrite=args.overwrite, progress=not args.no_progress)
+    elapsed = time.perf_counter() - start
+    done = int(ds["done"].sum())
+    print(f"{out}: {done}/{config.size} points, {elapsed:.1f} s")
+    for m in config.metrics:
+        v = ds[m].values
+        print(f"  {m:20s} [{ds[m].attrs.get('units', '')}]  min {_fmt(v, min)}  "
+              f"max {_fmt(v, max)}")
+    if args.json:
+        print_json({**summary, "done": done, "elapsed_s": elapsed})
+    return 0
+
+
+def _indices(config):
+    import numpy as np
+
+    return np.ndindex(*config.shape)
+
+
+def _group_count(config) -> int:
+    from vlcsim.sweep import plan
+
+    return len(plan(config, _indices(config)))
+
+
+def _fmt(values, fn) -> str:
+    import numpy as np
+
+    finite = values[np.isfinite(values)]
+    return f"{fn(finite.ravel()):.4g}" if finite.size else "nan"
