@@ -299,6 +299,34 @@ def _block_seed(seed: int, block: int) -> int:
     return (seed * 65_537 + block) % 2**32
 
 
+def _row_renderer(scene: Scene, spp: int, pose_rows: int):
+    """A function rendering one row of ``scene``, frozen with ``dr.freeze`` where it works.
+
+    Everything that changes from row to row (row offset, LED scales, seed, poses, τ_row) is an
+    argument, so the frozen recording replays without re-tracing the path tracer each row. Dr.Jit
+    cannot freeze spectral variants: there the plain function is used.
+    """
+    import drjit as dr
+
+    from vlcsim.variant import mitsuba
+
+    mi = mitsuba()
+    key = ("row", spp, pose_rows)
+    if key not in scene.cache:
+        sensor, textures = scene.sensor, list(scene.textures.values())
+
+        def render_row(mi_scene, row, scales, seed, pose_table, row_time_s, ones):
+            sensor.row_offset, sensor.pose_table = row, pose_table
+            sensor.row_time_s = row_time_s
+            for i, tex in enumerate(textures):
+                tex.scale = dr.gather(mi.Float, scales, i)
+                tex.row_time_s, tex.table = row_time_s, ones
+            return mi.render(mi_scene, seed=seed, spp=spp)
+
+        scene.cache[key] = render_row if mi.is_spectral else dr.freeze(render_row)
+    return scene.cache[key]
+
+
 def _render_row_by_row(scene: Scene, means: dict, timing: RollingShutter, poses, seed: int,
                        spp: int, progress: bool) -> np.ndarray:
     """The reference: one render per row, LED scales M_k(r) as scalars, the row's own pose."""
@@ -306,19 +334,18 @@ def _render_row_by_row(scene: Scene, means: dict, timing: RollingShutter, poses,
 
     mi = mitsuba()
     sensor = scene.sensor
-    sensor.set_row_time(timing.row_time_s)
     sensor.set_row_poses(poses)
+    render_row = _row_renderer(scene, spp, sensor.pose_rows)
+    scales = np.stack([np.asarray(means[k], np.float32) for k in scene.textures], axis=1) \
+        if scene.textures else np.zeros((timing.rows, 1), np.float32)
+    pose_table, row_time, ones = sensor.pose_table, mi.Float(timing.row_time_s), mi.Float(1.0)
     rows = []
     try:
         _set_crop_rows(scene, 1)
         for r in _progress(range(timing.rows), progress, "rows"):
-            for led_id, tex in scene.textures.items():
-                tex.set_rows(table=np.ones(1), scale=float(means[led_id][r]),
-                             row_time_s=timing.row_time_s)
-            sensor.set_row_offset(r)
-            rows.append(np.array(mi.render(scene.mi_scene, seed=_block_seed(seed, r), spp=spp),
-                                 dtype=np.float32))
+            rows.append(render_row(scene.mi_scene, mi.UInt32(r), mi.Float(scales[r]),
+                                   mi.UInt32(_block_seed(seed, r)), pose_table, row_time, ones))
     finally:
         _set_crop_rows(scene, timing.rows)
         sensor.set_row_offset(0)
-    return np.concatenate(rows, axis=0)
+    return np.concatenate([np.array(img, dtype=np.float32) for img in rows], axis=0)

@@ -112,6 +112,7 @@ class Scene:
     leds: list[LedInfo]
     textures: dict = field(repr=False)
     sensor: object = field(repr=False)
+    cache: dict = field(default_factory=dict, repr=False)  # per-scene renderer state (kernels)
 
     @property
     def world_from_camera(self) -> np.ndarray:
@@ -119,8 +120,14 @@ class Scene:
         return self.sensor.world_from_camera.copy()
 
 
-def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4) -> Scene:
-    """Load a bundled scene or XML file for ``camera`` (size and intrinsics) at ``spp``."""
+def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4,
+               params: dict | None = None) -> Scene:
+    """Load a bundled scene or XML file for ``camera`` (size and intrinsics) at ``spp``.
+
+    ``params`` sets other scene parameters (e.g. ``{"ambient": 0.05}``, W·sr⁻¹·m⁻²). An
+    ``ambient`` emitter whose radiance is 0 is left out: Mitsuba picks emitters uniformly for
+    next-event estimation, so a dark one would waste samples, and spectral variants refuse it.
+    """
     from vlcsim.plugins import created_instances
     from vlcsim.textures import ensure_textures
     from vlcsim.variant import mitsuba
@@ -129,10 +136,32 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
     leds = parse_leds(path)
     mi = mitsuba()
     ensure_textures()
+    values = {"width": camera.width, "height": camera.height, "spp": int(spp), "fx": camera.fx_px,
+              "fy": camera.fy_px, "cx": camera.cx_px, "cy": camera.cy_px,
+              "max_depth": int(max_depth), **(params or {})}
+    root = ET.parse(path).getroot()
+    defaults = {el.get("name"): el.get("value") for el in root.iter("default")}
+    unknown = set(params or {}) - set(defaults)
+    if unknown:
+        raise ParameterError("params", sorted(unknown), "parameters the scene declares: "
+                             + ", ".join(sorted(defaults)))
     created_instances()
-    mi_scene = mi.load_file(str(path), width=camera.width, height=camera.height, spp=int(spp),
-                            fx=camera.fx_px, fy=camera.fy_px, cx=camera.cx_px, cy=camera.cy_px,
-                            max_depth=int(max_depth))
+    ambient = float(values.get("ambient", defaults.get("ambient", 1.0)))
+    if ambient == 0.0 and any(e.get("id") == "ambient" for e in root.iter("emitter")):
+        for el in [e for e in root if e.tag == "emitter" and e.get("id") == "ambient"]:
+            root.remove(el)
+        resolver = mi.file_resolver()
+        saved = [resolver[i] for i in range(len(resolver))]
+        resolver.prepend(str(path.parent))  # relative texture paths, as load_file would
+        try:
+            mi_scene = mi.load_string(ET.tostring(root, encoding="unicode"),
+                                      **{k: v for k, v in values.items() if k in defaults})
+        finally:
+            resolver.clear()
+            for entry in saved:
+                resolver.append(entry)
+    else:
+        mi_scene = mi.load_file(str(path), **{k: v for k, v in values.items() if k in defaults})
     instances = created_instances()
     textures = {t.led_id: t for t in instances if hasattr(t, "waveform_spec")}
     sensors = [s for s in instances if hasattr(s, "pose_table")]
