@@ -116,6 +116,8 @@ def _execute(executor, config, groups, group, bar, on_point) -> None:
     renders = {executor.submit(prepare_group, config, params): key
                for key, (params, _) in groups.items()}
     pending = set(renders)
+    if hasattr(executor, "warm_up"):
+        executor.warm_up()
     while pending:
         for future in executor.wait_first(pending):
             pending.discard(future)

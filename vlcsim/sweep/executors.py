@@ -48,6 +48,11 @@ class SharedFile:
         self.path = path
 
 
+def _import_pipeline() -> None:
+    import vlcsim.detect  # noqa: F401
+    import vlcsim.sensor  # noqa: F401
+
+
 class SerialExecutor:
     """Runs each task at submission, in this process."""
 
@@ -86,6 +91,12 @@ class LocalExecutor:
 
     def submit(self, fn, *args):
         return self._pool.submit(fn, *args)
+
+    def warm_up(self):
+        """Start the idle workers now and import the point pipeline there, while the first
+        worker renders the basis images."""
+        for _ in range(self.workers - 1):
+            self._pool.submit(_import_pipeline)
 
     def share(self, future):
         obj = future.result()

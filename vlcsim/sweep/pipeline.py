@@ -147,9 +147,11 @@ def point_waveforms(config, setup: GroupSetup, point: dict) -> dict:
 
 
 def point_camera(setup: GroupSetup, point: dict) -> CameraPreset:
-    """The group's camera with the point's exposure and row time."""
-    changes = {k: float(point[k]) for k in ("exposure_s", "row_time_s") if point.get(k) is not None}
-    return dataclasses.replace(setup.camera, **changes) if changes else setup.camera
+    """The group's camera with the point's row time (the exposure travels separately, so the
+    sensor's per-camera caches of fixed-pattern maps stay valid across exposures)."""
+    if point.get("row_time_s") is None:
+        return setup.camera
+    return dataclasses.replace(setup.camera, row_time_s=float(point["row_time_s"]))
 
 
 def compose_point(config, setup: GroupSetup, point: dict):
@@ -157,7 +159,8 @@ def compose_point(config, setup: GroupSetup, point: dict):
     from vlcsim.render import compose, timing_for
 
     camera = point_camera(setup, point)
-    timing = timing_for(camera, t0_s=float(point.get("t0_s") or 0.0))
+    timing = timing_for(camera, exposure_s=point.get("exposure_s"),
+                        t0_s=float(point.get("t0_s") or 0.0))
     waveforms = point_waveforms(config, setup, point)
     windows = timing.row_windows()
     for led_id, f in candidates(waveforms).items():

@@ -94,7 +94,8 @@ def create_store(path, config: SweepConfig) -> None:
                                                     "long_name": "1 once the point is stored"})
     ds = xr.Dataset(data, coords=coords, attrs=provenance(config))
     chunks = (1,) * len(dims)
-    encoding = {v: {"chunks": chunks} for v in data}
+    # One value per chunk: compressing 8 bytes only costs time.
+    encoding = {v: {"chunks": chunks, "compressors": None} for v in data}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # zarr 3: string dtypes / consolidated metadata notes
         ds.to_zarr(str(path), mode="w", encoding=encoding)
