@@ -254,3 +254,16 @@ def test_pose_axis_gives_position_error(tmp_path):
     ds = run_sweep(cfg, tmp_path / "pose.zarr", workers=0, progress=False).load()
     assert (ds["detection_rate"].values == 1).all()
     assert np.all(ds["position_error_m"].values < 0.1)
+
+
+def test_plots_write_heatmaps_and_frequency_response(serial, tmp_path):
+    from vlcsim.cli import main
+    from vlcsim.plots import plot_result
+
+    paths = plot_result(serial, tmp_path, prefix="t")
+    names = sorted(p.name for p in paths)
+    assert "t_snr_db_heatmap.png" in names and "t_frequency_response.png" in names
+    from vlcsim.io import read_image
+
+    assert read_image(tmp_path / "t_snr_db_heatmap.png").shape[:2] == (480, 640)
+    assert main(["plot", str(tmp_path / "missing.zarr")]) == 2
