@@ -1,0 +1,138 @@
+"""Synthetic datasets: byte-identical reruns, gap filling, validator, loader, label geometry."""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+
+import numpy as np
+import pytest
+
+from vlcsim.dataset import dataset_config_from_dict, load, validate, write_dataset
+from vlcsim.errors import ParameterError
+
+RAW = {
+    "dataset": {"name": "t", "scene": "office", "camera": "generic640", "width": 320,
+                "height": 240, "spp": 2, "seed": 3, "poses": 2, "images_per_pose": 2,
+                "exr": True, "splits": {"train": 0.5, "test": 0.5}},
+    "randomize": {"exposure_s": [5e-5, 2e-4], "iso": [100, 200], "camera_dx_m": [-0.2, 0.2]},
+}
+
+
+@pytest.fixture(scope="module")
+def config():
+    return dataset_config_from_dict(copy.deepcopy(RAW))
+
+
+@pytest.fixture(scope="module")
+def written(config, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ds") / "a"
+    write_dataset(config, out)
+    return out
+
+
+def _files(root):
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_same_config_and_seed_give_identical_bytes(config, written, tmp_path):
+    write_dataset(config, tmp_path / "b")
+    a, b = _files(written), _files(tmp_path / "b")
+    assert a.keys() == b.keys() and len(a) == 1 + 4 * 4
+    assert all(a[k] == b[k] for k in a)
+
+
+def test_rerun_fills_gaps_only(config, written, tmp_path):
+    import shutil
+
+    out = tmp_path / "gaps"
+    shutil.copytree(written, out)
+    (out / "images" / "000001.png").unlink()
+    (out / "labels" / "000002.json").unlink()
+    keep = out / "images" / "000003.png"
+    os.utime(keep, (1, 1))
+    write_dataset(config, out)
+    assert keep.stat().st_mtime == 1  # complete images are not rewritten
+    assert _files(out) == _files(written)
+
+
+def test_validator_reports_corrupted_truncated_and_missing_files(written, tmp_path):
+    import shutil
+
+    assert validate(written) == []
+    out = tmp_path / "bad"
+    shutil.copytree(written, out)
+    png = out / "images" / "000000.png"
+    png.write_bytes(png.read_bytes()[:100])  # truncated
+    (out / "masks" / "000001.png").unlink()
+    lab = out / "labels" / "000002.json"
+    lab.write_text(lab.read_text().replace('"iso"', '"iso" ', 1))
+    problems = validate(out)
+    assert any("images/000000.png" in p and "checksum" in p for p in problems)
+    assert any("masks/000001.png: missing" in p for p in problems)
+    assert any("labels/000002.json" in p for p in problems)
+    assert len(problems) == 3
+    with pytest.raises(ParameterError, match="intact dataset"):
+        load(out)
+    (out / "manifest.json").write_text("{")
+    assert validate(out)[0].startswith("manifest.json")
+
+
+def test_cli_validate_exit_status(written, tmp_path):
+    from vlcsim.cli import main
+
+    assert main(["dataset", "--validate", str(written)]) == 0
+    assert main(["dataset", "--validate", str(tmp_path / "none")]) == 2
+
+
+def test_loader_splits_and_label_geometry(written, config):
+    samples = load(written)
+    assert [s.id for s in samples] == ["000000", "000001", "000002", "000003"]
+    train, test = load(written, split="train"), load(written, split="test")
+    assert len(train) == 2 and len(test) == 2
+    assert not {s.labels["pose"] for s in train} & {s.labels["pose"] for s in test}
+    with pytest.raises(ParameterError, match="split"):
+        load(written, split="val")
+    for s in samples:
+        lab = s.labels
+        assert s.image.shape == (240, 320, 3) and s.image.dtype == np.uint8
+        assert s.radiance.shape == (240, 320, 3)
+        assert config.randomize["exposure_s"][0] <= lab["exposure_s"] <= config.randomize["exposure_s"][1]
+        mask = s.mask
+        freqs = {led["led_id"]: led["frequency_hz"] for led in lab["leds"]}
+        assert freqs == {"A": 1250.0, "B": 1750.0, "C": 2250.0, "D": 2750.0}
+        for led in lab["leds"]:
+            assert led["visible"]
+            ys, xs = np.nonzero(mask == led["mask_value"])
+            # The mask (from the LED's own basis image) is centred on the projected LED centre.
+            assert abs(xs.mean() - led["centroid_px"][0]) < 1.0
+            assert abs(ys.mean() - led["centroid_px"][1]) < 1.0
+            x0, y0, x1, y1 = led["bbox_px"]
+            assert x0 <= led["centroid_px"][0] <= x1 and y0 <= led["centroid_px"][1] <= y1
+    phases = {round(led["phase_rad"], 9) for s in samples for led in s.labels["leds"]}
+    assert len(phases) == 16  # random phase per LED per image
+
+
+@pytest.mark.parametrize("change, name", [
+    ({"dataset": {"colour": 1}}, "dataset.colour"),
+    ({"dataset": {"splits": {"train": 0.5, "test": 0.6}}}, "dataset.splits"),
+    ({"randomize": {"exposure_s": [2e-4, 1e-4]}}, "randomize.exposure_s"),
+    ({"randomize": {"exposure_ms": 1}}, "randomize.exposure_ms"),
+    ({"dataset": {"poses": 0}}, "dataset.poses"),
+])
+def test_bad_dataset_configs(change, name):
+    raw = copy.deepcopy(RAW)
+    for table, values in change.items():
+        raw[table].update(values)
+    with pytest.raises(ParameterError) as err:
+        dataset_config_from_dict(raw)
+    assert err.value.name == name
+
+
+def test_rerun_with_other_config_is_refused(written):
+    raw = copy.deepcopy(RAW)
+    raw["dataset"]["seed"] = 4
+    with pytest.raises(ParameterError, match="same config"):
+        write_dataset(dataset_config_from_dict(raw), written)
+    assert json.loads((written / "manifest.json").read_text())["seed"] == 3

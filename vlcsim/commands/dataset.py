@@ -1,0 +1,48 @@
+"""``vlcsim dataset CONFIG.toml --out DIR``: write a labelled synthetic dataset (or complete one).
+
+``vlcsim dataset --validate DIR`` checks a dataset's integrity (missing, corrupted or truncated
+files) and exits with status 1 when it finds a problem.
+"""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("dataset", help="write or validate a labelled synthetic dataset")
+    p.add_argument("config", nargs="?", help="dataset config (TOML), e.g. "
+                   "experiments/dataset_office.toml")
+    p.add_argument("--out", help="dataset folder (default: datasets/<config name>)")
+    p.add_argument("--validate", metavar="DIR", help="validate the dataset in DIR and exit")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print one JSON object last")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from vlcsim.cli import print_json
+    from vlcsim.dataset import load_dataset_config, validate, write_dataset
+    from vlcsim.errors import ParameterError
+
+    if args.validate:
+        if not Path(args.validate).is_dir():
+            raise FileNotFoundError(f"no such dataset folder: {args.validate}")
+        problems = validate(args.validate)
+        for p in problems:
+            print(p)
+        print(f"{args.validate}: " + ("OK" if not problems else f"{len(problems)} problem(s)"))
+        if args.json:
+            print_json({"dataset": args.validate, "ok": not problems, "problems": problems})
+        return 1 if problems else 0
+    if not args.config:
+        raise ParameterError("config", None, "a dataset config (TOML) or --validate DIR")
+    config = load_dataset_config(args.config)
+    out = Path(args.out) if args.out else Path("datasets") / config.name
+    manifest = write_dataset(config, out, progress=not args.no_progress)
+    counts = {k: len(v) for k, v in manifest["splits"].items()}
+    print(f"{out}: {len(manifest['images'])} images, splits " +
+          ", ".join(f"{k} {n}" for k, n in counts.items()))
+    if args.json:
+        print_json({"dataset": str(out), "images": len(manifest["images"]), "splits": counts})
+    return 0

@@ -1,0 +1,372 @@
+"""Labelled synthetic datasets for benchmarking LED detectors (format ``vlcsim-dataset`` v1).
+
+``write_dataset(config, out)`` renders one basis per camera pose and composes several camera
+images per pose with random exposure, ISO, frame start and LED phases (all drawn up front from
+``numpy.random.default_rng(seed)``, so the same config and seed give identical bytes)::
+
+    DIR/manifest.json          format, version, config, provenance, images, splits
+    DIR/images/000000.png      camera image (sensor output, 8-bit gamma-encoded RGB)
+    DIR/exr/000000.exr         optional: the linear radiance (float32 OpenEXR)
+    DIR/masks/000000.png       uint8 label map: 0 background, i + 1 where LED i is seen directly
+    DIR/labels/000000.json     per-image labels (below)
+
+Labels: ``leds`` (per LED: ``led_id``, ``mask_value``, ``waveform``, ``frequency_hz``,
+``phase_rad``, ``duty``, ``centre_m``, projected ``centroid_px`` (x, y), ``bbox_px`` of the mask
+(x0, y0, x1, y1, end exclusive; null when not seen), ``area_px``, ``visible``), the camera
+(``camera``, ``width``, ``height``, ``camera_matrix``, ``world_from_camera`` (OpenCV frame)),
+``exposure_s``, ``iso``, ``row_time_s``, ``t0_s``, ``seed`` (sensor noise), ``render_seed``,
+``spp``, ``scene``, and the SHA-256 of every file of the image. Splits are fixed per pose (no
+pose is in two splits). Files are written atomically, labels last: an image is complete when its
+labels exist and the hashes match, so a rerun fills the gaps and leaves the rest untouched.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vlcsim import __version__
+from vlcsim.errors import ParameterError, check_int
+from vlcsim.sweep.config import PARAMETERS, _known, tomllib
+
+FORMAT = "vlcsim-dataset"
+VERSION = 1
+DATASET_KEYS = {"name", "scene", "camera", "width", "height", "spp", "seed", "poses",
+                "images_per_pose", "exr", "splits", "random_phase", "max_depth"}
+RANDOM_KEYS = {"exposure_s", "iso", "t0_s", "ambient_scale", "camera_dx_m", "camera_dy_m",
+               "camera_dz_m"}
+MASK_FRACTION = 0.5  # a pixel sees an LED directly where its basis image is ≥ half its peak
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """A validated dataset config (see the module docstring and ``docs/sweep.md``)."""
+
+    raw: dict
+    name: str
+    sweep: object            # SweepConfig carrying scene/camera/seed for the render stage
+    spp: int
+    seed: int
+    poses: int
+    images_per_pose: int
+    exr: bool
+    splits: dict
+    random_phase: bool
+    randomize: dict
+
+    @property
+    def size(self) -> int:
+        return self.poses * self.images_per_pose
+
+
+def load_dataset_config(path) -> DatasetConfig:
+    """Read and validate a dataset TOML file."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no such config: {path}")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ParameterError("config", str(path), f"valid TOML ({err})") from None
+    return dataset_config_from_dict(raw)
+
+
+def dataset_config_from_dict(raw: dict) -> DatasetConfig:
+    """Validate a dataset config given as nested dicts."""
+    from vlcsim.sweep.config import config_from_dict
+
+    _known("config", raw, {"dataset", "randomize"})
+    ds = raw.get("dataset")
+    if not isinstance(ds, dict):
+        raise ParameterError("dataset", ds, "a [dataset] table with at least 'scene'")
+    _known("dataset", ds, DATASET_KEYS)
+    rnd = raw.get("randomize", {})
+    _known("randomize", rnd, RANDOM_KEYS)
+    randomize = {}
+    for k, v in rnd.items():
+        p = PARAMETERS[k]
+        if isinstance(v, list):
+            if len(v) != 2:
+                raise ParameterError(f"randomize.{k}", v, f"[low, high] in {p.unit}")
+            lo, hi = (p.check(f"randomize.{k}", x) for x in v)
+            if not hi >= lo:
+                raise ParameterError(f"randomize.{k}", v, "[low, high] with low <= high")
+            randomize[k] = (lo, hi)
+        else:
+            x = p.check(f"randomize.{k}", v)
+            randomize[k] = (x, x)
+    spp = check_int("dataset.spp", ds.get("spp", 8), 1, 4096)
+    seed = check_int("dataset.seed", ds.get("seed", 0), 0, 2**31 - 1)
+    # The sweep validator checks scene, camera, size and the extreme exposures' timing.
+    axes = {k: sorted(set(randomize[k])) for k in ("exposure_s",) if k in randomize}
+    sweep = config_from_dict({
+        "sweep": {k: ds[k] for k in ("scene", "camera", "width", "height", "max_depth") if k in ds}
+        | {"seed": seed, "metrics": ["detected"]},
+        "fixed": {"spp": spp}, "axes": axes})
+    splits = ds.get("splits", {"train": 0.7, "val": 0.15, "test": 0.15})
+    if not isinstance(splits, dict) or not splits or any(
+            isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0 for v in splits.values()) \
+            or not abs(sum(splits.values()) - 1) < 1e-9:
+        raise ParameterError("dataset.splits", splits, "a table of fractions >= 0 summing to 1")
+    return DatasetConfig(
+        raw=raw, name=str(ds.get("name", "dataset")), sweep=sweep, spp=spp, seed=seed,
+        poses=check_int("dataset.poses", ds.get("poses", 1), 1, 100_000),
+        images_per_pose=check_int("dataset.images_per_pose", ds.get("images_per_pose", 1), 1,
+                                  100_000),
+        exr=bool(ds.get("exr", False)), splits=dict(splits),
+        random_phase=bool(ds.get("random_phase", True)), randomize=randomize)
+
+
+def plan_images(config: DatasetConfig) -> list[dict]:
+    """Every image's parameters, drawn up front from ``default_rng(seed)`` in a fixed order."""
+    from vlcsim.scene import parse_leds
+
+    rng = np.random.default_rng(config.seed)
+    leds = parse_leds(config.sweep.scene)
+    names = list(config.splits)
+    cuts = np.round(np.cumsum([config.splits[n] for n in names]) * config.poses).astype(int)
+    pose_order = rng.permutation(config.poses)
+    split_of = {int(p): names[int(np.searchsorted(cuts, rank, side="right"))]
+                for rank, p in enumerate(pose_order)}
+
+    def draw(name, default=None):
+        if name not in config.randomize:
+            return default
+        lo, hi = config.randomize[name]
+        return float(rng.uniform(lo, hi)) if hi > lo else lo
+
+    images = []
+    for pose in range(config.poses):
+        pose_params = {k: draw(k, 0.0) for k in ("camera_dx_m", "camera_dy_m", "camera_dz_m")}
+        for _ in range(config.images_per_pose):
+            point = {"spp": config.spp, "render_seed": config.seed + pose, **pose_params,
+                     "exposure_s": draw("exposure_s"), "iso": draw("iso"), "t0_s": draw("t0_s", 0.0),
+                     "ambient_scale": draw("ambient_scale", 1.0)}
+            phases = {led.led_id: float(rng.uniform(0, 2 * np.pi)) if config.random_phase
+                      else getattr(led.waveform, "phase_rad", 0.0) for led in leds}
+            images.append({"id": f"{len(images):06d}", "pose": pose, "split": split_of[pose],
+                           "point": point, "phases": phases,
+                           "seed": int(rng.integers(0, 2**31 - 1))})
+    return images
+
+
+def _sha256(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _write_json(path, obj) -> None:
+    from vlcsim.io import atomic_path
+
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(obj, indent=1, sort_keys=True) + "\n")
+
+
+def _complete(out: Path, image: dict) -> bool:
+    labels = out / "labels" / f"{image['id']}.json"
+    if not labels.is_file():
+        return False
+    try:
+        lab = json.loads(labels.read_text())
+        return all((out / lab[k]).is_file() and _sha256(out / lab[k]) == lab[k + "_sha256"]
+                   for k in ("image", "mask", "exr") if lab.get(k))
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+
+
+def write_dataset(config: DatasetConfig, out, *, progress: bool = False) -> dict:
+    """Write (or complete) the dataset in ``out``; returns the manifest."""
+    import dataclasses
+
+    from tqdm import tqdm
+
+    from vlcsim.sweep.pipeline import prepare_group, project_leds, render_params
+
+    out = Path(out)
+    manifest_path = out / "manifest.json"
+    if manifest_path.is_file():
+        old = json.loads(manifest_path.read_text())
+        if old.get("config") != config.raw:
+            raise ParameterError("out", str(out), "an empty folder or a dataset made by the same "
+                                 "config (its manifest.json differs)")
+    images = plan_images(config)
+    todo = [im for im in images if not _complete(out, im)]
+    by_pose: dict = {}
+    for im in todo:
+        by_pose.setdefault(im["pose"], []).append(im)
+    bar = tqdm(total=len(images), initial=len(images) - len(todo), unit="image",
+               desc=config.name, disable=not progress)
+    variant = None
+    for pose_images in by_pose.values():
+        point0 = pose_images[0]["point"]
+        setup = prepare_group(config.sweep, render_params(config.sweep, point0))
+        variant = setup.variant
+        for im in pose_images:
+            _write_image(out, config, setup, im, project_leds, dataclasses)
+            bar.update(1)
+    bar.close()
+    manifest = {
+        "format": FORMAT, "version": VERSION, "name": config.name, "config": config.raw,
+        "seed": config.seed, "provenance": _provenance(variant),
+        "images": [{"id": im["id"], "split": im["split"], "pose": im["pose"],
+                    "labels": f"labels/{im['id']}.json",
+                    "labels_sha256": _sha256(out / "labels" / f"{im['id']}.json")}
+                   for im in images],
+        "splits": {name: [im["id"] for im in images if im["split"] == name]
+                   for name in config.splits},
+    }
+    _write_json(manifest_path, manifest)
+    return manifest
+
+
+def _provenance(variant) -> dict:
+    from vlcsim.sweep.store import _version
+    from vlcsim.variant import choose_variant
+
+    return {"vlcsim_version": __version__, "mitsuba_version": _version("mitsuba"),
+            "variant": variant or choose_variant()}
+
+
+def _write_image(out: Path, config: DatasetConfig, setup, im: dict, project_leds, dataclasses):
+    from vlcsim.io import write_exr, write_png
+    from vlcsim.sensor import apply_sensor
+    from vlcsim.sweep.pipeline import compose_point
+
+    basis = setup.basis
+    leds = tuple(dataclasses.replace(led, waveform=dataclasses.replace(
+        led.waveform, phase_rad=im["phases"][led.led_id]))
+        if hasattr(led.waveform, "phase_rad") else led for led in setup.leds)
+    setup = dataclasses.replace(setup, leds=leds)
+    camera, timing, waveforms, radiance = compose_point(config.sweep, setup, im["point"])
+    sensor = apply_sensor(radiance, camera=camera, exposure_s=timing.exposure_s,
+                          iso=im["point"]["iso"], seed=im["seed"])
+    projected = project_leds(leds, setup.world_from_camera, camera)
+    mask = np.zeros(radiance.shape[:2], np.uint8)
+    labels_leds = []
+    for n, led in enumerate(leds):
+        centre, _, front = projected[led.led_id]
+        lum = basis.leds[led.led_id].mean(axis=-1)
+        inside = front and 0 <= centre[0] < camera.width and 0 <= centre[1] < camera.height
+        seen = (lum >= MASK_FRACTION * lum.max()) & inside if lum.max() > 0 else lum > 1
+        mask[seen & (mask == 0)] = n + 1
+        ys, xs = np.nonzero(seen)
+        w = waveforms[led.led_id]
+        labels_leds.append({
+            "led_id": led.led_id, "mask_value": n + 1, "waveform": w.to_dict(),
+            "frequency_hz": getattr(w, "frequency_hz", None),
+            "phase_rad": getattr(w, "phase_rad", None), "duty": getattr(w, "duty", None),
+            "centre_m": led.centre_m.tolist(), "centroid_px": centre.tolist() if front else None,
+            "bbox_px": [int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1]
+            if xs.size else None,
+            "area_px": int(xs.size), "visible": bool(xs.size)})
+    i = im["id"]
+    files = {"image": f"images/{i}.png", "mask": f"masks/{i}.png"}
+    write_png(out / files["image"], sensor.image)
+    write_png(out / files["mask"], mask)
+    if config.exr:
+        files["exr"] = f"exr/{i}.exr"
+        write_exr(out / files["exr"], radiance, {"id": i, "radiance_unit": "W sr^-1 m^-2"})
+    labels = {
+        "format": FORMAT + "-labels", "version": VERSION, "id": i, "split": im["split"],
+        "pose": im["pose"], **files, **{k + "_sha256": _sha256(out / v) for k, v in files.items()},
+        "scene": config.sweep.scene, "camera": camera.name, "width": camera.width,
+        "height": camera.height, "camera_matrix": camera.camera_matrix.tolist(),
+        "world_from_camera": setup.world_from_camera.tolist(), "exposure_s": timing.exposure_s,
+        "iso": sensor.iso, "row_time_s": timing.row_time_s, "t0_s": timing.t0_s,
+        "seed": im["seed"], "render_seed": im["point"]["render_seed"], "spp": config.spp,
+        "leds": labels_leds,
+    }
+    _write_json(out / "labels" / f"{i}.json", labels)
+
+
+def validate(path) -> list[str]:
+    """Problems found in a dataset folder (empty list: intact). Checks the manifest, every
+    file's presence and SHA-256, that images decode at their labelled size, and the splits."""
+    from vlcsim.io import read_image
+
+    out = Path(path)
+    problems = []
+    try:
+        manifest = json.loads((out / "manifest.json").read_text())
+    except (OSError, ValueError) as err:
+        return [f"manifest.json: unreadable ({err})"]
+    if manifest.get("format") != FORMAT or manifest.get("version") != VERSION:
+        return [f"manifest.json: not a {FORMAT} v{VERSION} manifest"]
+    ids = [im["id"] for im in manifest.get("images", [])]
+    in_splits = [i for members in manifest.get("splits", {}).values() for i in members]
+    if sorted(in_splits) != sorted(ids):
+        problems.append("manifest.json: splits do not list every image exactly once")
+    for entry in manifest.get("images", []):
+        lab_path = out / entry["labels"]
+        if not lab_path.is_file():
+            problems.append(f"{entry['labels']}: missing")
+            continue
+        if _sha256(lab_path) != entry["labels_sha256"]:
+            problems.append(f"{entry['labels']}: checksum mismatch (corrupted or modified)")
+            continue
+        lab = json.loads(lab_path.read_text())
+        for k in ("image", "mask", "exr"):
+            if not lab.get(k):
+                continue
+            f = out / lab[k]
+            if not f.is_file():
+                problems.append(f"{lab[k]}: missing")
+            elif _sha256(f) != lab[k + "_sha256"]:
+                problems.append(f"{lab[k]}: checksum mismatch (corrupted or truncated)")
+            elif k != "exr":
+                try:
+                    shape = read_image(f).shape[:2]
+                except (ParameterError, OSError) as err:
+                    problems.append(f"{lab[k]}: unreadable ({err})")
+                    continue
+                if shape != (lab["height"], lab["width"]):
+                    problems.append(f"{lab[k]}: size {shape[::-1]} != labelled "
+                                    f"{lab['width']}x{lab['height']}")
+    return problems
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One dataset image: id, split, labels dict; ``image``/``mask`` load on access."""
+
+    root: Path
+    id: str
+    split: str
+    labels: dict
+
+    @property
+    def image(self) -> np.ndarray:
+        from vlcsim.io import read_image
+
+        return read_image(self.root / self.labels["image"])
+
+    @property
+    def mask(self) -> np.ndarray:
+        from vlcsim.io import read_image
+
+        return read_image(self.root / self.labels["mask"])
+
+    @property
+    def radiance(self) -> np.ndarray | None:
+        from vlcsim.io import read_exr
+
+        return read_exr(self.root / self.labels["exr"])[0] if self.labels.get("exr") else None
+
+
+def load(path, *, split: str | None = None, check: bool = True) -> list[Sample]:
+    """The samples of a dataset (optionally one split); ``check`` validates it first."""
+    out = Path(path)
+    if check:
+        problems = validate(out)
+        if problems:
+            raise ParameterError("dataset", str(out), f"an intact dataset ({len(problems)} "
+                                 f"problem(s), first: {problems[0]})")
+    manifest = json.loads((out / "manifest.json").read_text())
+    if split is not None and split not in manifest["splits"]:
+        raise ParameterError("split", split, "one of " + ", ".join(manifest["splits"]))
+    return [Sample(root=out, id=e["id"], split=e["split"],
+                   labels=json.loads((out / e["labels"]).read_text()))
+            for e in manifest["images"] if split is None or e["split"] == split]
