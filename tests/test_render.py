@@ -1,6 +1,7 @@
 """Rolling-shutter rendering checked against closed forms (tiny images, few spp, seeded)."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -223,3 +224,34 @@ def test_cli_unknown_scene_and_bad_suffix(tmp_path):
     assert r.returncode == 2 and "scene" in r.stderr and len(r.stderr.splitlines()) == 1
     r = run_cli("render", "wall", "--out", str(tmp_path / "a.jpg"))
     assert r.returncode == 2 and "--out" in r.stderr
+
+
+SPECTRAL_CHECK = """
+import json, numpy as np
+from vlcsim.render import render, resolve_camera
+from vlcsim.spectral import SpectralCamera, camera_sensitivities, equivalent_rgb_radiance, led_spd
+frame = render("wall_plain", camera=resolve_camera("iphone6", 80), spp=16, exposure_s=1 / 8000,
+               spectral=SpectralCamera())
+expected = equivalent_rgb_radiance(led_spd(), camera_sensitivities(), quantum_efficiency=[1, 1, 1])
+print(json.dumps({"rendered": frame.radiance.reshape(-1, 3).mean(0).tolist(),
+                  "expected": expected.tolist(), "variant": frame.metadata["variant"]}))
+"""
+
+
+def test_spectral_render_gives_the_camera_channel_ratios_of_the_led_spd():
+    """Grey wall lit by a phosphor-white LED, spectral variant: the raw RGB channel ratios equal
+    ∫L(λ)·λ·s_c(λ)dλ ratios of the LED SPD and the camera sensitivities (colour-science)."""
+    r = subprocess.run([sys.executable, "-c", SPECTRAL_CHECK], capture_output=True, text=True,
+                       env={**os.environ, "VLCSIM_VARIANT": "llvm_ad_spectral"})
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["variant"] == "llvm_ad_spectral"
+    rendered, expected = np.array(out["rendered"]), np.array(out["expected"])
+    np.testing.assert_allclose(rendered / rendered[1], expected / expected[1], rtol=0.02)
+
+
+def test_spectral_needs_a_spectral_variant():
+    from vlcsim.spectral import SpectralCamera
+
+    with pytest.raises(ParameterError, match="spectral variant"):
+        load_scene("wall_plain", camera=CAM, spp=1, spectral=SpectralCamera())

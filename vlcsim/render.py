@@ -117,7 +117,7 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
            row_time_s: float | None = None, blanking_s: float | None = None, t0_s: float = 0.0,
            spp: int = 16, seed: int = 0, strategy: str = "single-pass",
            waveforms: dict | None = None, camera_pose: Pose | None = None, max_depth: int = 4,
-           progress: bool = False) -> Frame:
+           spectral=None, progress: bool = False) -> Frame:
     """Render one rolling-shutter frame.
 
     Parameters
@@ -136,6 +136,8 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
     camera_pose : callable, optional
         ``t_s → world_from_camera`` (4×4, OpenCV camera frame) for a camera moving during readout,
         evaluated at each row's mid-exposure time. Not allowed with ``basis``.
+    spectral : vlcsim.spectral.SpectralCamera, optional
+        Spectral rendering to raw camera RGB (spectral variants; see :func:`load_scene`).
     """
     check_choice("strategy", strategy, STRATEGIES)
     if strategy == "basis" and camera_pose is not None:
@@ -143,7 +145,7 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
                              "a static camera for strategy 'basis' (use single-pass or row-by-row)")
     spp = check_int("spp", spp, 1)
     seed = check_int("seed", seed, 0, 2**31 - 1)
-    scene = _as_scene(scene, camera, width, height, spp, max_depth)
+    scene = _as_scene(scene, camera, width, height, spp, max_depth, spectral)
     timing = timing_for(scene.camera, exposure_s=exposure_s, row_time_s=row_time_s,
                         blanking_s=blanking_s, t0_s=t0_s)
     means = row_means(scene, timing, waveforms)
@@ -240,13 +242,13 @@ def frame_metadata(scene: Scene, timing: RollingShutter, *, strategy: str, spp: 
     }
 
 
-def _as_scene(scene, camera, width, height, spp, max_depth) -> Scene:
+def _as_scene(scene, camera, width, height, spp, max_depth, spectral=None) -> Scene:
     if isinstance(scene, Scene):
         if scene.spp != spp:
             raise ParameterError("spp", spp, f"{scene.spp} (the spp the scene was loaded with)")
         return scene
     return load_scene(scene, camera=resolve_camera(camera, width, height), spp=spp,
-                      max_depth=max_depth)
+                      max_depth=max_depth, spectral=spectral)
 
 
 def _progress(items, enabled: bool, desc: str):

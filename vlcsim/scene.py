@@ -121,12 +121,14 @@ class Scene:
 
 
 def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4,
-               params: dict | None = None) -> Scene:
+               params: dict | None = None, spectral=None) -> Scene:
     """Load a bundled scene or XML file for ``camera`` (size and intrinsics) at ``spp``.
 
     ``params`` sets other scene parameters (e.g. ``{"ambient": 0.05}``, W·sr⁻¹·m⁻²). An
     ``ambient`` emitter whose radiance is 0 is left out: Mitsuba picks emitters uniformly for
     next-event estimation, so a dark one would waste samples, and spectral variants refuse it.
+    ``spectral`` (a :class:`vlcsim.spectral.SpectralCamera`, spectral variants only) gives the
+    LEDs their SPD and the film the camera's channel sensitivities: the frame is raw camera RGB.
     """
     from vlcsim.plugins import created_instances
     from vlcsim.textures import ensure_textures
@@ -136,32 +138,34 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
     leds = parse_leds(path)
     mi = mitsuba()
     ensure_textures()
-    values = {"width": camera.width, "height": camera.height, "spp": int(spp), "fx": camera.fx_px,
-              "fy": camera.fy_px, "cx": camera.cx_px, "cy": camera.cy_px,
-              "max_depth": int(max_depth), **(params or {})}
     root = ET.parse(path).getroot()
     defaults = {el.get("name"): el.get("value") for el in root.iter("default")}
     unknown = set(params or {}) - set(defaults)
     if unknown:
         raise ParameterError("params", sorted(unknown), "parameters the scene declares: "
                              + ", ".join(sorted(defaults)))
-    created_instances()
-    ambient = float(values.get("ambient", defaults.get("ambient", 1.0)))
-    if ambient == 0.0 and any(e.get("id") == "ambient" for e in root.iter("emitter")):
+    values = {"width": camera.width, "height": camera.height, "spp": int(spp), "fx": camera.fx_px,
+              "fy": camera.fy_px, "cx": camera.cx_px, "cy": camera.cy_px,
+              "max_depth": int(max_depth), **(params or {})}
+    values = {k: v for k, v in values.items() if k in defaults}
+    if float(values.get("ambient", defaults.get("ambient", 1.0))) == 0.0:
         for el in [e for e in root if e.tag == "emitter" and e.get("id") == "ambient"]:
             root.remove(el)
-        resolver = mi.file_resolver()
-        saved = [resolver[i] for i in range(len(resolver))]
-        resolver.prepend(str(path.parent))  # relative texture paths, as load_file would
-        try:
-            mi_scene = mi.load_string(ET.tostring(root, encoding="unicode"),
-                                      **{k: v for k, v in values.items() if k in defaults})
-        finally:
-            resolver.clear()
-            for entry in saved:
-                resolver.append(entry)
-    else:
-        mi_scene = mi.load_file(str(path), **{k: v for k, v in values.items() if k in defaults})
+    if spectral is not None:
+        if not mi.is_spectral:
+            raise ParameterError("spectral", mi.variant(), "a spectral variant (set "
+                                 "VLCSIM_VARIANT=llvm_ad_spectral or cuda_ad_spectral)")
+        _make_spectral(root, spectral)
+    created_instances()
+    resolver = mi.file_resolver()
+    saved = [resolver[i] for i in range(len(resolver))]
+    resolver.prepend(str(path.parent))  # relative texture paths, as load_file would resolve them
+    try:
+        mi_scene = mi.load_string(ET.tostring(root, encoding="unicode"), **values)
+    finally:
+        resolver.clear()
+        for entry in saved:
+            resolver.append(entry)
     instances = created_instances()
     textures = {t.led_id: t for t in instances if hasattr(t, "waveform_spec")}
     sensors = [s for s in instances if hasattr(s, "pose_table")]
@@ -181,3 +185,23 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
             area_m2=float(shape.surface_area()[0])))
     return Scene(name=path.stem, path=path, camera=camera, spp=int(spp), mi_scene=mi_scene,
                  leds=with_geometry, textures=textures, sensor=sensors[0])
+
+
+def _make_spectral(root, spectral) -> None:
+    """Give every ``vlc_led`` the SPD of ``spectral`` and the film its channel sensitivities."""
+    from vlcsim.spectral import spectrum_string
+
+    for tex in root.iter("texture"):
+        if tex.get("type") != "vlc_led":
+            continue
+        for el in [e for e in tex if e.get("name") == "radiance"]:
+            total = float(np.mean([float(v) for v in el.get("value").replace(",", " ").split()]))
+            tex.remove(el)
+            ET.SubElement(tex, "spectrum", name="radiance",
+                          value=spectrum_string(spectral.led_spectrum(total)))
+    for film in root.iter("film"):
+        film.set("type", "specfilm")
+        for el in [e for e in film if e.get("name") == "pixel_format"]:
+            film.remove(el)
+        for name, pairs in spectral.film_channels().items():
+            ET.SubElement(film, "spectrum", name=name, value=spectrum_string(pairs))

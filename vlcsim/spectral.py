@@ -11,6 +11,8 @@ photon energy reproduce the spectral result (:func:`equivalent_rgb_radiance`).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy import constants
 
@@ -75,3 +77,48 @@ def equivalent_rgb_radiance(spd, sensitivities, *, quantum_efficiency,
     sens = np.asarray(sensitivities.values, dtype=np.float64)
     electrons = channel_response(spd, sensitivities) * qe / sens.max(axis=0)
     return electrons * constants.h * constants.c / (lam * qe)
+
+
+@dataclass(frozen=True)
+class SpectralCamera:
+    """Spectral rendering setup: camera channel sensitivities and the LEDs' spectrum.
+
+    Used by :func:`vlcsim.scene.load_scene` in a spectral Mitsuba variant: each LED's declared
+    radiance ``V`` becomes its *total* radiance (W·sr⁻¹·m⁻², integrated over wavelength)
+    distributed with the LED's SPD, and the film is Mitsuba's ``specfilm`` with channels
+    ``s_c(λ) = (λ/λ_c)·sens_c(λ)/max(sens_c)``, so each rendered channel is the RGB radiance
+    :func:`equivalent_rgb_radiance` defines and the sensor model's per-channel QE and photon
+    energy give the spectral camera's electrons.
+    """
+
+    camera_sensitivities: str = DEFAULT_CAMERA
+    led_spd: str = DEFAULT_LED
+
+    def __post_init__(self):
+        camera_sensitivities(self.camera_sensitivities)
+        led_spd(self.led_spd)
+
+    def film_channels(self) -> dict:
+        """``{"R"|"G"|"B": [(λ_nm, s_c), …]}`` for ``specfilm``."""
+        from vlcsim.sensor import CHANNEL_WAVELENGTHS_M
+
+        sens = camera_sensitivities(self.camera_sensitivities)
+        wl = np.asarray(sens.wavelengths, dtype=np.float64)
+        values = np.asarray(sens.values, dtype=np.float64)
+        lam_c = np.asarray(CHANNEL_WAVELENGTHS_M) * 1e9
+        return {name: list(zip(wl.tolist(), (wl / lam_c[c] * values[:, c]
+                                             / values[:, c].max()).tolist(), strict=True))
+                for c, name in enumerate("RGB")}
+
+    def led_spectrum(self, total_radiance: float) -> list:
+        """``[(λ_nm, L_λ), …]`` (W·sr⁻¹·m⁻²·nm⁻¹) integrating to ``total_radiance``."""
+        spd = led_spd(self.led_spd)
+        wl = np.asarray(spd.wavelengths, dtype=np.float64)
+        values = np.clip(np.asarray(spd.values, dtype=np.float64), 0.0, None)
+        values *= total_radiance / np.trapezoid(values, wl)
+        return list(zip(wl.tolist(), values.tolist(), strict=True))
+
+
+def spectrum_string(pairs) -> str:
+    """Mitsuba's XML form of a sampled spectrum: ``"λ1:v1, λ2:v2, …"``."""
+    return ", ".join(f"{w:g}:{v:.9g}" for w, v in pairs)

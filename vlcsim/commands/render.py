@@ -34,6 +34,11 @@ def register(sub) -> None:
     p.add_argument("--spp", type=int, default=16, help="samples per pixel")
     p.add_argument("--seed", type=int, default=0, help="sampler seed")
     p.add_argument("--iso", type=float, help="ISO for PNG (camera) output")
+    p.add_argument("--spectral", action="store_true",
+                   help="spectral rendering to raw camera RGB (needs VLCSIM_VARIANT=*_spectral)")
+    p.add_argument("--camera-sensitivities", default=None,
+                   help="colour-science camera sensitivity dataset for --spectral")
+    p.add_argument("--led-spd", default=None, help="colour-science light source for --spectral")
     p.add_argument("--no-preview", action="store_true", help="no PNG preview next to an EXR")
     p.add_argument("--json", action="store_true", help="print the frame metadata as JSON")
     p.set_defaults(func=run)
@@ -87,7 +92,13 @@ def run(args) -> int:
     waveforms = override_waveforms(leds, waveform=args.waveform, frequency_hz=args.frequency_hz,
                                    duty=args.duty, bits=args.bits,
                                    symbol_rate_hz=args.symbol_rate_hz)
-    frame = render(args.scene, camera=camera, exposure_s=args.exposure_s,
+    spectral = None
+    if args.spectral or args.camera_sensitivities or args.led_spd:
+        from vlcsim.spectral import DEFAULT_CAMERA, DEFAULT_LED, SpectralCamera
+
+        spectral = SpectralCamera(camera_sensitivities=args.camera_sensitivities or DEFAULT_CAMERA,
+                                  led_spd=args.led_spd or DEFAULT_LED)
+    frame = render(args.scene, camera=camera, spectral=spectral, exposure_s=args.exposure_s,
                    row_time_s=args.row_time_s, blanking_s=args.blanking_s, t0_s=args.t0_s,
                    spp=args.spp, seed=args.seed, strategy=args.strategy, waveforms=waveforms,
                    progress=True)

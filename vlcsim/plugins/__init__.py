@@ -162,8 +162,9 @@ def _make_classes(mi):
                 m[8] * local.x + m[9] * local.y + m[10] * local.z))
             o = mi.Point3f(m[3], m[7], m[11])
             ray_time = (mi.Float(row) + 0.5) * self.row_time_s
-            if mi.is_spectral:
-                wavelengths, weight = mi.sample_rgb_spectrum(mi.sample_shifted(sample1))
+            if mi.is_spectral:  # the film's response (e.g. specfilm's channels) picks λ
+                wavelengths, weight = self.sample_wavelengths(
+                    dr.zeros(mi.SurfaceInteraction3f), sample1, active)
             else:
                 wavelengths, weight = [], mi.Spectrum(1.0)
             return mi.Ray3f(o, d, ray_time, wavelengths), weight
