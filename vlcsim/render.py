@@ -165,21 +165,32 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
 
 
 def render_basis(scene, *, camera=None, width=None, height=None, spp: int = 16, seed: int = 0,
-                 max_depth: int = 4, progress: bool = False) -> Basis:
-    """Render each LED alone (at m = 1) and the ambient light alone: K+1 renders, static camera."""
+                 max_depth: int = 4, world_from_camera: np.ndarray | None = None,
+                 progress: bool = False) -> Basis:
+    """Render each LED alone (at m = 1) and the ambient light alone: K+1 renders, static camera.
+
+    ``world_from_camera`` (4×4, OpenCV camera frame) renders from another static pose than the
+    scene's own.
+    """
     scene = _as_scene(scene, camera, width, height, check_int("spp", spp, 1), max_depth)
     seed = check_int("seed", seed, 0, 2**31 - 1)
+    pose = scene.world_from_camera if world_from_camera is None else np.asarray(
+        world_from_camera, dtype=np.float64)
+    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+        raise ParameterError("world_from_camera", f"array of shape {pose.shape}",
+                             "a finite 4x4 matrix")
     ids = list(scene.textures)
     images = {}
     for target in _progress(ids + [None], progress, "basis renders"):
         for led_id, tex in scene.textures.items():
             tex.set_rows(table=np.ones(1), scale=float(led_id == target),
                          row_time_s=scene.camera.row_time_s)
-        images[target] = _render_blocks(scene, scene.camera.row_time_s, None, seed, spp, False)
+        images[target] = _render_blocks(scene, scene.camera.row_time_s, pose[None], seed, spp,
+                                        False)
     ambient = images.pop(None)
     return Basis(leds=images, ambient=ambient,
                  metadata={"scene": scene.name, "spp": spp, "seed": seed,
-                           "camera": scene.camera.to_dict()})
+                           "camera": scene.camera.to_dict(), "world_from_camera": pose.tolist()})
 
 
 def compose(basis: Basis, means: dict) -> np.ndarray:

@@ -85,14 +85,9 @@ def prepare_group(config, params: dict) -> GroupSetup:
 
     camera = sweep_camera(config)
     scene = load_cached_scene(params["scene"], camera, params["spp"], config.max_depth)
-    original = scene.sensor.world_from_camera
-    pose = shifted_pose(original, params)
-    # render_basis renders from the sensor's own pose: move it for this group, then restore.
-    scene.sensor.world_from_camera = pose
-    try:
-        basis = render_basis(scene, spp=params["spp"], seed=params["render_seed"])
-    finally:
-        scene.sensor.world_from_camera = original
+    pose = shifted_pose(scene.world_from_camera, params)
+    basis = render_basis(scene, spp=params["spp"], seed=params["render_seed"],
+                         world_from_camera=pose)
     return GroupSetup(key=group_key(params), basis=basis, leds=tuple(scene.leds), camera=camera,
                       world_from_camera=pose, variant=mitsuba().variant())
 
