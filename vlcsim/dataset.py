@@ -31,7 +31,8 @@ import numpy as np
 
 from vlcsim import __version__
 from vlcsim.errors import ParameterError, check_int
-from vlcsim.sweep.config import PARAMETERS, _known, tomllib
+from vlcsim.io import read_toml
+from vlcsim.sweep.config import PARAMETERS, _known
 
 FORMAT = "vlcsim-dataset"
 VERSION = 1
@@ -66,12 +67,7 @@ class DatasetConfig:
 def load_dataset_config(path) -> DatasetConfig:
     """Read and validate a dataset TOML file."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no such config: {path}")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as err:
-        raise ParameterError("config", str(path), f"valid TOML ({err})") from None
+    raw = read_toml(path)
     return dataset_config_from_dict(raw)
 
 

@@ -119,6 +119,17 @@ def preview_png(path, linear: np.ndarray, *, percentile: float = 99.5) -> Path:
     return write_png(path, np.round(encoded * 255).astype(np.uint8).squeeze())
 
 
+def read_toml(path) -> dict:
+    """Parse a TOML file; a missing file or a syntax error is a one-line error."""
+    import tomllib
+
+    path = _existing(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ParameterError("config", str(path), f"valid TOML ({err})") from None
+
+
 def _existing(path) -> Path:
     path = Path(path)
     if not path.exists():

@@ -180,12 +180,18 @@ def division_profile(signal, background, *, readout_axis: int = 0) -> np.ndarray
     return num / np.maximum(den, EPS)
 
 
-def detrend(profile_values, *, degree: int = 3) -> np.ndarray:
-    """The profile minus its least-squares polynomial of ``degree`` (Algorithm 1 step 5)."""
+def polynomial_trend(profile_values, *, degree: int = 3, name: str = "detrend_degree"):
+    """(profile, its least-squares polynomial of ``degree``) as float64 arrays."""
     y = np.asarray(profile_values, dtype=np.float64)
-    degree = check_int("detrend_degree", degree, 0)
+    degree = check_int(name, degree, 0)
     if y.ndim != 1 or y.size <= degree + 1:
         raise ParameterError("profile", f"{y.size} rows", f"more than {degree + 1} rows")
     x = np.linspace(-1.0, 1.0, y.size)
-    return y - np.polynomial.Polynomial.fit(x, y, degree)(x)
+    return y, np.polynomial.Polynomial.fit(x, y, degree)(x)
+
+
+def detrend(profile_values, *, degree: int = 3) -> np.ndarray:
+    """The profile minus its least-squares polynomial of ``degree`` (Algorithm 1 step 5)."""
+    y, trend = polynomial_trend(profile_values, degree=degree)
+    return y - trend
 

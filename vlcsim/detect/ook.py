@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vlcsim.errors import ParameterError, check_int, check_positive
+from vlcsim.detect.background import polynomial_trend
+from vlcsim.errors import ParameterError, check_positive
 
 
 @dataclass(frozen=True)
@@ -30,12 +31,7 @@ class ManchesterResult:
 
 def normalise(profile_values, *, degree: int = 3) -> np.ndarray:
     """``profile / polynomial_fit − 1`` (zero-mean, unit-trend contrast)."""
-    y = np.asarray(profile_values, dtype=np.float64)
-    degree = check_int("degree", degree, 0)
-    if y.ndim != 1 or y.size <= degree + 1:
-        raise ParameterError("profile", f"{y.size} rows", f"more than {degree + 1} rows")
-    x = np.linspace(-1.0, 1.0, y.size)
-    trend = np.polynomial.Polynomial.fit(x, y, degree)(x)
+    y, trend = polynomial_trend(profile_values, degree=degree, name="degree")
     if np.any(trend <= 0):
         raise ParameterError("profile", "a trend that reaches zero", "a positive illumination")
     return y / trend - 1.0

@@ -36,11 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from vlcsim.errors import ParameterError, check_choice, check_int
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
+from vlcsim.io import read_toml
 
 #: Stages a parameter can affect, in pipeline order.
 LEVELS = ("render", "compose", "sensor")
@@ -174,12 +170,7 @@ class SweepConfig:
 def load_config(path) -> SweepConfig:
     """Read and validate a sweep TOML file (ParameterError on any problem)."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no such config: {path}")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as err:
-        raise ParameterError("config", str(path), f"valid TOML ({err})") from None
+    raw = read_toml(path)
     return config_from_dict(raw, base_dir=path.parent)
 
 
