@@ -181,7 +181,7 @@ def render_basis(scene, *, camera=None, width=None, height=None, spp: int = 16, 
                              "a finite 4x4 matrix")
     ids = list(scene.textures)
     images = {}
-    for target in _progress(ids + [None], progress, "basis renders"):
+    for target in _progress(ids + [None], progress, "basis", "render"):
         for led_id, tex in scene.textures.items():
             tex.set_rows(table=np.ones(1), scale=float(led_id == target),
                          row_time_s=scene.camera.row_time_s)
@@ -262,12 +262,12 @@ def _as_scene(scene, camera, width, height, spp, max_depth, spectral=None) -> Sc
                       max_depth=max_depth, spectral=spectral)
 
 
-def _progress(items, enabled: bool, desc: str):
+def _progress(items, enabled: bool, desc: str, unit: str):
     if not enabled:
         return items
     from tqdm import tqdm
 
-    return tqdm(items, desc=desc, unit="render" if "basis" in desc else "block", leave=False)
+    return tqdm(items, desc=desc, unit=unit, leave=False)
 
 
 def _set_crop_rows(scene: Scene, rows: int) -> None:
@@ -296,7 +296,7 @@ def _render_blocks(scene: Scene, row_time_s: float, poses, seed: int, spp: int,
     parts = []
     starts = list(range(0, h, block))
     try:
-        for b, start in enumerate(_progress(starts, progress and len(starts) > 1, "render")):
+        for b, start in enumerate(_progress(starts, progress and len(starts) > 1, "render", "block")):
             rows = min(block, h - start)
             _set_crop_rows(scene, rows)
             sensor.set_row_offset(start)
@@ -355,7 +355,7 @@ def _render_row_by_row(scene: Scene, means: dict, timing: RollingShutter, poses,
     rows = []
     try:
         _set_crop_rows(scene, 1)
-        for r in _progress(range(timing.rows), progress, "rows"):
+        for r in _progress(range(timing.rows), progress, "row-by-row", "row"):
             rows.append(render_row(scene.mi_scene, mi.UInt32(r), mi.Float(scales[r]),
                                    mi.UInt32(_block_seed(seed, r)), pose_table, row_time, ones))
     finally:

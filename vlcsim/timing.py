@@ -83,7 +83,8 @@ class RollingShutter:
         f = check_positive(name, frequency_hz, "Hz")
         if f >= self.nyquist_hz:
             raise ParameterError(name, frequency_hz,
-                                 f"a value in (0, {self.nyquist_hz:g}) Hz (row Nyquist 1/(2·row_time_s))")
+                                 f"a value in (0, {self.nyquist_hz:g}) Hz (row Nyquist 1/(2·row_time_s); "
+                                 "more rows or a shorter row time raise it)")
         return f
 
     def digital_frequency(self, frequency_hz) -> np.ndarray:

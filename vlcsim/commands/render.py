@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from vlcsim.errors import ParameterError
+from vlcsim.errors import ParameterError, check_positive
 
 WAVEFORM_CHOICES = ("square", "sine", "constant", "ook")
 
@@ -87,6 +87,8 @@ def run(args) -> int:
         raise ParameterError("--out", args.out, "a path ending in .exr or .png")
     if args.iso is not None and out.suffix.lower() != ".png":
         raise ParameterError("--iso", args.iso, "only with a .png output (camera model)")
+    if args.iso is not None:
+        check_positive("iso", args.iso)  # before the render, not after it
     camera = resolve_camera(args.camera, args.width, args.height)
     leds = parse_leds(scene_path(args.scene))
     waveforms = override_waveforms(leds, waveform=args.waveform, frequency_hz=args.frequency_hz,
