@@ -11,7 +11,8 @@ preceded by an untimed warm-up call):
   slices inside its window. It runs at a smaller size (``--brute-width``) where it finishes, and
   single-pass is timed again at that size for the ratio.
 
-Usage: ``python experiments/bench_render.py [--width 640] [--spp 16] [--json]``.
+Usage: ``python experiments/bench_render.py [--quick] [--width 640] [--spp 16] [--json]``
+(``--quick``: 320×240, brute force at 240×180, 4 spp — a smoke run, not the reported figures).
 """
 
 from __future__ import annotations
@@ -91,8 +92,11 @@ def main(argv=None) -> int:
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--exposure-s", type=float, default=1 / 8000)
     ap.add_argument("--compose-frames", type=int, default=200)
+    ap.add_argument("--quick", action="store_true", help="small sizes and spp (smoke run)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.width, args.brute_width, args.spp, args.compose_frames = 320, 240, 4, 50
     mi = mitsuba()
     cam = resolve_camera(args.camera, args.width)
     scene = load_scene(args.scene, camera=cam, spp=args.spp)
@@ -107,8 +111,9 @@ def main(argv=None) -> int:
     kw = {"spp": args.spp, "exposure_s": args.exposure_s}
     single_s = timed(lambda: render(scene, seed=1, **kw))
     row_s = timed(lambda: render(scene, seed=1, strategy="row-by-row", **kw), repeats=1)
+    basis = render_basis(scene, spp=args.spp, seed=1)  # warm-up (its kernel differs)
     t = time.perf_counter()
-    basis = render_basis(scene, spp=args.spp, seed=1)
+    basis = render_basis(scene, spp=args.spp, seed=2)
     basis_render_s = time.perf_counter() - t
     rng = np.random.default_rng(0)
     timings = [timing_for(cam, exposure_s=args.exposure_s, t0_s=float(t0))
@@ -138,7 +143,7 @@ def main(argv=None) -> int:
         "brute_force_s": brute_s, "single_pass_small_s": small_single_s,
         "brute_force_speedup": brute_s / small_single_s,
     }
-    print(f"office {cam.width}x{cam.height}, {args.spp} spp, {mi.variant()}, warm kernel cache")
+    print(f"{args.scene} {cam.width}x{cam.height}, {args.spp} spp, {mi.variant()}, warm kernel cache")
     rows = [("plain Mitsuba render", plain_s, 1.0),
             ("single-pass", single_s, single_s / plain_s),
             ("row-by-row", row_s, row_s / plain_s),
