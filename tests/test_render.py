@@ -12,7 +12,7 @@ from vlcsim.camera import get_preset
 from vlcsim.errors import ParameterError
 from vlcsim.io import read_exr
 from vlcsim.render import render, row_means, timing_for
-from vlcsim.scene import load_scene, parse_leds
+from vlcsim.scene import list_leds, load_scene, parse_leds
 from vlcsim.waveforms import Constant, Square
 
 CAM = get_preset("iphone6").scaled(160)  # 160×120, τ_row = 258 µs, Nyquist 1937 Hz
@@ -158,6 +158,7 @@ def test_scene_leds_have_geometry_and_distinct_frequencies():
     office = load_scene("office", camera=CAM, spp=1)
     freqs = [led.waveform.frequency_hz for led in office.leds]
     assert len(office.leds) >= 4 and len(set(freqs)) == len(freqs)
+    assert [led.led_id for led in list_leds("office")] == ["A", "B", "C", "D"]
     for led in office.leds:
         assert led.centre_m[2] == pytest.approx(2.99)
         np.testing.assert_allclose(led.normal, [0, 0, -1], atol=1e-6)

@@ -205,3 +205,16 @@ def _make_spectral(root, spectral) -> None:
             film.remove(el)
         for name, pairs in spectral.film_channels().items():
             ET.SubElement(film, "spectrum", name=name, value=spectrum_string(pairs))
+
+
+def list_leds(scene) -> list[LedInfo]:
+    """The LEDs of a scene with their geometry (id, centre, normal, size, area, waveform).
+
+    Loads the scene at a tiny size (geometry does not depend on the camera); use
+    :func:`parse_leds` for ids and waveforms only, without Mitsuba.
+    """
+    from vlcsim.camera import get_preset
+
+    if isinstance(scene, Scene):
+        return list(scene.leds)
+    return load_scene(scene, camera=get_preset("generic640").scaled(16), spp=1).leds
