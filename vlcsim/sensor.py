@@ -42,11 +42,12 @@ Output encoding: ``x = (DN − black)/(white − black)`` clipped to [0, 1], the
 from __future__ import annotations
 
 import functools
+import math
 import zlib
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
-from scipy import constants
+from scipy import constants, stats
 
 from vlcsim.camera import CameraPreset
 from vlcsim.errors import ParameterError, check_choice, check_int, check_positive
@@ -260,8 +261,9 @@ def _expose(source: np.ndarray, factor: np.ndarray, *, camera, exposure_s, iso, 
             output, bit_depth_out, gamma, sensor_seed, bayer, falloff) -> SensorOutput:
     """The pipeline on validated input: ``photons = source · factor[channel]`` (· fall-off).
 
-    Works in blocks of rows that fit in the CPU cache (about 2¹⁸ samples): the same numbers in
-    the same order for a given seed, whatever the image.
+    Works in blocks of rows of about :data:`_BLOCK_SAMPLES` samples (they stay in the CPU
+    cache), with preallocated float32 scratch buffers: the same numbers in the same order for a
+    given seed, whatever the image.
     """
     height, width = camera.height, camera.width
     mono = source.ndim == 2
@@ -269,10 +271,7 @@ def _expose(source: np.ndarray, factor: np.ndarray, *, camera, exposure_s, iso, 
         raise ParameterError("radiance", f"shape {source.shape}", "H×W×3 when bayer=True")
     shape = (height, width) if (mono or bayer) else (height, width, 3)
     qe = np.asarray(camera.quantum_efficiency, dtype=np.float32) * factor
-    if bayer:
-        cfa = _cfa_index(camera.bayer_pattern, height, width)
-        qe = qe[cfa]
-    elif mono:
+    if mono:
         qe = qe[_GREEN]
     gain_map = _gain_map(camera, sensor_seed, shape, noise.prnu, falloff)
     offset_map = _offset_map(camera, sensor_seed, shape, noise.dsnu, noise.column)
@@ -281,43 +280,47 @@ def _expose(source: np.ndarray, factor: np.ndarray, *, camera, exposure_s, iso, 
     white = camera.white_level_dn
     read_e = camera.read_noise_e if noise.read else 0.0
 
-    # SFC64: the fastest of numpy's bit generators for normal draws (~15 % over PCG64 here)
+    # SFC64: the fastest of numpy's bit generators (raw 64-bit words for the samplers below)
     rng = np.random.Generator(np.random.SFC64(seed))
     row_e = None
     if noise.row and camera.row_noise_e > 0:
         row_e = rng.standard_normal(height, dtype=np.float32) * np.float32(camera.row_noise_e)
+        row_e = row_e[:, None, None] if len(shape) == 3 else row_e[:, None]
     electrons = np.empty(shape, np.float32)
     raw_dn = np.empty(shape, np.uint16 if noise.quantization else np.float32)
     encode_now = noise.quantization and not bayer and output != "raw"
     lut = _lut(output, camera.black_level_dn, white, bit_depth_out, gamma) if encode_now else None
     image = np.empty(shape, lut.dtype) if encode_now else None
     per_row = width * (1 if len(shape) == 2 else 3)
-    block = max(2, (2 ** 18 // per_row) // 2 * 2)
+    block = max(2, (_BLOCK_SAMPLES // per_row) // 2 * 2)  # even: Bayer blocks start on row 0
+    lam_buf = np.empty(block * per_row, np.float32)
+    z_buf = np.empty(block * per_row, np.float32)
+    offset = np.float32(camera.black_level_dn + (0.5 if noise.quantization else 0.0))
     for r0 in range(0, height, block):
         rows = slice(r0, r0 + block)
+        charge = electrons[rows]
+        lam = lam_buf[:charge.size].reshape(charge.shape)
         if bayer:
-            lam = np.take_along_axis(source[rows], cfa[rows, :, None], axis=2)[..., 0]
-            lam *= qe[rows]
+            _mosaic(source[rows], qe, camera.bayer_pattern, out=lam)
         else:
-            lam = source[rows] * qe
+            np.multiply(source[rows], qe, out=lam)
         if gain_map is not None:
             lam *= gain_map[rows]
         if dark_e > 0:
             lam += np.float32(dark_e)
-        charge = electrons[rows]
-        _charge(lam, rng, out=charge, full_well_e=camera.full_well_e, read_e=read_e,
-                shot=noise.shot)
+        _charge(lam, z_buf[:charge.size], rng, out=charge, full_well_e=camera.full_well_e,
+                read_e=read_e, shot=noise.shot)
         if offset_map is not None:
             charge += offset_map[rows]
         if row_e is not None:
-            charge += row_e[rows, None, None] if charge.ndim == 3 else row_e[rows, None]
+            charge += row_e[rows]
         dn = np.multiply(charge, np.float32(gain), out=lam)
         # +0.5 then truncation (the cast below) rounds to the nearest DN
-        dn += np.float32(camera.black_level_dn + (0.5 if noise.quantization else 0.0))
+        dn += offset
         np.clip(dn, 0, white, out=dn)
         raw_dn[rows] = dn
         if encode_now:
-            image[rows] = lut[raw_dn[rows]]
+            np.take(lut, raw_dn[rows], out=image[rows])
 
     if image is None:
         planar = raw_dn
@@ -334,38 +337,190 @@ def _expose(source: np.ndarray, factor: np.ndarray, *, camera, exposure_s, iso, 
                         gamma=gamma, bayer=bayer, noise=noise)
 
 
-def _charge(lam: np.ndarray, rng: np.random.Generator, *, out: np.ndarray, full_well_e: float,
-            read_e: float, shot: bool) -> None:
+def _mosaic(rgb: np.ndarray, qe: np.ndarray, pattern: str, *, out: np.ndarray) -> None:
+    """``out = rgb[..., channel] · qe[channel]`` through a Bayer pattern (block starts on row 0)."""
+    for i, name in enumerate(pattern):
+        dy, dx, c = i // 2, i % 2, _CFA_CHANNEL[name]
+        np.multiply(rgb[dy::2, dx::2, c], qe[c], out=out[dy::2, dx::2])
+
+
+def _charge(lam: np.ndarray, z: np.ndarray, rng: np.random.Generator, *, out: np.ndarray,
+            full_well_e: float, read_e: float, shot: bool) -> None:
     """Read-out charge (e⁻) into ``out``: shot noise, full-well clip, read noise.
 
-    Three regimes, chosen by λ alone (so each draw has its exact distribution):
-    λ < GAUSSIAN_SHOT_MIN_E: numpy's Poisson sampler, then read noise; the bulk: one normal draw
-    with variance λ + σ_read² (shot and read noise together; the full well is > 6σ away);
-    within 6√FW of the full well: Gaussian shot noise, clip at the full well, then read noise.
+    ``z`` is scratch of ``lam.size`` float32. Three regimes, chosen by λ alone (so each draw has
+    its exact distribution): λ < GAUSSIAN_SHOT_MIN_E: exact Poisson (:func:`_poisson_small`),
+    then read noise; the bulk: one normal draw with variance λ + σ_read² (shot and read noise
+    together; the full well is > 6σ away); within 6√FW of the full well: Gaussian shot noise,
+    clip at the full well, then read noise.
     """
     flat, o = lam.reshape(-1), out.reshape(-1)
-    rng.standard_normal(dtype=np.float32, out=o)
+    _standard_normal(rng, out=z)
     read = np.float32(read_e)
     full = np.float32(full_well_e)
     if not shot:
-        o *= read
-        o += np.minimum(flat, full)
+        np.minimum(flat, full, out=o)
+        z *= read
+        o += z
         return
-    sd = np.add(flat, read * read)
-    np.sqrt(sd, out=sd)
-    o *= sd
+    lo, hi = flat.min(), flat.max()
+    if hi < GAUSSIAN_SHOT_MIN_E:  # all Poisson (dark frames): no Gaussian pass
+        _poisson_small(flat, rng, out=o)
+        z *= read
+        o += z
+        return
+    np.add(flat, read * read, out=o)
+    np.sqrt(o, out=o)
+    o *= z
     o += flat
-    if flat.min() < GAUSSIAN_SHOT_MIN_E:
+    if lo < GAUSSIAN_SHOT_MIN_E:
         low = np.flatnonzero(flat < GAUSSIAN_SHOT_MIN_E)
-        o[low] = (rng.poisson(flat[low]).astype(np.float32)
-                  + read * rng.standard_normal(low.size, dtype=np.float32))
+        counts = _poisson_small(flat[low], rng)
+        counts += read * z[low]  # z[low] is unused so far: an independent read-noise draw
+        o[low] = counts
     near_full = full_well_e - 6.0 * np.sqrt(full_well_e)
-    if flat.max() >= near_full:
+    if hi >= near_full:
         high = np.flatnonzero(flat >= near_full)
         lam_high = flat[high]
-        signal = lam_high + np.sqrt(lam_high) * rng.standard_normal(high.size, dtype=np.float32)
+        signal = lam_high + np.sqrt(lam_high) * z[high]
         np.clip(signal, 0, full, out=signal)
-        o[high] = signal + read * rng.standard_normal(high.size, dtype=np.float32)
+        fresh = np.empty(high.size, np.float32)
+        _standard_normal(rng, out=fresh)
+        fresh *= read
+        o[high] = signal + fresh
+
+
+def _standard_normal(rng: np.random.Generator, *, out: np.ndarray) -> None:
+    """Fill float32 ``out`` with independent standard normals (Box–Muller on raw 64-bit words).
+
+    Why not ``rng.standard_normal``: numpy's float32 ziggurat costs ~8.5 ns per draw here, the
+    largest single cost of the sensor; Box–Muller on numpy's SIMD float32 ``log``/``sqrt``/
+    ``cos``/``sin`` costs ~3.3 ns. It is an exact transform of two uniforms: one 64-bit word
+    gives a 40-bit radius uniform ``u₁ = (k + ½)·2⁻⁴⁰`` and a 24-bit angle ``θ = 2π·l·2⁻²⁴``
+    (exact in float32), then ``√(−2 ln u₁)·(cos θ, sin θ)``, two independent normals. The
+    discreteness is below float32 resolution except the tail, cut at √(82 ln 2) = 7.54σ
+    (P(|z| > 7.54) = 5·10⁻¹⁴: one sample in 800 full-resolution RGB frames).
+    tests/test_sensor.py checks it against scipy.stats.norm.
+    """
+    n = out.size
+    h = (n + 1) // 2
+    w = rng.bit_generator.random_raw(h)
+    radius = (w >> np.uint64(24)).view(np.int64).astype(np.float32)
+    radius += np.float32(0.5)
+    radius *= np.float32(2.0 ** -40)
+    np.log(radius, out=radius)
+    radius *= np.float32(-2.0)
+    np.sqrt(radius, out=radius)
+    theta = (w & np.uint64(0xFFFFFF)).view(np.int64).astype(np.float32)
+    theta *= np.float32(2 * np.pi / 2 ** 24)
+    np.cos(theta, out=out[:h])
+    out[:h] *= radius
+    np.sin(theta[:n - h], out=out[h:])
+    out[h:] *= radius[:n - h]
+
+
+#: Grid step δ of the tabulated Poisson means (λ = m·δ + r, 0 ≤ r < δ) and the alias columns.
+_POISSON_STEP = 1 / 16
+_ALIAS_BITS = 7
+_ALIAS_COLUMNS = 1 << _ALIAS_BITS  # k = 0…127: P(X ≥ 128 | λ ≤ 25) < 10⁻⁴⁰
+_ACCEPT_BITS = 53  # the alias acceptance uniform: bits 11…63 of the word
+_SIEVE_MASK = 0b1111 << _ALIAS_BITS  # bits 7…10: first 4 bits of the remainder's uniform
+#: Samples per block of the pipeline (float32 buffers of 1 MiB).
+_BLOCK_SAMPLES = 2 ** 18
+
+
+def _poisson_small(lam: np.ndarray, rng: np.random.Generator, *,
+                   out: np.ndarray | None = None) -> np.ndarray:
+    """Exact Poisson draws (float32 counts) for 0 ≤ λ < :data:`GAUSSIAN_SHOT_MIN_E`.
+
+    Why not ``rng.poisson``: numpy's sampler costs 35–130 ns per draw for these means (a
+    sequential multiplication method below 10, PTRS rejection above), 5–10× the rest of the
+    pipeline. This one costs ~10 ns and one 64-bit word per draw, and is exact by construction:
+    ``Poisson(λ) = Poisson(m·δ) + Poisson(r)`` (independent sum) with ``m = ⌊λ/δ⌋``, δ = 1/16.
+
+    - ``Poisson(m·δ)``: Walker's alias method on the table of :func:`_poisson_alias_table`
+      (scipy's pmf quantized to multiples of 2⁻⁶⁰): column ``j`` from bits 0–6 of the word,
+      acceptance uniform from bits 11–63.
+    - ``Poisson(r)``, r < δ: inversion of a uniform ``V`` whose first 4 bits are bits 7–10 of
+      the same word. ``V < 15/16 ≤ e^{−δ} ≤ P(0)`` gives 0 at once; the other 1/16 get 53 more
+      bits and the exact inversion ``X = min{k : 1 − V > P(X > k)}`` with the tail from
+      :func:`_poisson_tail`.
+
+    tests/test_sensor.py checks the table against scipy.stats.poisson and the draws by χ².
+    """
+    table = _poisson_alias_table()
+    w = rng.bit_generator.random_raw(lam.size)
+    wi = w.view(np.int64)
+    column = wi & (_ALIAS_COLUMNS - 1)
+    m = np.multiply(lam, np.float32(1 / _POISSON_STEP)).astype(np.int32)  # ⌊λ/δ⌋ (exact)
+    index = column | (m.astype(np.int64) << _ALIAS_BITS)
+    packed = table[index]
+    # accept ⇔ u < prob with u = w >> 11 and packed = prob·2¹¹ + alias (alias < 2¹¹)
+    accept = np.bitwise_or(w, np.uint64(2 ** (64 - _ACCEPT_BITS) - 1)) < packed
+    np.bitwise_and(packed, np.uint64(_ALIAS_COLUMNS - 1), out=packed)
+    counts = np.where(accept, column, packed.view(np.int64))
+    if out is None:
+        out = np.empty(lam.size, np.float32)
+    out[...] = counts
+    pending = np.flatnonzero((wi & _SIEVE_MASK) == _SIEVE_MASK)
+    if pending.size:
+        r = lam[pending].astype(np.float64) - m[pending] * _POISSON_STEP  # exact, in [0, δ)
+        more_bits = rng.bit_generator.random_raw(pending.size) >> np.uint64(64 - _ACCEPT_BITS)
+        survival = (2.0 ** _ACCEPT_BITS - more_bits) * 2.0 ** -(_ACCEPT_BITS + 4)  # 1 − V
+        k = 0
+        while pending.size:
+            more = survival <= _poisson_tail(k, r)
+            pending, survival, r = pending[more], survival[more], r[more]
+            out[pending] += 1
+            k += 1
+    return out
+
+
+def _poisson_tail(k: int, r: np.ndarray) -> np.ndarray:
+    """``P(Poisson(r) > k) = e^{−r}·Σ_{i>k} r^i/i!`` for 0 ≤ r < δ, to float64 precision.
+
+    The series (12 terms, ratio ≤ r/(k+2) < 1/32) costs ~1 ns per element where
+    ``scipy.special.gammainc(k + 1, r)`` costs ~55 ns; it is used for ~6 % of the draws.
+    """
+    s = np.ones_like(r)
+    for i in range(12, 0, -1):
+        s *= r
+        s /= k + 1 + i
+        s += 1.0
+    return np.exp(-r) * r ** (k + 1) / math.factorial(k + 1) * s
+
+
+@functools.cache
+def _poisson_alias_table() -> np.ndarray:
+    """Walker alias tables of Poisson(m·δ), m = 0…⌊25/δ⌋−1, flattened, packed in uint64.
+
+    Row m is scipy.stats.poisson.pmf(0…127, m·δ) quantized to integers summing to 2⁶⁰
+    (rounding error ≤ 2⁻⁶⁰ per value, the rounding remainder on the mode), split by Vose's
+    algorithm in exact integer arithmetic into 128 columns of capacity 2⁵³; cell ``j`` keeps
+    ``j`` when the acceptance uniform ``u < prob`` and gives ``alias`` otherwise, stored as
+    ``prob·2¹¹ + alias`` (a full cell as ``0·2¹¹ + j``). Built once per process (~40 ms).
+    """
+    rows = int(round(GAUSSIAN_SHOT_MIN_E / _POISSON_STEP))
+    total, capacity = 1 << (_ACCEPT_BITS + _ALIAS_BITS), 1 << _ACCEPT_BITS
+    k = np.arange(_ALIAS_COLUMNS)
+    table = np.empty((rows, _ALIAS_COLUMNS), np.uint64)
+    for m in range(rows):
+        pmf = stats.poisson.pmf(k, m * _POISSON_STEP)
+        q = [int(v) for v in np.round(pmf * float(total))]
+        q[int(np.argmax(pmf))] += total - sum(q)
+        small = [i for i in range(_ALIAS_COLUMNS) if q[i] < capacity]
+        large = [i for i in range(_ALIAS_COLUMNS) if q[i] >= capacity]
+        packed = list(range(_ALIAS_COLUMNS))  # full cells: always their own index
+        while small and large:
+            s, g = small.pop(), large[-1]
+            packed[s] = (q[s] << (64 - _ACCEPT_BITS)) | g
+            q[g] -= capacity - q[s]
+            if q[g] < capacity:
+                small.append(large.pop())
+        table[m] = packed
+    table = table.reshape(-1)
+    table.setflags(write=False)
+    return table
 
 
 @functools.lru_cache(maxsize=8)
@@ -378,12 +533,13 @@ def _lens_falloff(camera: CameraPreset) -> np.ndarray:
 @functools.lru_cache(maxsize=2)
 def _gain_map(camera: CameraPreset, sensor_seed: int, shape: tuple, prnu: bool,
               falloff: bool) -> np.ndarray | None:
-    """Per-pixel gain: PRNU ``1 + σ·z`` (fixed by the sensor seed) times the lens fall-off."""
+    """Per-pixel gain: PRNU ``max(1 + σ·z, 0)`` (fixed by the sensor seed) times the fall-off."""
     g = None
     if prnu and camera.prnu > 0:
         g = _fixed_normal(sensor_seed, 0, shape)
         g *= np.float32(camera.prnu)
         g += np.float32(1.0)
+        np.maximum(g, 0, out=g)  # a pixel's gain is >= 0 (binds only for PRNU >~ 0.2)
     if falloff:
         f = _lens_falloff(camera)
         f = f[..., None] if len(shape) == 3 else f
@@ -471,13 +627,6 @@ _CFA_CHANNEL = {"R": 0, "G": 1, "B": 2}
 # OpenCV names a Bayer layout by the 2×2 block starting at the second row and column
 # (``COLOR_BayerBG2RGB`` demosaics an RGGB sensor); checked by tests/test_sensor.py.
 _OPENCV_DEMOSAIC = {"RGGB": 46, "BGGR": 48, "GRBG": 49, "GBRG": 47}
-
-
-def _cfa_index(pattern: str, height: int, width: int) -> np.ndarray:
-    """H×W channel index (0 R, 1 G, 2 B) of a Bayer pattern such as ``"RGGB"``."""
-    block = np.array([[_CFA_CHANNEL[pattern[0]], _CFA_CHANNEL[pattern[1]]],
-                      [_CFA_CHANNEL[pattern[2]], _CFA_CHANNEL[pattern[3]]]])
-    return np.tile(block, ((height + 1) // 2, (width + 1) // 2))[:height, :width]
 
 
 def _default_sensor_seed(camera: CameraPreset) -> int:
