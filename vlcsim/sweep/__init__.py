@@ -1,11 +1,12 @@
 """Parameter sweeps: a TOML config → one labelled ``xarray.Dataset`` in Zarr (DESIGN.md §5).
 
 Points that share a scene, camera pose, spp and render seed form a *render group*: its basis
-images are rendered once (on a worker) and every point of the group is composed on the host
-(:mod:`vlcsim.sweep.pipeline`), then passed through the sensor, the detector and the metrics
-(:mod:`vlcsim.sweep.metrics`). Results go to a Zarr store, one point per chunk, as points finish
-(:mod:`vlcsim.sweep.store`); ``resume=True`` computes only the missing points. Executors
-(:mod:`vlcsim.sweep.executors`): local processes (default) or a Dask cluster, same code path.
+images are rendered once (in this process for local runs, on a worker on Dask) and every point
+of the group is composed on the host (:mod:`vlcsim.sweep.pipeline`), then passed through the
+sensor, the detector and the metrics (:mod:`vlcsim.sweep.metrics`). Results go to a Zarr store,
+one point per chunk, as points finish (:mod:`vlcsim.sweep.store`); ``resume=True`` computes only
+the missing points. Executors (:mod:`vlcsim.sweep.executors`): local processes (default) or a
+Dask cluster, same code path.
 
 >>> from vlcsim.sweep import load_config, run_sweep
 >>> ds = run_sweep(load_config("experiments/example_sweep.toml"), "renders/example.zarr")
@@ -64,8 +65,17 @@ def compute_point(config: SweepConfig, index: tuple) -> dict:
     return evaluate_point(config, setup, point)
 
 
-def _task_size(n: int, workers: int) -> int:
-    return max(1, min(MAX_POINTS_PER_TASK, math.ceil(n / (4 * workers))))
+def task_chunks(indices: list, workers: int) -> list:
+    """Split a group's points into tasks of decreasing size (guided scheduling): each task is a
+    quarter of the remaining points per worker, at most :data:`MAX_POINTS_PER_TASK`, so large
+    tasks amortise the per-task costs (pickling, one Zarr write per task) and small ones at the
+    end keep every worker busy until the last point."""
+    out, start = [], 0
+    while start < len(indices):
+        size = max(1, min(MAX_POINTS_PER_TASK, math.ceil((len(indices) - start) / (4 * workers))))
+        out.append(indices[start:start + size])
+        start += size
+    return out
 
 
 def run_sweep(config: SweepConfig | str | Path, out, *, scheduler=None, workers: int | None = None,
@@ -95,40 +105,47 @@ def run_sweep(config: SweepConfig | str | Path, out, *, scheduler=None, workers:
 
     if not isinstance(config, SweepConfig):
         config = load_config(config)
-    group = open_store(out, config, resume=resume, overwrite=overwrite)
-    done = done_mask(group, config.shape)
-    missing = [idx for idx in np.ndindex(*config.shape) if not done[idx]]
-    bar = tqdm(total=config.size, initial=config.size - len(missing), unit="point",
-               desc=config.name, disable=not progress, smoothing=0.1)
-    if missing:
-        executor = make_executor(scheduler=scheduler, workers=workers)
-        try:
-            _execute(executor, config, plan(config, missing), group, bar, on_point)
-        finally:
-            executor.close()
-            bar.close()
-    else:
-        bar.close()
+    # The executor first: local workers start (and import the point pipeline) while the store
+    # is created and the basis images are rendered.
+    executor = make_executor(scheduler=scheduler, workers=workers)
+    try:
+        group = open_store(out, config, resume=resume, overwrite=overwrite)
+        done = done_mask(group, config.shape)
+        missing = [idx for idx in np.ndindex(*config.shape) if not done[idx]]
+        with tqdm(total=config.size, initial=config.size - len(missing), unit="point",
+                  desc=config.name, disable=not progress, smoothing=0.1) as bar:
+            if missing:
+                _execute(executor, config, plan(config, missing), group, bar, on_point)
+    finally:
+        executor.close()
     return xr.open_zarr(str(out))
 
 
 def _execute(executor, config, groups, group, bar, on_point) -> None:
-    renders = {executor.submit(prepare_group, config, params): key
-               for key, (params, _) in groups.items()}
-    pending = set(renders)
-    if hasattr(executor, "warm_up"):
-        executor.warm_up()
+    todo = list(groups.items())
+    renders, pending = {}, set()
+
+    def start_renders():
+        # In this process one group at a time (the workers compute the previous group's points
+        # meanwhile); on a cluster every group at once.
+        while todo:
+            key, (params, _) = todo.pop(0)
+            future = executor.render(prepare_group, config, params)
+            renders[future] = key
+            pending.add(future)
+            if executor.renders_here:
+                return
+
+    start_renders()
     while pending:
         for future in executor.wait_first(pending):
             pending.discard(future)
             if future in renders:
                 key = renders.pop(future)
                 handle = executor.share(future)
-                indices = groups[key][1]
-                size = _task_size(len(indices), executor.workers)
-                for start in range(0, len(indices), size):
-                    pending.add(executor.submit(run_points, config, handle,
-                                                indices[start:start + size]))
+                for chunk in task_chunks(groups[key][1], executor.workers):
+                    pending.add(executor.submit(run_points, config, handle, chunk))
+                start_renders()
                 continue
             results = future.result()
             write_points(group, results, config.metrics)

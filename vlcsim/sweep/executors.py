@@ -1,13 +1,17 @@
 """Executors with one interface: local processes (default), Dask distributed, or in-process.
 
-The engine calls the same methods whatever runs the work (``submit``, ``wait_first``,
-``share`` — turn a finished task's result into an argument for later tasks — and ``close``):
+The engine calls the same methods whatever runs the work (``render`` — a basis-render task —,
+``submit``, ``wait_first``, ``share`` — turn a finished task's result into an argument for later
+tasks — and ``close``); ``renders_here`` says whether ``render`` runs in this process:
 
 * :class:`LocalExecutor` (default): a ``spawn`` process pool sized to the cores (``spawn``, not
-  ``fork``, so no worker inherits a half-initialised Dr.Jit). Shared objects (basis images) go
-  to a temporary pickle file that each worker reads once and caches.
-* :class:`DaskExecutor`: a ``distributed.Client`` on a scheduler address (or a Client); a shared
-  result stays on the cluster as a future that Dask moves to the workers that need it.
+  ``fork``, so no worker inherits a half-initialised Dr.Jit). The workers start at once and
+  import the point pipeline (numpy, SciPy, OpenCV, sensor, detector — never Mitsuba) while this
+  process renders the basis images (Mitsuba uses every core anyway). Shared objects (basis
+  images) go to a temporary pickle file that each worker reads once and caches.
+* :class:`DaskExecutor`: a ``distributed.Client`` on a scheduler address (or a Client); render
+  tasks run on the cluster and a shared result stays there as a future that Dask moves to the
+  workers that need it.
 * :class:`SerialExecutor`: in this process (``workers=0``), for debugging and small runs.
 """
 
@@ -49,8 +53,23 @@ class SharedFile:
 
 
 def _import_pipeline() -> None:
+    """Import what point tasks need (not Mitsuba), so the first task does not pay for it."""
+    import cv2  # noqa: F401
+
     import vlcsim.detect  # noqa: F401
+    import vlcsim.render  # noqa: F401  (compose; Mitsuba itself is imported lazily)
     import vlcsim.sensor  # noqa: F401
+    import vlcsim.sweep.metrics  # noqa: F401
+
+
+def _finished(fn, *args) -> concurrent.futures.Future:
+    """``fn(*args)`` run now, in this process, as a finished future."""
+    future = concurrent.futures.Future()
+    try:
+        future.set_result(fn(*args))
+    except BaseException as err:  # re-raised by future.result()
+        future.set_exception(err)
+    return future
 
 
 class SerialExecutor:
@@ -58,14 +77,12 @@ class SerialExecutor:
 
     workers = 1
     name = "serial"
+    renders_here = True
 
     def submit(self, fn, *args):
-        future = concurrent.futures.Future()
-        try:
-            future.set_result(fn(*args))
-        except BaseException as err:  # re-raised by future.result()
-            future.set_exception(err)
-        return future
+        return _finished(fn, *args)
+
+    render = submit
 
     def share(self, future):
         return future.result()
@@ -78,9 +95,11 @@ class SerialExecutor:
 
 
 class LocalExecutor:
-    """A pool of ``workers`` spawned processes (default: one per core)."""
+    """A pool of ``workers`` spawned processes (default: one per core), started at once; basis
+    renders run in this process."""
 
     name = "local"
+    renders_here = True
 
     def __init__(self, workers: int | None = None):
         self.workers = check_int("workers", workers or os.cpu_count() or 1, 1, 1024)
@@ -88,15 +107,15 @@ class LocalExecutor:
             max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
         self._tmp = tempfile.TemporaryDirectory(prefix="vlcsim-sweep-")
         self._count = 0
+        for _ in range(self.workers):  # spawn the workers and import the pipeline there now
+            self._pool.submit(_import_pipeline)
 
     def submit(self, fn, *args):
         return self._pool.submit(fn, *args)
 
-    def warm_up(self):
-        """Start the idle workers now and import the point pipeline there, while the first
-        worker renders the basis images."""
-        for _ in range(self.workers - 1):
-            self._pool.submit(_import_pipeline)
+    def render(self, fn, *args):
+        """Run a render task here: Mitsuba uses every core, and the workers never import it."""
+        return _finished(fn, *args)
 
     def share(self, future):
         obj = future.result()
@@ -119,6 +138,7 @@ class DaskExecutor:
     """Tasks on a Dask distributed cluster (``address`` string, Client, or cluster object)."""
 
     name = "dask"
+    renders_here = False
 
     def __init__(self, scheduler):
         import distributed
@@ -133,6 +153,8 @@ class DaskExecutor:
 
     def submit(self, fn, *args):
         return self.client.submit(fn, *args, pure=False)
+
+    render = submit
 
     def share(self, future):
         future.result()  # raise a failed render here
