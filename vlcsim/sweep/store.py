@@ -71,7 +71,13 @@ def provenance(config: SweepConfig) -> dict:
 
 
 def create_store(path, config: SweepConfig) -> None:
-    """Write the empty store (coordinates, units, provenance; no metric chunks yet)."""
+    """Write the empty store (coordinates, units, provenance; no metric chunks yet).
+
+    The data variables are lazy (Dask) and not computed: only their metadata is written, and an
+    unwritten chunk reads as the fill value (NaN for metrics, 0 for ``done`` and the seed), so
+    creating a large store costs no per-chunk work.
+    """
+    import dask.array as da
     import xarray as xr
 
     from vlcsim.sweep.metrics import METRICS
@@ -86,11 +92,11 @@ def create_store(path, config: SweepConfig) -> None:
                                     "level": p.level})
     data = {}
     for m in config.metrics:
-        data[m] = (dims, np.full(shape, np.nan), {"units": METRICS[m].unit,
+        data[m] = (dims, da.full(shape, np.nan), {"units": METRICS[m].unit,
                                                    "long_name": METRICS[m].description})
-    data[SEED] = (dims, np.zeros(shape, np.int64), {"units": "1",
+    data[SEED] = (dims, da.zeros(shape, dtype=np.int64), {"units": "1",
                                                     "long_name": "sensor-noise seed of the point"})
-    data[DONE] = (dims, np.zeros(shape, np.uint8), {"units": "1",
+    data[DONE] = (dims, da.zeros(shape, dtype=np.uint8), {"units": "1",
                                                     "long_name": "1 once the point is stored"})
     ds = xr.Dataset(data, coords=coords, attrs=provenance(config))
     chunks = (1,) * len(dims)
@@ -98,7 +104,7 @@ def create_store(path, config: SweepConfig) -> None:
     encoding = {v: {"chunks": chunks, "compressors": None} for v in data}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # zarr 3: string dtypes / consolidated metadata notes
-        ds.to_zarr(str(path), mode="w", encoding=encoding)
+        ds.to_zarr(str(path), mode="w", encoding=encoding, compute=False)
 
 
 def open_store(path, config: SweepConfig, *, resume: bool, overwrite: bool):
