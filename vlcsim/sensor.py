@@ -425,8 +425,8 @@ _ALIAS_BITS = 7
 _ALIAS_COLUMNS = 1 << _ALIAS_BITS  # k = 0…127: P(X ≥ 128 | λ ≤ 25) < 10⁻⁴⁰
 _ACCEPT_BITS = 53  # the alias acceptance uniform: bits 11…63 of the word
 _SIEVE_MASK = 0b1111 << _ALIAS_BITS  # bits 7…10: first 4 bits of the remainder's uniform
-#: Samples per block of the pipeline (float32 buffers of 1 MiB).
-_BLOCK_SAMPLES = 2 ** 18
+#: Samples per block of the pipeline: its int64 temporaries (512 KiB) stay in the L2 cache.
+_BLOCK_SAMPLES = 2 ** 16
 
 
 def _poisson_small(lam: np.ndarray, rng: np.random.Generator, *,
@@ -448,46 +448,52 @@ def _poisson_small(lam: np.ndarray, rng: np.random.Generator, *,
 
     tests/test_sensor.py checks the table against scipy.stats.poisson and the draws by χ².
     """
+    if out is None:
+        out = np.empty(lam.size, np.float32)
     table = _poisson_alias_table()
     w = rng.bit_generator.random_raw(lam.size)
     wi = w.view(np.int64)
-    column = wi & (_ALIAS_COLUMNS - 1)
     m = np.multiply(lam, np.float32(1 / _POISSON_STEP)).astype(np.int32)  # ⌊λ/δ⌋ (exact)
-    index = column | (m.astype(np.int64) << _ALIAS_BITS)
-    packed = table[index]
+    pending = np.flatnonzero(np.bitwise_and(wi, _SIEVE_MASK) == _SIEVE_MASK)
+    column = wi & (_ALIAS_COLUMNS - 1)
+    index = m.astype(np.int64)
+    index <<= _ALIAS_BITS
+    index |= column
+    packed = table.take(index)
     # accept ⇔ u < prob with u = w >> 11 and packed = prob·2¹¹ + alias (alias < 2¹¹)
-    accept = np.bitwise_or(w, np.uint64(2 ** (64 - _ACCEPT_BITS) - 1)) < packed
-    np.bitwise_and(packed, np.uint64(_ALIAS_COLUMNS - 1), out=packed)
-    counts = np.where(accept, column, packed.view(np.int64))
-    if out is None:
-        out = np.empty(lam.size, np.float32)
-    out[...] = counts
-    pending = np.flatnonzero((wi & _SIEVE_MASK) == _SIEVE_MASK)
+    w |= np.uint64(2 ** (64 - _ACCEPT_BITS) - 1)
+    accept = w < packed
+    packed &= np.uint64(_ALIAS_COLUMNS - 1)
+    np.copyto(packed, column, casting="unsafe", where=accept)
+    out[...] = packed
     if pending.size:
         r = lam[pending].astype(np.float64) - m[pending] * _POISSON_STEP  # exact, in [0, δ)
         more_bits = rng.bit_generator.random_raw(pending.size) >> np.uint64(64 - _ACCEPT_BITS)
         survival = (2.0 ** _ACCEPT_BITS - more_bits) * 2.0 ** -(_ACCEPT_BITS + 4)  # 1 − V
-        k = 0
-        while pending.size:
-            more = survival <= _poisson_tail(k, r)
+        more = survival <= -np.expm1(-r)  # P(Poisson(r) > 0)
+        k = 1
+        while True:
             pending, survival, r = pending[more], survival[more], r[more]
+            if not pending.size:
+                break
             out[pending] += 1
+            more = survival <= _poisson_tail(k, r)
             k += 1
     return out
 
 
 def _poisson_tail(k: int, r: np.ndarray) -> np.ndarray:
-    """``P(Poisson(r) > k) = e^{−r}·Σ_{i>k} r^i/i!`` for 0 ≤ r < δ, to float64 precision.
+    """``P(Poisson(r) > k) = e^{−r}·r^{k+1}·Σ_{i≥0} r^i/(k+1+i)!`` for 0 ≤ r < δ, k ≥ 1.
 
-    The series (12 terms, ratio ≤ r/(k+2) < 1/32) costs ~1 ns per element where
-    ``scipy.special.gammainc(k + 1, r)`` costs ~55 ns; it is used for ~6 % of the draws.
+    Horner with 10 terms (ratio ≤ r/(k+2) < 1/48: float64 precision), ~1 ns per element
+    where ``scipy.special.gammainc(k + 1, r)`` costs ~55 ns; it runs for ~3 % of the draws.
     """
     s = np.ones_like(r)
-    for i in range(12, 0, -1):
+    for i in range(10, 0, -1):
         s *= r
-        s /= k + 1 + i
+        s *= 1.0 / (k + 1 + i)
         s += 1.0
-    return np.exp(-r) * r ** (k + 1) / math.factorial(k + 1) * s
+    return np.exp(-r) * r ** (k + 1) * (s / math.factorial(k + 1))
 
 
 @functools.cache
