@@ -64,17 +64,31 @@ def _region(ctx):
     return slice(y0, y1), slice(x0, x1)
 
 
-def tone_depth(image, *, frequency_hz: float, row_time_s: float, degree: int = 3) -> float:
+def row_profile(image, *, offset: float = 0.0) -> np.ndarray:
+    """Mean of ``image − offset`` over the columns and channels of each row (float64)."""
+    img = np.asarray(image)
+    rows = img.reshape(img.shape[0], -1)
+    n = max(rows.shape[1], 1)
+    if np.issubdtype(rows.dtype, np.integer):
+        # Integer DN summed exactly (int64) without a float64 copy of the frame; for an integral
+        # offset this equals the float64 mean of (DN − offset) bit for bit.
+        return (rows.sum(axis=1, dtype=np.int64) - n * float(offset)) / n
+    rows = rows.astype(np.float64)
+    return (rows - offset if offset else rows).mean(axis=1)
+
+
+def tone_depth(image, *, frequency_hz: float, row_time_s: float, degree: int = 3,
+               offset: float = 0.0) -> float:
     """Relative amplitude of the tone at ``frequency_hz`` in the row profile of a linear image.
 
-    Row profile ``p(r)`` (mean over columns and channels), divided by its degree-``degree``
-    polynomial trend (which removes the smooth illumination and lens fall-off); the amplitude
-    ``2|X(ν)|/Σw`` of ``p/trend − 1`` at ``ν = f·τ_row`` with a Hann window (Goertzel DTFT).
+    Row profile ``p(r)`` (mean of ``image − offset`` over columns and channels), divided by its
+    degree-``degree`` polynomial trend (which removes the smooth illumination and lens
+    fall-off); the amplitude ``2|X(ν)|/Σw`` of ``p/trend − 1`` at ``ν = f·τ_row`` with a Hann
+    window (Goertzel DTFT).
     """
     from vlcsim.detect.spectrum import get_window, goertzel
 
-    img = np.asarray(image, dtype=np.float64)
-    p = img.reshape(img.shape[0], -1).mean(axis=1)
+    p = row_profile(image, offset=offset)
     if p.size < degree + 2 or not np.all(np.isfinite(p)) or p.mean() <= 0:
         return float("nan")
     r = np.arange(p.size, dtype=np.float64)
@@ -86,18 +100,18 @@ def tone_depth(image, *, frequency_hz: float, row_time_s: float, degree: int = 3
     return float(2 * np.abs(goertzel(x, frequency_hz * row_time_s)) / w.sum())
 
 
-def _contrast_of(ctx, image) -> float:
+def _contrast_of(ctx, image, offset: float = 0.0) -> float:
     region = _region(ctx)
     if region is None:
         return float("nan")
     return tone_depth(image[region], frequency_hz=ctx.candidates_hz[ctx.led],
-                      row_time_s=ctx.timing.row_time_s)
+                      row_time_s=ctx.timing.row_time_s, offset=offset)
 
 
 def contrast(ctx) -> float:
     """Band contrast in the camera's raw data: tone depth of the swept LED in ``raw − black``."""
     s = ctx.sensor
-    return _contrast_of(ctx, np.asarray(s.raw_dn, dtype=np.float64) - s.black_level_dn)
+    return _contrast_of(ctx, s.raw_dn, offset=s.black_level_dn)
 
 
 def contrast_radiance(ctx) -> float:
