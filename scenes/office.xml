@@ -1,6 +1,7 @@
 <?xml version="1.0" encoding="utf-8"?>
-<!-- office: a 4 x 4 x 3 m room (x, y in [0, 4] m, z up), a 2 x 2 grid of 0.15 m square LED
-     panels on the ceiling at distinct square-wave frequencies, an unmodulated window as ambient light,
+<!-- office: a 4 x 4 x 3 m room (x, y in [0, 4] m, z up), a 2 x 2 grid of 0.3 m square LED
+     panels (60 W sr^-1 m^-2, about 2e4 cd/m2) on the ceiling at distinct square-wave frequencies
+     (600/900/1200/1500 Hz: below the row Nyquist down to 120-row images), an unmodulated window as ambient light,
      and a phone camera 1.2 m above the floor at the room centre looking straight up. -->
 <scene version="3.0.0">
     <default name="width" value="160"/>
@@ -115,7 +116,7 @@
 
     <shape type="rectangle" id="led_A">
         <transform name="to_world">
-            <scale x="0.075" y="0.075"/>
+            <scale x="0.15" y="0.15"/>
             <rotate x="1" angle="180"/>
             <translate x="1.4" y="1.4" z="2.99"/>
         </transform>
@@ -125,9 +126,9 @@
         <emitter type="area">
             <texture type="vlc_led" name="radiance">
                 <string name="led_id" value="A"/>
-                <rgb name="radiance" value="150"/>
+                <rgb name="radiance" value="60"/>
                 <string name="waveform" value="square"/>
-                <float name="frequency_hz" value="1250"/>
+                <float name="frequency_hz" value="600"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="0.0"/>
             </texture>
@@ -136,7 +137,7 @@
 
     <shape type="rectangle" id="led_B">
         <transform name="to_world">
-            <scale x="0.075" y="0.075"/>
+            <scale x="0.15" y="0.15"/>
             <rotate x="1" angle="180"/>
             <translate x="2.6" y="1.4" z="2.99"/>
         </transform>
@@ -146,9 +147,9 @@
         <emitter type="area">
             <texture type="vlc_led" name="radiance">
                 <string name="led_id" value="B"/>
-                <rgb name="radiance" value="150"/>
+                <rgb name="radiance" value="60"/>
                 <string name="waveform" value="square"/>
-                <float name="frequency_hz" value="1750"/>
+                <float name="frequency_hz" value="900"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="1.1"/>
             </texture>
@@ -157,7 +158,7 @@
 
     <shape type="rectangle" id="led_C">
         <transform name="to_world">
-            <scale x="0.075" y="0.075"/>
+            <scale x="0.15" y="0.15"/>
             <rotate x="1" angle="180"/>
             <translate x="2.6" y="2.6" z="2.99"/>
         </transform>
@@ -167,9 +168,9 @@
         <emitter type="area">
             <texture type="vlc_led" name="radiance">
                 <string name="led_id" value="C"/>
-                <rgb name="radiance" value="150"/>
+                <rgb name="radiance" value="60"/>
                 <string name="waveform" value="square"/>
-                <float name="frequency_hz" value="2250"/>
+                <float name="frequency_hz" value="1200"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="2.3"/>
             </texture>
@@ -178,7 +179,7 @@
 
     <shape type="rectangle" id="led_D">
         <transform name="to_world">
-            <scale x="0.075" y="0.075"/>
+            <scale x="0.15" y="0.15"/>
             <rotate x="1" angle="180"/>
             <translate x="1.4" y="2.6" z="2.99"/>
         </transform>
@@ -188,9 +189,9 @@
         <emitter type="area">
             <texture type="vlc_led" name="radiance">
                 <string name="led_id" value="D"/>
-                <rgb name="radiance" value="150"/>
+                <rgb name="radiance" value="60"/>
                 <string name="waveform" value="square"/>
-                <float name="frequency_hz" value="2750"/>
+                <float name="frequency_hz" value="1500"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="4.0"/>
             </texture>

@@ -101,7 +101,7 @@ def test_loader_splits_and_label_geometry(written, config):
         assert config.randomize["exposure_s"][0] <= lab["exposure_s"] <= config.randomize["exposure_s"][1]
         mask = s.mask
         freqs = {led["led_id"]: led["frequency_hz"] for led in lab["leds"]}
-        assert freqs == {"A": 1250.0, "B": 1750.0, "C": 2250.0, "D": 2750.0}
+        assert freqs == {"A": 600.0, "B": 900.0, "C": 1200.0, "D": 1500.0}
         for led in lab["leds"]:
             assert led["visible"]
             ys, xs = np.nonzero(mask == led["mask_value"])

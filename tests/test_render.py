@@ -162,7 +162,7 @@ def test_scene_leds_have_geometry_and_distinct_frequencies():
     for led in office.leds:
         assert led.centre_m[2] == pytest.approx(2.99)
         np.testing.assert_allclose(led.normal, [0, 0, -1], atol=1e-6)
-        assert led.area_m2 == pytest.approx(0.15**2, rel=1e-5)
+        assert led.area_m2 == pytest.approx(0.3**2, rel=1e-5)
     # The camera looks straight up from 1.2 m at the room centre (OpenCV z axis = up).
     np.testing.assert_allclose(office.world_from_camera[:3, 3], [2, 2, 1.2], atol=1e-6)
     np.testing.assert_allclose(office.world_from_camera[:3, 2], [0, 0, 1], atol=1e-6)
@@ -198,7 +198,7 @@ def test_cli_render_writes_exr_with_metadata(tmp_path):
     assert (tmp_path / "wall.preview.png").exists()
     scenes = json.loads(run_cli("scenes", "--json").stdout.strip().splitlines()[-1])
     office = next(s for s in scenes if s["name"] == "office")
-    assert {d["id"]: d["frequency_hz"] for d in office["leds"]}["A"] == 1250.0
+    assert {d["id"]: d["frequency_hz"] for d in office["leds"]}["A"] == 600.0
 
 
 @pytest.mark.parametrize("args, name", [
@@ -256,3 +256,19 @@ def test_spectral_needs_a_spectral_variant():
 
     with pytest.raises(ParameterError, match="spectral variant"):
         load_scene("wall_plain", camera=CAM, spp=1, spectral=SpectralCamera())
+
+
+RENDER_HASH = """
+import hashlib
+from vlcsim.render import render
+frame = render("office", width=160, spp=2, seed=7)
+print(hashlib.sha256(frame.radiance.tobytes()).hexdigest())
+"""
+
+
+def test_same_seed_gives_the_same_bytes_in_another_process():
+    """Scene loading must not reorder emitters between processes (Mitsuba's shape merging did)."""
+    runs = [subprocess.run([sys.executable, "-c", RENDER_HASH], capture_output=True, text=True)
+            for _ in range(2)]
+    assert all(r.returncode == 0 for r in runs), runs[0].stderr
+    assert runs[0].stdout.split()[-1] == runs[1].stdout.split()[-1]

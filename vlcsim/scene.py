@@ -161,7 +161,11 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
     saved = [resolver[i] for i in range(len(resolver))]
     resolver.prepend(str(path.parent))  # relative texture paths, as load_file would resolve them
     try:
-        mi_scene = mi.load_string(ET.tostring(root, encoding="unicode"), **values)
+        # optimize=False: Mitsuba's shape merging orders shapes (hence emitter sampling and every
+        # random draw) differently from one process to the next; without it renders are
+        # reproducible byte for byte.
+        mi_scene = mi.load_string(ET.tostring(root, encoding="unicode"), optimize=False,
+                                  **values)
     finally:
         resolver.clear()
         for entry in saved:

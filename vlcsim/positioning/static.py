@@ -100,8 +100,19 @@ def solve_pnp(image_points_px, led_positions_m, camera: CameraPreset, *,
         raise ParameterError("method", method, "p3p only with exactly 3 LEDs")
     k, dist = camera.camera_matrix, np.asarray(camera.distortion, dtype=np.float64)
     candidates = PNP_METHODS[method](obj, img, k, dist)
+    if method == "ippe":
+        # OpenCV's IPPE can return two far-off poses for near-symmetric LED layouts (seen on a
+        # 2×2 ceiling grid with a 5 px centroid error: 1500 px RMS); SQPnP's global optimum
+        # joins the candidates, and the reprojection test below keeps the good ones.
+        candidates += _candidates_sqpnp(obj, img, k, dist)
     if not candidates:
         raise ParameterError("image_points_px", "no PnP solution", "a geometrically valid view")
+
+    # Gravity only settles the ambiguity between solutions that explain the image about equally
+    # well (the planar/P3P twins); it must not pick one that reprojects much worse.
+    rms = [_reprojection_rms(obj, img, c[0], c[1], camera) for c in candidates]
+    plausible = [c for c, e in zip(candidates, rms, strict=True)
+                 if e <= max(2.0 * min(rms), min(rms) + 2.0)]
 
     def score(c):
         if up_in_camera is not None:
@@ -110,7 +121,7 @@ def solve_pnp(image_points_px, led_positions_m, camera: CameraPreset, *,
             return -float(rot[:, 2] @ (up / np.linalg.norm(up)))  # world z in camera vs up
         return _reprojection_rms(obj, img, c[0], c[1], camera)
 
-    rvec, tvec = min(candidates, key=score)
+    rvec, tvec = min(plausible, key=score)
     if len(obj) >= 4:
         rvec, tvec = cv2.solvePnPRefineLM(obj, img, k, dist, rvec.copy(), tvec.copy())
     return PoseSolution(_pose(rvec, tvec), _reprojection_rms(obj, img, rvec, tvec, camera),
