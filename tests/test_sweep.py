@@ -73,6 +73,8 @@ def _raw(**changes):
     (_raw(axes={"iso": {"start": 100, "stop": 400}}), "axes.iso"),
     (_raw(axes={"seed": [1, 1]}), "axes.seed"),
     (_raw(fixed={"spp": 0}), "fixed.spp"),
+    (_raw(fixed={"bayer": 1}), "fixed.bayer"),
+    (_raw(axes={"bayer": {"start": 0, "stop": 1, "num": 2}}), "axes.bayer"),
     (_raw(detect={"roi": "everything"}), "detect.roi"),
 ])
 def test_bad_configs_fail_with_one_line_errors(raw, name, tmp_path):
@@ -163,6 +165,51 @@ def test_metrics_follow_the_closed_form(serial):
 def test_local_processes_match_serial(serial, config, tmp_path):
     local = run_sweep(config, tmp_path / "local.zarr", workers=2, progress=False).load()
     assert_same(local, serial)
+
+
+def test_local_workers_never_import_mitsuba(serial, config):
+    """Local runs render in this process; a worker computes points with numpy/OpenCV only."""
+    from vlcsim.sweep import plan, run_points
+    from vlcsim.sweep.executors import LocalExecutor
+    from vlcsim.sweep.pipeline import prepare_group
+
+    executor = LocalExecutor(1)
+    try:
+        ((params, indices),) = plan(config, [(2, 0)]).values()
+        handle = executor.share(executor.render(prepare_group, config, params))
+        [(index, metrics, _)] = executor.submit(run_points, config, handle, indices).result()
+        loaded = executor.submit(eval, "[m for m in ('mitsuba', 'drjit') "
+                                       "if m in __import__('sys').modules]").result()
+    finally:
+        executor.close()
+    assert index == (2, 0) and loaded == []
+    assert metrics == {m: float(serial[m].values[index]) for m in config.metrics}
+
+
+def test_bayer_sensor_option_reaches_the_sensor(tmp_path):
+    """``bayer`` (a sensor-level switch): the stored contrast is the tone depth of the raw
+    mosaic from apply_sensor(bayer=True); both modes see the same |sinc| band contrast."""
+    from vlcsim.sensor import apply_sensor
+    from vlcsim.sweep.metrics import tone_depth
+    from vlcsim.sweep.pipeline import compose_point, noise_seed, prepare_group, render_params
+
+    cfg = make(axes={"frequency_hz": [300.0], "exposure_s": [1e-4], "bayer": [False, True]})
+    ds = run_sweep(cfg, tmp_path / "bayer.zarr", workers=0, progress=False).load()
+    assert ds["bayer"].values.tolist() == [False, True]
+    setup = prepare_group(cfg, render_params(cfg, cfg.point((0, 0, 1))))
+    values = {}
+    for bayer in (False, True):
+        point = cfg.point((0, 0, int(bayer)))
+        camera, timing, waveforms, radiance = compose_point(cfg, setup, point)
+        s = apply_sensor(radiance, camera=camera, exposure_s=timing.exposure_s, iso=100,
+                         seed=noise_seed(cfg, point), bayer=bayer)
+        assert s.raw_dn.ndim == (2 if bayer else 3)
+        values[bayer] = tone_depth(s.raw_dn, frequency_hz=300.0, row_time_s=camera.row_time_s,
+                                   offset=s.black_level_dn)
+        assert float(ds["contrast"].values[0, 0, int(bayer)]) == values[bayer]
+    model = float(ds["contrast_model"].values[0, 0, 0])
+    np.testing.assert_allclose([values[False], values[True]], model, rtol=0.1)
+    assert values[False] != values[True]
 
 
 def test_dask_local_cluster_matches_local(serial, config, tmp_path):

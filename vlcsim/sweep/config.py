@@ -14,6 +14,7 @@ A config has four tables::
 
     [fixed]                       # parameters held constant (SI units in the names)
     iso = 100
+    bayer = true                  # optional: one colour per pixel (default: RGB at every pixel)
 
     [axes]                        # swept parameters: a list or a range table
     frequency_hz = {start = 300, stop = 700, num = 5}          # linspace (inclusive)
@@ -49,7 +50,7 @@ class Parameter:
     unit: str
     level: str
     description: str
-    kind: str = "float"            # float | int | str
+    kind: str = "float"            # float | int | str | bool
     low: float | None = None
     high: float | None = None
     low_open: bool = False
@@ -60,6 +61,10 @@ class Parameter:
         if self.kind == "str":
             if not isinstance(value, str) or not value:
                 raise ParameterError(name, value, "a non-empty string")
+            return value
+        if self.kind == "bool":
+            if not isinstance(value, bool):
+                raise ParameterError(name, value, "true or false")
             return value
         if self.kind == "int":
             return check_int(name, value, int(self.low or 0),
@@ -101,6 +106,8 @@ PARAMETERS: dict[str, Parameter] = {
     "iso": Parameter("1", "sensor", "ISO speed (gain K = K_base·iso/base_iso)", low=0.0,
                      low_open=True),
     "seed": Parameter("1", "sensor", "sensor-noise seed (trials)", kind="int", low=0),
+    "bayer": Parameter("1", "sensor", "one colour per pixel through the camera's Bayer pattern, "
+                       "demosaiced (else every pixel sees R, G and B)", kind="bool"),
 }
 
 #: Parameters that replace fields of the swept LED's square waveform.
@@ -110,7 +117,7 @@ POSE_PARAMETERS = ("camera_dx_m", "camera_dy_m", "camera_dz_m")
 DEFAULTS = {"spp": 16, "render_seed": None, "camera_dx_m": 0.0, "camera_dy_m": 0.0,
             "camera_dz_m": 0.0, "exposure_s": None, "row_time_s": None, "t0_s": 0.0,
             "frequency_hz": None, "duty": None, "phase_rad": None, "ambient_scale": 1.0,
-            "iso": None, "seed": None}
+            "iso": None, "seed": None, "bayer": False}
 
 SWEEP_KEYS = {"name", "scene", "camera", "width", "height", "led", "seed", "metrics", "max_depth"}
 DETECT_KEYS = {"roi": ("blobs", "frame"), "window": ("rect", "hann", "hamming", "blackman"),
@@ -296,9 +303,10 @@ def _axis(name: str, spec) -> list:
         _known(label, spec, RANGE_KEYS)
         if "start" not in spec or "stop" not in spec or ("num" in spec) == ("step" in spec):
             raise ParameterError(label, spec, "{start, stop, num} or {start, stop, step}")
-        start = param.check(f"{label}.start", spec["start"]) if param.kind != "str" else None
-        if param.kind == "str":
-            raise ParameterError(label, spec, "a list of strings")
+        if param.kind in ("str", "bool"):
+            raise ParameterError(label, spec, "a list of strings" if param.kind == "str"
+                                 else "a list of true/false values")
+        start = param.check(f"{label}.start", spec["start"])
         stop = float(spec["stop"]) if isinstance(spec["stop"], (int, float)) else spec["stop"]
         if not isinstance(stop, float) or not math.isfinite(stop):
             raise ParameterError(f"{label}.stop", spec["stop"], f"a finite number in {param.unit}")

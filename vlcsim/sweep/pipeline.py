@@ -177,7 +177,7 @@ def evaluate_point(config, setup: GroupSetup, point: dict) -> dict:
     camera, timing, waveforms, radiance = compose_point(config, setup, point)
     seed = noise_seed(config, point)
     sensor = apply_sensor(radiance, camera=camera, exposure_s=timing.exposure_s,
-                          iso=point.get("iso"), seed=seed)
+                          iso=point.get("iso"), seed=seed, bayer=bool(point.get("bayer", False)))
     options = {k: v for k, v in config.detect.items() if k != "snr_threshold_db"}
     cands = candidates(waveforms)
     if not cands:
