@@ -146,3 +146,17 @@ def test_orientation_from_accelerometer_and_magnetometer_eq_4_10():
         assert (sol.roll_psi_rad, sol.pitch_phi_rad, sol.yaw_theta_rad) == pytest.approx(
             (psi, phi, theta), abs=1e-12)
         assert np.allclose(sol.imu_from_world, imu_from_world)
+
+
+def test_short_monte_carlo_runs_report_no_after_10s_maximum():
+    import json
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "vlcsim.cli", "position", "--trials", "2",
+                        "--duration-s", "3", "--seed", "1", "--json"], capture_output=True,
+                       text=True)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["duration_s"] == 3.0 and out["max_position_error_after_10s_m"] is None
+    assert out["max_position_error_m"] > 0

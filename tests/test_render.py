@@ -211,9 +211,13 @@ def test_cli_render_writes_exr_with_metadata(tmp_path):
     (["--duty", "1.5"], "duty"),
     (["--strategy", "fast"], "--strategy"),
     (["--spp", "abc"], "--spp"),
+    (["--spp", "100000000000"], "spp"),
+    (["--waveform", "ook", "--bits", "10a1", "--symbol-rate-hz", "500"], "bits"),
+    (["--iso", "-5", "--out-png"], "iso"),
 ])
 def test_cli_bad_input_is_one_line_exit_2_and_no_output(tmp_path, args, name):
-    out = tmp_path / "bad.exr"
+    out = tmp_path / ("bad.png" if "--out-png" in args else "bad.exr")
+    args = [a for a in args if a != "--out-png"]
     r = run_cli("render", "wall_plain", "--out", str(out), "--width", "80", *args)
     assert r.returncode == 2
     assert len(r.stderr.strip().splitlines()) == 1 and name in r.stderr

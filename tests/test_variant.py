@@ -36,3 +36,16 @@ def test_env_variant_wins_and_bad_names_are_refused():
     bad = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env={"VLCSIM_VARIANT": "nonsense_rgb", "PATH": ""})
     assert bad.returncode != 0 and "VLCSIM_VARIANT='nonsense_rgb'" in bad.stderr
+
+
+@pytest.mark.parametrize("env", [{"VLCSIM_VARIANT": "scalar_rgb"},
+                                 {"DRJIT_LIBLLVM_PATH": "/nonexistent/libLLVM-19.so"}])
+def test_cli_variant_problems_are_one_line_exit_2(tmp_path, env):
+    import os
+
+    out = tmp_path / "v.exr"
+    r = subprocess.run([sys.executable, "-m", "vlcsim.cli", "render", "wall_plain", "--out",
+                        str(out), "--width", "80"], capture_output=True, text=True,
+                       env={**os.environ, **env})
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not out.exists()

@@ -15,6 +15,7 @@ import sys
 
 from vlcsim import __version__, commands
 from vlcsim.errors import ParameterError
+from vlcsim.variant import VariantError
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -55,6 +56,9 @@ def main(argv=None) -> int:
         print(f"vlcsim {args.command}: error: {err}", file=sys.stderr)
         return 2
     except (FileNotFoundError, IsADirectoryError) as err:
+        print(f"vlcsim {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except VariantError as err:
         print(f"vlcsim {args.command}: error: {err}", file=sys.stderr)
         return 2
 

@@ -93,16 +93,26 @@ def write_png(path, image: np.ndarray) -> Path:
     return Path(path)
 
 
-def read_image(path) -> np.ndarray:
-    """Read a PNG/JPEG/TIFF (any bit depth) as an array, RGB order; clear errors if unreadable."""
+def read_image(path, *, name: str = "image") -> np.ndarray:
+    """Read a PNG/JPEG/TIFF (any bit depth) as an array, RGB order.
+
+    A missing, empty, unreadable or truncated file is a one-line :class:`ParameterError` naming
+    ``name``; the decoder's own messages (libjpeg writes warnings to stderr) are kept from the
+    terminal and, for a truncated file, turned into that error.
+    """
     import cv2
 
-    path = _existing(path)
+    path = Path(path)
+    if not path.is_file():
+        raise ParameterError(name, str(path), "an existing image file")
     if path.stat().st_size == 0:
-        raise ParameterError("image", str(path), "a non-empty image file")
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if image is None or image.size == 0:
-        raise ParameterError("image", str(path), "a readable PNG, JPEG or TIFF image")
+        raise ParameterError(name, str(path), "a non-empty image file")
+    with _captured_stderr() as messages:
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    complaint = "".join(messages).strip()
+    if image is None or image.size == 0 or "premature end" in complaint.lower():
+        detail = f" ({complaint.splitlines()[0]})" if complaint else ""
+        raise ParameterError(name, str(path), f"a complete, readable PNG, JPEG or TIFF image{detail}")
     if image.ndim == 3:
         image = image[..., 2::-1] if image.shape[2] >= 3 else image[..., 0]
     return image
@@ -128,6 +138,25 @@ def read_toml(path) -> dict:
         return tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as err:
         raise ParameterError("config", str(path), f"valid TOML ({err})") from None
+
+
+@contextlib.contextmanager
+def _captured_stderr():
+    """Redirect file descriptor 2 (C libraries' stderr) into a temporary file for the block."""
+    import sys
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    captured: list[str] = []
+    with tempfile.TemporaryFile(mode="w+") as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            captured.append(sink.read())
 
 
 def _existing(path) -> Path:

@@ -36,6 +36,7 @@ from vlcsim.waveforms import Waveform
 STRATEGIES = ("single-pass", "basis", "row-by-row")
 DEFAULT_CAMERA = "iphone6"
 SAMPLES_PER_BLOCK = 1 << 24  # bounds the wavefront (memory) of one Mitsuba launch
+MAX_SPP = 1 << 16
 RADIANCE_UNIT = "W sr^-1 m^-2 per RGB channel"
 
 Pose = Callable[[float], np.ndarray]
@@ -143,7 +144,7 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
     if strategy == "basis" and camera_pose is not None:
         raise ParameterError("camera_pose", "a moving camera",
                              "a static camera for strategy 'basis' (use single-pass or row-by-row)")
-    spp = check_int("spp", spp, 1)
+    spp = check_int("spp", spp, 1, MAX_SPP)
     seed = check_int("seed", seed, 0, 2**31 - 1)
     scene = _as_scene(scene, camera, width, height, spp, max_depth, spectral)
     timing = timing_for(scene.camera, exposure_s=exposure_s, row_time_s=row_time_s,
@@ -172,7 +173,7 @@ def render_basis(scene, *, camera=None, width=None, height=None, spp: int = 16, 
     ``world_from_camera`` (4×4, OpenCV camera frame) renders from another static pose than the
     scene's own.
     """
-    scene = _as_scene(scene, camera, width, height, check_int("spp", spp, 1), max_depth)
+    scene = _as_scene(scene, camera, width, height, check_int("spp", spp, 1, MAX_SPP), max_depth)
     seed = check_int("seed", seed, 0, 2**31 - 1)
     pose = scene.world_from_camera if world_from_camera is None else np.asarray(
         world_from_camera, dtype=np.float64)

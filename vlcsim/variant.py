@@ -89,9 +89,10 @@ def mitsuba():
             _prepare_llvm()
         import mitsuba as mi
 
-        if variant not in mi.variants():
-            raise VariantError(f"VLCSIM_VARIANT={variant!r}: expected one of "
-                               + ", ".join(mi.variants()))
+        jit = [v for v in mi.variants() if not v.startswith("scalar_")]
+        if variant not in jit:
+            raise VariantError(f"VLCSIM_VARIANT={variant!r}: expected one of " + ", ".join(jit)
+                               + " (vlcsim's plugins need a JIT variant)")
         mi.set_variant(variant)
     from vlcsim.plugins import register_plugins
 

@@ -161,9 +161,10 @@ class OOK(_PeriodicPiecewiseLinear):
     kind = "ook"
 
     def __post_init__(self):
-        bits = tuple(int(b) for b in self.bits)
-        if not bits or any(b not in (0, 1) for b in bits):
+        if isinstance(self.bits, str | bytes) or not all(str(b) in ("0", "1") for b in self.bits) \
+                or not len(self.bits):
             raise ParameterError("bits", self.bits, "a non-empty sequence of 0/1")
+        bits = tuple(int(b) for b in self.bits)
         object.__setattr__(self, "bits", bits)
         rate = check_positive("symbol_rate_hz", self.symbol_rate_hz, "Hz")
         chips = [c for b in bits for c in ((1 - b, b) if self.manchester else (b,))]

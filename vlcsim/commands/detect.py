@@ -54,7 +54,8 @@ def run(args) -> int:
     camera = get_preset(args.camera)
     candidates = parse_frequencies(args.candidates_hz)
     image = read_image(args.image)
-    background = None if args.background is None else read_image(args.background)
+    background = None if args.background is None else read_image(args.background,
+                                                                 name="--background")
     detections = detect(image, camera=camera, candidates_hz=candidates, background=background,
                         background_method=args.background_method, method=args.method,
                         window=args.window, snr_threshold_db=args.snr_threshold_db,

@@ -201,6 +201,9 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
         if bg.shape != gray.shape:
             raise ParameterError("background", f"{bg.shape[1]}×{bg.shape[0]} pixels",
                                  f"the frame's size {gray.shape[1]}×{gray.shape[0]}")
+        if not np.any(bg > 0):
+            raise ParameterError("background", "an all-black frame",
+                                 "a lit background frame (division needs light in it)")
         if align is not None:
             bg, _ = align_ecc(bg, gray, motion=align)
 

@@ -160,7 +160,8 @@ def evaluate(config: MonteCarloConfig, t_s: np.ndarray, leds_visible: np.ndarray
         "frames": int(t_s.size),
         "frames_with_led_fraction": float(np.mean(leds_visible > 0)),
         "max_position_error_m": float(norm_p.max()),
-        "max_position_error_after_10s_m": float(norm_p[:, t_s >= 10].max()),
+        "max_position_error_after_10s_m": (float(norm_p[:, t_s >= 10].max())
+                                           if np.any(t_s >= 10) else None),
         "final_position_error_rmse_m": float(rmse_p[-1]),
         "rmse_position_m": float(np.sqrt(np.mean(rmse_p**2))),
         "max_orientation_error_rad": float(norm_th.max()),
@@ -212,7 +213,8 @@ def format_report(result: MonteCarloResult) -> str:
     lines += [
         "",
         f"max position error      {s['max_position_error_m']:.4f} m (after 10 s: "
-        f"{s['max_position_error_after_10s_m']:.4f} m; thesis 0.1941 m)",
+        + (f"{after:.4f} m" if (after := s["max_position_error_after_10s_m"]) is not None
+           else "n/a") + "; thesis 0.1941 m)",
         f"RMSE position           {s['rmse_position_m']:.4f} m (final "
         f"{s['final_position_error_rmse_m']:.4f} m)",
         f"max orientation error   {s['max_orientation_error_rad']:.4f} rad (thesis 0.0018 rad);"
