@@ -5,7 +5,9 @@ gamma output. Three radiance fields: a banded VLC frame (a lit wall with rolling
 and a bright LED, electrons from ~0 to the full well), a bright flat field (all Gaussian shot
 noise) and a dark one (all exact Poisson). RGB (three samples per pixel) and Bayer (one sample per
 pixel, OpenCV demosaicing). Times are the best of ``--repeats`` warm calls (the fixed-pattern maps
-are cached after the first call, whose time is reported as "cold").
+are cached after the first call, whose time is reported as "cold"); "cpu s" is the process CPU
+time of that call, the fair figure on a machine shared with other jobs. A second table times the
+sensor's samplers against numpy's (ns per draw, 2¹⁶-sample blocks as in the pipeline).
 
 Run: ``.venv/bin/python experiments/bench_sensor.py [--quick] [--json]``.
 """
@@ -24,7 +26,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from vlcsim.camera import get_preset  # noqa: E402
-from vlcsim.sensor import apply_sensor, photons_per_radiance  # noqa: E402
+from vlcsim.sensor import (  # noqa: E402
+    _poisson_small,
+    _standard_normal,
+    apply_sensor,
+    photons_per_radiance,
+)
 
 TARGET_MPX_S = 20.0
 
@@ -47,12 +54,43 @@ def fields(camera, *, exposure_s: float, iso: float) -> dict:
 
 
 def bench(camera, radiance, *, bayer: bool, repeats: int, exposure_s: float, iso: float):
-    times = []
+    """(cold wall s, best warm wall s, best warm CPU s)."""
+    wall, cpu = [], []
     for i in range(repeats + 1):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         apply_sensor(radiance, camera=camera, exposure_s=exposure_s, iso=iso, seed=i, bayer=bayer)
-        times.append(time.perf_counter() - t)
-    return times[0], min(times[1:])
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return wall[0], min(wall[1:]), min(cpu[1:])
+
+
+def bench_samplers(repeats: int) -> dict:
+    """CPU ns per draw: the sensor's samplers vs numpy's, on 2¹⁶-sample blocks."""
+    n = 2 ** 16
+    rng = np.random.Generator(np.random.SFC64(0))
+    out = np.empty(n, np.float32)
+    ramp = np.linspace(0, 24.99, n, dtype=np.float32)
+    five = np.full(n, 5.0, np.float32)
+    cases = {
+        "normal": (lambda: rng.standard_normal(dtype=np.float32, out=out),
+                   lambda: _standard_normal(rng, out=out)),
+        "poisson λ=0…25": (lambda: rng.poisson(ramp), lambda: _poisson_small(ramp, rng, out=out)),
+        "poisson λ=5": (lambda: rng.poisson(five), lambda: _poisson_small(five, rng, out=out)),
+    }
+    results = {}
+    for name, pair in cases.items():
+        best = []
+        for f in pair:
+            f()
+            times = []
+            for _ in range(repeats):
+                c = time.process_time()
+                for _ in range(20):
+                    f()
+                times.append((time.process_time() - c) / 20 / n * 1e9)
+            best.append(min(times))
+        results[name] = {"numpy_ns": best[0], "vlcsim_ns": best[1], "speedup": best[0] / best[1]}
+    return results
 
 
 def main(argv=None) -> int:
@@ -76,22 +114,28 @@ def main(argv=None) -> int:
     results = {}
     print(f"sensor throughput, {camera.name} {camera.width}×{camera.height} ({mpx:.2f} Mpx), "
           f"all noise on, 1 core; target {TARGET_MPX_S:g} Mpx/s")
-    print(f"{'field':8s} {'mode':6s} {'cold s':>7s} {'warm s':>7s} {'Mpx/s':>7s} {'/target':>8s}")
+    print(f"{'field':8s} {'mode':6s} {'cold s':>7s} {'warm s':>7s} {'Mpx/s':>7s} {'cpu s':>7s} "
+          f"{'Mpx/cpu-s':>9s} {'/target':>8s}")
     for name in names:
         for bayer in (False, True):
-            cold, warm = bench(camera, radiances[name], bayer=bayer, repeats=repeats,
-                               exposure_s=exposure_s, iso=iso)
+            cold, warm, cpu = bench(camera, radiances[name], bayer=bayer, repeats=repeats,
+                                    exposure_s=exposure_s, iso=iso)
             mode = "bayer" if bayer else "rgb"
-            rate = mpx / warm
+            rate, cpu_rate = mpx / warm, mpx / cpu
             results[f"{name}_{mode}"] = {"cold_s": cold, "warm_s": warm, "mpx_per_s": rate,
+                                         "cpu_s": cpu, "mpx_per_cpu_s": cpu_rate,
                                          "ratio_to_target": rate / TARGET_MPX_S}
-            print(f"{name:8s} {mode:6s} {cold:7.3f} {warm:7.3f} {rate:7.1f} "
-                  f"{rate / TARGET_MPX_S:8.2f}")
+            print(f"{name:8s} {mode:6s} {cold:7.3f} {warm:7.3f} {rate:7.1f} {cpu:7.3f} "
+                  f"{cpu_rate:9.1f} {rate / TARGET_MPX_S:8.2f}")
+    samplers = bench_samplers(repeats)
+    print(f"\n{'sampler':16s} {'numpy ns':>9s} {'vlcsim ns':>9s} {'speedup':>8s}")
+    for name, r in samplers.items():
+        print(f"{name:16s} {r['numpy_ns']:9.1f} {r['vlcsim_ns']:9.1f} {r['speedup']:8.2f}")
     if args.json:
         from vlcsim.cli import print_json
 
         print_json({"camera": camera.name, "megapixels": mpx, "target_mpx_per_s": TARGET_MPX_S,
-                    "results": results})
+                    "results": results, "samplers": samplers})
     return 0
 
 
