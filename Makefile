@@ -1,14 +1,14 @@
-# The two commands of the README: `make demo` (set up + main job) and `make test` (set up + tests).
+# Shortcuts for the README's two commands (which need no make): `bash scripts/setup.sh demo|test`.
 .PHONY: setup demo test lint
 
 setup:
 	bash scripts/setup.sh
 
-demo: setup
-	.venv/bin/vlcsim demo --out-dir renders
+demo:
+	bash scripts/setup.sh demo
 
-test: setup
-	.venv/bin/python -m pytest tests
+test:
+	bash scripts/setup.sh test
 
 lint: setup
 	.venv/bin/ruff check .
