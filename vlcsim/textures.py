@@ -1,10 +1,13 @@
 """Procedural textures for the bundled scenes, generated here (nothing is downloaded).
 
-``wallpaper.png`` has horizontal stripes whose spatial frequency, seen by the ``wall`` scene's
-camera, lands near the LED tag in the row spectrum: the thesis's case of an 800 Hz tag against a
-~290 Hz background pattern (§3.5, Fig. 3.4). With the iPhone 6 camera (τ_row = 12.65 µs,
-2448 rows, 47.7° vertical FoV) 1.0 m from the wall, 290 Hz is 290·τ_row = 3.67·10⁻³ cycles per
-row, i.e. 8.98 periods over the 0.885 m of wall in view: a stripe period of 0.0986 m.
+``wallpaper-v3.png`` has horizontal stripes whose row-spectrum content, seen by the ``wall``
+scene's camera, lands in the band of the LED tag: the thesis's case of an 800 Hz tag against a
+~290 Hz background pattern (§3.5, Fig. 3.4). The camera (iPhone 6, 47.7° vertical FoV, 1.0 m from
+the wall) sees 0.885 m of wall in one frame period (30.97 ms), so a spatial period P appears at
+0.885/(P·30.97 ms); the stripes' widths vary at random (0.5–1.5× half the mean period 0.125 m),
+which puts the spectral peak at about 290–300 Hz (measured by the background-removal
+experiment) and spreads the sharp edges' power over the tag's band. The file name carries a
+version, bumped whenever the generator changes, so an old texture is never reused.
 """
 
 from __future__ import annotations
@@ -14,18 +17,28 @@ import numpy as np
 from vlcsim.io import write_png
 
 WALL_SIZE_M = 3.0
-STRIPE_PERIOD_M = 0.0986
+STRIPE_PERIOD_M = 0.125
 TEXTURE_PX = 1024
+WALLPAPER_FILE = "wallpaper-v3.png"  # bump the version when the generator changes
 
 
 def wallpaper_albedo(*, size_px: int = TEXTURE_PX, seed: int = 7) -> np.ndarray:
-    """Linear albedo (size×size, in [0, 1]) of the striped wallpaper; rows run down the wall."""
+    """Linear albedo (size×size, in [0, 1]) of the striped wallpaper; rows run down the wall.
+
+    Alternating light (0.75) and dark (0.25) stripes with sharp edges whose widths vary at random
+    around half the mean period (uniform 0.5–1.5×): the pattern's fundamental sits at the mean
+    period and its edges and irregularity spread power over the band of the tag, as a real
+    wallpaper does. A faint paper grain (2%) is added.
+    """
     rng = np.random.default_rng(seed)
-    v = (np.arange(size_px) + 0.5) / size_px * WALL_SIZE_M
-    phase = 2 * np.pi * v / STRIPE_PERIOD_M
-    stripes = 0.45 + 0.2 * np.sin(phase) + 0.05 * np.sin(2 * phase + 1.0)
+    half_px = STRIPE_PERIOD_M / WALL_SIZE_M * size_px / 2
+    widths = half_px * rng.uniform(0.5, 1.5, int(3 * size_px / half_px) + 8)
+    edges = np.cumsum(widths) - rng.uniform(0, widths[0])
+    rows = np.arange(size_px) + 0.5
+    stripe = np.searchsorted(edges, rows) % 2
+    albedo = np.where(stripe == 0, 0.75, 0.25)
     paper = 0.02 * rng.standard_normal((size_px, size_px))
-    return np.clip(stripes[:, None] + paper, 0.0, 1.0)
+    return np.clip(albedo[:, None] + paper, 0.0, 1.0)
 
 
 def ensure_textures(directory=None) -> None:
@@ -35,7 +48,7 @@ def ensure_textures(directory=None) -> None:
     from vlcsim.scene import SCENES_DIR
 
     directory = SCENES_DIR / "textures" if directory is None else directory
-    target = directory / "wallpaper.png"
+    target = directory / WALLPAPER_FILE
     if not target.exists():
         encoded = colour.cctf_encoding(wallpaper_albedo(), function="sRGB")
         write_png(target, np.round(encoded * 65535).astype(np.uint16))
