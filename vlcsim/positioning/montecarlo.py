@@ -205,7 +205,7 @@ def format_report(result: MonteCarloResult) -> str:
         "   t (s)  LEDs  RMSE pos (m)  RMSE ori (rad)  NEES pos  NEES ori",
     ]
     every = max(1, int(round(10 * cfg.camera_rate_hz)))
-    for i in list(range(0, result.t_s.size, every)) + [result.t_s.size - 1]:
+    for i in sorted({*range(0, result.t_s.size, every), result.t_s.size - 1}):
         lines.append(f"  {result.t_s[i]:6.1f}  {result.leds_visible[i]:4d}  "
                      f"{result.rmse_position_m[i]:12.4f}  {result.rmse_angle_rad[i]:14.2e}  "
                      f"{result.nees_position[i]:8.2f}  {result.nees_orientation[i]:8.2f}")
