@@ -81,7 +81,8 @@ def task_chunks(indices: list, workers: int) -> list:
 def run_sweep(config: SweepConfig | str | Path, out, *, scheduler=None, workers: int | None = None,
               resume: bool = False, overwrite: bool = False, progress: bool = True,
               on_point: Callable | None = None):
-    """Run (or resume) a sweep into the Zarr store ``out``; returns the opened Dataset.
+    """Run (or resume) a sweep into the Zarr store ``out``; returns the opened Dataset (lazily
+    loaded, not Dask-backed).
 
     Parameters
     ----------
@@ -118,7 +119,9 @@ def run_sweep(config: SweepConfig | str | Path, out, *, scheduler=None, workers:
                 _execute(executor, config, plan(config, missing), group, bar, on_point)
     finally:
         executor.close()
-    return xr.open_zarr(str(out))
+    # Lazily loaded without Dask: with one value per chunk a Dask graph has a task per point
+    # and variable (loading 400 points took 2.2 s through Dask, 0.65 s without).
+    return xr.open_zarr(str(out), chunks=None)
 
 
 def _execute(executor, config, groups, group, bar, on_point) -> None:
