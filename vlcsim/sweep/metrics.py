@@ -54,13 +54,17 @@ def snr_db(ctx) -> float:
 
 def _region(ctx):
     """Rows × columns slice the contrast is measured over: the frame for ``roi='frame'``, else
-    the box of the swept LED's strongest detection (None if it was not found)."""
+    the swept LED's box projected from the scene's ground truth (None if it is out of view), so
+    the contrast metrics do not depend on whether the noisy frame's detection found the LED."""
     if ctx.config.detect.get("roi", "blobs") == "frame":
         return slice(None), slice(None)
-    d = _best(ctx, ctx.led)
-    if d is None:
+    from vlcsim.sweep.pipeline import project_leds
+
+    _, box, in_front = project_leds(ctx.setup.leds, ctx.setup.world_from_camera,
+                                    ctx.camera)[ctx.led]
+    if not in_front or box is None:
         return None
-    x0, y0, x1, y1 = d.bbox_px
+    x0, y0, x1, y1 = (int(round(v)) for v in box)
     return slice(y0, y1), slice(x0, x1)
 
 
