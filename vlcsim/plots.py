@@ -128,7 +128,7 @@ def plot_result(ds, out_dir="renders", *, prefix: str | None = None) -> list[Pat
         path = Path(ds)
         if not path.exists():
             raise FileNotFoundError(f"no such sweep store: {path}")
-        ds = xr.open_zarr(str(path))
+        ds = xr.open_zarr(str(path), chunks=None)  # one chunk per point: skip Dask
     ds = ds.load()
     prefix = prefix or str(ds.attrs.get("title", "sweep"))
     Path(out_dir).mkdir(parents=True, exist_ok=True)
