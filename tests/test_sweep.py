@@ -233,14 +233,17 @@ def test_interrupted_sweep_resumes_to_identical_store(serial, config, tmp_path):
     with pytest.raises(KeyboardInterrupt):
         run_sweep(config, out, workers=0, progress=False, on_point=stop_after_two)
     partial = xr.open_zarr(out)
-    assert int(partial["done"].sum()) == 2
-    assert np.isnan(partial["snr_db"].values).sum() == config.size - 2
+    # Points are stored a task (one or more points) at a time, before they are reported: the
+    # interrupted run keeps at least the two reported points, and never all of them.
+    stored = int(partial["done"].sum())
+    assert 2 <= stored < config.size
+    assert np.isnan(partial["snr_db"].values).sum() == config.size - stored
     recomputed = []
     with pytest.raises(ParameterError, match="out"):
         run_sweep(config, out, workers=0, progress=False)
     ds = run_sweep(config, out, workers=0, progress=False, resume=True,
                    on_point=lambda i, m: recomputed.append(i)).load()
-    assert len(recomputed) == config.size - 2 and not set(recomputed) & set(seen)
+    assert len(recomputed) == config.size - stored and not set(recomputed) & set(seen)
     assert_same(ds, serial)
     other = make(fixed={"iso": 200})
     with pytest.raises(ParameterError, match="same config"):
