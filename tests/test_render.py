@@ -276,3 +276,22 @@ def test_same_seed_gives_the_same_bytes_in_another_process():
             for _ in range(2)]
     assert all(r.returncode == 0 for r in runs), runs[0].stderr
     assert runs[0].stdout.split()[-1] == runs[1].stdout.split()[-1]
+
+
+def test_cli_png_is_the_sensor_model_applied_to_the_exr(tmp_path):
+    from vlcsim.io import read_image
+    from vlcsim.render import resolve_camera
+    from vlcsim.sensor import apply_sensor
+
+    common = ["wall_plain", "--width", "80", "--spp", "2", "--seed", "4",
+              "--exposure-s", "0.0005"]
+    assert run_cli("render", *common, "--out", str(tmp_path / "f.exr")).returncode == 0
+    r = run_cli("render", *common, "--out", str(tmp_path / "f.png"), "--iso", "400",
+                "--bit-depth", "16", "--encoding", "srgb")
+    assert r.returncode == 0, r.stderr
+    radiance, meta = read_exr(tmp_path / "f.exr")
+    expected = apply_sensor(radiance, camera=resolve_camera("iphone6", 80), exposure_s=5e-4,
+                            iso=400, seed=4, output="srgb", bit_depth_out=16).image
+    png = read_image(tmp_path / "f.png")
+    assert png.dtype == np.uint16
+    np.testing.assert_array_equal(png, expected)

@@ -34,6 +34,11 @@ def register(sub) -> None:
     p.add_argument("--spp", type=int, default=16, help="samples per pixel")
     p.add_argument("--seed", type=int, default=0, help="sampler seed")
     p.add_argument("--iso", type=float, help="ISO for PNG (camera) output")
+    p.add_argument("--encoding", choices=("gamma", "srgb", "linear"), default="gamma",
+                   help="PNG output encoding: V = raw^(1/2.2) (Eq. 2.1), the sRGB OETF, or linear")
+    p.add_argument("--bit-depth", type=int, choices=(8, 16), default=8, help="PNG bits per sample")
+    p.add_argument("--bayer", action="store_true",
+                   help="PNG: one colour per pixel through the preset's Bayer pattern, demosaiced")
     p.add_argument("--spectral", action="store_true",
                    help="spectral rendering to raw camera RGB (needs VLCSIM_VARIANT=*_spectral)")
     p.add_argument("--camera-sensitivities", default=None,
@@ -115,7 +120,8 @@ def run(args) -> int:
         kwargs = {} if args.iso is None else {"iso": args.iso}
         sensed = apply_sensor(frame.radiance, camera=camera,
                               exposure_s=frame.metadata["timing"]["exposure_s"],
-                              seed=args.seed, **kwargs)
+                              seed=args.seed, output=args.encoding, bit_depth_out=args.bit_depth,
+                              bayer=args.bayer, **kwargs)
         write_png(out, sensed.image)
     summary = {"out": str(out), **{k: frame.metadata[k] for k in
                                    ("scene", "strategy", "spp", "seed", "variant", "timing")}}
