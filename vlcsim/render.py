@@ -181,8 +181,11 @@ def render_basis(scene, *, camera=None, width=None, height=None, spp: int = 16, 
         raise ParameterError("world_from_camera", f"array of shape {pose.shape}",
                              "a finite 4x4 matrix")
     ids = list(scene.textures)
-    images = {}
-    for target in _progress(ids + [None], progress, "basis", "render"):
+    # Without emitters other than the LEDs the ambient image is exactly zero: no render needed.
+    has_ambient = len(scene.mi_scene.emitters()) > len(ids)
+    images = {} if has_ambient else {None: np.zeros((scene.camera.height, scene.camera.width,
+                                                     _channels(scene)), np.float32)}
+    for target in _progress(ids + ([None] if has_ambient else []), progress, "basis", "render"):
         for led_id, tex in scene.textures.items():
             tex.set_rows(table=np.ones(1), scale=float(led_id == target),
                          row_time_s=scene.camera.row_time_s)
@@ -261,6 +264,13 @@ def _as_scene(scene, camera, width, height, spp, max_depth, spectral=None) -> Sc
         return scene
     return load_scene(scene, camera=resolve_camera(camera, width, height), spp=spp,
                       max_depth=max_depth, spectral=spectral)
+
+
+def _channels(scene: Scene) -> int:
+    """Channels of the scene's film output (3 for RGB, 1 in a mono variant)."""
+    from vlcsim.variant import mitsuba
+
+    return 1 if mitsuba().is_monochromatic else 3
 
 
 def _progress(items, enabled: bool, desc: str, unit: str):

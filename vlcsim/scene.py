@@ -171,7 +171,9 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
         for entry in saved:
             resolver.append(entry)
     instances = created_instances()
-    textures = {t.led_id: t for t in instances if hasattr(t, "waveform_spec")}
+    by_id = {t.led_id: t for t in instances if hasattr(t, "waveform_spec")}
+    # The scene file's order, not the (parallel) creation order: compose sums in this order.
+    textures = {led.led_id: by_id[led.led_id] for led in leds if led.led_id in by_id}
     sensors = [s for s in instances if hasattr(s, "pose_table")]
     if not sensors:
         raise ParameterError("scene", str(path), "a scene whose sensor is 'vlc_rolling_shutter'")
