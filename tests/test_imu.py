@@ -6,7 +6,7 @@ from scipy.signal import welch
 
 from vlcsim.camera import get_preset
 from vlcsim.errors import ParameterError
-from vlcsim.imu import (
+from vlcsim.positioning.imu import (
     EARTH_FIELD_UT,
     ImuNoise,
     SinusoidSum,

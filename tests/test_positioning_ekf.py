@@ -7,9 +7,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from vlcsim.camera import get_preset
-from vlcsim.imu import ImuNoise, handheld_walk, ideal_imu, simulate_camera
 from vlcsim.positioning import quaternion as jpl
 from vlcsim.positioning.ekf import FilterState, error_state, measurement_model, run_filter
+from vlcsim.positioning.imu import ImuNoise, handheld_walk, ideal_imu, simulate_camera
 from vlcsim.positioning.montecarlo import MonteCarloConfig, run_monte_carlo
 from vlcsim.positioning.propagation import (
     dead_reckon,

@@ -1,6 +1,6 @@
 """Monte Carlo evaluation of the LED + IMU EKF, vectorized across trials (thesis §4.6.3).
 
-All trials share one true trajectory (:func:`vlcsim.imu.handheld_walk`) and LED layout; each trial
+All trials share one true trajectory (:func:`vlcsim.positioning.imu.handheld_walk`) and LED layout; each trial
 draws its own IMU noise, pixel noise and initial error (from the initial covariance ``P0``), all
 from one seeded generator. Metrics follow the OpenVINS evaluation: per-step RMSE across trials,
 average NEES per step with its two-sided 95% χ² band (``χ²_{0.025, 0.975}(N·d) / N`` for N
@@ -17,10 +17,10 @@ from scipy.stats import chi2
 
 from vlcsim.camera import get_preset
 from vlcsim.errors import ParameterError, check_int, check_non_negative, check_positive
-from vlcsim.imu import ImuNoise, handheld_walk, simulate_camera, simulate_imu
 from vlcsim.positioning import quaternion as jpl
 from vlcsim.positioning.ekf import FilterState, error_state, run_filter
 from vlcsim.positioning.geometry import FRONT_CAMERA
+from vlcsim.positioning.imu import ImuNoise, handheld_walk, simulate_camera, simulate_imu
 
 DEFAULT_LEDS_M = ((0.0, 0.0, 2.8),)
 
