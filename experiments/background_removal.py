@@ -29,10 +29,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from readout_calibration import wall_source  # noqa: E402
 
 from vlcsim.camera import get_preset  # noqa: E402
-from vlcsim.cli import print_json  # noqa: E402
 from vlcsim.detect import detect  # noqa: E402
 from vlcsim.detect.background import average_frames, profile, to_gray  # noqa: E402
 from vlcsim.detect.spectrum import find_peak, prepare  # noqa: E402
+from vlcsim.io import print_json  # noqa: E402
 from vlcsim.waveforms import Square  # noqa: E402
 
 TAG_HZ = 800.0

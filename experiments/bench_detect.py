@@ -21,9 +21,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from vlcsim.camera import get_preset  # noqa: E402
-from vlcsim.cli import print_json  # noqa: E402
 from vlcsim.detect import detect  # noqa: E402
 from vlcsim.detect.synthetic import DiscLed, band_frame, to_uint8  # noqa: E402
+from vlcsim.io import print_json  # noqa: E402
 from vlcsim.waveforms import Square  # noqa: E402
 
 TARGET_MS = 100.0

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vlcsim.cli import print_json
+from vlcsim.io import print_json
 from vlcsim.render import compose, render, render_basis, resolve_camera, row_means, timing_for
 from vlcsim.scene import load_scene, scene_path
 from vlcsim.variant import mitsuba

@@ -132,7 +132,7 @@ def main(argv=None) -> int:
     for name, r in samplers.items():
         print(f"{name:16s} {r['numpy_ns']:9.1f} {r['vlcsim_ns']:9.1f} {r['speedup']:8.2f}")
     if args.json:
-        from vlcsim.cli import print_json
+        from vlcsim.io import print_json
 
         print_json({"camera": camera.name, "megapixels": mpx, "target_mpx_per_s": TARGET_MPX_S,
                     "results": results, "samplers": samplers})

@@ -153,7 +153,7 @@ def _measure_in_subprocess(argv, spp: int, sensor: str) -> dict:
 
 
 def main(argv=None) -> int:
-    from vlcsim.cli import print_json
+    from vlcsim.io import print_json
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="8 × 8 points at 320×240")

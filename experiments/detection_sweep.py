@@ -23,9 +23,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from vlcsim.camera import get_preset  # noqa: E402
-from vlcsim.cli import print_json  # noqa: E402
 from vlcsim.detect import detect  # noqa: E402
 from vlcsim.detect.spectrum import SNR_THRESHOLD_DB  # noqa: E402
+from vlcsim.io import print_json  # noqa: E402
 from vlcsim.waveforms import Constant, Square  # noqa: E402
 
 CHANNELS_HZ = [1400.0, 2800.0, 4200.0, 5600.0, 7000.0]  # Hann lobe of a 45-row blob: 1.38 kHz

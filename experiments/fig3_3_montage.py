@@ -92,7 +92,7 @@ def main(argv=None) -> int:
     out = write_png(args.out, montage)
     print(f"wrote {out}")
     if args.json:
-        from vlcsim.cli import print_json
+        from vlcsim.io import print_json
 
         print_json({"out": str(out), "width": camera.width, "height": camera.height, "spp": spp,
                     "panels": results})

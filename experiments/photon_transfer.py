@@ -204,7 +204,7 @@ def main(argv=None) -> int:
                else f"{r['abs_error']:8.3g}")
         print(f"{q:24s} {r['configured']:12.5g} {r['recovered']:12.5g} {err} {pkg:>12s}")
     if args.json:
-        from vlcsim.cli import print_json
+        from vlcsim.io import print_json
 
         print_json(res)
     return 0

@@ -24,9 +24,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from vlcsim.camera import get_preset  # noqa: E402
-from vlcsim.cli import print_json  # noqa: E402
 from vlcsim.detect.background import profile, to_gray  # noqa: E402
 from vlcsim.detect.calibration import calibrate_row_time  # noqa: E402
+from vlcsim.io import print_json  # noqa: E402
 from vlcsim.waveforms import Square  # noqa: E402
 
 

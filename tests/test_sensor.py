@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 from scipy import constants, stats
 
-from vlcsim.camera import get_preset
+from vlcsim.camera import CHANNEL_WAVELENGTHS_M, get_preset
 from vlcsim.errors import ParameterError
 from vlcsim.sensor import (
-    CHANNEL_WAVELENGTHS_M,
     NoiseSwitches,
     _poisson_alias_table,
     _poisson_small,

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy import constants
 
+from vlcsim.camera import CHANNEL_WAVELENGTHS_M
 from vlcsim.errors import ParameterError
-from vlcsim.sensor import CHANNEL_WAVELENGTHS_M
 from vlcsim.spectral import (
     camera_sensitivities,
     channel_response,

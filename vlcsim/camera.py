@@ -25,6 +25,8 @@ from vlcsim.errors import (
 from vlcsim.timing import RollingShutter
 
 BAYER_PATTERNS = ("RGGB", "BGGR", "GRBG", "GBRG")
+#: Representative wavelength of the R, G, B channels (m); sets the photon energy h·c₀/λ.
+CHANNEL_WAVELENGTHS_M = (610e-9, 540e-9, 465e-9)
 
 
 @dataclass(frozen=True)
@@ -169,12 +171,17 @@ class CameraPreset:
         """τ_frame = height·τ_row + blanking (s)."""
         return self.height * self.row_time_s + self.blanking_s
 
-    def rolling_shutter(self, *, exposure_s: float | None = None, t0_s: float = 0.0
-                        ) -> RollingShutter:
-        """The preset's timing as a :class:`RollingShutter` (optionally another exposure)."""
-        return RollingShutter(rows=self.height, columns=self.width, row_time_s=self.row_time_s,
-                              exposure_s=self.exposure_s if exposure_s is None else exposure_s,
-                              blanking_s=self.blanking_s, t0_s=t0_s)
+    def rolling_shutter(self, *, exposure_s: float | None = None, row_time_s: float | None = None,
+                        blanking_s: float | None = None, t0_s: float = 0.0) -> RollingShutter:
+        """The preset's timing as a :class:`RollingShutter`; ``None`` keeps the preset's value.
+
+        The one place where a camera's timing is built: rendering, sweeps and the detector use it.
+        """
+        return RollingShutter(
+            rows=self.height, columns=self.width,
+            row_time_s=self.row_time_s if row_time_s is None else row_time_s,
+            exposure_s=self.exposure_s if exposure_s is None else exposure_s,
+            blanking_s=self.blanking_s if blanking_s is None else blanking_s, t0_s=t0_s)
 
     def scaled(self, width: int, height: int | None = None) -> CameraPreset:
         """The same camera binned/resampled to ``width``×``height`` pixels.

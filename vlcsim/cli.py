@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import pkgutil
 import sys
 
@@ -33,17 +32,6 @@ def build_parser() -> argparse.ArgumentParser:
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         importlib.import_module(f"vlcsim.commands.{info.name}").register(sub)
     return parser
-
-
-def print_json(obj) -> None:
-    """Print ``obj`` as one JSON line (the last line of a ``--json`` command's output)."""
-    print(json.dumps(obj, default=_json_default), flush=True)
-
-
-def _json_default(o):
-    if hasattr(o, "tolist"):
-        return o.tolist()
-    raise TypeError(f"not JSON serializable: {type(o).__name__}")
 
 
 def main(argv=None) -> int:

@@ -12,6 +12,9 @@ class ParameterError(ValueError):
         self.name, self.value, self.expected = name, value, expected
         super().__init__(f"{name}={value!r}: expected {expected}")
 
+    def __reduce__(self):  # picklable, so that errors raised in worker processes reach the parent
+        return type(self), (self.name, self.value, self.expected)
+
 
 def check_positive(name: str, value, unit: str = "") -> float:
     """Return ``float(value)`` if finite and > 0, else raise ParameterError."""

@@ -168,6 +168,17 @@ def _existing(path) -> Path:
     return path
 
 
+def print_json(obj) -> None:
+    """Print ``obj`` as one JSON document on stdout (a ``--json`` command's only stdout)."""
+    print(json.dumps(obj, default=_json_default), flush=True)
+
+
+def _json_default(o):
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    raise TypeError(f"not JSON serializable: {type(o).__name__}")
+
+
 def _to_builtin(o):
     if hasattr(o, "tolist"):
         return o.tolist()

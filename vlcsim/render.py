@@ -79,12 +79,9 @@ def resolve_camera(camera: CameraPreset | str | None = None, width: int | None =
 
 def timing_for(camera: CameraPreset, *, exposure_s=None, row_time_s=None, blanking_s=None,
                t0_s: float = 0.0) -> RollingShutter:
-    """Rolling-shutter timing of ``camera`` with optional overrides."""
-    return RollingShutter(rows=camera.height, columns=camera.width,
-                          row_time_s=camera.row_time_s if row_time_s is None else row_time_s,
-                          exposure_s=camera.exposure_s if exposure_s is None else exposure_s,
-                          blanking_s=camera.blanking_s if blanking_s is None else blanking_s,
-                          t0_s=t0_s)
+    """Rolling-shutter timing of ``camera`` with optional overrides (:meth:`CameraPreset.rolling_shutter`)."""
+    return camera.rolling_shutter(exposure_s=exposure_s, row_time_s=row_time_s,
+                                  blanking_s=blanking_s, t0_s=t0_s)
 
 
 def row_means(scene: Scene, timing: RollingShutter, waveforms: dict | None = None) -> dict:

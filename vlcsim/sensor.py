@@ -50,11 +50,9 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 from scipy import constants, stats
 
-from vlcsim.camera import CameraPreset
+from vlcsim.camera import CHANNEL_WAVELENGTHS_M, CameraPreset
 from vlcsim.errors import ParameterError, check_choice, check_int, check_positive
 
-#: Representative wavelength of the R, G, B channels (m); sets the photon energy h·c₀/λ.
-CHANNEL_WAVELENGTHS_M = (610e-9, 540e-9, 465e-9)
 #: Mean electron count from which shot noise is drawn as a Gaussian with the Poisson's mean and
 #: variance (skewness 1/√λ ≤ 0.2) instead of numpy's Poisson sampler (5–10× slower per sample);
 #: the same split as ISETCam's ``noiseShot`` (``poissonCriterion = 25``).

@@ -14,8 +14,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.integrate
 from scipy import constants
 
+from vlcsim.camera import CHANNEL_WAVELENGTHS_M
 from vlcsim.errors import ParameterError
 
 DEFAULT_CAMERA = "Nikon 5100 (NPL)"
@@ -53,7 +55,7 @@ def channel_response(spd, sensitivities) -> np.ndarray:
     radiance = np.asarray(spd.values, dtype=np.float64)
     sens = np.asarray(sensitivities.values, dtype=np.float64)  # (n, 3)
     photons = radiance * wl * 1e-9 / (constants.h * constants.c)
-    return np.trapezoid(photons[:, None] * sens, wl, axis=0)
+    return scipy.integrate.trapezoid(photons[:, None] * sens, wl, axis=0)
 
 
 def raw_rgb_weights(spd, sensitivities) -> np.ndarray:
@@ -70,8 +72,6 @@ def equivalent_rgb_radiance(spd, sensitivities, *, quantum_efficiency,
     (:mod:`vlcsim.sensor`); the spectral camera gives ∝ ``channel_response``. Equating them with
     the sensitivities scaled so their peak is the preset's QE gives ``L_c``.
     """
-    from vlcsim.sensor import CHANNEL_WAVELENGTHS_M
-
     lam = np.asarray(CHANNEL_WAVELENGTHS_M if wavelengths_m is None else wavelengths_m)
     qe = np.asarray(quantum_efficiency, dtype=np.float64)
     sens = np.asarray(sensitivities.values, dtype=np.float64)
@@ -100,8 +100,6 @@ class SpectralCamera:
 
     def film_channels(self) -> dict:
         """``{"R"|"G"|"B": [(λ_nm, s_c), …]}`` for ``specfilm``."""
-        from vlcsim.sensor import CHANNEL_WAVELENGTHS_M
-
         sens = camera_sensitivities(self.camera_sensitivities)
         wl = np.asarray(sens.wavelengths, dtype=np.float64)
         values = np.asarray(sens.values, dtype=np.float64)
@@ -115,7 +113,7 @@ class SpectralCamera:
         spd = led_spd(self.led_spd)
         wl = np.asarray(spd.wavelengths, dtype=np.float64)
         values = np.clip(np.asarray(spd.values, dtype=np.float64), 0.0, None)
-        values *= total_radiance / np.trapezoid(values, wl)
+        values *= total_radiance / scipy.integrate.trapezoid(values, wl)
         return list(zip(wl.tolist(), values.tolist(), strict=True))
 
 

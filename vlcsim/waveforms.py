@@ -314,3 +314,12 @@ def waveform_from_dict(spec: dict) -> Waveform:
         return WAVEFORMS[kind](**spec)
     except TypeError as err:
         raise ParameterError("waveform", spec, f"parameters of a '{kind}' waveform ({err})") from None
+
+
+def tag_frequencies(waveforms: dict) -> dict[str, float]:
+    """``{led_id: frequency_hz}`` of the LEDs whose waveform is a tag tone (square or sine).
+
+    The one definition of a scene's candidate frequencies, used by the chain, sweeps and datasets.
+    """
+    return {k: float(w.frequency_hz) for k, w in waveforms.items()
+            if isinstance(w, Square | Sine)}

@@ -27,7 +27,7 @@ def describe(preset) -> dict:
 
 def run(args) -> int:
     from vlcsim.camera import PRESETS
-    from vlcsim.cli import print_json
+    from vlcsim.io import print_json
 
     rows = [describe(p) for p in PRESETS.values()]
     head = (f"{'name':11s} {'size':>10s} {'τ_row µs':>9s} {'τ_frame ms':>10s} {'fx px':>7s} "

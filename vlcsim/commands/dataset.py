@@ -21,9 +21,9 @@ def register(sub) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    from vlcsim.cli import print_json
     from vlcsim.dataset import load_dataset_config, validate, write_dataset
     from vlcsim.errors import ParameterError
+    from vlcsim.io import print_json
 
     if args.validate:
         if not Path(args.validate).is_dir():

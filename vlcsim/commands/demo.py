@@ -27,8 +27,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from vlcsim.cli import print_json
-    from vlcsim.io import preview_png, write_png
+    from vlcsim.io import preview_png, print_json, write_png
     from vlcsim.pipeline import run_chain
     from vlcsim.render import resolve_camera
 

@@ -47,9 +47,8 @@ def parse_frequencies(text: str | None):
 
 def run(args) -> int:
     from vlcsim.camera import get_preset
-    from vlcsim.cli import print_json
     from vlcsim.detect import detect, resolve_camera
-    from vlcsim.io import read_image
+    from vlcsim.io import print_json, read_image
 
     camera = get_preset(args.camera)
     candidates = parse_frequencies(args.candidates_hz)

@@ -13,7 +13,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from vlcsim.cli import print_json
+    from vlcsim.io import print_json
     from vlcsim.plots import plot_result
 
     paths = plot_result(args.result, args.out_dir, prefix=args.prefix)

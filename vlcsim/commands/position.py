@@ -36,7 +36,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     """Run the Monte Carlo and print the report (and JSON)."""
-    from vlcsim.cli import print_json
+    from vlcsim.io import print_json
     from vlcsim.positioning.montecarlo import (
         MonteCarloConfig,
         format_report,

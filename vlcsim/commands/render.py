@@ -82,8 +82,7 @@ def override_waveforms(leds, *, waveform=None, frequency_hz=None, duty=None, bit
 
 
 def run(args) -> int:
-    from vlcsim.cli import print_json
-    from vlcsim.io import preview_png
+    from vlcsim.io import preview_png, print_json
     from vlcsim.render import render, resolve_camera
     from vlcsim.scene import parse_leds, scene_path
 

@@ -21,7 +21,7 @@ def scene_table() -> list[dict]:
 
 
 def run(args) -> int:
-    from vlcsim.cli import print_json
+    from vlcsim.io import print_json
 
     table = scene_table()
     if args.json:

@@ -27,8 +27,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from vlcsim.cli import print_json
     from vlcsim.errors import ParameterError
+    from vlcsim.io import print_json
     from vlcsim.sweep import load_config, run_sweep
 
     config = load_config(args.config)
