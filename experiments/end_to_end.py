@@ -14,48 +14,39 @@ The panels saturate the default ISO at 1/1000 s, so the radiance is dimmed by ``
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
 from vlcsim.camera import get_preset
+from vlcsim.io import print_json
 
 
 def run(*, width: int, spp: int, seed: int, nd_factor: float) -> dict:
-    """Render, detect, solve; returns the errors and the per-LED table."""
-    from vlcsim.detect import detect
-    from vlcsim.positioning.static import solve_pose_from_detections
-    from vlcsim.render import render
-    from vlcsim.scene import load_scene
-    from vlcsim.sensor import apply_sensor
+    """Render, detect, solve (:func:`vlcsim.chain.run_chain`); the errors and the per-LED table."""
+    from vlcsim.chain import run_chain
 
     camera = get_preset("iphone6").scaled(width)
-    scene = load_scene("office", camera=camera, spp=spp)
-    frame = render(scene, spp=spp, seed=seed)
-    image = apply_sensor(frame.radiance * nd_factor, camera=camera, seed=seed + 1).image
-    candidates = {led.led_id: led.waveform.frequency_hz for led in scene.leds}
-    detections = detect(image, camera=camera, candidates_hz=candidates)
-    leds = {led.led_id: led.centre_m for led in scene.leds}
-    truth = scene.world_from_camera
-    up_in_camera = truth[:3, :3].T @ [0.0, 0.0, 1.0]
-    pose = solve_pose_from_detections([(d.led_id, d.centroid_px) for d in detections], leds,
-                                      camera, gravity=up_in_camera)
-    rel = np.linalg.inv(truth)[:3, :3] @ pose.world_from_camera[:3, :3]
-    angle = float(np.arccos(np.clip((np.trace(rel) - 1) / 2, -1, 1)))
+    res = run_chain("office", camera=camera, exposure_s=camera.exposure_s, spp=spp, seed=seed,
+                    radiance_scale=nd_factor)
+    truth = res.true_world_from_camera
+    leds = {led["id"]: np.array(led["centre_m"]) for led in res.frame.metadata["leds"]}
     inv = np.linalg.inv(truth)
     rows = []
-    for d in detections:
+    for d in res.detections:
         pc = inv[:3, :3] @ leds[d.led_id] + inv[:3, 3]
         expected = camera.camera_matrix @ (pc / pc[2])
         rows.append({"led_id": d.led_id, "snr_db": d.snr_db, "centroid_px": list(d.centroid_px),
                      "centroid_error_px": float(np.hypot(*(np.array(d.centroid_px)
                                                            - expected[:2])))})
+    pose = res.pose
     return {"width": camera.width, "height": camera.height, "spp": spp,
-            "leds_in_scene": len(leds), "leds_detected": len(detections), "method": pose.method,
-            "position_error_m": float(np.linalg.norm(pose.position_m - truth[:3, 3])),
-            "orientation_error_rad": angle, "reprojection_rms_px": pose.reprojection_rms_px,
-            "true_position_m": truth[:3, 3].tolist(), "estimated_position_m":
-                pose.position_m.tolist(), "detections": rows}
+            "leds_in_scene": len(leds), "leds_detected": len(res.detections),
+            "method": pose.method if pose else None, "position_error_m": res.position_error_m,
+            "orientation_error_rad": res.orientation_error_rad,
+            "reprojection_rms_px": pose.reprojection_rms_px if pose else None,
+            "true_position_m": truth[:3, 3].tolist(),
+            "estimated_position_m": pose.position_m.tolist() if pose else None,
+            "detections": rows}
 
 
 def main() -> None:
@@ -79,7 +70,7 @@ def main() -> None:
           f"{res['orientation_error_rad'] * 1000:.3f} mrad, reprojection RMS "
           f"{res['reprojection_rms_px']:.3f} px")
     if args.json:
-        print(json.dumps(res))
+        print_json(res)
 
 
 if __name__ == "__main__":

@@ -6,6 +6,8 @@ small frequency × exposure sweep (``experiments/example_sweep.toml``) and its p
 
 from __future__ import annotations
 
+import functools
+import sys
 from pathlib import Path
 
 DEFAULT_SCENE = "office"
@@ -27,56 +29,58 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from vlcsim.chain import run_chain
     from vlcsim.io import preview_png, print_json, write_png
-    from vlcsim.pipeline import run_chain
     from vlcsim.render import resolve_camera
 
     out = Path(args.out_dir)
+    # With --json, stdout carries only the JSON document; the narration goes to stderr.
+    say = functools.partial(print, file=sys.stderr if args.json else sys.stdout, flush=True)
     camera = resolve_camera(args.camera, args.width)
-    print(f"[1/4] render {args.scene} at {camera.width}x{camera.height}, {args.spp} spp, "
+    say(f"[1/4] render {args.scene} at {camera.width}x{camera.height}, {args.spp} spp, "
           f"exposure {args.exposure_s:g} s (camera {camera.name}, row time "
           f"{camera.row_time_s * 1e6:.2f} us)")
     res = run_chain(args.scene, camera=camera, exposure_s=args.exposure_s, iso=args.iso,
-                    spp=args.spp, seed=args.seed)
-    exr = res["frame"].write_exr(out / f"{args.scene}.exr")
-    preview_png(out / f"{args.scene}.preview.png", res["frame"].radiance)
-    png = write_png(out / f"{args.scene}_camera.png", res["image"])
-    print(f"      wrote {exr}, {png}")
-    print(f"[2/4] detect: {len(res['detections'])} LED(s)")
-    print(f"      {'id':>4s} {'f (Hz)':>8s} {'SNR dB':>7s} {'centroid (px)':>18s}")
-    for d in res["detections"]:
-        print(f"      {d.led_id!s:>4s} {d.frequency_hz:8.1f} {d.snr_db:7.1f} "
+                    spp=args.spp, seed=args.seed, progress=True)
+    exr = res.frame.write_exr(out / f"{args.scene}.exr")
+    preview_png(out / f"{args.scene}.preview.png", res.frame.radiance)
+    png = write_png(out / f"{args.scene}_camera.png", res.image)
+    say(f"      wrote {exr}, {png}")
+    say(f"[2/4] detect: {len(res.detections)} LED(s)")
+    say(f"      {'id':>4s} {'f (Hz)':>8s} {'SNR dB':>7s} {'centroid (px)':>18s}")
+    for d in res.detections:
+        say(f"      {d.led_id!s:>4s} {d.frequency_hz:8.1f} {d.snr_db:7.1f} "
               f"({d.centroid_px[0]:7.1f}, {d.centroid_px[1]:7.1f})")
     summary = {"scene": args.scene, "exr": str(exr), "camera_png": str(png),
                "detections": [{"led_id": d.led_id, "frequency_hz": d.frequency_hz,
                                "snr_db": d.snr_db, "centroid_px": list(d.centroid_px)}
-                              for d in res["detections"]]}
-    if res["pose"] is not None:
-        print(f"[3/4] position ({res['pose'].method}): error {res['position_error_m'] * 1e3:.1f} mm,"
-              f" orientation error {res['orientation_error_rad'] * 1e3:.2f} mrad "
-              f"(true camera at {res['true_position_m'].round(3).tolist()} m)")
-        summary.update(position_error_m=res["position_error_m"],
-                       orientation_error_rad=res["orientation_error_rad"])
+                              for d in res.detections]}
+    if res.pose is not None:
+        say(f"[3/4] position ({res.pose.method}): error {res.position_error_m * 1e3:.1f} mm,"
+              f" orientation error {res.orientation_error_rad * 1e3:.2f} mrad "
+              f"(true camera at {res.true_world_from_camera[:3, 3].round(3).tolist()} m)")
+        summary.update(position_error_m=res.position_error_m,
+                       orientation_error_rad=res.orientation_error_rad)
     else:
-        print("[3/4] position: fewer than 3 LEDs detected, no PnP fix")
+        say("[3/4] position: fewer than 3 LEDs detected, no PnP fix")
     if not args.no_sweep:
-        summary["sweep"] = _sweep(out)
+        summary["sweep"] = _sweep(out, say)
     if args.json:
         print_json(summary)
     return 0
 
 
-def _sweep(out: Path) -> str:
+def _sweep(out: Path, say) -> str:
     from vlcsim.sweep import run_sweep
 
     config = Path(__file__).resolve().parents[2] / "experiments" / "example_sweep.toml"
     store = out / "example_sweep.zarr"
-    print(f"[4/4] sweep {config.name} -> {store}")
+    say(f"[4/4] sweep {config.name} -> {store}")
     run_sweep(config, store, resume=True)
     try:
         from vlcsim.plots import plot_result
     except ImportError:
         return str(store)
     for path in plot_result(store, out_dir=out):
-        print(f"      wrote {path}")
+        say(f"      wrote {path}")
     return str(store)

@@ -1,0 +1,117 @@
+"""The mission's chain on one frame: radiance → sensor → detector → position, with ground truth.
+
+:func:`process_frame` takes a rendered (or basis-composed) radiance and runs the later stages; it
+is the one implementation used by the demo, the experiments and every sweep point.
+:func:`run_chain` renders a scene first. Gravity for PnP comes from the true pose, as an
+accelerometer would give it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from vlcsim.camera import CameraPreset
+from vlcsim.detect import Detection, detect
+from vlcsim.detect.spectrum import SNR_THRESHOLD_DB
+from vlcsim.positioning.static import PoseSolution, solve_pose_from_detections
+from vlcsim.render import Frame, render
+from vlcsim.scene import Scene, load_scene
+from vlcsim.sensor import SensorOutput, apply_sensor
+from vlcsim.waveforms import tag_frequencies
+
+#: Detected LEDs PnP needs without a known orientation.
+MIN_LEDS_FOR_PNP = 3
+
+
+@dataclass(frozen=True)
+class ChainResult:
+    """What one frame gives: the sensor output, the detections and, where solved, the pose.
+
+    ``position_error_m`` and ``orientation_error_rad`` compare the pose with the true
+    ``world_from_camera`` (4×4, OpenCV camera frame); they are ``None`` without a pose or truth.
+    """
+
+    sensor: SensorOutput
+    detections: list[Detection]
+    pose: PoseSolution | None = None
+    true_world_from_camera: np.ndarray | None = None
+    position_error_m: float | None = None
+    orientation_error_rad: float | None = None
+    frame: Frame | None = None
+
+    @property
+    def image(self) -> np.ndarray:
+        """The encoded camera image (what a phone saves)."""
+        return self.sensor.image
+
+
+def rotation_angle_rad(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle (rad) of the rotation between two 3×3 rotation matrices."""
+    rel = np.asarray(a)[:3, :3].T @ np.asarray(b)[:3, :3]
+    return float(np.arccos(np.clip((np.trace(rel) - 1) / 2, -1.0, 1.0)))
+
+
+def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: float,
+                  waveforms: dict, iso: float | None = None, seed: int = 0, bayer: bool = False,
+                  detect_options: dict | None = None,
+                  snr_threshold_db: float = SNR_THRESHOLD_DB, leds=None,
+                  world_from_camera: np.ndarray | None = None,
+                  solve_pose: bool = True) -> ChainResult:
+    """Expose ``radiance`` (W·sr⁻¹·m⁻², (H, W, C)), detect its tags and solve the camera pose.
+
+    Parameters
+    ----------
+    camera, exposure_s, iso, seed, bayer
+        Sensor settings (:func:`vlcsim.sensor.apply_sensor`); ``seed`` seeds the temporal noise.
+    waveforms : dict
+        ``led_id → Waveform`` of the frame; the tag tones among them are the detector's candidates.
+    detect_options, snr_threshold_db
+        Extra keyword arguments for :func:`vlcsim.detect.detect`, and its decision level (dB).
+    leds : list of LedInfo, optional
+        LEDs with their world positions (the map PnP solves against).
+    world_from_camera : array (4, 4), optional
+        The true camera pose: gives gravity to PnP and the errors of the result.
+    solve_pose : bool
+        Solve the pose when ≥ 3 mapped LEDs are detected.
+    """
+    sensed = apply_sensor(radiance, camera=camera, exposure_s=exposure_s, iso=iso, seed=seed,
+                          bayer=bayer)
+    candidates = tag_frequencies(waveforms)
+    detections = detect(sensed.image, camera=camera, candidates_hz=candidates,
+                        snr_threshold_db=snr_threshold_db,
+                        **(detect_options or {})) if candidates else []
+    truth = None if world_from_camera is None else np.asarray(world_from_camera, np.float64)
+    result = ChainResult(sensor=sensed, detections=detections, true_world_from_camera=truth)
+    positions = {led.led_id: led.centre_m for led in (leds or []) if led.centre_m is not None}
+    found = [(d.led_id, d.centroid_px) for d in detections if d.led_id in positions]
+    if not solve_pose or len(found) < MIN_LEDS_FOR_PNP:
+        return result
+    gravity = None if truth is None else truth[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    pose = solve_pose_from_detections(found, positions, camera, gravity=gravity)
+    errors = {}
+    if truth is not None:
+        errors = {"position_error_m": float(np.linalg.norm(pose.position_m - truth[:3, 3])),
+                  "orientation_error_rad": rotation_angle_rad(truth, pose.world_from_camera)}
+    return ChainResult(sensor=sensed, detections=detections, pose=pose,
+                       true_world_from_camera=truth, **errors)
+
+
+def run_chain(scene, *, camera: CameraPreset, exposure_s: float, iso: float | None = None,
+              spp: int = 16, seed: int = 0, strategy: str = "single-pass",
+              radiance_scale: float = 1.0, progress: bool = False) -> ChainResult:
+    """Render ``scene`` (name, path or loaded :class:`Scene`) and run :func:`process_frame` on it.
+
+    ``radiance_scale`` dims the radiance before the sensor (a neutral-density filter); the render
+    uses ``seed`` and the sensor ``seed + 1``.
+    """
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene, camera=camera, spp=spp)
+    frame = render(scene, spp=spp, seed=seed, exposure_s=exposure_s, strategy=strategy,
+                   progress=progress)
+    waveforms = {led.led_id: led.waveform for led in scene.leds}
+    result = process_frame(frame.radiance * np.float32(radiance_scale), camera=scene.camera,
+                           exposure_s=exposure_s, waveforms=waveforms, iso=iso, seed=seed + 1,
+                           leds=scene.leds, world_from_camera=scene.world_from_camera)
+    return replace(result, frame=frame)
