@@ -25,6 +25,7 @@ STAGES = [
     ("vlcsim.sensor",),
     ("vlcsim.isp",),
     ("vlcsim.detect",),
+    ("vlcsim.compare",),
     ("vlcsim.positioning",),
     ("vlcsim.chain",),
     ("vlcsim.sweep",),
