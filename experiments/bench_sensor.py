@@ -26,12 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from vlcsim.camera import get_preset  # noqa: E402
-from vlcsim.sensor import (  # noqa: E402
-    _poisson_small,
-    _standard_normal,
-    apply_sensor,
-    photons_per_radiance,
-)
+from vlcsim.sensor import apply_sensor, photons_per_radiance  # noqa: E402
+from vlcsim.sensor.samplers import poisson_small, standard_normal  # noqa: E402
 
 TARGET_MPX_S = 20.0
 
@@ -73,9 +69,9 @@ def bench_samplers(repeats: int) -> dict:
     five = np.full(n, 5.0, np.float32)
     cases = {
         "normal": (lambda: rng.standard_normal(dtype=np.float32, out=out),
-                   lambda: _standard_normal(rng, out=out)),
-        "poisson λ=0…25": (lambda: rng.poisson(ramp), lambda: _poisson_small(ramp, rng, out=out)),
-        "poisson λ=5": (lambda: rng.poisson(five), lambda: _poisson_small(five, rng, out=out)),
+                   lambda: standard_normal(rng, out=out)),
+        "poisson λ=0…25": (lambda: rng.poisson(ramp), lambda: poisson_small(ramp, rng, out=out)),
+        "poisson λ=5": (lambda: rng.poisson(five), lambda: poisson_small(five, rng, out=out)),
     }
     results = {}
     for name, pair in cases.items():

@@ -56,7 +56,10 @@ class CameraPreset:
         ADC resolution (white level ``2**bit_depth - 1``) and the black-level offset.
     base_iso, base_gain_dn_per_e : float
         ISO at analog gain 1 and the system gain K there; K scales with ISO/base_iso.
-        ``base_gain_dn_per_e=None`` means the full well just fills the ADC range at base ISO.
+        ``base_gain_dn_per_e=None`` means ``K = (white − black)/full_well``: at base ISO a full
+        well reads exactly the white level.
+    max_iso : float
+        Highest ISO accepted (default 6400); the sensor takes ISO in ``[base_iso, max_iso]``.
     bayer_pattern : str
         Colour-filter layout used when the sensor is asked for a mosaic (``bayer=True``).
     """
@@ -90,6 +93,7 @@ class CameraPreset:
     base_iso: float = 100.0
     base_gain_dn_per_e: float | None = None
     bayer_pattern: str = "RGGB"
+    max_iso: float = 6400.0
 
     def __post_init__(self):
         for name in ("width", "height"):
@@ -112,6 +116,7 @@ class CameraPreset:
         object.__setattr__(self, "distortion", tuple(float(d) for d in self.distortion))
         object.__setattr__(self, "bit_depth", check_int("bit_depth", self.bit_depth, 1, 16))
         check_range("black_level_dn", self.black_level_dn, 0, self.white_level_dn, high_open=True)
+        check_range("max_iso", self.max_iso, self.base_iso, 1e6)
         if self.base_gain_dn_per_e is not None:
             check_positive("base_gain_dn_per_e", self.base_gain_dn_per_e, "DN/e-")
         if self.bayer_pattern not in BAYER_PATTERNS:
@@ -125,15 +130,19 @@ class CameraPreset:
 
     @property
     def gain_at_base_iso_dn_per_e(self) -> float:
-        """System gain K at base ISO (DN/e⁻)."""
+        """System gain K at base ISO (DN/e⁻): ``base_gain_dn_per_e``, or by default
+        ``(white − black)/full_well``, so that a full well reads exactly white."""
         if self.base_gain_dn_per_e is not None:
             return float(self.base_gain_dn_per_e)
-        return self.white_level_dn / self.full_well_e
+        return (self.white_level_dn - self.black_level_dn) / self.full_well_e
+
+    def check_iso(self, iso: float) -> float:
+        """``float(iso)`` if it lies in ``[base_iso, max_iso]``, else a ParameterError."""
+        return check_range("iso", iso, self.base_iso, self.max_iso)
 
     def gain_dn_per_e(self, iso: float) -> float:
-        """System gain K at ``iso``: ``K_base · iso / base_iso`` (DN/e⁻)."""
-        iso = check_positive("iso", iso)
-        return self.gain_at_base_iso_dn_per_e * iso / self.base_iso
+        """System gain K at ``iso`` in ``[base_iso, max_iso]``: ``K_base·iso/base_iso`` (DN/e⁻)."""
+        return self.gain_at_base_iso_dn_per_e * self.check_iso(iso) / self.base_iso
 
     @property
     def unity_gain_iso(self) -> float:
@@ -261,7 +270,7 @@ PRESETS: dict[str, CameraPreset] = {
                      quantum_efficiency=(0.45, 0.55, 0.45), full_well_e=4500.0,
                      read_noise_e=2.5, dark_current_e_per_s=25.0, prnu=0.008, dsnu_e=0.5,
                      row_noise_e=0.5, column_fpn_e=0.3, bit_depth=10, black_level_dn=64.0,
-                     base_iso=32.0,
+                     base_iso=32.0, max_iso=2112.0,
                      source="Li 2016 thesis §3.1 (τ_row); Apple iPhone 6 spec (4.15 mm, f/2.2, "
                             "1.5 µm); sensor noise: typical 1.5 µm BSI values (estimates)"),
         # Google Pixel 4 main camera, Sony IMX363: ISETCam sensorIMX363.m (rowcol [3024 4032],
@@ -269,7 +278,8 @@ PRESETS: dict[str, CameraPreset] = {
         # level 1023, well capacity 6000 e-, read noise 5 e-, PRNU 0.7 %, DSNU 0, dark voltage 0;
         # conversion gain = voltage swing / well capacity, so K = 1023/6000 DN/e- at ISO 55).
         # ISETCam has no row or column noise. Lens: 4.38 mm, f/1.7 (Google spec) → 3129 px.
-        # τ_row: full 3024-row readout in 1/30 s (estimate; not published).
+        # τ_row: full 3024-row readout in 1/30 s (estimate; not published). ISO range: none
+        # published here; the default maximum 6400 (as generic640).
         CameraPreset(name="pixel4", **_centred(4032, 3024), fx_px=3129.0, fy_px=3129.0,
                      row_time_s=1 / (30 * 3024), exposure_s=1e-3, pixel_pitch_m=1.4e-6,
                      f_number=1.7, lens_transmittance=0.9, vignetting_corner=1.0,
@@ -289,7 +299,7 @@ PRESETS: dict[str, CameraPreset] = {
                      quantum_efficiency=(0.4, 0.5, 0.4), full_well_e=3500.0,
                      read_noise_e=2.5, dark_current_e_per_s=20.0, prnu=0.01, dsnu_e=0.5,
                      row_noise_e=0.5, column_fpn_e=0.3, bit_depth=10, black_level_dn=64.0,
-                     base_iso=100.0,
+                     base_iso=100.0, max_iso=4000.0,
                      source="Luxapose, lab11/vlc-localization processing/phones/cameras/"
                             "lumia_1020_back.py; Nokia Lumia 1020 spec (f/2.2, 1.12 µm); "
                             "sensor noise: typical values (estimates)"),
