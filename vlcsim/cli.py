@@ -1,24 +1,42 @@
 """``vlcsim`` command line. Subcommands live in :mod:`vlcsim.commands`, one module each.
 
 Every module there defines ``register(subparsers)``, which adds a parser whose ``func(args)``
-returns an exit status. Bad input (:class:`vlcsim.errors.ParameterError`) prints one line to stderr
-and exits with status 2.
+returns an exit status. Bad input (:class:`vlcsim.errors.ParameterError`) and file-system errors
+(a missing file, a folder that is a file, a read-only folder) print one line to stderr and exit
+with status 2; Ctrl-C prints one line and exits with 130; a closed stdout (``| head``) exits
+quietly with status 1. With ``--json`` a command's stdout is exactly one JSON document.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import importlib
+import os
 import pkgutil
+import re
 import sys
 
 from vlcsim import __version__, commands
 from vlcsim.errors import ParameterError
 from vlcsim.variant import VariantError
 
+#: Option values that are numbers, so that ``--exposure-s -1e-3`` is a value, not an option.
+NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+#: OSErrors that are the user's paths (not a bug): one line, exit 2.
+USER_OS_ERRNOS = {errno.ENOENT, errno.EISDIR, errno.ENOTDIR, errno.EEXIST, errno.EACCES,
+                  errno.EPERM, errno.EROFS, errno.ENOSPC, errno.ENAMETOOLONG}
+
 
 class OneLineParser(argparse.ArgumentParser):
-    """An argument parser whose usage errors are one line on stderr, exit status 2."""
+    """An argument parser whose usage errors are one line on stderr, exit status 2, and which
+    reads negative numbers (``-5``, ``-1e-3``) as option values."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message}\n")
@@ -34,21 +52,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _os_message(err: OSError) -> str:
+    if err.strerror and err.filename is not None:
+        return f"{err.filename}: {err.strerror}"
+    return str(err)
+
+
 def main(argv=None) -> int:
     """Entry point of the ``vlcsim`` script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    command = "vlcsim"
     try:
-        return int(args.func(args) or 0)
-    except ParameterError as err:
-        print(f"vlcsim {args.command}: error: {err}", file=sys.stderr)
+        args = build_parser().parse_args(argv)
+        command = f"vlcsim {args.command}"
+        status = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return status
+    except (ParameterError, VariantError) as err:
+        print(f"{command}: error: {err}", file=sys.stderr)
         return 2
-    except (FileNotFoundError, IsADirectoryError) as err:
-        print(f"vlcsim {args.command}: error: {err}", file=sys.stderr)
+    except BrokenPipeError:
+        # The reader went away (`vlcsim … | head -1`): Python's documented recipe, so that the
+        # interpreter's final flush of stdout does not complain either.
+        with contextlib.suppress(OSError, ValueError):  # no file descriptor when captured
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except OSError as err:
+        if err.errno not in USER_OS_ERRNOS and not isinstance(err, FileNotFoundError
+                                                              | IsADirectoryError):
+            raise
+        print(f"{command}: error: {_os_message(err)}", file=sys.stderr)
         return 2
-    except VariantError as err:
-        print(f"vlcsim {args.command}: error: {err}", file=sys.stderr)
-        return 2
+    except KeyboardInterrupt:
+        print(f"{command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """``vlcsim cameras [--json]``: the camera presets with their timing, optics and sensor numbers.
 
-``--json`` prints, as the last line, a JSON list with one object per preset: every
+``--json`` prints, as stdout's only content (the table goes to stderr), a JSON list with one object per preset: every
 :class:`~vlcsim.camera.CameraPreset` field (``name``, ``width``, ``height``, ``row_time_s`` …)
 plus derived numbers (frame period, row rate, field of view, gain at base ISO, unity-gain ISO,
 white level).
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 def register(sub) -> None:
     p = sub.add_parser("cameras", help="list camera presets (intrinsics, timing, sensor)")
-    p.add_argument("--json", action="store_true", help="print a JSON list of presets last")
+    p.add_argument("--json", action="store_true", help="print a JSON list of presets (the table goes to stderr)")
     p.set_defaults(func=run)
 
 
@@ -26,6 +26,9 @@ def describe(preset) -> dict:
 
 
 def run(args) -> int:
+    import functools
+    import sys
+
     from vlcsim.camera import PRESETS
     from vlcsim.io import print_json
 
@@ -33,14 +36,15 @@ def run(args) -> int:
     head = (f"{'name':11s} {'size':>10s} {'τ_row µs':>9s} {'τ_frame ms':>10s} {'fx px':>7s} "
             f"{'FoV x°':>6s} {'f/#':>4s} {'pitch µm':>8s} {'FW e-':>6s} {'read e-':>7s} "
             f"{'bits':>4s} {'black':>5s} {'ISO₀':>5s} {'K₀ DN/e-':>8s} {'ISO(K=1)':>8s}")
-    print(head)
+    say = functools.partial(print, file=sys.stderr if args.json else sys.stdout)
+    say(head)
     for d in rows:
-        print(f"{d['name']:11s} {str(d['width']) + '×' + str(d['height']):>10s} "
-              f"{d['row_time_s'] * 1e6:9.3f} {d['frame_period_s'] * 1e3:10.2f} "
-              f"{d['fx_px']:7.0f} {d['fov_x_deg']:6.1f} {d['f_number']:4.1f} "
-              f"{d['pixel_pitch_m'] * 1e6:8.2f} {d['full_well_e']:6.0f} {d['read_noise_e']:7.1f} "
-              f"{d['bit_depth']:4d} {d['black_level_dn']:5.0f} {d['base_iso']:5.0f} "
-              f"{d['base_gain_dn_per_e']:8.4f} {d['unity_gain_iso']:8.0f}")
+        say(f"{d['name']:11s} {str(d['width']) + '×' + str(d['height']):>10s} "
+            f"{d['row_time_s'] * 1e6:9.3f} {d['frame_period_s'] * 1e3:10.2f} "
+            f"{d['fx_px']:7.0f} {d['fov_x_deg']:6.1f} {d['f_number']:4.1f} "
+            f"{d['pixel_pitch_m'] * 1e6:8.2f} {d['full_well_e']:6.0f} {d['read_noise_e']:7.1f} "
+            f"{d['bit_depth']:4d} {d['black_level_dn']:5.0f} {d['base_iso']:5.0f} "
+            f"{d['base_gain_dn_per_e']:8.4f} {d['unity_gain_iso']:8.0f}")
     if args.json:
         print_json(rows)
     return 0

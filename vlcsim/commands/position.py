@@ -1,6 +1,14 @@
-"""``vlcsim position``: Monte Carlo of the LED + IMU EKF (thesis §4.6.3 setting by default)."""
+"""``vlcsim position``: Monte Carlo of the LED + IMU EKF (thesis §4.6.3 setting by default).
+
+Every size and σ is checked before any work (the run's memory is bounded, see
+:data:`vlcsim.positioning.montecarlo.MEMORY_LIMIT_BYTES`), and so is the ``--plots`` folder. With
+``--json`` the report goes to stderr and stdout is one JSON object.
+"""
 
 from __future__ import annotations
+
+import os
+from pathlib import Path
 
 from vlcsim.errors import ParameterError
 
@@ -15,11 +23,30 @@ def _leds(text: str) -> tuple:
     return leds
 
 
+def _count(text: str) -> float:
+    """An integer option that may be written in scientific notation (``1e3``); checked later."""
+    try:
+        return float(text)
+    except ValueError:
+        raise ParameterError("trials", text, "an integer >= 1") from None
+
+
+def _writable_folder(text: str) -> Path:
+    """``--plots DIR``: DIR, or its nearest existing ancestor, must be a writable folder."""
+    path = Path(text)
+    existing = next((p for p in (path, *path.parents) if p.exists()), Path("."))
+    if not existing.is_dir():
+        raise ParameterError("plots", text, f"a folder ({existing} is a file)")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ParameterError("plots", text, f"a writable folder ({existing} is read-only)")
+    return path
+
+
 def register(subparsers) -> None:
     """Add the ``position`` subcommand."""
     p = subparsers.add_parser("position", help="EKF positioning Monte Carlo (one LED + IMU)",
-                              description=__doc__)
-    p.add_argument("--trials", type=int, default=50)
+                              description=__doc__.splitlines()[0])
+    p.add_argument("--trials", type=_count, default=50)
     p.add_argument("--duration-s", type=float, default=120.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--leds", default="0,0,2.8",
@@ -30,12 +57,16 @@ def register(subparsers) -> None:
     p.add_argument("--sigma-angle0-rad", type=float, default=1e-3)
     p.add_argument("--plots", default=None, metavar="DIR",
                    help="write error/NEES PNGs into DIR (e.g. renders)")
-    p.add_argument("--json", action="store_true", help="print one JSON object last")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object (the report goes to stderr)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     """Run the Monte Carlo and print the report (and JSON)."""
+    import functools
+    import sys
+
     from vlcsim.io import print_json
     from vlcsim.positioning.montecarlo import (
         MonteCarloConfig,
@@ -48,12 +79,14 @@ def run(args) -> int:
                            led_positions_m=_leds(args.leds), pixel_sigma_px=args.pixel_sigma_px,
                            camera=args.camera, sigma_position0_m=args.sigma_position0_m,
                            sigma_angle0_rad=args.sigma_angle0_rad)
+    plots = _writable_folder(args.plots) if args.plots else None
+    say = functools.partial(print, file=sys.stderr if args.json else sys.stdout)
     result = run_monte_carlo(cfg)
-    print(format_report(result))
+    say(format_report(result))
     summary = dict(result.summary)
-    if args.plots:
-        summary["plots"] = [str(p) for p in plot_errors(result, args.plots)]
-        print("plots: " + ", ".join(summary["plots"]))
+    if plots is not None:
+        summary["plots"] = [str(p) for p in plot_errors(result, plots)]
+        say("plots: " + ", ".join(summary["plots"]))
     if args.json:
         print_json(summary | {"config": cfg.to_dict()})
     return 0
