@@ -1,16 +1,32 @@
 """LED recognition on the image plane (thesis §4.3): threshold, connected components, merging of
 blobs that dark rolling-shutter bands split, area/shape filters, centroid and bounding box.
 
-The search runs on a copy downsampled by an integer factor (OpenCV ``INTER_AREA``, a box mean, so
-the bands blur but the LED's mean level stays), which keeps a full-resolution frame to a few
-milliseconds; the masks are then scaled back to full resolution for the profiles.
+The search runs on a copy downsampled by an integer factor ``ds`` (the frame cropped to a multiple
+of ``ds`` and box-averaged, OpenCV ``INTER_AREA``), which keeps a full-resolution frame to a few
+milliseconds. Each blob found there is then measured at full resolution, in the frame's own pixel
+coordinates whatever ``ds`` (and whether or not ``ds`` divides the frame): the pixels above the
+threshold within the blob's low-resolution support (grown by one low-resolution pixel; the last
+row and column of it also cover the frame's remainder strips).
 
 Bands run across the readout axis, so the dark bands of one LED cut its blob into stripes stacked
 along that axis: components whose bounding boxes come within ``merge_gap_px`` along the readout
 axis (and within a quarter of that across it) are merged (connected components of the
-"boxes come near" graph, :func:`scipy.sparse.csgraph.connected_components`). Each merged blob's mask is
-closed along the readout axis and its holes filled, and its centroid is the geometric centroid of
-that mask (the thesis uses the contour's centroid).
+"boxes come near" graph, :func:`scipy.sparse.csgraph.connected_components`). The full-resolution
+mask is closed along the readout axis over gaps of up to ``merge_gap_px`` rows and its holes are
+filled (area, bounding box and the profile region come from it).
+
+The centroid fills the bands: the LED's first or last rows can fall in a dark band, where the
+image shows nothing of it, so the centroid of the lit pixels alone is off by up to half a dark
+band along the readout axis. The outline across the readout axis is visible on every lit row,
+though: an ellipse (the image of a disc, :func:`cv2.fitEllipseDirect`) is fitted to the edge
+points ``(first − ½, row)`` and ``(last + ½, row)`` of the lit rows (those lit solidly
+between their first and last pixel), and its centre is the
+centroid when the fit is consistent (:data:`MAX_FIT_RMS_PX`; points off by more than
+:data:`MAX_EDGE_ERROR_PX`, e.g. a noisy edge pixel, are dropped and the fit repeated) and the ellipse
+ending, at each end along the readout axis, between the lit extent and one dark band beyond it
+(the longest interior gap, or ``merge_gap_px``). Otherwise (a rectangular LED, a blob cut by the
+frame's border) the centroid is the geometric centroid of the filled mask (the thesis uses the
+contour's centroid), which can then be off by up to half a dark band along the readout axis.
 """
 
 from __future__ import annotations
@@ -27,6 +43,16 @@ from vlcsim.errors import ParameterError, check_int, check_non_negative, check_p
 #: Most thresholded parts considered for merging (the largest ones).
 MAX_PARTS = 2000
 
+#: Fewest of a lit row's pixels between its first and last that must be lit for its edges to count.
+SOLID_FRACTION = 0.95
+
+#: Ellipse fit: edge points farther than MAX_EDGE_ERROR_PX (px) are dropped and the fit repeated;
+#: it is used if at least MIN_INLIER_FRACTION of the points remain and their RMS distance is at
+#: most MAX_FIT_RMS_PX.
+MAX_EDGE_ERROR_PX = 2.0
+MIN_INLIER_FRACTION = 0.8
+MAX_FIT_RMS_PX = 1.0
+
 
 @dataclass(frozen=True)
 class Blob:
@@ -37,6 +63,12 @@ class Blob:
     centroid_px: tuple
     area_px: int
     mask: np.ndarray = field(repr=False, compare=False)
+
+    def transposed(self) -> Blob:
+        """The same blob in the transposed image (x and y swapped)."""
+        x0, y0, x1, y1 = self.bbox_px
+        return Blob(bbox_px=(y0, x0, y1, x1), centroid_px=self.centroid_px[::-1],
+                    area_px=self.area_px, mask=self.mask.T)
 
 
 def auto_downsample(shape) -> int:
@@ -60,7 +92,8 @@ def find_blobs(gray, *, readout_axis: int = 0, threshold: float | None = None,
         Intensity threshold; default ``median + threshold_fraction·(max − median)`` of the
         downsampled image.
     downsample : int, optional
-        Search at 1/``downsample`` resolution (default :func:`auto_downsample`).
+        Search at 1/``downsample`` resolution (default :func:`auto_downsample`); the blobs are
+        measured at full resolution.
     merge_gap_px : float
         Largest gap along the readout axis (full-resolution pixels) between parts of one LED;
         about one band period of the lowest tag frequency.
@@ -75,22 +108,34 @@ def find_blobs(gray, *, readout_axis: int = 0, threshold: float | None = None,
     -------
     list of Blob, largest first.
     """
-    import cv2
-
     gray = np.asarray(gray, dtype=np.float32)
     if gray.ndim != 2 or gray.size == 0:
         raise ParameterError("image", f"array of shape {gray.shape}", "a non-empty 2-D gray image")
     axis = check_int("readout_axis", readout_axis, 0, 1)
     check_range("threshold_fraction", threshold_fraction, 0.0, 1.0, low_open=True, high_open=True)
-    ds = auto_downsample(gray.shape) if downsample is None else check_int("downsample", downsample, 1)
+    ds = (auto_downsample(gray.shape) if downsample is None
+          else check_int("downsample", downsample, 1, min(gray.shape)))
     gap = check_non_negative("merge_gap_px", merge_gap_px, "px")
     min_rows = check_int("min_rows", min_rows, 1)
     max_aspect = check_positive("max_aspect", max_aspect)
     h, w = gray.shape
     min_area = (max(4.0 * ds * ds, 1e-5 * h * w) if min_area_px is None
                 else check_non_negative("min_area_px", min_area_px, "px²"))
+    if axis == 1:  # work in sensor orientation (rows along axis 0)
+        blobs = _find(np.ascontiguousarray(gray.T), threshold, threshold_fraction, ds, gap,
+                      min_area, min_rows, max_aspect)
+        return [b.transposed() for b in blobs]
+    return _find(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows, max_aspect)
 
-    small = gray if ds == 1 else cv2.resize(gray, (w // ds, h // ds), interpolation=cv2.INTER_AREA)
+
+def _find(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows, max_aspect):
+    """:func:`find_blobs` with the rows along axis 0 and the arguments checked."""
+    import cv2
+
+    h, w = gray.shape
+    sh, sw = h // ds, w // ds
+    small = gray if ds == 1 else cv2.resize(gray[:sh * ds, :sw * ds], (sw, sh),
+                                            interpolation=cv2.INTER_AREA)
     if threshold is None:
         median = float(np.median(small[::2, ::2]))
         peak = float(small.max())
@@ -104,7 +149,7 @@ def find_blobs(gray, *, readout_axis: int = 0, threshold: float | None = None,
         return []
     # The merge graph is quadratic in the number of parts: a noisy frame keeps its largest ones.
     keep = np.sort(np.argsort(-stats[:, 4], kind="stable")[:MAX_PARTS])
-    groups = [keep[g] for g in _merge(stats[keep], axis=axis, gap_ds=gap / ds)]
+    groups = [keep[g] for g in _merge(stats[keep], axis=0, gap_ds=gap / ds)]
 
     blobs = []
     for members in groups:
@@ -112,26 +157,112 @@ def find_blobs(gray, *, readout_axis: int = 0, threshold: float | None = None,
         y0 = stats[members, 1].min()
         x1 = (stats[members, 0] + stats[members, 2]).max()
         y1 = (stats[members, 1] + stats[members, 3]).max()
-        sub = np.isin(labels[y0:y1, x0:x1], members + 1)
-        k = max(1, int(round(gap / ds)) + 1)  # close the dark bands along the readout axis
-        pad = [(k, k), (0, 0)] if axis == 0 else [(0, 0), (k, k)]
-        structure = np.ones((k, 1) if axis == 0 else (1, k), dtype=bool)
-        sub = scipy.ndimage.binary_closing(np.pad(sub, pad), structure=structure)
-        sub = scipy.ndimage.binary_fill_holes(sub)[k:-k, :] if axis == 0 else \
-            scipy.ndimage.binary_fill_holes(sub)[:, k:-k]
-        full = np.repeat(np.repeat(sub, ds, axis=0), ds, axis=1)
-        fy0, fx0 = y0 * ds, x0 * ds
-        full = full[:h - fy0, :w - fx0]
-        area = int(full.sum())
-        bh, bw = full.shape
-        extent_rows = bh if axis == 0 else bw
-        if area < min_area or extent_rows < min_rows or max(bh, bw) > max_aspect * min(bh, bw):
+        support = scipy.ndimage.binary_dilation(
+            np.pad(np.isin(labels[y0:y1, x0:x1], members + 1), 1), structure=np.ones((3, 3)))
+        (fy0, fy1), sup_y = _full_span(y0 - 1, y1 + 1, ds, sh, h)
+        (fx0, fx1), sup_x = _full_span(x0 - 1, x1 + 1, ds, sw, w)
+        lit = (gray[fy0:fy1, fx0:fx1] > threshold) & support[np.ix_(sup_y, sup_x)]
+        filled = scipy.ndimage.binary_fill_holes(close_along_rows(lit, gap))
+        rows, cols = np.flatnonzero(filled.any(axis=1)), np.flatnonzero(filled.any(axis=0))
+        r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        filled, lit = filled[r0:r1, c0:c1], lit[r0:r1, c0:c1]
+        oy, ox = fy0 + r0, fx0 + c0
+        area = int(filled.sum())
+        bh, bw = filled.shape
+        if area < min_area or bh < min_rows or max(bh, bw) > max_aspect * min(bh, bw):
             continue
-        ys, xs = np.nonzero(full)
-        blobs.append(Blob(bbox_px=(int(fx0), int(fy0), int(fx0 + bw), int(fy0 + bh)),
-                          centroid_px=(float(fx0 + xs.mean()), float(fy0 + ys.mean())),
-                          area_px=area, mask=full))
+        at_border = oy == 0 or ox == 0 or oy + bh == h or ox + bw == w
+        centre = None if at_border else ellipse_centre(lit, hidden_rows=gap)
+        if centre is None:
+            ys, xs = np.nonzero(filled)
+            centre = (float(xs.mean()), float(ys.mean()))
+        blobs.append(Blob(bbox_px=(int(ox), int(oy), int(ox + bw), int(oy + bh)),
+                          centroid_px=(float(ox + centre[0]), float(oy + centre[1])),
+                          area_px=area, mask=filled))
     return sorted(blobs, key=lambda b: -b.area_px)
+
+
+def _full_span(start, stop, ds, small_size, full_size):
+    """Full-resolution span of low-resolution pixels ``[start, stop)`` (clipped to the frame; the
+    last low-resolution pixel also covers the remainder strip) and, for each full-resolution pixel
+    in it, the index of its low-resolution pixel relative to ``start``."""
+    full = np.arange(max(0, start * ds), min(full_size, stop * ds if stop < small_size
+                                              else full_size))
+    return (int(full[0]), int(full[-1]) + 1), np.minimum(full // ds, small_size - 1) - start
+
+
+def close_along_rows(mask, gap_rows: float) -> np.ndarray:
+    """``mask`` with every run of at most ``gap_rows`` unset pixels between two set pixels of the
+    same column filled (a morphological closing along axis 0 that leaves the ends alone)."""
+    mask = np.asarray(mask, dtype=bool)
+    n = mask.shape[0]
+    idx = np.arange(n)[:, None]
+    prev = np.maximum.accumulate(np.where(mask, idx, -1), axis=0)
+    nxt = np.minimum.accumulate(np.where(mask, idx, n)[::-1], axis=0)[::-1]
+    return mask | ((prev >= 0) & (nxt < n) & (nxt - prev - 1 <= gap_rows))
+
+
+def ellipse_centre(lit, *, hidden_rows: float) -> tuple[float, float] | None:
+    """Centre ``(x, y)`` (pixels of ``lit``) of the ellipse fitted to the edges of the lit rows,
+    or ``None`` when the fit is not consistent (see module doc).
+
+    ``lit`` is a mask with the rows along axis 0; ``hidden_rows`` bounds how far the shape may
+    reach past the first and last lit rows (a dark band), in addition to the longest interior
+    run of unlit rows.
+    """
+    lit = np.asarray(lit, dtype=bool)
+    rows = np.flatnonzero(lit.any(axis=1))
+    if rows.size < 3:
+        return None
+    gaps = np.diff(rows) - 1
+    first = np.argmax(lit[rows], axis=1)
+    last = lit.shape[1] - 1 - np.argmax(lit[rows, ::-1], axis=1)
+    # Edges only from solid chords: a row lit near the threshold is broken up by noise.
+    solid = lit[rows].sum(axis=1) >= SOLID_FRACTION * (last - first + 1)
+    if solid.sum() < 3:
+        return None
+    rows, first, last = rows[solid], first[solid], last[solid]
+    pts = np.concatenate([np.c_[first - 0.5, rows], np.c_[last + 0.5, rows]]).astype(np.float64)
+    inliers = np.ones(len(pts), dtype=bool)
+    for _ in range(2):  # fit, then refit without the points off by more than MAX_EDGE_ERROR_PX
+        fit = _fit_ellipse(pts[inliers])
+        if fit is None:
+            return None
+        dist = _edge_distance(pts, *fit)
+        inliers = np.abs(dist) <= MAX_EDGE_ERROR_PX
+        if inliers.mean() < MIN_INLIER_FRACTION:
+            return None
+    if np.sqrt(np.mean(dist[inliers] ** 2)) > MAX_FIT_RMS_PX:
+        return None
+    (cx, cy), (a, b), t = fit
+    reach = max(float(gaps.max()), float(hidden_rows)) + 1
+    half = np.hypot(a * np.sin(t), b * np.cos(t))  # the ellipse's half-extent along axis 0
+    top, bottom = rows[0] - 0.5, rows[-1] + 0.5
+    if not (top - reach <= cy - half <= top + 1 and bottom - 1 <= cy + half <= bottom + reach):
+        return None
+    return float(cx), float(cy)
+
+
+def _fit_ellipse(pts):
+    """``((cx, cy), (a, b), θ)`` of the ellipse fitted to ``pts`` (semi-axes, the first along
+    direction θ in radians), or ``None`` for a degenerate fit."""
+    import cv2
+
+    if len(pts) < 6:
+        return None
+    (cx, cy), (width, height), angle = cv2.fitEllipseDirect(pts.astype(np.float32))
+    if not (np.isfinite([cx, cy, width, height]).all() and width > 0 and height > 0):
+        return None
+    return (cx, cy), (width / 2, height / 2), np.radians(angle)
+
+
+def _edge_distance(pts, centre, axes, t):
+    """Signed distance (px, first order: algebraic over gradient) of ``pts`` from the ellipse."""
+    (cx, cy), (a, b) = centre, axes
+    dx, dy = pts[:, 0] - cx, pts[:, 1] - cy
+    u, v = dx * np.cos(t) + dy * np.sin(t), -dx * np.sin(t) + dy * np.cos(t)
+    f = (u / a) ** 2 + (v / b) ** 2 - 1
+    return f / np.maximum(2 * np.hypot(u / a ** 2, v / b ** 2), 1e-12)
 
 
 def _merge(stats: np.ndarray, *, axis: int, gap_ds: float) -> list[np.ndarray]:

@@ -1,0 +1,122 @@
+"""LED blobs (vlcsim.detect.blobs): merging of band-split parts, full-resolution masks, centroids."""
+
+import numpy as np
+import pytest
+
+from vlcsim.camera import get_preset
+from vlcsim.detect.blobs import close_along_rows, ellipse_centre, find_blobs
+from vlcsim.detect.synthetic import DiscLed, band_frame, to_uint8
+from vlcsim.waveforms import Constant, Square
+
+
+def _disc_frame(cam, centre, radius, waveform, *, exposure_s, t0_s=0.0, seed=0):
+    f = band_frame(cam, leds=[DiscLed(centre, radius, waveform)], exposure_s=exposure_s,
+                   t0_s=t0_s, ambient=0.05, noise_sigma=0.01, seed=seed)
+    return to_uint8(f, white=1.0)
+
+
+# Frame sizes that the downsampling factor does not divide, with each preset's aspect ratio and
+# (scaled) row time; the disc sits at the far corner, where a mapping error is largest.
+@pytest.mark.parametrize(("preset", "width", "downsample"),
+                         [("pixel4", 157, 5), ("lumia1020", 159, 7), ("iphone6", 153, 4)])
+def test_banded_disc_centroid_within_half_a_pixel_at_any_band_phase(preset, width, downsample):
+    cam = get_preset(preset).scaled(width)
+    h, w = cam.height, cam.width
+    assert h % downsample and w % downsample
+    radius = 14.0
+    centre = (w - radius - 2.3, h - radius - 2.6)
+    errors = []
+    for period_rows in (6.0, 9.0, 13.0):
+        f = 1 / (period_rows * cam.row_time_s)
+        for k, phase in enumerate(np.linspace(0, 1, 8, endpoint=False)):
+            # Exposure 0.3 periods: a dark band of ~0.2 periods, which hides the disc's first or
+            # last rows at some phases.
+            img = _disc_frame(cam, centre, radius, Square(f), exposure_s=0.3 / f,
+                              t0_s=phase / f, seed=k)
+            blobs = find_blobs(img, merge_gap_px=period_rows, downsample=downsample)
+            assert len(blobs) == 1
+            errors.append(np.subtract(blobs[0].centroid_px, centre))
+    # The requirement is 0.5 px; edges from whole pixels give about 0.15 px here.
+    assert np.abs(errors).max() < 0.3
+
+
+def test_portrait_frame_gives_the_transposed_blob():
+    cam = get_preset("iphone6").scaled(153)
+    img = _disc_frame(cam, (60.3, 50.8), 14.0, Square(1 / (9 * cam.row_time_s)),
+                      exposure_s=2.7 * cam.row_time_s, t0_s=1e-4)
+    land = find_blobs(img, merge_gap_px=9, downsample=4)
+    port = find_blobs(np.ascontiguousarray(img.T), readout_axis=1, merge_gap_px=9, downsample=4)
+    assert len(land) == len(port) == 1
+    assert port[0].centroid_px == land[0].centroid_px[::-1]
+    x0, y0, x1, y1 = land[0].bbox_px
+    assert port[0].bbox_px == (y0, x0, y1, x1)
+    np.testing.assert_array_equal(port[0].mask, land[0].mask.T)
+
+
+def test_unbanded_disc_mask_is_the_disc():
+    cam = get_preset("iphone6").scaled(160)
+    centre, radius = (70.4, 61.7), 20.0
+    blobs = find_blobs(_disc_frame(cam, centre, radius, Constant(), exposure_s=1e-3),
+                       downsample=3)
+    assert len(blobs) == 1
+    b = blobs[0]
+    yy, xx = np.mgrid[0:cam.height, 0:cam.width]
+    disc = (xx - centre[0]) ** 2 + (yy - centre[1]) ** 2 <= radius ** 2
+    x0, y0, x1, y1 = b.bbox_px
+    np.testing.assert_array_equal(b.mask, disc[y0:y1, x0:x1])  # full resolution, exact
+    assert b.area_px == disc.sum()
+    assert np.abs(np.subtract(b.centroid_px, centre)).max() < 0.1
+
+
+def test_rectangle_is_not_an_ellipse_and_keeps_the_filled_mask_centroid():
+    # A banded square whose first rows fall in a dark band: no ellipse fits its straight sides,
+    # so the centroid is the filled mask's: exact across the readout axis, and along it off by
+    # half the hidden rows.
+    lit = np.zeros((40, 40), bool)
+    lit[5:35, 5:35] = True
+    lit[5:9] = lit[15:19] = lit[25:29] = False  # dark bands; rows 5–8 hide the top edge
+    assert ellipse_centre(lit, hidden_rows=10) is None
+    img = np.where(lit, 200, 10).astype(np.uint8)
+    (b,) = find_blobs(img, merge_gap_px=5, downsample=1)
+    assert b.centroid_px == pytest.approx((19.5, 21.5))  # true centre (19.5, 19.5)
+    assert b.bbox_px == (5, 9, 35, 35)
+
+
+def test_ellipse_centre_recovers_a_tilted_ellipse_with_hidden_ends():
+    yy, xx = np.mgrid[0:90, 0:100]
+    t = np.radians(30)
+    dx, dy = xx - 50.3, yy - 44.6
+    u, v = dx * np.cos(t) + dy * np.sin(t), -dx * np.sin(t) + dy * np.cos(t)
+    lit = (u / 30) ** 2 + (v / 12) ** 2 <= 1  # y extent 44.6 ± 18.3
+    lit[40:45] = False  # an interior dark band of 5 rows
+    lit[:31] = False  # 4 rows hidden at the top
+    assert ellipse_centre(lit, hidden_rows=5) == pytest.approx((50.3, 44.6), abs=0.15)
+    lit[:34] = False  # 7 rows hidden: more than one dark band (5 rows) + 1
+    assert ellipse_centre(lit, hidden_rows=5) is None
+
+
+def test_close_along_rows_fills_short_gaps_between_set_pixels_only():
+    m = np.array([[0, 1], [1, 0], [0, 0], [0, 0], [1, 1], [0, 0]], bool)
+    # Column 0 has a gap of 2 rows, column 1 one of 3; the ends stay open.
+    np.testing.assert_array_equal(close_along_rows(m, 2),
+                                  [[0, 1], [1, 0], [1, 0], [1, 0], [1, 1], [0, 0]])
+    np.testing.assert_array_equal(close_along_rows(m, 3), [[0, 1], [1, 1], [1, 1], [1, 1],
+                                                           [1, 1], [0, 0]])
+    np.testing.assert_array_equal(close_along_rows(m, 1), m)
+
+
+def test_band_split_disc_is_one_blob_centred_across_the_readout_axis():
+    cam = get_preset("iphone6").scaled(640, 480)
+    leds = [DiscLed((150, 120), 30, Square(1000.0, phase_rad=0.3)),
+            DiscLed((450, 300), 40, Square(2000.0, phase_rad=1.3)),
+            DiscLed((300, 400), 25, Constant())]
+    img = to_uint8(band_frame(cam, leds=leds, exposure_s=1e-4, ambient=0.05, noise_sigma=0.01),
+                   white=1.0)
+    # 1 kHz, 1e-4 s exposure: 15.5-row period with dark bands of ~6 rows inside each disc.
+    blobs = find_blobs(img, merge_gap_px=1 / (1000 * cam.row_time_s))
+    assert len(blobs) == 3
+    for led in leds:
+        (b,) = [b for b in blobs if np.hypot(*np.subtract(b.centroid_px, led.centre_px)) < 3]
+        assert np.abs(np.subtract(b.centroid_px, led.centre_px)).max() < 0.3
+        x0, y0, x1, y1 = b.bbox_px
+        assert 2 * led.radius_px - 1 <= x1 - x0 <= 2 * led.radius_px + 1  # widest rows may be dark
