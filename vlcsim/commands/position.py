@@ -23,12 +23,10 @@ def _leds(text: str) -> tuple:
     return leds
 
 
-def _count(text: str) -> float:
-    """An integer option that may be written in scientific notation (``1e3``); checked later."""
-    try:
-        return float(text)
-    except ValueError:
-        raise ParameterError("trials", text, "an integer >= 1") from None
+def integer(text: str) -> float:
+    """An integer option that may be written in scientific notation (``1e3``); range checked by
+    the config."""
+    return float(text)
 
 
 def _writable_folder(text: str) -> Path:
@@ -46,7 +44,7 @@ def register(subparsers) -> None:
     """Add the ``position`` subcommand."""
     p = subparsers.add_parser("position", help="EKF positioning Monte Carlo (one LED + IMU)",
                               description=__doc__.splitlines()[0])
-    p.add_argument("--trials", type=_count, default=50)
+    p.add_argument("--trials", type=integer, default=50)
     p.add_argument("--duration-s", type=float, default=120.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--leds", default="0,0,2.8",

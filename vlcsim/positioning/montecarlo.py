@@ -16,7 +16,7 @@ import numpy as np
 from scipy.stats import chi2
 
 from vlcsim.camera import get_preset
-from vlcsim.errors import ParameterError, check_int, check_non_negative, check_positive
+from vlcsim.errors import ParameterError, check_int, check_positive, check_range
 from vlcsim.positioning import quaternion as jpl
 from vlcsim.positioning.ekf import FilterState, error_state, run_filter
 from vlcsim.positioning.geometry import FRONT_CAMERA
@@ -24,11 +24,23 @@ from vlcsim.positioning.imu import ImuNoise, handheld_walk, simulate_camera, sim
 
 DEFAULT_LEDS_M = ((0.0, 0.0, 2.8),)
 
+#: Memory a Monte Carlo may plan to use; larger settings are refused before any work (bytes).
+MEMORY_LIMIT_BYTES = 4 * 2**30
+#: Peak bytes per trial and IMU sample, and per trial and camera frame (measured 0.89 kB and
+#: 0.4 kB with 100 Hz IMU, 10 fps; rounded up).
+BYTES_PER_SAMPLE, BYTES_PER_FRAME = 1024, 1024
+#: LED coordinates are bounded so that positions keep millimetre resolution in float64 (m).
+MAX_COORDINATE_M = 1e4
+
 
 @dataclass(frozen=True)
 class MonteCarloConfig:
     """The evaluated setting; defaults are the thesis's (one LED, 50 × 120 s, σ = 4 px, 10 fps,
-    100 Hz, BMI160, initial position σ = 0.1 m). Angles in rad, positions in m."""
+    100 Hz, BMI160, initial position σ = 0.1 m). Angles in rad, positions in m.
+
+    ``noise`` is the simulated IMU; ``filter_noise`` the one the filter assumes (``None``: the
+    same, a well-tuned filter; another value mis-tunes it, for consistency checks).
+    """
 
     trials: int = 50
     duration_s: float = 120.0
@@ -39,14 +51,14 @@ class MonteCarloConfig:
     camera: str = "generic640"
     led_positions_m: tuple = DEFAULT_LEDS_M
     noise: ImuNoise = field(default_factory=ImuNoise)
+    filter_noise: ImuNoise | None = None
     sigma_position0_m: float = 0.1
     sigma_velocity0_m_s: float = 0.02
     sigma_angle0_rad: float = 1e-3
     blocked_s: tuple = ((30.0, 33.0), (75.0, 79.0))
 
     def __post_init__(self):
-        check_int("trials", self.trials, 1)
-        check_positive("duration_s", self.duration_s, "s")
+        object.__setattr__(self, "trials", check_int("trials", self.trials, 1))
         check_int("seed", self.seed, 0)
         check_positive("imu_rate_hz", self.imu_rate_hz, "Hz")
         check_positive("camera_rate_hz", self.camera_rate_hz, "Hz")
@@ -54,14 +66,52 @@ class MonteCarloConfig:
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ParameterError("camera_rate_hz", self.camera_rate_hz,
                                  f"a divisor of imu_rate_hz={self.imu_rate_hz:g}")
-        check_non_negative("pixel_sigma_px", self.pixel_sigma_px, "px")
-        for name in ("sigma_position0_m", "sigma_velocity0_m_s", "sigma_angle0_rad"):
-            check_non_negative(name, getattr(self, name))
-        get_preset(self.camera)
-        leds = np.asarray(self.led_positions_m, dtype=float)
-        if leds.ndim != 2 or leds.shape[1] != 3 or not np.all(np.isfinite(leds)):
+        if not check_positive("duration_s", self.duration_s, "s") >= 1.0 / self.camera_rate_hz:
+            raise ParameterError("duration_s", self.duration_s,
+                                 f"a value >= {1 / self.camera_rate_hz:g} s (one frame interval)")
+        camera = get_preset(self.camera)
+        # Below 1e-3 px the stacked innovation covariance of several LEDs is singular in float64;
+        # above the image diagonal a centroid carries no information.
+        diagonal = float(np.hypot(camera.width, camera.height))
+        check_range("pixel_sigma_px", self.pixel_sigma_px, 1e-3, diagonal,
+                    unit=f"px (up to the {camera.name} image diagonal)")
+        # P0 must be positive definite (NEES); the angle error is a small rotation.
+        check_range("sigma_position0_m", self.sigma_position0_m, 1e-6, 10.0, unit="m")
+        check_range("sigma_velocity0_m_s", self.sigma_velocity0_m_s, 1e-6, 10.0, unit="m/s")
+        check_range("sigma_angle0_rad", self.sigma_angle0_rad, 1e-9, 0.5, unit="rad")
+        try:
+            leds = np.asarray(self.led_positions_m, dtype=float)
+        except (TypeError, ValueError):
+            leds = np.empty(0)
+        if leds.ndim != 2 or leds.shape[1] != 3 or not leds.size \
+                or not np.all(np.abs(leds) <= MAX_COORDINATE_M):
             raise ParameterError("led_positions_m", self.led_positions_m,
-                                 "a non-empty list of (x, y, z) positions in m")
+                                 f"a non-empty list of (x, y, z) positions in m, each coordinate "
+                                 f"in [-{MAX_COORDINATE_M:g}, {MAX_COORDINATE_M:g}]")
+        self._check_memory()
+
+    @property
+    def estimated_bytes(self) -> float:
+        """Peak memory of :func:`run_monte_carlo` for this setting, estimated before any work."""
+        per_second = (BYTES_PER_SAMPLE * self.imu_rate_hz
+                      + (BYTES_PER_FRAME + 64 * len(self.led_positions_m)) * self.camera_rate_hz)
+        return per_second * self.duration_s * self.trials
+
+    def _check_memory(self) -> None:
+        """Refuse a run whose estimated peak exceeds :data:`MEMORY_LIMIT_BYTES`."""
+        if self.estimated_bytes <= MEMORY_LIMIT_BYTES:
+            return
+        per_trial_second = self.estimated_bytes / (self.duration_s * self.trials)
+        budget = f"memory limit {MEMORY_LIMIT_BYTES / 2**30:g} GiB"
+        max_trials = int(MEMORY_LIMIT_BYTES // (per_trial_second * self.duration_s))
+        if max_trials >= 1:
+            raise ParameterError("trials", self.trials,
+                                 f"an integer in [1, {max_trials}] for duration_s="
+                                 f"{self.duration_s:g} ({budget})")
+        max_duration = MEMORY_LIMIT_BYTES / (per_trial_second * self.trials)
+        raise ParameterError("duration_s", self.duration_s,
+                             f"a value in [{1 / self.camera_rate_hz:g}, {max_duration:.4g}] s for "
+                             f"trials={self.trials} ({budget})")
 
     def to_dict(self) -> dict:
         """Plain dict, with the discrete noise σ added."""
@@ -126,13 +176,14 @@ def run_monte_carlo(config: MonteCarloConfig = MonteCarloConfig()) -> MonteCarlo
     initial = FilterState(jpl.normalize(q0), truth.position_m[0] - e0[:, 3:6],
                           truth.velocity_m_s[0] - e0[:, 6:9],
                           np.broadcast_to(p0, (config.trials, 9, 9)).copy())
+    assumed = config.noise if config.filter_noise is None else config.filter_noise
     run = run_filter(initial, gyro_rad_s=imu.gyro_rad_s,
                      accel_m_s2=imu.accel_m_s2, imu_rate_hz=config.imu_rate_hz,
                      frame_pixels=frames.pixels, frame_visible=frames.visible,
                      frame_stride=stride, led_positions_m=leds, camera=camera,
                      pixel_sigma_px=config.pixel_sigma_px,
-                     accel_density_m_s2_rt_hz=config.noise.accel_density_m_s2_rt_hz,
-                     gyro_density_rad_s_rt_hz=config.noise.gyro_density_rad_s_rt_hz)
+                     accel_density_m_s2_rt_hz=assumed.accel_density_m_s2_rt_hz,
+                     gyro_density_rad_s_rt_hz=assumed.gyro_density_rad_s_rt_hz)
     err = error_state(frame_truth.quaternion[None], frame_truth.position_m[None],
                       frame_truth.velocity_m_s[None], run.q, run.p_m, run.v_m_s)
     return evaluate(config, run.t_s, frames.visible.sum(-1), err, run.cov)
