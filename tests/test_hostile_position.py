@@ -1,5 +1,6 @@
 """Hostile input to ``vlcsim position``: every class ends in one line on stderr naming the
-parameter (``name=value: expected …``), exit status 2, nothing on stdout and nothing written — before any work is done."""
+parameter (``name=value: expected …``), exit status 2, nothing on stdout and nothing written,
+before any work is done."""
 
 from __future__ import annotations
 

@@ -1,9 +1,9 @@
 """``vlcsim cameras [--json]``: the camera presets with their timing, optics and sensor numbers.
 
-``--json`` prints, as stdout's only content (the table goes to stderr), a JSON list with one object per preset: every
-:class:`~vlcsim.camera.CameraPreset` field (``name``, ``width``, ``height``, ``row_time_s`` …)
-plus derived numbers (frame period, row rate, field of view, gain at base ISO, unity-gain ISO,
-white level).
+``--json`` prints, as stdout's only content (the table goes to stderr), a JSON list with one
+object per preset: every :class:`~vlcsim.camera.CameraPreset` field (``name``, ``width``,
+``height``, ``row_time_s`` …) plus derived numbers (frame period, row rate, field of view, gain
+at base ISO, unity-gain ISO, white level).
 """
 
 from __future__ import annotations
@@ -11,7 +11,8 @@ from __future__ import annotations
 
 def register(sub) -> None:
     p = sub.add_parser("cameras", help="list camera presets (intrinsics, timing, sensor)")
-    p.add_argument("--json", action="store_true", help="print a JSON list of presets (the table goes to stderr)")
+    p.add_argument("--json", action="store_true",
+                   help="print a JSON list of presets (the table goes to stderr)")
     p.set_defaults(func=run)
 
 
