@@ -6,8 +6,8 @@ two bright and two dark frames per step, with every noise source of the camera o
 0–70 % of saturation), the temporal dark noise σ_d (dark variance extrapolated to zero exposure,
 minus the quantization noise 1/12 DN², over K), the dark current (slope of the dark mean against
 exposure, over K; reported as the dark signal at the longest exposure) and the saturation
-capacity (the mean signal at the maximum of the temporal variance, η·μ_p.sat). The installed
-``emva1288`` package processes the same frames as an independent check.
+capacity (the mean signal at the maximum of the temporal variance, η·μ_p.sat). The configured
+values it is compared with come from the preset, the saturation point in closed form.
 
 The temporal dark noise includes the row noise (a new offset per row every frame is temporal
 noise, which the method cannot tell from read noise), so its configured value is
@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import types
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +35,7 @@ QUANTITIES = ("gain_dn_per_e", "read_noise_e", "dark_signal_e", "saturation_capa
 def acquire(camera, *, iso: float, exposures_s, photon_rate_per_s: float, seed: int) -> dict:
     """Mean and temporal variance (DN, DN²) of bright and dark frame pairs per exposure."""
     shape = (camera.height, camera.width)
-    out = {k: [] for k in ("texp_s", "u_p", "u_y", "s2_y", "u_ydark", "s2_ydark", "frames")}
+    out = {k: [] for k in ("texp_s", "u_p", "u_y", "s2_y", "u_ydark", "s2_ydark")}
     for i, t in enumerate(exposures_s):
         u_p = photon_rate_per_s * t
         pairs = []
@@ -51,8 +50,7 @@ def acquire(camera, *, iso: float, exposures_s, photon_rate_per_s: float, seed: 
             out["s2_y" if key == "u_y" else "s2_ydark"].append(0.5 * np.var(a - b))
         out["texp_s"].append(t)
         out["u_p"].append(u_p)
-        out["frames"].append(pairs)
-    return {k: (v if k == "frames" else np.asarray(v)) for k, v in out.items()}
+    return {k: np.asarray(v) for k, v in out.items()}
 
 
 def emva_analysis(d: dict) -> dict:
@@ -69,38 +67,6 @@ def emva_analysis(d: dict) -> dict:
             "read_noise_e": float(np.sqrt(max(dark_var_0 - 1 / 12, 0.0)) / gain),
             "dark_current_e_per_s": float(dark_mean_slope / gain),
             "saturation_capacity_e": float(resp / gain * d["u_p"][sat])}
-
-
-def emva1288_check(d: dict, camera) -> dict | None:
-    """The same evaluation by the ``emva1288`` package (None if it cannot run here)."""
-    try:
-        from emva1288.process import Data1288, Results1288, routines
-    except ImportError:
-        return None
-    # emva1288 1.0.2 calls np.asfarray, removed in NumPy 2.0: give its module a NumPy with it.
-    if not hasattr(np, "asfarray"):
-        shim = types.ModuleType("numpy_with_asfarray")
-        shim.__dict__.update(np.__dict__)
-        shim.asfarray = lambda a: np.asarray(a, dtype=float)
-        routines.np = shim
-    temporal = {}
-    for t, pairs in zip(d["texp_s"], d["frames"], strict=True):
-        t_ns = float(t * 1e9)  # emva1288 takes exposure times in ns
-        temporal[t_ns] = {}
-        for photons, frames in ((float(d["u_p"][len(temporal) - 1]), pairs[0]), (0.0, pairs[1])):
-            s = routines.get_int_imgs(frames)
-            temporal[t_ns][photons] = {"sum": np.sum(s["sum"]), "pvar": np.sum(s["pvar"]),
-                                       "dmean": s["dmean"]}
-    mid = len(d["frames"]) // 2
-    t_mid = float(d["texp_s"][mid] * 1e9)
-    spatial = {t_mid: {float(d["u_p"][mid]): routines.get_int_imgs(d["frames"][mid][0]),
-                       0.0: routines.get_int_imgs(d["frames"][mid][1])}}
-    data = Data1288({"temporal": temporal, "spatial": spatial, "width": camera.width,
-                     "height": camera.height}, loglevel=40)
-    res = Results1288(data.data, loglevel=40)
-    return {"gain_dn_per_e": float(res.K), "read_noise_e": float(res.sigma_d),
-            "dark_current_e_per_s": float(res.u_I_mean),
-            "saturation_capacity_e": float(res.u_e_sat)}
 
 
 def expected_saturation_capacity_e(camera, *, iso: float, dark_e: float) -> float:
@@ -158,7 +124,6 @@ def run(*, camera_name: str = "iphone6", iso: float | None = None, size: int = 2
     exposures = np.sort(np.concatenate([coarse, fine]))
     d = acquire(camera, iso=iso, exposures_s=exposures, photon_rate_per_s=rate, seed=seed)
     ours = emva_analysis(d)
-    pkg = emva1288_check(d, camera)
     t_sat = d["texp_s"][int(np.argmax(d["s2_y"]))]
     configured = {"gain_dn_per_e": gain,
                   "read_noise_e": float(np.hypot(camera.read_noise_e, camera.row_noise_e)),
@@ -167,14 +132,11 @@ def run(*, camera_name: str = "iphone6", iso: float | None = None, size: int = 2
                       camera, iso=iso, dark_e=camera.dark_current_e_per_s * t_sat),
                   "dark_current_e_per_s": camera.dark_current_e_per_s}
     ours["dark_signal_e"] = ours["dark_current_e_per_s"] * t_max_s
-    if pkg is not None:
-        pkg["dark_signal_e"] = pkg["dark_current_e_per_s"] * t_max_s
     result = {}
     for q in (*QUANTITIES, "dark_current_e_per_s"):
         c, r = configured[q], ours[q]
         result[q] = {"configured": c, "recovered": r, "abs_error": abs(r - c),
-                     "rel_error": abs(r - c) / c if c else None,
-                     "emva1288": None if pkg is None else pkg[q]}
+                     "rel_error": abs(r - c) / c if c else None}
     # The hard clip (full well or ADC range) the EMVA saturation point sits below.
     result["saturation_capacity_e"]["clip_e"] = sat_e
     result["setup"] = {"configured": {"camera": camera.name, "iso": iso, "pixels": camera.width
@@ -195,14 +157,12 @@ def main(argv=None) -> int:
     size, steps = (64, 30) if args.quick else (256, 60)
     res = run(camera_name=args.camera, iso=args.iso, size=size, steps=steps, seed=args.seed)
     print(f"EMVA 1288 photon transfer, {res['setup']['configured']}")
-    print(f"{'quantity':24s} {'configured':>12s} {'recovered':>12s} {'error':>8s} "
-          f"{'emva1288':>12s}")
+    print(f"{'quantity':24s} {'configured':>12s} {'recovered':>12s} {'error':>8s}")
     for q in (*QUANTITIES, "dark_current_e_per_s"):
         r = res[q]
-        pkg = "n/a" if r["emva1288"] is None else f"{r['emva1288']:.5g}"
         err = (f"{100 * r['rel_error']:7.2f}%" if r["rel_error"] is not None
                else f"{r['abs_error']:8.3g}")
-        print(f"{q:24s} {r['configured']:12.5g} {r['recovered']:12.5g} {err} {pkg:>12s}")
+        print(f"{q:24s} {r['configured']:12.5g} {r['recovered']:12.5g} {err}")
     if args.json:
         from vlcsim.io import print_json
 

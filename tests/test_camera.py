@@ -17,7 +17,7 @@ def test_presets_of_the_issue():
     assert pixel.pixel_pitch_m == 1.4e-6 and pixel.base_iso == 55 and pixel.bit_depth == 10
     assert pixel.black_level_dn == 64 and pixel.full_well_e == 6000 and pixel.read_noise_e == 5
     assert pixel.prnu == 0.007
-    # ISETCam: K = white level / well capacity at analog gain 1 (ISO 55)
+    # ISETCam: K = white level / well capacity at analog gain 1 (ISO 55), set explicitly
     assert pixel.gain_dn_per_e(55) == pytest.approx(1023 / 6000)
     assert pixel.unity_gain_iso == pytest.approx(55 * 6000 / 1023)
     lumia = get_preset("lumia1020")
@@ -40,6 +40,31 @@ def test_gain_scales_with_iso_and_saturation_is_the_first_clip():
     assert low == cam.full_well_e
     with pytest.raises(ParameterError, match="iso"):
         cam.gain_dn_per_e(-100)
+
+
+def test_default_gain_maps_the_full_well_to_white_at_base_iso():
+    for name in ("iphone6", "lumia1020", "generic640"):  # presets without an explicit K
+        cam = get_preset(name)
+        assert cam.base_gain_dn_per_e is None
+        k = cam.gain_at_base_iso_dn_per_e
+        assert k * cam.full_well_e + cam.black_level_dn == pytest.approx(cam.white_level_dn,
+                                                                       rel=1e-12)
+        assert cam.saturation_capacity_e(cam.base_iso) == pytest.approx(cam.full_well_e,
+                                                                        rel=1e-12)
+    # iPhone 6: (1023 − 64)/4500 DN/e-
+    assert get_preset("iphone6").gain_at_base_iso_dn_per_e == pytest.approx(959 / 4500, rel=1e-15)
+
+
+@pytest.mark.parametrize("name,low,high", [("iphone6", 32, 2112), ("lumia1020", 100, 4000),
+                                           ("pixel4", 55, 6400), ("generic640", 100, 6400)])
+def test_iso_is_bounded_to_the_presets_range(name, low, high):
+    cam = get_preset(name)
+    assert (cam.check_iso(low), cam.check_iso(high)) == (low, high)
+    assert cam.scaled(cam.width // 8).max_iso == high
+    for bad in (low * 0.99, high * 1.01, 1e300, float("nan"), "x"):
+        with pytest.raises(ParameterError, match="iso") as err:
+            cam.gain_dn_per_e(bad)
+        assert "\n" not in str(err.value)
 
 
 def test_scaled_keeps_fov_and_frame_period_and_bins_the_sensor():
@@ -90,9 +115,9 @@ def test_cameras_command_json_list(capsys):
     from vlcsim.cli import main
 
     assert main(["cameras", "--json"]) == 0
-    lines = capsys.readouterr().out.strip().splitlines()
-    listing = json.loads(lines[-1])
-    assert isinstance(listing, list) and len(lines) > len(listing)  # table first, JSON last
+    captured = capsys.readouterr()
+    listing = json.loads(captured.out)  # stdout is exactly one JSON document
+    assert isinstance(listing, list) and len(captured.err.splitlines()) > len(listing)  # table
     by_name = {d["name"]: d for d in listing}
     assert set(by_name) == set(PRESETS)
     for name, d in by_name.items():

@@ -171,7 +171,7 @@ def apply_sensor(radiance, *, camera: CameraPreset, exposure_s: float | None = N
     return _expose(radiance, scale, falloff=falloff, **options)
 
 
-def expose_photons(photons, *, camera: CameraPreset, exposure_s: float,
+def expose_photons(photons, *, camera: CameraPreset, exposure_s: float | None = None,
                    iso: float | None = None, seed: int = 0, noise: NoiseSwitches | None = None,
                    output: str = "gamma", bit_depth_out: int = 8, gamma: float = 2.2,
                    sensor_seed: int | None = None, bayer: bool = False) -> SensorOutput:
@@ -211,6 +211,9 @@ def _check_options(camera, exposure_s, iso, seed, noise, output, bit_depth_out, 
     """Validated keyword arguments of :func:`_expose` (ISO and sensor seed from the camera)."""
     if not isinstance(camera, CameraPreset):
         raise ParameterError("camera", camera, "a CameraPreset (vlcsim.camera.get_preset)")
+    if exposure_s is None:
+        raise ParameterError("exposure_s", None, "the exposure time (s): the sensor does not "
+                             "assume the preset's")
     exposure_s = check_positive("exposure_s", exposure_s, "s")
     iso = camera.check_iso(camera.base_iso if iso is None else iso)
     seed = check_int("seed", seed, 0)
