@@ -19,6 +19,12 @@ from vlcsim.errors import ParameterError
 
 METADATA_KEY = "vlcsim"
 
+#: Largest memory (bytes) an image read by :func:`read_image` may take once decoded, counting
+#: the decoded array and 12 bytes per pixel of float working copies (a Lumia 1020 frame,
+#: 7712×4352 RGB, takes 0.5 GB).
+MAX_IMAGE_BYTES = 2 ** 31
+WORKING_BYTES_PER_PIXEL = 12
+
 
 @contextlib.contextmanager
 def atomic_path(path, suffix: str | None = None):
@@ -97,8 +103,9 @@ def read_image(path, *, name: str = "image") -> np.ndarray:
     """Read a PNG/JPEG/TIFF (any bit depth) as an array, RGB order.
 
     A missing, empty, unreadable or truncated file is a one-line :class:`ParameterError` naming
-    ``name``; the decoder's own messages (libjpeg writes warnings to stderr) are kept from the
-    terminal and, for a truncated file, turned into that error.
+    ``name``, and so is one whose header announces more pixels than :data:`MAX_IMAGE_BYTES`
+    allows (checked before decoding); the decoder's own messages (libjpeg writes warnings to
+    stderr) are kept from the terminal and, for a truncated file, turned into that error.
     """
     import cv2
 
@@ -107,6 +114,7 @@ def read_image(path, *, name: str = "image") -> np.ndarray:
         raise ParameterError(name, str(path), "an existing image file")
     if path.stat().st_size == 0:
         raise ParameterError(name, str(path), "a non-empty image file")
+    _check_decoded_size(path, name)
     with _captured_stderr() as messages:
         image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     complaint = "".join(messages).strip()
@@ -116,6 +124,29 @@ def read_image(path, *, name: str = "image") -> np.ndarray:
     if image.ndim == 3:
         image = image[..., 2::-1] if image.shape[2] >= 3 else image[..., 0]
     return image
+
+
+def _check_decoded_size(path: Path, name: str) -> None:
+    """Refuse, from the header alone (Pillow reads it lazily), an image too large to decode."""
+    import warnings
+
+    from PIL import Image
+
+    expected = f"an image of at most {MAX_IMAGE_BYTES / 2**30:g} GiB decoded"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+        try:
+            with Image.open(path) as im:
+                (w, h), bands, mode = im.size, len(im.getbands()), im.mode
+        except Image.DecompressionBombError as err:  # Pillow's own bound is lower than ours
+            raise ParameterError(name, str(path), f"{expected} ({err})") from None
+        except Exception:  # not Pillow's to read: OpenCV decides
+            return
+    sample_bytes = 4 if mode in ("I", "F") else 2 if mode.startswith("I;16") else 1
+    need = w * h * (bands * sample_bytes + WORKING_BYTES_PER_PIXEL)
+    if need > MAX_IMAGE_BYTES:
+        raise ParameterError(name, str(path),
+                             f"{expected} (its header says {w}×{h} pixels: {need / 2**30:.1f} GiB)")
 
 
 def preview_png(path, linear: np.ndarray, *, percentile: float = 99.5) -> Path:

@@ -1,10 +1,13 @@
 """``vlcsim detect IMAGE --camera PRESET``: LED ids, frequencies, SNR and centroids in one frame.
 
 The readout axis is found from the image (a portrait photo of a landscape sensor has its rows
-along image x); an image of another size than the sensor is taken as the preset scaled to it.
+along image x). An image of another size than the sensor is the whole field of view binned to
+that size (τ_row scaled); a crop of the full frame must say so with ``--crop-px`` (native τ_row).
 """
 
 from __future__ import annotations
+
+import sys
 
 from vlcsim.errors import ParameterError
 
@@ -19,8 +22,12 @@ def register(sub) -> None:
     p.add_argument("--camera", required=True, help="camera preset (see 'vlcsim cameras')")
     p.add_argument("--candidates-hz", help="comma-separated tag frequencies F1,F2,… (Hz); "
                    "without it the strongest peak per blob is estimated")
+    p.add_argument("--crop-px", metavar="X0,Y0,W,H",
+                   help="the image is this region of the camera's full frame (native row time); "
+                        "without it an image smaller than the sensor is taken as binned")
     p.add_argument("--background", help="background frame (long exposure, no bands)")
-    p.add_argument("--background-method", default="division", choices=sorted(BACKGROUND_METHODS))
+    p.add_argument("--background-method", choices=sorted(BACKGROUND_METHODS),
+                   help="default: division with --background, none without")
     p.add_argument("--align", choices=("translation", "euclidean", "affine", "homography"),
                    help="align the background onto the frame (OpenCV ECC) first")
     p.add_argument("--method", default="dtft", choices=sorted(SPECTRUM_METHODS))
@@ -28,7 +35,8 @@ def register(sub) -> None:
     p.add_argument("--snr-threshold-db", type=float, default=SNR_THRESHOLD_DB)
     p.add_argument("--roi", default="blobs", choices=ROIS,
                    help="blobs: visible LEDs; frame: tags seen on a lit surface")
-    p.add_argument("--json", action="store_true", help="print one JSON object last")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object on stdout (the table goes to stderr)")
     p.set_defaults(func=run)
 
 
@@ -45,33 +53,52 @@ def parse_frequencies(text: str | None):
     return values
 
 
+def parse_crop(text: str | None):
+    """``"0,100,640,480"`` → ``(0, 100, 640, 480)`` (None stays None)."""
+    if text is None:
+        return None
+    parts = text.split(",")
+    if len(parts) != 4 or not all(p.strip().isdigit() for p in parts):
+        raise ParameterError("--crop-px", text, "four integers X0,Y0,WIDTH,HEIGHT (pixels)")
+    return tuple(int(p) for p in parts)
+
+
 def run(args) -> int:
     from vlcsim.camera import get_preset
-    from vlcsim.detect import detect, resolve_camera
+    from vlcsim.detect import background_method_for, detect, resolve_camera
+    from vlcsim.detect.background import to_gray
     from vlcsim.io import print_json, read_image
 
     camera = get_preset(args.camera)
     candidates = parse_frequencies(args.candidates_hz)
+    crop = parse_crop(args.crop_px)
+    removal = background_method_for(args.background_method, args.background is not None)
     image = read_image(args.image)
     background = None if args.background is None else read_image(args.background,
                                                                  name="--background")
     detections = detect(image, camera=camera, candidates_hz=candidates, background=background,
-                        background_method=args.background_method, method=args.method,
-                        window=args.window, snr_threshold_db=args.snr_threshold_db,
-                        roi=args.roi, align=args.align)
-    used, axis = resolve_camera(image.shape, camera)
-    print(f"{args.image}: {image.shape[1]}×{image.shape[0]}, camera {camera.name} at "
+                        background_method=removal, method=args.method, window=args.window,
+                        snr_threshold_db=args.snr_threshold_db, roi=args.roi,
+                        align=args.align, crop_px=crop)
+    used, axis = resolve_camera(image.shape, camera, gray=to_gray(image), crop_px=crop)
+    geometry = ("cropped" if crop is not None else
+                "native" if (used.width, used.height) == (camera.width, camera.height) else "binned")
+    table = sys.stderr if args.json else sys.stdout
+    print(f"{args.image}: {image.shape[1]}×{image.shape[0]}, camera {camera.name} {geometry} at "
           f"{used.width}×{used.height} (row time {used.row_time_s * 1e6:.3f} µs), rows along "
-          f"image {'y' if axis == 0 else 'x'}; {len(detections)} detection(s)")
+          f"image {'y' if axis == 0 else 'x'}, background removal {removal}; "
+          f"{len(detections)} detection(s)", file=table)
     print(f"{'id':>4} {'freq Hz':>9} {'peak Hz':>9} {'SNR dB':>7} {'centroid x,y px':>18} "
-          f"{'bbox x0,y0,x1,y1':>24} {'rows':>5}")
+          f"{'bbox x0,y0,x1,y1':>24} {'rows':>5}", file=table)
     for d in detections:
         cx, cy = d.centroid_px
         print(f"{'-' if d.led_id is None else d.led_id!s:>4} {d.frequency_hz:9.1f} "
               f"{d.peak_frequency_hz:9.1f} {d.snr_db:7.1f} {f'{cx:.1f},{cy:.1f}':>18} "
-              f"{','.join(map(str, d.bbox_px)):>24} {d.samples:5d}")
+              f"{','.join(map(str, d.bbox_px)):>24} {d.samples:5d}", file=table)
     if args.json:
-        print_json({"image": str(args.image), "camera": camera.name,
+        print_json({"image": str(args.image), "camera": camera.name, "geometry": geometry,
+                    "crop_px": None if crop is None else list(crop),
                     "width": used.width, "height": used.height, "row_time_s": used.row_time_s,
-                    "readout_axis": axis, "detections": [d.to_dict() for d in detections]})
+                    "readout_axis": axis, "background_method": removal,
+                    "detections": [d.to_dict() for d in detections]})
     return 0

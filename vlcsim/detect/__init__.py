@@ -2,11 +2,14 @@
 
 :func:`detect` turns one frame into LED ids with image positions:
 
-1. the readout axis and the camera at the image's size (:func:`resolve_camera`);
+1. the readout axis and the camera at the image's size (:func:`resolve_camera`): the preset
+   binned to it, or a crop of it (``crop_px``) with the native τ_row;
 2. LED candidates: threshold, connected components, merging of band-split parts, area/shape
    filters (:mod:`.blobs`) — or, with ``roi="frame"``, the whole frame (a wall lit by tags);
 3. optional background removal against a second frame (:mod:`.background`, Eq. 3.9; division
-   as the ratio of the two frames' row means, :func:`.background.division_profile`);
+   as the ratio of the two frames' row means, :func:`.background.division_profile`); the
+   default is ``division`` with a background frame and ``none`` without one, and every
+   :class:`Detection` says which method was applied;
 4. the row profile along the readout axis over each region, minus a polynomial (Algorithm 1);
 5. DTFT (Goertzel) at each candidate frequency, SNR per Eq. 3.6, decision at 14 dB
    (:mod:`.spectrum`); unmodulated lights have no candidate above it and are dropped.
@@ -18,7 +21,7 @@ Submodules: :mod:`.spectrum`, :mod:`.blobs`, :mod:`.background`, :mod:`.limits`,
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -33,11 +36,13 @@ from vlcsim.detect.background import (
     to_gray,
 )
 from vlcsim.detect.blobs import Blob, find_blobs, readout_extent
+from vlcsim.detect.limits import FLICKER_HZ
 from vlcsim.detect.spectrum import (
     SNR_THRESHOLD_DB,
     SPECTRUM_METHODS,
     WINDOWS,
     analyze,
+    digital_frequencies,
     find_peak,
     goertzel,
     noise_power,
@@ -45,6 +50,7 @@ from vlcsim.detect.spectrum import (
     refine_peak,
 )
 from vlcsim.errors import ParameterError, check_choice, check_int
+from vlcsim.timing import RollingShutter
 
 __all__ = ["Blob", "Detection", "ROIS", "detect", "find_blobs", "readout_axis_from_bands",
            "resolve_camera"]
@@ -52,8 +58,8 @@ __all__ = ["Blob", "Detection", "ROIS", "detect", "find_blobs", "readout_axis_fr
 #: Regions the spectrum is taken over (``roi=``).
 ROIS = ("blobs", "frame")
 
-#: Lowest tag frequency searched without candidates (Hz): the flicker limit of §3.2.1.
-FLICKER_HZ = 200.0
+#: Background-removal methods that need a background frame.
+NEEDS_BACKGROUND = ("division", "log", "subtraction")
 
 #: Largest relative aspect-ratio mismatch accepted between an image and its camera preset.
 ASPECT_TOLERANCE = 0.01
@@ -67,7 +73,8 @@ class Detection:
     candidates were given and the frequency was estimated). ``frequency_hz`` is the candidate's
     frequency (or the estimate), ``peak_frequency_hz`` the spectral peak refined between bins.
     ``centroid_px`` is ``(x, y)`` and ``bbox_px`` ``(x0, y0, x1, y1)`` (end exclusive), image
-    pixels; ``samples`` is the profile length (rows); ``readout_axis`` the image axis of the rows.
+    pixels; ``samples`` is the profile length (rows); ``readout_axis`` the image axis of the rows;
+    ``background_method`` the background removal applied.
     """
 
     led_id: object
@@ -79,6 +86,7 @@ class Detection:
     area_px: int
     samples: int
     readout_axis: int
+    background_method: str = "none"
 
     def to_dict(self) -> dict:
         """Plain-dict form (for ``--json``)."""
@@ -87,23 +95,41 @@ class Detection:
         return d
 
 
-def resolve_camera(shape, camera: CameraPreset | str, *, readout_axis="auto", gray=None
-                   ) -> tuple[CameraPreset, int]:
+def resolve_camera(shape, camera: CameraPreset | str, *, readout_axis="auto", gray=None,
+                   crop_px=None) -> tuple[CameraPreset, int]:
     """The camera at the image's size and the image axis along which its rows are read out.
 
-    An image whose aspect ratio matches the preset's (within 1%) has its rows along image y
-    (axis 0); one that matches the transposed ratio (a portrait photo of a landscape sensor) has
-    them along image x (axis 1). When both fit (a square sensor) the axis with more band energy
-    wins (:func:`readout_axis_from_bands`, needs ``gray``). The preset is scaled to the image's
-    size in sensor orientation (:meth:`CameraPreset.scaled`).
+    Without ``crop_px`` the image is the whole field of view, binned or resampled: its aspect
+    ratio must match the preset's (within 1%) and the preset is scaled to it
+    (:meth:`CameraPreset.scaled`: same frame period, so τ_row grows as the rows shrink). An image
+    that matches the ratio has its rows along image y (axis 0); one that matches the transposed
+    ratio (a portrait photo of a landscape sensor) along image x (axis 1).
+
+    ``crop_px = (x0, y0, width, height)`` says instead that the image is that region of the
+    preset's full-resolution frame (in the image's orientation; a portrait frame is the
+    transposed sensor): the pixels, focal lengths and τ_row stay native and the principal point
+    moves with the crop. The axis is the orientation in which the region fits the sensor.
+
+    When both orientations fit (a square sensor or crop) the axis with more band energy wins
+    (:func:`readout_axis_from_bands`, needs ``gray``).
     """
     cam = get_preset(camera) if isinstance(camera, str) else camera
     h, w = (int(s) for s in shape[:2])
     if h < 1 or w < 1:
         raise ParameterError("image", f"{w}×{h} pixels", "a non-empty image")
-    ratio = cam.width / cam.height
-    fits = [abs((w / h) / ratio - 1) <= ASPECT_TOLERANCE,
-            abs((h / w) / ratio - 1) <= ASPECT_TOLERANCE]
+    if crop_px is not None:
+        x0, y0, cw, ch = _crop(crop_px, w, h)
+        fits = [x0 + cw <= cam.width and y0 + ch <= cam.height,
+                x0 + cw <= cam.height and y0 + ch <= cam.width]
+        expected = (f"a region inside the {cam.width}×{cam.height} frame of camera '{cam.name}' "
+                    "(landscape or portrait)")
+    else:
+        ratio = cam.width / cam.height
+        fits = [abs((w / h) / ratio - 1) <= ASPECT_TOLERANCE,
+                abs((h / w) / ratio - 1) <= ASPECT_TOLERANCE]
+        expected = (f"the aspect ratio {cam.width}:{cam.height} of camera '{cam.name}' "
+                    "(landscape or portrait; a crop needs crop_px)")
+    name, value = ("crop_px", tuple(crop_px)) if crop_px is not None else ("image", f"{w}×{h} pixels")
     if readout_axis == "auto":
         if fits[0] and fits[1]:
             if gray is None:
@@ -112,19 +138,34 @@ def resolve_camera(shape, camera: CameraPreset | str, *, readout_axis="auto", gr
         elif fits[0] or fits[1]:
             axis = 0 if fits[0] else 1
         else:
-            raise ParameterError("image", f"{w}×{h} pixels",
-                                 f"the aspect ratio {cam.width}:{cam.height} of camera "
-                                 f"'{cam.name}' (landscape or portrait)")
+            raise ParameterError(name, value, expected)
     else:
         axis = check_int("readout_axis", readout_axis, 0, 1)
         if not fits[axis]:
-            raise ParameterError("image", f"{w}×{h} pixels",
-                                 f"the aspect ratio {cam.width}:{cam.height} of camera "
-                                 f"'{cam.name}' with readout_axis={axis}")
+            raise ParameterError(name, value, f"{expected} with readout_axis={axis}")
     sw, sh = (w, h) if axis == 0 else (h, w)
+    if crop_px is not None:
+        sx0, sy0 = (x0, y0) if axis == 0 else (y0, x0)
+        return replace(cam.cropped(sw, sh), cx_px=cam.cx_px - sx0, cy_px=cam.cy_px - sy0), axis
     if (sw, sh) != (cam.width, cam.height):
         cam = cam.scaled(sw, sh)
     return cam, axis
+
+
+def _crop(crop_px, w: int, h: int) -> tuple[int, int, int, int]:
+    """``(x0, y0, width, height)`` checked against the image's ``w``×``h``."""
+    try:
+        values = tuple(crop_px)
+    except TypeError:
+        values = ()
+    if len(values) != 4:
+        raise ParameterError("crop_px", crop_px, "four integers x0, y0, width, height (pixels)")
+    x0 = check_int("crop_px.x0", values[0], 0)
+    y0 = check_int("crop_px.y0", values[1], 0)
+    cw, ch = check_int("crop_px.width", values[2], 1), check_int("crop_px.height", values[3], 1)
+    if (cw, ch) != (w, h):
+        raise ParameterError("crop_px", values, f"the image's size {w}×{h} as width, height")
+    return x0, y0, cw, ch
 
 
 def readout_axis_from_bands(gray, *, degree: int = 3) -> int:
@@ -139,26 +180,31 @@ def readout_axis_from_bands(gray, *, degree: int = 3) -> int:
 
 
 def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=None,
-           background_method: str = "division", method: str = "dtft", window: str = "hann",
+           background_method: str | None = None, method: str = "dtft", window: str = "hann",
            snr_threshold_db: float = SNR_THRESHOLD_DB, roi: str = "blobs", readout_axis="auto",
-           detrend_degree: int = 3, align: str | None = None, threshold: float | None = None,
-           threshold_fraction: float = 0.25, merge_gap_px: float | None = None,
-           min_area_px: float | None = None, max_aspect: float = 8.0,
-           downsample: int | None = None) -> list[Detection]:
+           crop_px=None, detrend_degree: int = 3, align: str | None = None,
+           threshold: float | None = None, threshold_fraction: float = 0.25,
+           merge_gap_px: float | None = None, min_area_px: float | None = None,
+           max_aspect: float = 8.0, downsample: int | None = None) -> list[Detection]:
     """Detect LED ids and their image positions in one rolling-shutter frame.
 
     Parameters
     ----------
     image : array (H, W) or (H, W, 3)
-        The frame (any dtype; gamma-encoded is fine).
+        The frame (any dtype; gamma-encoded is fine). NaN or infinite pixels are refused (a
+        ``ParameterError`` that counts them): they would hide every LED they touch.
     camera : CameraPreset or str
-        The camera (preset name or object) at any size with its aspect ratio; scaled to the image.
+        The camera (preset name or object): binned to the image's size (same aspect ratio), or
+        cropped to it with ``crop_px``.
     candidates_hz : sequence or mapping of float, optional
         Tag frequencies (Hz): a list (ids = indices) or ``{led_id: frequency_hz}``. Without it the
         strongest peak between f_min and f_max (:func:`vlcsim.detect.limits.limits`) is reported.
     background : array, optional
-        Background frame (same size) for ``background_method`` (``division``, ``log``,
-        ``subtraction``; ``highpass`` and ``none`` need none).
+        Background frame (same size) for ``background_method``.
+    background_method : str, optional
+        :data:`.background.BACKGROUND_METHODS`: ``division``, ``log`` and ``subtraction`` need
+        ``background``, ``highpass`` and ``none`` do not. Default ``division`` with a background
+        and ``none`` without; a method that needs a missing background is refused.
     method, window : str
         Spectrum value at a candidate (:data:`SPECTRUM_METHODS`: ``dtft`` Goertzel, ``fft``
         nearest bin) and window (:data:`WINDOWS`).
@@ -169,6 +215,9 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
         a lit surface), every candidate that passes and is the strongest within a main lobe.
     readout_axis : "auto", 0 or 1
         Image axis of the sensor rows (see :func:`resolve_camera`).
+    crop_px : (x0, y0, width, height), optional
+        The image is this region of the camera's full frame (native τ_row; see
+        :func:`resolve_camera`); without it the image is the whole frame, binned.
     detrend_degree : int
         Degree of the polynomial subtracted from each profile.
     align : str, optional
@@ -185,19 +234,21 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
     check_choice("roi", roi, ROIS)
     check_choice("method", method, sorted(SPECTRUM_METHODS))
     check_choice("window", window, sorted(WINDOWS))
-    check_choice("background_method", background_method, sorted(BACKGROUND_METHODS))
+    removal = background_method_for(background_method, background is not None)
     check_int("detrend_degree", detrend_degree, 0)
     threshold_db = float(snr_threshold_db)
     if not np.isfinite(threshold_db):
         raise ParameterError("snr_threshold_db", snr_threshold_db, "a finite number of dB")
-    gray = to_gray(image)
-    cam, axis = resolve_camera(gray.shape, camera, readout_axis=readout_axis, gray=gray)
-    tau = cam.row_time_s
-    ids, freqs = _candidates(candidates_hz, cam)
+    gray = _finite("image", to_gray(image))
+    cam, axis = resolve_camera(gray.shape, camera, readout_axis=readout_axis, gray=gray,
+                               crop_px=crop_px)
+    timing = _timing(cam)
+    tau = timing.row_time_s
+    ids, freqs = _candidates(candidates_hz, timing)
 
     bg = None
     if background is not None:
-        bg = to_gray(background)
+        bg = _finite("background", to_gray(background))
         if bg.shape != gray.shape:
             raise ParameterError("background", f"{bg.shape[1]}×{bg.shape[0]} pixels",
                                  f"the frame's size {gray.shape[1]}×{gray.shape[0]}")
@@ -206,10 +257,6 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
                                  "a lit background frame (division needs light in it)")
         if align is not None:
             bg, _ = align_ecc(bg, gray, motion=align)
-
-    # Without a background frame, the methods that need one fall back to no removal.
-    removal = background_method if bg is not None or background_method in ("none", "highpass") \
-        else "none"
 
     rows = gray.shape[axis]
     if roi == "frame":
@@ -242,17 +289,44 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
         if prof.size < max(8, detrend_degree + 2):
             continue
         prof = detrend(prof, degree=detrend_degree)
-        hits = _decide(prof, ids=ids, freqs=freqs, cam=cam, window=window, method=method,
+        hits = _decide(prof, ids=ids, freqs=freqs, timing=timing, window=window, method=method,
                        threshold_db=threshold_db, single=roi == "blobs")
         out += [Detection(led_id=led_id, frequency_hz=f, peak_frequency_hz=peak, snr_db=snr,
                           centroid_px=tuple(float(c) for c in centroid),
                           bbox_px=(int(x0), int(y0), int(x1), int(y1)), area_px=int(area),
-                          samples=int(prof.size), readout_axis=axis)
+                          samples=int(prof.size), readout_axis=axis, background_method=removal)
                 for led_id, f, peak, snr in hits]
     return out
 
 
-def _candidates(candidates_hz, cam: CameraPreset):
+def background_method_for(background_method: str | None, has_background: bool) -> str:
+    """The background removal :func:`detect` applies: ``background_method``, or by default
+    ``division`` with a background frame and ``none`` without; a method that needs a frame
+    (:data:`NEEDS_BACKGROUND`) is refused without one."""
+    if background_method is None:
+        return "division" if has_background else "none"
+    check_choice("background_method", background_method, sorted(BACKGROUND_METHODS))
+    if background_method in NEEDS_BACKGROUND and not has_background:
+        raise ParameterError("background_method", background_method,
+                             "none or highpass without a background frame (or give background)")
+    return background_method
+
+
+def _finite(name: str, gray: np.ndarray) -> np.ndarray:
+    bad = int(np.count_nonzero(~np.isfinite(gray))) if gray.dtype.kind == "f" else 0
+    if bad:
+        raise ParameterError(name, f"{bad} NaN or infinite pixel(s) of {gray.size}",
+                             "finite pixel values (they are not masked)")
+    return gray
+
+
+def _timing(cam: CameraPreset) -> RollingShutter:
+    """The camera's row timing (:meth:`CameraPreset.rolling_shutter`); the frame's exposure is not
+    known here, so the preset's, at most one frame period (it does not enter the detector)."""
+    return cam.rolling_shutter(exposure_s=min(cam.exposure_s, cam.frame_period_s))
+
+
+def _candidates(candidates_hz, timing: RollingShutter):
     if candidates_hz is None:
         return None, None
     if isinstance(candidates_hz, Mapping):
@@ -264,17 +338,13 @@ def _candidates(candidates_hz, cam: CameraPreset):
         freqs = np.asarray(values, dtype=np.float64)
     except (TypeError, ValueError):
         raise ParameterError("candidates_hz", candidates_hz, "frequencies in Hz") from None
-    if freqs.size == 0 or not np.all(np.isfinite(freqs)) or np.any(freqs <= 0) \
-            or np.any(freqs >= 0.5 / cam.row_time_s):
-        raise ParameterError("candidates_hz", candidates_hz,
-                             f"frequencies in (0, {0.5 / cam.row_time_s:g}) Hz (row Nyquist of "
-                             f"camera '{cam.name}' at {cam.width}×{cam.height})")
+    digital_frequencies(freqs, timing)
     return ids, freqs
 
 
-def _decide(prof, *, ids, freqs, cam, window, method, threshold_db, single):
+def _decide(prof, *, ids, freqs, timing, window, method, threshold_db, single):
     """(led_id, frequency_hz, peak_frequency_hz, snr_db) of the tags found in one profile."""
-    tau = cam.row_time_s
+    tau = timing.row_time_s
     n = prof.size
     xw = prepare(prof, window=window)
     half_lobe = WINDOWS[window].main_lobe_bins / (2 * n)
@@ -283,7 +353,7 @@ def _decide(prof, *, ids, freqs, cam, window, method, threshold_db, single):
         # keeps a whole lobe), or at the flicker / frame-rate limit if higher; it ends half a
         # lobe below the row Nyquist (the frame's exposure, which sets limits()' f_max, is
         # not known here).
-        lo = max(half_lobe, FLICKER_HZ * tau, tau / cam.frame_period_s)
+        lo = max(half_lobe, FLICKER_HZ * tau, tau / timing.frame_period_s)
         hi = 0.5 - half_lobe
         if not hi > lo:
             return []

@@ -57,6 +57,8 @@ def align_ecc(moving, reference, *, motion: str = "euclidean", iterations: int =
     The one-time alignment of Algorithm 1 step 3, for a background frame taken after the camera
     moved. ``motion`` is ``translation``, ``euclidean``, ``affine`` or ``homography``. Returns
     ``(aligned float32 gray, warp matrix)``; pixels with no source are NaN (drop them later).
+    A registration that fails (no convergence, a featureless frame) is a one-line
+    :class:`ParameterError` naming ``align``.
     """
     import cv2
 
@@ -70,8 +72,13 @@ def align_ecc(moving, reference, *, motion: str = "euclidean", iterations: int =
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iterations, eps)
     # ECC maximises a correlation that is invariant to gain and offset, so the long-exposure
     # background and the banded frame can be compared directly; log compresses bright LEDs.
-    _, warp = cv2.findTransformECC(np.log(ref + 1.0), np.log(mov + 1.0), warp,
-                                   motions[motion], criteria, None, 5)
+    try:
+        _, warp = cv2.findTransformECC(np.log(ref + 1.0), np.log(mov + 1.0), warp,
+                                       motions[motion], criteria, None, 5)
+    except cv2.error as err:  # e.g. "(-7:Iterations do not converge) NaN encountered."
+        reason = str(err).partition(" error: ")[2].partition(" in function")[0].strip()
+        raise ParameterError("align", motion, "a background with texture that ECC can register "
+                             f"onto the frame (OpenCV: {reason or 'no convergence'})") from None
     flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
     h, w = ref.shape
     warp_fn = cv2.warpPerspective if motion == "homography" else cv2.warpAffine

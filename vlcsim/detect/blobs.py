@@ -266,13 +266,13 @@ def _edge_distance(pts, centre, axes, t):
 
 
 def _merge(stats: np.ndarray, *, axis: int, gap_ds: float) -> list[np.ndarray]:
-    """Groups (index arrays) of components whose boxes, grown by the gaps, overlap."""
+    """Groups (index arrays) of components whose boxes, grown by the gaps, overlap or touch."""
     x0, y0 = stats[:, 0].astype(np.float64), stats[:, 1].astype(np.float64)
     x1, y1 = x0 + stats[:, 2], y0 + stats[:, 3]
     gap_r, gap_c = gap_ds, max(2.0, gap_ds / 4)
     gx, gy = (gap_c, gap_r) if axis == 0 else (gap_r, gap_c)
-    near = ((x0[:, None] - gx < x1[None, :]) & (x0[None, :] - gx < x1[:, None])
-            & (y0[:, None] - gy < y1[None, :]) & (y0[None, :] - gy < y1[:, None]))
+    near = ((x0[:, None] - gx <= x1[None, :]) & (x0[None, :] - gx <= x1[:, None])
+            & (y0[:, None] - gy <= y1[None, :]) & (y0[None, :] - gy <= y1[:, None]))
     n_groups, group = scipy.sparse.csgraph.connected_components(scipy.sparse.csr_array(near),
                                                                 directed=False)
     return [np.flatnonzero(group == g) for g in range(n_groups)]

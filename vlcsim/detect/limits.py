@@ -24,6 +24,9 @@ from vlcsim.camera import CameraPreset
 from vlcsim.detect.spectrum import WINDOWS
 from vlcsim.errors import ParameterError, check_choice, check_int, check_positive
 
+#: Lowest flicker-free tag frequency (Hz), thesis §3.2.1.
+FLICKER_HZ = 200.0
+
 
 def exposure_gain(frequency_hz, exposure_s: float) -> np.ndarray:
     """Amplitude of a tone after a row's box integration over τ_exp, relative to τ_exp → 0."""
@@ -55,7 +58,7 @@ class Limits:
 
 
 def limits(camera: CameraPreset, *, exposure_s: float | None = None, window: str = "hann",
-           samples: int | None = None, flicker_hz: float = 200.0,
+           samples: int | None = None, flicker_hz: float = FLICKER_HZ,
            max_attenuation_db: float = 20.0) -> Limits:
     """Frequency limits, channel spacing, capacity and exposure nulls (see module doc).
 
@@ -74,16 +77,15 @@ def limits(camera: CameraPreset, *, exposure_s: float | None = None, window: str
     max_attenuation_db : float
         Largest exposure attenuation of the fundamental that still counts as usable (dB).
     """
-    exposure_s = check_positive("exposure_s", camera.exposure_s if exposure_s is None
-                                else exposure_s, "s")
+    timing = camera.rolling_shutter(exposure_s=exposure_s)
+    exposure_s = timing.exposure_s
     check_choice("window", window, sorted(WINDOWS))
     samples = check_int("samples", camera.height if samples is None else samples, 2)
     flicker_hz = check_positive("flicker_hz", flicker_hz, "Hz")
     max_att = check_positive("max_attenuation_db", max_attenuation_db, "dB")
-    tau = camera.row_time_s
-    nyquist = 0.5 / tau
+    tau, nyquist = timing.row_time_s, timing.nyquist_hz
     spacing = WINDOWS[window].main_lobe_bins / (samples * tau)
-    lows = {"flicker": flicker_hz, "frame": 1.0 / camera.frame_period_s, "main lobe": spacing}
+    lows = {"flicker": flicker_hz, "frame": 1.0 / timing.frame_period_s, "main lobe": spacing}
     f_min_by = max(lows, key=lows.get)
     highs = {"nyquist": nyquist - spacing / 2,
              "exposure": 10 ** (max_att / 20) / (np.pi * exposure_s)}

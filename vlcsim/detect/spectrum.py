@@ -23,6 +23,7 @@ import scipy.signal
 import scipy.signal.windows
 
 from vlcsim.errors import ParameterError, check_choice, check_int, check_positive
+from vlcsim.timing import RollingShutter
 
 
 @dataclass(frozen=True)
@@ -152,10 +153,9 @@ def analyze(profile, *, row_time_s: float, candidates_hz, window: str = "hann",
     window, method : str
         One of :data:`WINDOWS`; one of :data:`SPECTRUM_METHODS`.
     """
-    row_time_s = check_positive("row_time_s", row_time_s, "s")
     check_choice("method", method, sorted(SPECTRUM_METHODS))
-    nu = _digital(candidates_hz, row_time_s)
     xw = prepare(profile, window=window)
+    nu = digital_frequencies(candidates_hz, profile_timing(row_time_s, xw.size))
     power = np.abs(SPECTRUM_METHODS[method](xw, nu)) ** 2
     noise = noise_power(xw, window=window, exclude_cycles=nu)
     snr = 10 * np.log10(np.maximum(power, 1e-300) / max(noise, 1e-300))
@@ -201,12 +201,19 @@ def find_peak(windowed, *, band_cycles: tuple, window: str, oversample: int = 8)
     return refine_peak(windowed, cycles_per_row=nu0, half_width_cycles=1.0 / (oversample * n))
 
 
-def _digital(candidates_hz, row_time_s: float) -> np.ndarray:
+def digital_frequencies(candidates_hz, timing: RollingShutter, *,
+                        name: str = "candidates_hz") -> np.ndarray:
+    """ν = f·τ_row (cycles per row) of each candidate, after checking it against the row Nyquist
+    (:meth:`RollingShutter.check_frequency`, the one check every detector path uses)."""
     f = np.atleast_1d(np.asarray(candidates_hz, dtype=np.float64))
-    if f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)) or np.any(f <= 0):
-        raise ParameterError("candidates_hz", candidates_hz, "a non-empty list of frequencies > 0 Hz")
-    nu = f * row_time_s
-    if np.any(nu >= 0.5):
-        raise ParameterError("candidates_hz", candidates_hz,
-                             f"frequencies below the row Nyquist {0.5 / row_time_s:g} Hz")
-    return nu
+    if f.ndim != 1 or f.size == 0:
+        raise ParameterError(name, candidates_hz, "a non-empty list of frequencies in Hz")
+    for v in f:
+        timing.check_frequency(v, name)
+    return timing.digital_frequency(f)
+
+
+def profile_timing(row_time_s: float, samples: int) -> RollingShutter:
+    """The timing of a ``samples``-row profile read every ``row_time_s`` (exposure one row)."""
+    row_time_s = check_positive("row_time_s", row_time_s, "s")
+    return RollingShutter(rows=samples, columns=1, row_time_s=row_time_s, exposure_s=row_time_s)

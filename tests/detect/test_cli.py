@@ -26,15 +26,24 @@ def frame_png(tmp_path_factory):
 def test_json_contract(frame_png, capsys):
     assert main(["detect", str(frame_png), "--camera", "iphone6", "--candidates-hz",
                  "500,1000,1500", "--json"]) == 0
-    lines = capsys.readouterr().out.strip().splitlines()
-    out = json.loads(lines[-1])
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)  # stdout is exactly one JSON document
     assert out["width"] == 320 and out["readout_axis"] == 0
+    assert out["geometry"] == "binned" and out["background_method"] == "none"
+    assert out["row_time_s"] == pytest.approx(12.65e-6 * 2448 / 240)
     dets = sorted(out["detections"], key=lambda d: d["frequency_hz"])
     assert [d["frequency_hz"] for d in dets] == [500.0, 1000.0]
-    assert dets[0]["centroid_px"] == pytest.approx([80, 70], abs=2)
-    assert dets[1]["centroid_px"] == pytest.approx([230, 160], abs=2)
-    assert all(d["snr_db"] >= 14 for d in dets)
-    assert any("SNR dB" in line for line in lines[:-1])  # the table comes first
+    assert dets[0]["centroid_px"] == pytest.approx([80, 70], abs=0.3)
+    assert dets[1]["centroid_px"] == pytest.approx([230, 160], abs=0.3)
+    assert all(d["snr_db"] >= 14 and d["background_method"] == "none" for d in dets)
+    assert "SNR dB" in captured.err  # the table goes to stderr
+
+
+def test_table_on_stdout_without_json(frame_png, capsys):
+    assert main(["detect", str(frame_png), "--camera", "iphone6", "--candidates-hz",
+                 "500,1000"]) == 0
+    captured = capsys.readouterr()
+    assert "SNR dB" in captured.out and "binned" in captured.out and captured.err == ""
 
 
 def test_errors_are_one_line_with_status_2(tmp_path, frame_png, capsys):

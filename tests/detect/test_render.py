@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("mitsuba")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments"))
 
 from detection_sweep import match, office_source  # noqa: E402
 from readout_calibration import wall_source  # noqa: E402

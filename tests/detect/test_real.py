@@ -7,7 +7,7 @@ import pytest
 
 from vlcsim.cli import main
 
-REAL = Path(__file__).resolve().parents[2] / "shared" / "real" / "luxapose"
+REAL = Path(__file__).resolve().parents[3] / "shared" / "real" / "luxapose"
 FREQS = [2000, 2500, 3000, 3500, 4000]
 pytestmark = pytest.mark.skipif(not REAL.is_dir(), reason="real photos not available")
 

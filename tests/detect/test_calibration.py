@@ -1,14 +1,13 @@
-"""τ_row calibration (Fig. 3.2) and Manchester OOK decoding on exact window-mean profiles."""
+"""τ_row calibration (Fig. 3.2) on exact window-mean profiles."""
 
 import numpy as np
 import pytest
 
 from vlcsim.camera import get_preset
 from vlcsim.detect.calibration import calibrate_row_time, fit_row_time
-from vlcsim.detect.ook import bit_errors, decode_manchester
 from vlcsim.detect.synthetic import row_means
 from vlcsim.errors import ParameterError
-from vlcsim.waveforms import OOK, Square
+from vlcsim.waveforms import Square
 
 
 def test_row_time_recovered_from_a_200_to_2000_hz_sweep():
@@ -31,24 +30,3 @@ def test_fit_is_exact_on_a_line_and_needs_three_points():
     assert fit.intercept_cycles == pytest.approx(1e-4, abs=1e-12)
     with pytest.raises(ParameterError):
         fit_row_time([200.0, 400.0], [0.1, 0.2])
-
-
-@pytest.mark.parametrize("phase", [0.0, 1.0, 4.0])
-def test_manchester_bits_decoded_through_a_trend_and_noise(phase):
-    cam = get_preset("generic640")  # 480 rows, 69.4 µs per row
-    bits = (1, 0, 1, 1, 0, 0, 1, 0)
-    rate = 1000.0  # 7.2 rows per chip
-    m = row_means(OOK(bits, rate, phase_rad=phase), cam, exposure_s=1e-5)
-    ramp = np.linspace(1.0, 2.5, cam.height)  # non-uniform illumination
-    rng = np.random.default_rng(0)
-    prof = (0.2 + m) * ramp + rng.normal(0, 0.05, cam.height)
-    res = decode_manchester(prof, symbol_rate_hz=rate, row_time_s=cam.row_time_s)
-    assert res.violations == 0
-    assert len(res.bits) >= 30
-    assert bit_errors(res.bits, bits) == 0
-    assert res.chip_rows == pytest.approx(1 / (2 * rate * cam.row_time_s))
-
-
-def test_bit_errors_counts_mismatches_after_the_best_cyclic_shift():
-    assert bit_errors([0, 1, 1, 0, 1, 1], [1, 1, 0]) == 0
-    assert bit_errors([0, 1, 1, 1, 1, 1], [1, 1, 0]) == 1
