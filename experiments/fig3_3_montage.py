@@ -77,10 +77,9 @@ def main(argv=None) -> int:
           f"{'saturated':>9s}")
     for i, (exposure_s, iso) in enumerate(PANELS):
         frame = render("wall", camera=camera, exposure_s=exposure_s, spp=spp, seed=args.seed + i)
-        noisy = apply_sensor(frame.radiance, camera=camera, exposure_s=exposure_s, iso=iso,
-                             seed=args.seed + i)
-        clean = apply_sensor(frame.radiance, camera=camera, exposure_s=exposure_s, iso=iso,
-                             noise=NoiseSwitches.only("quantization"))
+        # the frame carries its exposure: the sensor exposes it with that
+        noisy = apply_sensor(frame, camera=camera, iso=iso, seed=args.seed + i)
+        clean = apply_sensor(frame, camera=camera, iso=iso, noise=NoiseSwitches.only("quantization"))
         m = measure(noisy.image, clean.image)
         m.update(exposure_s=exposure_s, iso=iso)
         results.append(m)

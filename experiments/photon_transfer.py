@@ -109,9 +109,9 @@ def run(*, camera_name: str = "iphone6", iso: float | None = None, size: int = 2
     if iso is None:
         # twice base ISO, or more until the dark noise spans >= 1 DN (EMVA's method needs the
         # temporal dark noise well above the quantization step)
-        iso = max(2 * camera.base_iso, camera.base_iso / (camera.gain_at_base_iso_dn_per_e
-                                                          * np.hypot(camera.read_noise_e,
-                                                                     camera.row_noise_e)))
+        iso = float(max(2 * camera.base_iso, camera.base_iso / (camera.gain_at_base_iso_dn_per_e
+                                                                * np.hypot(camera.read_noise_e,
+                                                                           camera.row_noise_e))))
     gain = camera.gain_dn_per_e(iso)
     sat_e = camera.saturation_capacity_e(iso)
     # Light level: saturation at 80 % of the longest exposure (green channel QE: mono sensor).
