@@ -1,25 +1,46 @@
-"""Scenes: bundled Mitsuba XML files with modulated LEDs, their LED list, and loading.
+"""Scenes: bundled Mitsuba XML files with modulated LEDs, their validation, LED list and loading.
 
 An LED is an emissive shape (``rectangle`` or ``disk``) with an ``id`` whose area emitter's radiance
-is a ``vlc_led`` texture declaring ``led_id`` and its waveform (see :mod:`vlcsim.plugins`). Scene
-files take the parameters ``$width $height $spp $fx $fy $cx $cy $max_depth`` (XML ``<default>``s),
-which :func:`load_scene` fills from a camera preset.
+is a ``vlc_led`` texture declaring ``led_id``, its declared radiance and its waveform (see
+:mod:`vlcsim.plugins.textures.vlc_led`; the declared radiance is the level an image of the LED
+reads per camera channel, in RGB and spectral variants alike). Scene files take the parameters
+``$width $height $spp $fx $fy $cx $cy $max_depth`` (XML ``<default>``s), which :func:`load_scene`
+fills from a camera preset.
+
+Scene files are untrusted input: :func:`read_scene_xml` parses them with ``defusedxml`` (no DTD, no
+entities), substitutes the parameters and checks them before Mitsuba sees them — values of the
+declared type, LEDs with ids and non-negative radiance, files inside the scene's folder, no
+``<include>``/``<path>``, one ``vlc_rolling_shutter`` sensor and a ``box`` reconstruction filter.
+Every problem is a one-line :class:`~vlcsim.errors.ParameterError` naming the file.
 """
 
 from __future__ import annotations
 
+import math
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import defusedxml
+import defusedxml.ElementTree as SafeET
 import numpy as np
 
-from vlcsim.camera import CameraPreset
-from vlcsim.errors import ParameterError
+from vlcsim.camera import CameraPreset, get_preset
+from vlcsim.errors import ParameterError, check_int
+from vlcsim.plugins import led_textures, register_plugins, rolling_shutter_class
+from vlcsim.plugins.textures.vlc_led import waveform_spec_from_properties
+from vlcsim.textures import ensure_textures
+from vlcsim.variant import mitsuba
 from vlcsim.waveforms import Waveform, waveform_from_dict
 
 SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
-_LIST_KEYS = {"bits", "symbols", "frequencies_hz"}
+TEXTURES_DIR = SCENES_DIR / "textures"
+MAX_DEPTH = 64
+_FORBIDDEN = {"include": "no <include> (scene files are self-contained)",
+              "path": "no <path> (files are looked up in the scene's folder only)"}
+_SCALARS = {"float": float, "integer": int, "boolean": None, "string": str}
+_PARAM = re.compile(r"\$(\w+)")
 
 
 def bundled_scenes() -> dict[str, Path]:
@@ -39,18 +60,119 @@ def scene_path(scene) -> Path:
                          + ") or an existing .xml file")
 
 
-def waveform_spec_from_properties(props: dict) -> dict:
-    """Waveform dict from scene properties (lists given as strings such as ``"1011"``/``"1,2"``)."""
-    spec = {"kind": props.get("waveform", "square")}
-    for name, value in props.items():
-        if name == "waveform":
-            continue
-        if name in _LIST_KEYS and isinstance(value, str):
-            items = list(value) if name == "bits" and "," not in value else value.split(",")
-            value = [float(v) if name == "frequencies_hz" else int(v) for v in items if v.strip()]
-        spec[name] = value
-    waveform_from_dict(spec)  # validate now, with the parameter's name in the error
-    return spec
+def _bad(path, expected: str) -> ParameterError:
+    return ParameterError("scene", str(path), expected)
+
+
+def read_scene_xml(path, values: dict | None = None, params: dict | None = None) -> ET.Element:
+    """Parse and check a scene file; return its root with every ``$name`` substituted.
+
+    ``values`` fill the scene's declared parameters where it declares them (the camera's, which a
+    scene may leave out); ``params`` must all be declared. The ``<default>`` elements are removed.
+    """
+    path = scene_path(path)
+    try:
+        root = SafeET.parse(path, forbid_dtd=True).getroot()
+    except defusedxml.DefusedXmlException:
+        raise _bad(path, "an XML file without DTD or entity declarations") from None
+    except ET.ParseError as err:
+        raise _bad(path, f"well-formed UTF-8 XML ({err})") from None
+    except OSError as err:
+        raise _bad(path, f"a readable file ({err.strerror})") from None
+    if root.tag != "scene":
+        raise _bad(path, f"a <scene> root element, not <{root.tag}>")
+    defaults = {}
+    for el in root.findall("default"):
+        if el.get("name") is None or el.get("value") is None:
+            raise _bad(path, "<default> elements with a name and a value")
+        defaults[el.get("name")] = el.get("value")
+        root.remove(el)
+    unknown = set(params or {}) - set(defaults)
+    if unknown:
+        raise ParameterError("params", sorted(unknown), "parameters the scene declares: "
+                             + ", ".join(sorted(defaults)))
+    given = {k: v for k, v in (values or {}).items() if k in defaults}
+    table = {**defaults, **given, **(params or {})}
+    for el in root.iter():
+        for attr, text in el.attrib.items():
+            if "$" in text:
+                el.set(attr, _PARAM.sub(lambda m: _parameter(path, table, m.group(1)), text))
+    _check(root, path)
+    return root
+
+
+def _parameter(path, table: dict, name: str) -> str:
+    if name not in table:
+        raise _bad(path, f"a <default> for the parameter ${name}")
+    return str(table[name])
+
+
+def _floats(path, el, text, count=None, what="value") -> list[float]:
+    try:
+        out = [float(v) for v in text.replace(",", " ").split()]
+    except ValueError:
+        out = []
+    if not out or (count is not None and len(out) not in count) or \
+            not all(math.isfinite(v) for v in out):
+        n = "" if count is None else " or ".join(map(str, count)) + " "
+        raise _bad(path, f"{n}finite numbers in <{el.tag} name={el.get('name')!r}> {what}, "
+                   f"not {text!r}")
+    return out
+
+
+def _inside(path, folder: Path, name: str) -> None:
+    if Path(name).is_absolute() or not (folder / name).resolve().is_relative_to(folder):
+        raise _bad(path, f"files inside the scene's folder {folder}, not {name!r}")
+
+
+def _check(root, path) -> None:
+    folder = path.resolve().parent
+    for el in root.iter():
+        tag = el.tag
+        if tag in _FORBIDDEN:
+            raise _bad(path, _FORBIDDEN[tag])
+        has_file = tag == "spectrum" and el.get("filename") is not None
+        if tag in _SCALARS or tag in ("rgb", "spectrum"):
+            if el.get("name") is None or (el.get("value") is None and not has_file):
+                raise _bad(path, f"a name and a value on every <{tag}> (found {el.attrib})")
+        if has_file:
+            _inside(path, folder, el.get("filename"))
+        value = el.get("value")
+        if tag in ("float", "integer"):
+            try:
+                number = _SCALARS[tag](value)
+            except ValueError:
+                raise _bad(path, f"a {tag} in <{tag} name={el.get('name')!r}>, not {value!r}") \
+                    from None
+            if not math.isfinite(number):
+                raise _bad(path, f"a finite {tag} in <{tag} name={el.get('name')!r}>")
+        elif tag == "boolean" and value.lower() not in ("true", "false"):
+            raise _bad(path, f"true or false in <boolean name={el.get('name')!r}>, not {value!r}")
+        elif tag == "rgb":
+            rgb = _floats(path, el, value, (1, 3))
+            if el.get("name") == "radiance" and min(rgb) < 0:
+                raise _bad(path, f"a radiance >= 0 W sr^-1 m^-2, not {value!r}")
+        elif tag == "string" and el.get("name") == "filename":
+            _inside(path, folder, value)
+        elif tag in ("translate", "scale", "rotate"):
+            for attr in ("x", "y", "z", "angle", "value"):
+                if el.get(attr) is not None:
+                    _floats(path, el, el.get(attr), what=attr)
+        elif tag == "lookat":
+            for attr in ("origin", "target", "up"):
+                if attr != "up" or el.get(attr) is not None:
+                    _floats(path, el, el.get(attr) or "", (3,), what=attr)
+        elif tag == "matrix":
+            _floats(path, el, value or "", (9, 16))
+    sensors = root.findall("sensor")
+    if len(sensors) != 1 or sensors[0].get("type") != "vlc_rolling_shutter":
+        raise _bad(path, "one <sensor type=\"vlc_rolling_shutter\">")
+    for film in root.iter("film"):
+        filters = [f.get("type") for f in film.findall("rfilter")]
+        if filters != ["box"]:
+            raise _bad(path, "<rfilter type=\"box\"/> in the film (found "
+                       + (", ".join(map(str, filters)) or "none, which Mitsuba makes gaussian")
+                       + "): a wider filter spreads each row's light over neighbouring rows")
 
 
 @dataclass(frozen=True)
@@ -79,20 +201,33 @@ def _xml_value(el):
         el.tag, str)(v)
 
 
-def parse_leds(path) -> list[LedInfo]:
+def parse_leds(path, root: ET.Element | None = None) -> list[LedInfo]:
     """LEDs declared in a scene XML (ids and waveforms; no geometry, no Mitsuba needed)."""
     path = scene_path(path)
-    root = ET.parse(path).getroot()
+    root = read_scene_xml(path) if root is None else root
+    in_shapes = {id(t) for shape in root.iter("shape") for t in shape.iter("texture")}
     leds = []
+    for tex in root.iter("texture"):
+        if tex.get("type") != "vlc_led":
+            continue
+        if id(tex) not in in_shapes:
+            raise _bad(path, "every vlc_led texture inside an area emitter of a <shape>")
     for shape in root.iter("shape"):
         for tex in shape.iter("texture"):
             if tex.get("type") != "vlc_led":
                 continue
             props = {el.get("name"): _xml_value(el) for el in tex
                      if el.tag in ("float", "integer", "string", "boolean")}
-            led_id = str(props.pop("led_id", shape.get("id")))
-            spec = waveform_spec_from_properties(props)
-            leds.append(LedInfo(led_id=led_id, shape_id=shape.get("id") or led_id,
+            led_id = props.pop("led_id", shape.get("id"))
+            if led_id is None or shape.get("id") is None:
+                raise _bad(path, "an id on every LED shape (<shape id=…>) and its vlc_led")
+            if tex.find("rgb[@name='radiance']") is None:
+                raise _bad(path, f"an <rgb name=\"radiance\"> in the vlc_led of LED {led_id!r}")
+            try:
+                spec = waveform_spec_from_properties(props)
+            except ParameterError as err:
+                raise _bad(path, f"a valid waveform for LED {led_id!r} ({err})") from None
+            leds.append(LedInfo(led_id=str(led_id), shape_id=shape.get("id"),
                                 waveform=waveform_from_dict(spec)))
     ids = [led.led_id for led in leds]
     if len(set(ids)) != len(ids):
@@ -102,7 +237,11 @@ def parse_leds(path) -> list[LedInfo]:
 
 @dataclass
 class Scene:
-    """A loaded scene: Mitsuba scene, its LEDs (with geometry), plugin handles and camera."""
+    """A loaded scene: Mitsuba scene, its LEDs (with geometry), plugin handles and camera.
+
+    ``camera``, ``spp``, ``max_depth`` and ``spectral`` are what the scene was loaded with: a render
+    of it cannot change them.
+    """
 
     name: str
     path: Path
@@ -112,7 +251,9 @@ class Scene:
     leds: list[LedInfo]
     textures: dict = field(repr=False)
     sensor: object = field(repr=False)
-    cache: dict = field(default_factory=dict, repr=False)  # per-scene renderer state (kernels)
+    max_depth: int = 4
+    spectral: object = None
+    cache: dict = field(default_factory=dict, repr=False)  # per-scene renderer state
 
     @property
     def world_from_camera(self) -> np.ndarray:
@@ -128,55 +269,40 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
     ``ambient`` emitter whose radiance is 0 is left out: Mitsuba picks emitters uniformly for
     next-event estimation, so a dark one would waste samples, and spectral variants refuse it.
     ``spectral`` (a :class:`vlcsim.spectral.SpectralCamera`, spectral variants only) gives the
-    LEDs their SPD and the film the camera's channel sensitivities: the frame is raw camera RGB.
+    LEDs their SPD at the declared level and the film the camera's channel sensitivities: the
+    frame is raw camera RGB.
     """
-    from vlcsim.plugins import created_instances
-    from vlcsim.textures import ensure_textures
-    from vlcsim.variant import mitsuba
-
     path = scene_path(scene)
-    leds = parse_leds(path)
-    mi = mitsuba()
-    ensure_textures()
-    root = ET.parse(path).getroot()
-    defaults = {el.get("name"): el.get("value") for el in root.iter("default")}
-    unknown = set(params or {}) - set(defaults)
-    if unknown:
-        raise ParameterError("params", sorted(unknown), "parameters the scene declares: "
-                             + ", ".join(sorted(defaults)))
-    values = {"width": camera.width, "height": camera.height, "spp": int(spp), "fx": camera.fx_px,
-              "fy": camera.fy_px, "cx": camera.cx_px, "cy": camera.cy_px,
-              "max_depth": int(max_depth), **(params or {})}
-    values = {k: v for k, v in values.items() if k in defaults}
-    if float(values.get("ambient", defaults.get("ambient", 1.0))) == 0.0:
-        for el in [e for e in root if e.tag == "emitter" and e.get("id") == "ambient"]:
+    spp = check_int("spp", spp, 1)
+    max_depth = check_int("max_depth", max_depth, 1, MAX_DEPTH)
+    values = {"width": camera.width, "height": camera.height, "spp": spp, "fx": camera.fx_px,
+              "fy": camera.fy_px, "cx": camera.cx_px, "cy": camera.cy_px, "max_depth": max_depth}
+    root = read_scene_xml(path, values, params)
+    leds = parse_leds(path, root)
+    for el in [e for e in root if e.tag == "emitter" and e.get("id") == "ambient"]:
+        rgb = el.find("rgb[@name='radiance']")
+        if rgb is not None and max(_floats(path, rgb, rgb.get("value"))) == 0.0:
             root.remove(el)
+    mi = mitsuba()
     if spectral is not None:
         if not mi.is_spectral:
             raise ParameterError("spectral", mi.variant(), "a spectral variant (set "
                                  "VLCSIM_VARIANT=llvm_ad_spectral or cuda_ad_spectral)")
         _make_spectral(root, spectral)
-    created_instances()
-    resolver = mi.file_resolver()
-    saved = [resolver[i] for i in range(len(resolver))]
-    resolver.prepend(str(path.parent))  # relative texture paths, as load_file would resolve them
-    try:
-        # optimize=False: Mitsuba's shape merging orders shapes (hence emitter sampling and every
-        # random draw) differently from one process to the next; without it renders are
-        # reproducible byte for byte.
-        mi_scene = mi.load_string(ET.tostring(root, encoding="unicode"), optimize=False,
-                                  **values)
-    finally:
-        resolver.clear()
-        for entry in saved:
-            resolver.append(entry)
-    instances = created_instances()
-    by_id = {t.led_id: t for t in instances if hasattr(t, "waveform_spec")}
+    register_plugins(mi)
+    ensure_textures(TEXTURES_DIR)
+    mi_scene = _mitsuba_load(mi, path, root)
+    sensor = mi_scene.sensors()[0]
+    if not isinstance(sensor, rolling_shutter_class(mi)):
+        raise _bad(path, "a scene whose sensor is 'vlc_rolling_shutter'")
+    found = led_textures(mi, mi_scene)
     # The scene file's order, not the (parallel) creation order: compose sums in this order.
-    textures = {led.led_id: by_id[led.led_id] for led in leds if led.led_id in by_id}
-    sensors = [s for s in instances if hasattr(s, "pose_table")]
-    if not sensors:
-        raise ParameterError("scene", str(path), "a scene whose sensor is 'vlc_rolling_shutter'")
+    textures = {}
+    for led in leds:
+        if found.get(led.led_id, (None,))[0] != led.shape_id:
+            raise _bad(path, f"the vlc_led of LED {led.led_id!r} as the radiance of the area "
+                       f"emitter of shape {led.shape_id!r}")
+        textures[led.led_id] = found[led.led_id][1]
     shapes = {s.id(): s for s in mi_scene.shapes()}
     with_geometry = []
     for led in leds:
@@ -189,22 +315,49 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
             normal=np.array(ps.n, dtype=np.float64).ravel(),
             size_m=np.array(bbox.max, dtype=np.float64) - np.array(bbox.min, dtype=np.float64),
             area_m2=float(shape.surface_area()[0])))
-    return Scene(name=path.stem, path=path, camera=camera, spp=int(spp), mi_scene=mi_scene,
-                 leds=with_geometry, textures=textures, sensor=sensors[0])
+    return Scene(name=path.stem, path=path, camera=camera, spp=spp, mi_scene=mi_scene,
+                 leds=with_geometry, textures=textures, sensor=sensor, max_depth=max_depth,
+                 spectral=spectral)
+
+
+def _mitsuba_load(mi, path: Path, root: ET.Element):
+    """Mitsuba scene from the checked XML; Mitsuba's own complaints become one-line errors."""
+    resolver = mi.file_resolver()
+    saved = [resolver[i] for i in range(len(resolver))]
+    resolver.prepend(str(path.parent))  # relative texture paths, as load_file would resolve them
+    try:
+        # optimize=False: Mitsuba's shape merging orders shapes (hence emitter sampling and every
+        # random draw) differently from one process to the next; without it renders are
+        # reproducible byte for byte.
+        return mi.load_string(ET.tostring(root, encoding="unicode"), optimize=False)
+    except RuntimeError as err:
+        lines = [re.sub(r"^\[[\w.]+:\d+\]\s*", "", s).strip() for s in str(err).splitlines()]
+        raise _bad(path, "a scene Mitsuba can load (" + "; ".join(s for s in lines if s) + ")") \
+            from None
+    finally:
+        resolver.clear()
+        for entry in saved:
+            resolver.append(entry)
 
 
 def _make_spectral(root, spectral) -> None:
-    """Give every ``vlc_led`` the SPD of ``spectral`` and the film its channel sensitivities."""
-    from vlcsim.spectral import spectrum_string
+    """Give every ``vlc_led`` the SPD of ``spectral`` at its declared level, the film the camera's
+    channel sensitivities.
+
+    The declared radiance's channel mean becomes the mean raw-camera channel radiance of the LED
+    (:meth:`vlcsim.spectral.SpectralCamera.led_spectrum`), so RGB and spectral renders of the LED
+    read the same level.
+    """
+    from vlcsim.spectral import spectrum_string  # scipy: only for spectral scenes
 
     for tex in root.iter("texture"):
         if tex.get("type") != "vlc_led":
             continue
         for el in [e for e in tex if e.get("name") == "radiance"]:
-            total = float(np.mean([float(v) for v in el.get("value").replace(",", " ").split()]))
+            level = float(np.mean([float(v) for v in el.get("value").replace(",", " ").split()]))
             tex.remove(el)
             ET.SubElement(tex, "spectrum", name="radiance",
-                          value=spectrum_string(spectral.led_spectrum(total)))
+                          value=spectrum_string(spectral.led_spectrum(level)))
     for film in root.iter("film"):
         film.set("type", "specfilm")
         for el in [e for e in film if e.get("name") == "pixel_format"]:
@@ -219,8 +372,6 @@ def list_leds(scene) -> list[LedInfo]:
     Loads the scene at a tiny size (geometry does not depend on the camera); use
     :func:`parse_leds` for ids and waveforms only, without Mitsuba.
     """
-    from vlcsim.camera import get_preset
-
     if isinstance(scene, Scene):
         return list(scene.leds)
     return load_scene(scene, camera=get_preset("generic640").scaled(16), spp=1).leds

@@ -12,6 +12,8 @@ version, bumped whenever the generator changes, so an old texture is never reuse
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from vlcsim.io import write_png
@@ -41,14 +43,15 @@ def wallpaper_albedo(*, size_px: int = TEXTURE_PX, seed: int = 7) -> np.ndarray:
     return np.clip(albedo[:, None] + paper, 0.0, 1.0)
 
 
-def ensure_textures(directory=None) -> None:
-    """Write the scenes' textures into ``scenes/textures/`` if they are missing."""
+def ensure_textures(directory) -> None:
+    """Write the scenes' textures into ``directory`` (the scenes' ``textures/``) if missing.
+
+    colour-science (about 1 s to import) is imported only when a texture must be written.
+    """
+    target = Path(directory) / WALLPAPER_FILE
+    if target.exists():
+        return
     import colour
 
-    from vlcsim.scene import SCENES_DIR
-
-    directory = SCENES_DIR / "textures" if directory is None else directory
-    target = directory / WALLPAPER_FILE
-    if not target.exists():
-        encoded = colour.cctf_encoding(wallpaper_albedo(), function="sRGB")
-        write_png(target, np.round(encoded * 65535).astype(np.uint16))
+    encoded = colour.cctf_encoding(wallpaper_albedo(), function="sRGB")
+    write_png(target, np.round(encoded * 65535).astype(np.uint16))

@@ -78,7 +78,11 @@ def choose_variant() -> str:
 
 
 def mitsuba():
-    """Import Mitsuba with the chosen variant set and vlcsim's plugins registered; return ``mi``."""
+    """Import Mitsuba with the chosen variant set; return ``mi``.
+
+    vlcsim's plugins are registered by :func:`vlcsim.plugins.register_plugins`, which
+    :func:`vlcsim.scene.load_scene` calls (this module is infrastructure and imports no stage).
+    """
     import sys
 
     if "mitsuba" in sys.modules and sys.modules["mitsuba"].variant() is not None:
@@ -94,7 +98,4 @@ def mitsuba():
             raise VariantError(f"VLCSIM_VARIANT={variant!r}: expected one of " + ", ".join(jit)
                                + " (vlcsim's plugins need a JIT variant)")
         mi.set_variant(variant)
-    from vlcsim.plugins import register_plugins
-
-    register_plugins(mi)
     return mi

@@ -1,0 +1,1 @@
+"""Mitsuba ``sensor`` plugins of vlcsim (one per module)."""

@@ -1,0 +1,1 @@
+"""Mitsuba ``texture`` plugins of vlcsim (one per module)."""

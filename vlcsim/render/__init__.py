@@ -1,0 +1,238 @@
+"""Rolling-shutter rendering: every sensor row integrates light over its own exposure window.
+
+Light transport is linear in the LEDs' radiance and an LED's modulation does not depend on
+position, so row ``r`` of frame ``K`` sees ``Σ_k B_k·M_k(r) + B_ambient`` where ``M_k(r)`` is the
+exact mean of LED k's waveform over ``[t_K + r·τ_row, t_K + r·τ_row + τ_exp]``, ``t_K = t0 +
+K·τ_frame`` (computed on the host in float64). Three strategies (:data:`STRATEGIES`, a mapping
+name → function in :mod:`vlcsim.render.strategies`) compute it and agree within Monte Carlo noise:
+
+``single-pass`` (default)
+    One Mitsuba render; the ``vlc_rolling_shutter`` sensor tags each ray with its row and the
+    ``vlc_led`` texture scales the LED by ``M_k(row)``. Supports a camera moving during readout.
+``basis``
+    K+1 renders (each LED alone, then the ambient light), frames composed on the host: the fast
+    path for sweeps over frequency, phase, duty, exposure, τ_row on a static camera.
+``row-by-row``
+    The reference: one render per row with that row's LED scales and camera pose.
+
+Rendered radiance is in the scene's units, W·sr⁻¹·m⁻² per RGB channel (raw camera RGB in a
+spectral variant). Modules: :mod:`~vlcsim.render.frames` (Frame, Basis, compose),
+:mod:`~vlcsim.render.launch` (Mitsuba launches), :mod:`~vlcsim.render.strategies`,
+:mod:`~vlcsim.render.limits` (memory and time bounds checked before any work).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from vlcsim import __version__
+from vlcsim.camera import CameraPreset, get_preset
+from vlcsim.errors import ParameterError, check_choice, check_int
+from vlcsim.render.frames import RADIANCE_UNIT, Basis, Frame, basis_stack, compose
+from vlcsim.render.limits import check_frame_start, check_memory
+from vlcsim.render.strategies import STATIC_ONLY, STRATEGIES, basis_images
+from vlcsim.scene import Scene, load_scene, parse_leds, scene_path
+from vlcsim.timing import RollingShutter
+from vlcsim.variant import mitsuba
+from vlcsim.waveforms import Waveform
+
+__all__ = ["render", "render_basis", "compose", "basis_stack", "row_means", "row_poses",
+           "resolve_camera", "resolve_waveforms", "timing_for", "frame_metadata", "Frame",
+           "Basis", "STRATEGIES", "RADIANCE_UNIT", "DEFAULT_CAMERA", "MAX_SPP"]
+
+DEFAULT_CAMERA = "iphone6"
+DEFAULT_SPP = 16
+DEFAULT_MAX_DEPTH = 4
+MAX_SPP = 1 << 16
+
+Pose = Callable[[float], np.ndarray]
+
+
+def resolve_camera(camera: CameraPreset | str | None = None, width: int | None = None,
+                   height: int | None = None) -> CameraPreset:
+    """The camera preset scaled to ``width``×``height`` (either may be omitted)."""
+    cam = get_preset(camera or DEFAULT_CAMERA) if not isinstance(camera, CameraPreset) else camera
+    if width is None and height is None:
+        return cam
+    if width is None:
+        width = max(1, round(check_int("height", height, 1) * cam.width / cam.height))
+    return cam.scaled(width, height)
+
+
+def timing_for(camera: CameraPreset, *, exposure_s=None, row_time_s=None, blanking_s=None,
+               t0_s: float = 0.0) -> RollingShutter:
+    """Rolling-shutter timing of ``camera`` with optional overrides (:meth:`CameraPreset.rolling_shutter`)."""
+    return camera.rolling_shutter(exposure_s=exposure_s, row_time_s=row_time_s,
+                                  blanking_s=blanking_s, t0_s=t0_s)
+
+
+def row_means(scene: Scene, timing: RollingShutter, waveforms: dict | None = None,
+              frame_index: int = 0) -> dict:
+    """``{led_id: M_k(r)}``: each LED's exact mean over every row's window of frame
+    ``frame_index`` (float64, (rows,))."""
+    chosen = resolve_waveforms(scene, waveforms)
+    windows = timing.row_windows(frame=frame_index)
+    for led_id, w in chosen.items():
+        for name in ("frequency_hz", "symbol_rate_hz"):
+            if hasattr(w, name):
+                timing.check_frequency(getattr(w, name), name=f"{led_id}.{name}")
+        for f in getattr(w, "frequencies_hz", ()):
+            timing.check_frequency(f, name=f"{led_id}.frequencies_hz")
+    return {k: w.mean(windows[:, 0], windows[:, 1]) for k, w in chosen.items()}
+
+
+def resolve_waveforms(scene: Scene, waveforms: dict | None) -> dict[str, Waveform]:
+    """The scene's LED waveforms with ``waveforms`` (led_id → Waveform) overriding them."""
+    chosen = {led.led_id: led.waveform for led in scene.leds}
+    for led_id, w in (waveforms or {}).items():
+        if led_id not in chosen:
+            raise ParameterError("waveforms", led_id, "an LED id of scene '" + scene.name + "': "
+                                 + ", ".join(chosen))
+        if not isinstance(w, Waveform):
+            raise ParameterError(f"waveforms[{led_id}]", w, "a vlcsim.waveforms.Waveform")
+        chosen[led_id] = w
+    return chosen
+
+
+def render(scene, *, camera: CameraPreset | str | None = None, width: int | None = None,
+           height: int | None = None, exposure_s: float | None = None,
+           row_time_s: float | None = None, blanking_s: float | None = None, t0_s: float = 0.0,
+           frame_index: int = 0, spp: int | None = None, seed: int = 0,
+           strategy: str = "single-pass", waveforms: dict | None = None,
+           camera_pose: Pose | None = None, max_depth: int | None = None, spectral=None,
+           progress: bool = False) -> Frame:
+    """Render frame ``frame_index`` of a rolling-shutter video.
+
+    Parameters
+    ----------
+    scene : str, path or :class:`vlcsim.scene.Scene`
+        Bundled scene name, XML path, or a scene already loaded: then ``camera``, ``width``,
+        ``height``, ``spp``, ``max_depth`` and ``spectral`` default to what it was loaded with,
+        and a different value is refused.
+    camera, width, height
+        Camera preset (default ``iphone6``) and the size to scale it to.
+    exposure_s, row_time_s, blanking_s, t0_s
+        Timing overrides (s); ``t0_s`` is the exposure start of row 0 of frame 0.
+    frame_index : int
+        K ≥ 0: the frame starts at ``t0_s + K·τ_frame``, ``τ_frame = rows·τ_row + blanking_s``.
+    spp, seed : int
+        Samples per pixel (default 16) and the Mitsuba sampler seed.
+    strategy : {"single-pass", "basis", "row-by-row"}
+        A key of :data:`STRATEGIES`.
+    waveforms : dict, optional
+        ``led_id → Waveform`` overriding the scene's declared waveforms.
+    camera_pose : callable, optional
+        ``t_s → world_from_camera`` (4×4, OpenCV camera frame) for a camera moving during readout,
+        evaluated at each row's mid-exposure time. Not allowed with ``basis``.
+    max_depth : int, optional
+        Longest light path (default 4).
+    spectral : vlcsim.spectral.SpectralCamera, optional
+        Spectral rendering to raw camera RGB (spectral variants; see :func:`load_scene`).
+    """
+    check_choice("strategy", strategy, STRATEGIES)
+    if strategy in STATIC_ONLY and camera_pose is not None:
+        raise ParameterError("camera_pose", "a moving camera",
+                             f"a static camera for strategy '{strategy}' (use single-pass or "
+                             "row-by-row)")
+    seed = check_int("seed", seed, 0, 2**31 - 1)
+    frame_index = check_int("frame_index", frame_index, 0)
+    scene = _as_scene(scene, camera, width, height, spp, max_depth, spectral,
+                      images=2 * len(_declared_leds(scene)) + 2 if strategy == "basis" else 1)
+    timing = timing_for(scene.camera, exposure_s=exposure_s, row_time_s=row_time_s,
+                        blanking_s=blanking_s, t0_s=t0_s)
+    check_frame_start(timing.t0_s + frame_index * timing.frame_period_s, timing.row_time_s)
+    means = row_means(scene, timing, waveforms, frame_index)
+    poses = row_poses(scene, timing, camera_pose, frame_index)
+    radiance = STRATEGIES[strategy](scene, means, timing, poses, seed=seed, spp=scene.spp,
+                                    show=progress)
+    meta = frame_metadata(scene, timing, strategy=strategy, spp=scene.spp, seed=seed,
+                          waveforms=resolve_waveforms(scene, waveforms),
+                          moving=camera_pose is not None, poses=poses, frame_index=frame_index)
+    return Frame(radiance=radiance, row_windows_s=timing.row_windows(frame=frame_index),
+                 metadata=meta)
+
+
+def render_basis(scene, *, camera=None, width=None, height=None, spp: int | None = None,
+                 seed: int = 0, max_depth: int | None = None,
+                 world_from_camera: np.ndarray | None = None, progress: bool = False) -> Basis:
+    """Render each LED alone (at m = 1) and the ambient light alone: K+1 renders, static camera.
+
+    ``world_from_camera`` (4×4, OpenCV camera frame) renders from another static pose than the
+    scene's own.
+    """
+    seed = check_int("seed", seed, 0, 2**31 - 1)
+    scene = _as_scene(scene, camera, width, height, spp, max_depth,
+                      images=2 * len(_declared_leds(scene)) + 2)
+    pose = scene.world_from_camera if world_from_camera is None else np.asarray(
+        world_from_camera, dtype=np.float64)
+    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+        raise ParameterError("world_from_camera", f"array of shape {pose.shape}",
+                             "a finite 4x4 matrix")
+    return basis_images(scene, pose, seed=seed, spp=scene.spp, show=progress)
+
+
+def row_poses(scene: Scene, timing: RollingShutter, camera_pose: Pose | None,
+              frame_index: int = 0) -> np.ndarray:
+    """``(rows, 4, 4)`` world_from_camera per row (or ``(1, 4, 4)`` for a static camera)."""
+    if camera_pose is None:
+        return scene.world_from_camera[None]
+    times = timing.row_start_s(frame=frame_index) + timing.exposure_s / 2
+    poses = np.stack([np.asarray(camera_pose(float(t)), dtype=np.float64) for t in times])
+    if poses.shape[1:] != (4, 4) or not np.all(np.isfinite(poses)):
+        raise ParameterError("camera_pose", f"returned shape {poses.shape[1:]}",
+                             "a finite 4x4 world_from_camera matrix for every time")
+    return poses
+
+
+def frame_metadata(scene: Scene, timing: RollingShutter, *, strategy: str, spp: int, seed: int,
+                   waveforms: dict, moving: bool, poses: np.ndarray, frame_index: int = 0) -> dict:
+    """Metadata kept with a frame (JSON-serialisable)."""
+    mi = mitsuba()
+    return {
+        "vlcsim_version": __version__, "mitsuba_version": mi.__version__,
+        "variant": mi.variant(), "scene": scene.name, "scene_path": str(scene.path),
+        "strategy": strategy, "spp": spp, "seed": seed, "radiance_unit": RADIANCE_UNIT,
+        "camera": scene.camera.to_dict(), "timing": timing.to_dict(), "frame_index": frame_index,
+        "frame_start_s": timing.t0_s + frame_index * timing.frame_period_s,
+        "leds": [{**led.to_dict(), "waveform": waveforms[led.led_id].to_dict()}
+                 for led in scene.leds],
+        "camera_moving": moving,
+        "world_from_camera": poses[0].tolist() if not moving else None,
+        "world_from_camera_first_last_row": [poses[0].tolist(), poses[-1].tolist()],
+    }
+
+
+def _declared_leds(scene) -> list:
+    if isinstance(scene, Scene):
+        return scene.leds
+    return parse_leds(scene_path(scene))
+
+
+def _as_scene(scene, camera, width, height, spp, max_depth, spectral=None, *,
+              images: int = 1) -> Scene:
+    """A loaded scene; for one already loaded, refuse settings that differ from its own."""
+    if not isinstance(scene, Scene):
+        cam = resolve_camera(camera, width, height)
+        spp = check_int("spp", DEFAULT_SPP if spp is None else spp, 1, MAX_SPP)
+        check_memory(cam, spp, images)
+        return load_scene(scene, camera=cam, spp=spp,
+                          max_depth=DEFAULT_MAX_DEPTH if max_depth is None else max_depth,
+                          spectral=spectral)
+    loaded = scene.camera
+    wanted = {
+        "camera": camera if camera is None or (isinstance(camera, CameraPreset) and width is None
+                                               and height is None)
+        else resolve_camera(camera, loaded.width if width is None and height is None else width,
+                            height),
+        "width": width, "height": height, "spp": spp, "max_depth": max_depth, "spectral": spectral}
+    have = {"camera": loaded, "width": loaded.width, "height": loaded.height, "spp": scene.spp,
+            "max_depth": scene.max_depth, "spectral": scene.spectral}
+    for name, value in wanted.items():
+        if value is not None and value != have[name]:
+            shown = value.name if name == "camera" else value
+            raise ParameterError(name, shown, f"{have[name].name if name == 'camera' else have[name]} "
+                                 f"(what scene '{scene.name}' was loaded with; load it again to "
+                                 "change it)")
+    return scene

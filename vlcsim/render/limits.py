@@ -1,0 +1,68 @@
+"""Bounds checked before any rendering work: memory of a frame, and the frame start time.
+
+Memory is estimated from the image size, the samples of one launch and the strategy's number of
+images held at once, and compared with the memory available now (``MemAvailable``), so an
+impossible ``--width 100000`` is a one-line error instead of an allocation failure minutes later.
+
+Times: the host computes each row's exposure window ``t_frame + r·τ_row`` in float64. Its spacing
+at ``t_frame`` is ``|t_frame|·2⁻⁵²``; keeping it below ``2⁻²⁴·τ_row`` — the float32 precision with
+which Mitsuba carries frame-relative ray times — bounds ``|t_frame| ≤ 2²⁸·τ_row`` (2.3 h at
+τ_row = 31 µs). Far beyond it (``t0_s = 1e300``) every row's window collapses onto one value.
+"""
+
+from __future__ import annotations
+
+import os
+
+from vlcsim.camera import CameraPreset
+from vlcsim.errors import ParameterError
+from vlcsim.render.launch import SAMPLES_PER_BLOCK
+
+BYTES_PER_PIXEL = 96  # film block (5 float32), developed image, NumPy copies and concatenation
+BYTES_PER_IMAGE_PIXEL = 12  # one more float32 RGB image held (basis images and their stack)
+BYTES_PER_SAMPLE = 64  # wavefront state of one sample in a launch (sampler, ray, throughput)
+T_FRAME_MAX_ROWS = 2**28  # |frame start| ≤ 2^28·τ_row (see the module docstring)
+
+
+def available_bytes() -> int:
+    """Memory available to a new allocation now (``MemAvailable``; physical memory elsewhere)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def render_bytes(camera: CameraPreset, spp: int, images: int = 1) -> int:
+    """Estimated peak memory (bytes) of rendering ``camera``'s frame at ``spp``.
+
+    ``images`` counts the full-frame images held at once (``2K + 2`` for a K-LED basis). A launch
+    covers whole rows, so its wavefront is at least one row: ``max(min(H·W·spp, 2²⁴), W·spp)``.
+    """
+    pixels = camera.width * camera.height
+    wavefront = max(min(pixels * spp, SAMPLES_PER_BLOCK), camera.width * spp)
+    return pixels * (BYTES_PER_PIXEL + images * BYTES_PER_IMAGE_PIXEL) + wavefront * BYTES_PER_SAMPLE
+
+
+def check_memory(camera: CameraPreset, spp: int, images: int = 1) -> None:
+    """Refuse a render whose estimated memory exceeds what is available now."""
+    need, have = render_bytes(camera, spp, images), available_bytes()
+    if need > have:
+        raise ParameterError("width", camera.width,
+                             f"an image whose render fits in memory ({camera.width}x{camera.height} "
+                             f"at {spp} spp needs about {need / 2**30:.3g} GiB, "
+                             f"{have / 2**30:.3g} GiB available)")
+
+
+def check_frame_start(t_frame_s: float, row_time_s: float, *, name: str = "t0_s") -> float:
+    """Refuse a frame start ``|t| > 2²⁸·τ_row`` (s), where row windows lose float32 precision."""
+    bound = T_FRAME_MAX_ROWS * row_time_s
+    if not abs(t_frame_s) <= bound:
+        raise ParameterError(name, t_frame_s,
+                             f"a frame start t0_s + frame_index·frame_period_s in [-{bound:g}, "
+                             f"{bound:g}] s (2^28·row_time_s: beyond it float64 row windows are "
+                             "coarser than float32 precision of row_time_s)")
+    return t_frame_s
