@@ -34,11 +34,11 @@ def test_lambertian_disc_on_axis_gives_the_electrons_of_first_principles():
     out = apply_sensor(radiance, camera=cam, exposure_s=t_s, noise=NoiseSwitches.off(),
                        output="raw")
     centre = out.electrons[31, 47]  # on the optical axis: v(θ)·cos⁴θ = 1
-    np.testing.assert_allclose(centre, expected_e, rtol=2e-6)
+    np.testing.assert_allclose(centre, expected_e, rtol=5e-7)  # reached: 2e-8
     assert 500 < expected_e.min() and expected_e.max() < cam.full_well_e  # no clip involved
     # DN: K·e + black, K = (white − black)/full well at base ISO
     k = (cam.white_level_dn - cam.black_level_dn) / cam.full_well_e
-    np.testing.assert_allclose(out.raw_dn[31, 47], k * expected_e + cam.black_level_dn, rtol=2e-6)
+    np.testing.assert_allclose(out.raw_dn[31, 47], k * expected_e + cam.black_level_dn, rtol=5e-7)
     assert not out.electrons[~inside].any()
 
 
