@@ -22,21 +22,23 @@ from vlcsim.positioning.quaternion import skew
 def test_sinusoid_sum_derivatives_match_finite_differences():
     f = SinusoidSum(1.0, 0.3, (0.5, 0.2), (1.1, 7.0), (0.2, 1.0))
     t, h = np.linspace(0, 10, 57), 1e-5
-    assert np.allclose(f(t, 1), (f(t + h) - f(t - h)) / (2 * h), atol=1e-8)
-    assert np.allclose(f(t, 2), (f(t + h, 1) - f(t - h, 1)) / (2 * h), atol=1e-7)
+    # Central differences: truncation h²·|f‴|/6 ≈ 1e-9 (h = 1e-5, the 7 rad/s term).
+    assert np.allclose(f(t, 1), (f(t + h) - f(t - h)) / (2 * h), rtol=0, atol=1e-8)
+    assert np.allclose(f(t, 2), (f(t + h, 1) - f(t - h, 1)) / (2 * h), rtol=0, atol=1e-7)
 
 
 def test_walk_states_are_consistent_derivatives_and_start_at_rest():
     walk = handheld_walk()
     t, h = np.array([0.7, 2.0, 3.9, 4.5, 17.3, 63.0]), 1e-5
     s, sp, sm = walk.sample(t), walk.sample(t + h), walk.sample(t - h)
-    assert np.allclose(s.velocity_m_s, (sp.position_m - sm.position_m) / (2 * h), atol=1e-7)
-    assert np.allclose(s.acceleration_m_s2, (sp.velocity_m_s - sm.velocity_m_s) / (2 * h),
+    assert np.allclose(s.velocity_m_s, (sp.position_m - sm.position_m) / (2 * h), rtol=0,
+                       atol=1e-7)
+    assert np.allclose(s.acceleration_m_s2, (sp.velocity_m_s - sm.velocity_m_s) / (2 * h), rtol=0,
                        atol=1e-6)
     # Body rate: R^T dR/dt = ⌊ω×⌋.
     rdot = (sp.world_from_body - sm.world_from_body) / (2 * h)
     omega_hat = np.swapaxes(s.world_from_body, -1, -2) @ rdot
-    assert np.allclose(omega_hat, skew(s.angular_velocity_rad_s), atol=1e-7)
+    assert np.allclose(omega_hat, skew(s.angular_velocity_rad_s), rtol=0, atol=1e-7)
     rest = walk.sample([0.0])
     assert np.allclose(rest.velocity_m_s, 0) and np.allclose(rest.acceleration_m_s2, 0)
     assert np.allclose(rest.angular_velocity_rad_s, 0)
@@ -61,12 +63,13 @@ def test_noise_has_the_configured_density_and_discrete_sigma():
     imu = simulate_imu(truth, rate_hz=rate, noise=noise, trials=8,
                        rng=np.random.default_rng(3))
     acc_noise = imu.accel_m_s2 - np.array([0, 0, 9.80665])
-    assert np.std(acc_noise) == pytest.approx(sa, rel=0.02)
-    # Two-sided PSD of white noise = σ_c² (the σ_d = σ_c·√rate convention).
+    # 96 000 samples: the sample σ is within 0.23% (1 SE) of σ_d; allow 4.4 SE.
+    assert np.std(acc_noise) == pytest.approx(sa, rel=0.01)
+    # Two-sided PSD of white noise = σ_c² (the σ_d = σ_c·√rate convention); measured −0.23%.
     _, psd = welch(acc_noise, fs=rate, axis=-2, nperseg=256, return_onesided=False)
-    assert np.mean(psd) == pytest.approx(0.002**2, rel=0.03)
+    assert np.mean(psd) == pytest.approx(0.002**2, rel=0.01)
     gyro_white = imu.gyro_rad_s - imu.gyro_bias_rad_s[:, None]
-    assert np.std(gyro_white) == pytest.approx(sg, rel=0.02)
+    assert np.std(gyro_white) == pytest.approx(sg, rel=0.01)
     assert np.allclose(imu.gyro_rad_s.mean(1), imu.gyro_bias_rad_s, atol=4 * sg / np.sqrt(4000))
     again = simulate_imu(truth, rate_hz=rate, noise=noise, trials=8,
                          rng=np.random.default_rng(3))
@@ -86,7 +89,7 @@ def test_camera_frames_visibility_blocking_and_pixel_noise():
     # The camera sits 6 cm from the IMU along body y: the LED at y = 0.06 is on its axis.
     assert np.allclose(frames.true_pixels[0, 0], [cam.cx_px, cam.cy_px], atol=1e-9)
     err = frames.pixels[:, :10, 0] - frames.true_pixels[:10, 0]
-    assert np.std(err) == pytest.approx(2.0, rel=0.03)
+    assert np.std(err) == pytest.approx(2.0, rel=0.03)   # 8000 draws: 1 SE = 0.8%
     assert np.isnan(frames.pixels[:, 12]).all()
 
 
