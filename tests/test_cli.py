@@ -20,8 +20,8 @@ TINY_SWEEP = """
 name = "tiny"
 scene = "wall_plain"
 camera = "generic640"
-width = 64
-height = 48
+width = 160
+height = 120
 led = "tag"
 seed = 1
 metrics = ["detected", "snr_db"]
@@ -40,8 +40,8 @@ TINY_DATASET = """
 name = "tiny"
 scene = "wall_plain"
 camera = "generic640"
-width = 64
-height = 48
+width = 160
+height = 120
 spp = 1
 seed = 7
 poses = 1
@@ -76,8 +76,8 @@ def _store(work: Path) -> Path:
 def _frame(work: Path) -> Path:
     png = work / "made.png"
     if not png.exists():
-        r = vlcsim("render", "wall_plain", "--out", png, "--camera", "generic640", "--width", 64,
-                   "--height", 48, "--spp", 1)
+        r = vlcsim("render", "wall_plain", "--out", png, "--camera", "generic640", "--width", 160,
+                   "--height", 120, "--spp", 1)
         assert r.returncode == 0, r.stderr
     return png
 
@@ -87,7 +87,7 @@ JSON_COMMANDS = {
     "cameras": lambda w: ["cameras"],
     "scenes": lambda w: ["scenes"],
     "render": lambda w: ["render", "wall_plain", "--out", w / "r.png", "--camera", "generic640",
-                         "--width", 64, "--height", 48, "--spp", 1],
+                         "--width", 160, "--height", 120, "--spp", 1],
     "detect": lambda w: ["detect", _frame(w), "--camera", "generic640", "--candidates-hz", "500"],
     "position": lambda w: ["position", "--trials", 2, "--duration-s", 2, "--plots", w / "plots"],
     "sweep": lambda w: ["sweep", w / "sweep.toml", "--out", w / "s.zarr", "--workers", 1,
@@ -95,7 +95,7 @@ JSON_COMMANDS = {
     "dataset": lambda w: ["dataset", w / "dataset.toml", "--out", w / "ds", "--no-progress"],
     "plot": lambda w: ["plot", _store(w), "--out-dir", w / "figs"],
     "demo": lambda w: ["demo", "--out-dir", w / "demo", "--scene", "wall_plain", "--camera",
-                       "generic640", "--width", 64, "--spp", 1, "--no-sweep"],
+                       "generic640", "--width", 160, "--spp", 1, "--no-sweep"],
 }
 
 
