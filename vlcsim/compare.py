@@ -1,0 +1,413 @@
+"""Sim-vs-real statistics of LED blobs: what a detector sees in a real photo and in a synthetic one.
+
+:func:`measure` finds the LEDs with :func:`vlcsim.detect.detect` and measures each one
+(:class:`BlobStats`) on the gray (Rec. 601 luma) codes of the image; :func:`compare` measures two
+images and pairs their LEDs. Definitions (``docs/optics_isp.md`` repeats them), in the sensor's
+orientation (rows along the readout axis, bands across it):
+
+- **cross profile**: the mean over the rows of the brightest band through the centroid (the row
+  with the highest central mean within half a band period of the centroid, ± an eighth of a
+  period) of each pixel across the readout axis. Bands do not vary along a row, so this profile
+  is the blob's shape.
+- **diameters** ``diameter_50_px`` / ``diameter_10_px``: width of that profile's run around its
+  maximum where it is at least 50 % / 10 % of the way from the local dark level to the peak,
+  crossings interpolated linearly.
+- **row profile**: the mean over the central columns (± a quarter of the half-maximum diameter)
+  of each row of the blob's core (its readout extent less a fifth at each end). Within it, over
+  the rows at least half a period from its ends: ``bright_code`` / ``dark_code`` are the medians of
+  the running maximum / minimum over one band period, ``contrast`` is Michelson's
+  ``(bright − dark)/(bright + dark)`` and ``duty`` the share of rows above the running mid-level.
+- **band period**: ``1/(f·τ_row)`` rows with the detector's refined peak frequency ``f`` and the
+  camera's τ_row at the image's size.
+- **peak code**: the largest gray code in the detector's region; **dark patch**: mean ± std of
+  the ring one to one and a half blob diameters from the centroid; **SNR**: the detector's.
+- **colour**: mean R, G, B codes of the pixels at or above half the peak (the bright cores).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import scipy.ndimage
+
+from vlcsim.camera import CameraPreset, get_preset
+from vlcsim.detect import Detection, detect, resolve_camera
+from vlcsim.detect.background import to_gray
+from vlcsim.errors import ParameterError
+
+#: Fields of :class:`BlobStats` compared between real and sim (in table order).
+METRICS = ("diameter_50_px", "diameter_10_px", "skirt_ratio", "period_px", "period_hz", "duty",
+           "bright_code", "dark_code", "contrast", "peak_code", "dark_mean_code",
+           "dark_std_code", "snr_db")
+
+
+@dataclass(frozen=True)
+class BlobStats:
+    """Measurements of one LED blob (codes are gray codes of the image; see the module docstring)."""
+
+    led_id: object
+    frequency_hz: float
+    centroid_px: tuple
+    diameter_50_px: float
+    diameter_10_px: float
+    skirt_ratio: float
+    period_px: float
+    period_hz: float
+    duty: float
+    bright_code: float
+    dark_code: float
+    contrast: float
+    peak_code: float
+    dark_mean_code: float
+    dark_std_code: float
+    snr_db: float
+    colour_rgb: tuple
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["centroid_px"], d["colour_rgb"] = list(self.centroid_px), list(self.colour_rgb)
+        return d
+
+
+@dataclass(frozen=True)
+class ImageStats:
+    """Whole-image numbers: size, readout axis, τ_row at this size, the dark floor, the LEDs.
+
+    ``dark_mean_code`` / ``dark_std_code``: medians over a grid of tiles (a sixteenth of the
+    short side) that keep clear of the LEDs, of each tile's gray mean and std.
+    """
+
+    width: int
+    height: int
+    readout_axis: int
+    row_time_s: float
+    dark_mean_code: float
+    dark_std_code: float
+    blobs: tuple
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["blobs"] = [b.to_dict() for b in self.blobs]
+        return d
+
+
+def _sensor_view(a: np.ndarray, axis: int) -> np.ndarray:
+    """The image with the readout axis as axis 0 (a portrait photo transposed)."""
+    return a if axis == 0 else np.swapaxes(a, 0, 1)
+
+
+def _run_width(profile: np.ndarray, centre: int, level: float) -> float:
+    """Width of the run of ``profile ≥ level`` containing ``centre``, crossings interpolated."""
+    n = profile.size
+    i0 = centre
+    while i0 > 0 and profile[i0 - 1] >= level:
+        i0 -= 1
+    i1 = centre
+    while i1 < n - 1 and profile[i1 + 1] >= level:
+        i1 += 1
+    left = i0 - (0.0 if i0 == 0 else (profile[i0] - level) / (profile[i0] - profile[i0 - 1]))
+    right = i1 + (0.0 if i1 == n - 1 else (profile[i1] - level) / (profile[i1] - profile[i1 + 1]))
+    return float(right - left)
+
+
+def _ring(shape, centre, r_in: float, r_out: float) -> tuple:
+    """Index arrays (rows, cols) of the ring r_in ≤ r < r_out around ``centre`` (x, y)."""
+    cx, cy = centre
+    y0, y1 = max(0, int(cy - r_out)), min(shape[0], int(cy + r_out) + 2)
+    x0, x1 = max(0, int(cx - r_out)), min(shape[1], int(cx + r_out) + 2)
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    r = np.hypot(xx - cx, yy - cy)
+    keep = (r >= r_in) & (r < r_out)
+    return yy[keep], xx[keep]
+
+
+def blob_stats(image, detection: Detection, *, row_time_s: float) -> BlobStats:
+    """Measure one detected LED (``image`` as given to the detector, uint8 codes or float)."""
+    rgb = np.asarray(image)
+    axis = detection.readout_axis
+    gray = _sensor_view(to_gray(rgb), axis)
+    colour = _sensor_view(rgb, axis) if rgb.ndim == 3 else None
+    x0, y0, x1, y1 = detection.bbox_px
+    cx, cy = detection.centroid_px
+    if axis == 1:  # into sensor orientation: (x, y) → (y, x)
+        x0, y0, x1, y1, cx, cy = y0, x0, y1, x1, cy, cx
+    h, w = gray.shape
+    freq = float(detection.peak_frequency_hz)
+    period = 1.0 / (freq * row_time_s)
+    half = max(1, int(round(period / 2)))
+
+    # Cross profile through the brightest band near the centroid.
+    bw = x1 - x0
+    c0, c1 = max(0, int(cx - bw / 4)), min(w, int(cx + bw / 4) + 1)
+    r_lo, r_hi = max(0, int(round(cy)) - half), min(h, int(round(cy)) + half + 1)
+    central = scipy.ndimage.uniform_filter1d(gray[r_lo:r_hi, c0:c1].mean(axis=1), 3)
+    y_star = r_lo + int(np.argmax(central))
+    q = max(0, int(period / 8))
+    span0, span1 = max(0, x0 - bw), min(w, x1 + bw)
+    cross = gray[max(0, y_star - q):y_star + q + 1, span0:span1].mean(axis=0)
+    smooth = scipy.ndimage.uniform_filter1d(cross, 3)
+    peak_i = int(np.argmax(smooth))
+
+    # Local dark level: the ring one to one and a half blob sizes out.
+    size = max(bw, y1 - y0)
+    ry, rx = _ring(gray.shape, (cx, cy), size, 1.5 * size)
+    ring = gray[ry, rx].astype(np.float64)
+    base = float(ring.mean()) if ring.size else float(np.median(gray))
+    top = float(smooth[peak_i])
+    d50 = _run_width(cross, peak_i, base + 0.5 * (top - base))
+    d10 = _run_width(cross, peak_i, base + 0.1 * (top - base))
+
+    # Row profile over the core.
+    cc0, cc1 = max(0, int(cx - d50 / 4)), min(w, int(cx + d50 / 4) + 1)
+    trim = int(0.2 * (y1 - y0))
+    p = gray[y0 + trim:max(y0 + trim + 1, y1 - trim), cc0:cc1].mean(axis=1).astype(np.float64)
+    size_p = max(2, int(round(period)))
+    mx = scipy.ndimage.maximum_filter1d(p, size_p, mode="nearest")
+    mn = scipy.ndimage.minimum_filter1d(p, size_p, mode="nearest")
+    valid = slice(half, max(half + 1, p.size - half))
+    if p[valid].size < 2:
+        valid = slice(0, p.size)
+    bright, dark = float(np.median(mx[valid])), float(np.median(mn[valid]))
+    duty = float(np.mean(p[valid] > 0.5 * (mx[valid] + mn[valid])))
+    contrast = (bright - dark) / (bright + dark) if bright + dark > 0 else 0.0
+
+    region = gray[y0:y1, x0:x1]
+    peak = float(region.max())
+    if colour is not None:
+        sub = colour[y0:y1, x0:x1].reshape(-1, 3).astype(np.float64)
+        core = region.ravel() >= 0.5 * peak
+        rgb_mean = tuple(float(v) for v in sub[core].mean(axis=0))
+    else:
+        rgb_mean = (peak, peak, peak)
+    centroid = tuple(float(c) for c in detection.centroid_px)
+    return BlobStats(led_id=detection.led_id, frequency_hz=float(detection.frequency_hz),
+                     centroid_px=centroid, diameter_50_px=d50, diameter_10_px=d10,
+                     skirt_ratio=d10 / d50 if d50 > 0 else float("nan"), period_px=float(period),
+                     period_hz=freq, duty=duty, bright_code=bright, dark_code=dark,
+                     contrast=float(contrast), peak_code=peak, dark_mean_code=base,
+                     dark_std_code=float(ring.std()) if ring.size else float("nan"),
+                     snr_db=float(detection.snr_db), colour_rgb=rgb_mean)
+
+
+def dark_floor(gray, detections, *, tile_px: int | None = None) -> tuple[float, float]:
+    """Median over LED-free tiles of the tiles' gray mean and std (see :class:`ImageStats`)."""
+    g = np.asarray(gray, dtype=np.float32)
+    h, w = g.shape
+    t = tile_px or max(8, min(h, w) // 16)
+    free = np.ones((h // t, w // t), bool)
+    for d in detections:
+        x0, y0, x1, y1 = d.bbox_px
+        m = max(x1 - x0, y1 - y0)
+        free[max(0, (y0 - m) // t):(y1 + m) // t + 1, max(0, (x0 - m) // t):(x1 + m) // t + 1] = False
+    tiles = g[:h // t * t, :w // t * t].reshape(h // t, t, w // t, t).swapaxes(1, 2)[free]
+    if tiles.size == 0:
+        raise ParameterError("image", f"{w}×{h} px", "some area clear of LEDs (dark patch)")
+    flat = tiles.reshape(len(tiles), -1)
+    return float(np.median(flat.mean(axis=1))), float(np.median(flat.std(axis=1)))
+
+
+def measure(image, *, camera: CameraPreset | str, candidates_hz=None, **detect_options) -> ImageStats:
+    """Detect the LEDs of one image and measure each of them and the dark floor."""
+    cam = get_preset(camera) if isinstance(camera, str) else camera
+    image = np.asarray(image)
+    if image.ndim not in (2, 3) or image.size == 0:
+        raise ParameterError("image", f"array of shape {image.shape}", "an H×W or H×W×3 image")
+    gray = to_gray(image)
+    used, axis = resolve_camera(gray.shape, cam, gray=gray)
+    found = detect(image, camera=cam, candidates_hz=candidates_hz, **detect_options)
+    blobs = tuple(blob_stats(image, d, row_time_s=used.row_time_s) for d in found)
+    mean, std = dark_floor(gray, found)
+    return ImageStats(width=int(gray.shape[1]), height=int(gray.shape[0]), readout_axis=axis,
+                      row_time_s=used.row_time_s, dark_mean_code=mean, dark_std_code=std,
+                      blobs=blobs)
+
+
+def match(real: ImageStats, sim: ImageStats, *, by_id: bool) -> list[tuple]:
+    """Pairs ``(real_blob, sim_blob)``; a blob without a partner pairs with ``None``.
+
+    ``by_id``: by the detector's led id (candidate frequencies); otherwise by position order
+    (centroids, in image fractions, sorted by x then y).
+    """
+    if by_id:
+        ids = sorted({b.led_id for b in real.blobs} | {b.led_id for b in sim.blobs}, key=str)
+        r = {b.led_id: b for b in real.blobs}
+        s = {b.led_id: b for b in sim.blobs}
+        return [(r.get(i), s.get(i)) for i in ids]
+
+    def order(stats):
+        return sorted(stats.blobs, key=lambda b: (round(b.centroid_px[0] / stats.width, 2),
+                                                  b.centroid_px[1] / stats.height))
+    ra, sa = order(real), order(sim)
+    n = max(len(ra), len(sa))
+    return [(ra[i] if i < len(ra) else None, sa[i] if i < len(sa) else None) for i in range(n)]
+
+
+def compare(real_image, sim_image, *, camera: CameraPreset | str, candidates_hz=None,
+            **detect_options) -> tuple[ImageStats, ImageStats, list[tuple]]:
+    """Measure both images and pair their LEDs (by id with candidates, else by position)."""
+    real = measure(real_image, camera=camera, candidates_hz=candidates_hz, **detect_options)
+    sim = measure(sim_image, camera=camera, candidates_hz=candidates_hz, **detect_options)
+    return real, sim, match(real, sim, by_id=candidates_hz is not None)
+
+
+def format_table(real: ImageStats, sim: ImageStats | None, pairs) -> str:
+    """A human table: one block per LED, one line per metric, real beside sim."""
+    lines = [f"dark floor (median tile): real {real.dark_mean_code:.2f} ± {real.dark_std_code:.2f}"
+             + ("" if sim is None else f"   sim {sim.dark_mean_code:.2f} ± {sim.dark_std_code:.2f}")
+             + " codes"]
+    for r, s in pairs:
+        ref = r or s
+        lines.append(f"LED {ref.led_id if ref.led_id is not None else '-'} "
+                     f"({ref.frequency_hz:.0f} Hz)" + ("" if sim is None else
+                                                       f"{'real':>16}{'sim':>12}"))
+        for m in METRICS:
+            rv = "-" if r is None else f"{getattr(r, m):.3f}"
+            sv = "" if sim is None else ("-" if s is None else f"{getattr(s, m):.3f}")
+            lines.append(f"  {m:<16}{rv:>12}{sv:>12}")
+    return "\n".join(lines)
+
+
+def montage(real_image, sim_image, pairs, *, tile_px: int = 160) -> np.ndarray:
+    """Side-by-side crops (real left, sim right), one row per LED pair, uint8 RGB."""
+    import cv2
+
+    def crop(image, blob):
+        tile = np.zeros((tile_px, tile_px, 3), np.uint8)
+        if blob is None:
+            return tile
+        a = np.asarray(image)
+        a = np.repeat(a[..., None], 3, axis=2) if a.ndim == 2 else a[..., :3]
+        if a.dtype != np.uint8:
+            a = np.clip(a.astype(np.float64) * 255.0 / max(float(a.max()), 1e-12), 0, 255)
+            a = a.astype(np.uint8)
+        half = int(max(blob.diameter_10_px, blob.period_px * 2, 8))
+        cx, cy = (int(round(c)) for c in blob.centroid_px)
+        y0, x0 = max(0, cy - half), max(0, cx - half)
+        sub = a[y0:cy + half, x0:cx + half]
+        if sub.size == 0:
+            return tile
+        return cv2.resize(np.ascontiguousarray(sub), (tile_px, tile_px),
+                          interpolation=cv2.INTER_AREA if sub.shape[0] > tile_px else
+                          cv2.INTER_NEAREST)
+
+    rows = [np.hstack([crop(real_image, r), np.full((tile_px, 4, 3), 128, np.uint8),
+                       crop(sim_image, s)]) for r, s in pairs]
+    if not rows:
+        return np.zeros((tile_px, 2 * tile_px + 4, 3), np.uint8)
+    return np.vstack(rows)
+
+
+def jpeg_quality(path) -> dict:
+    """libjpeg quality (1–100) and chroma subsampling that reproduce a JPEG's luminance table.
+
+    Returns ``{"quality", "subsampling", "table_error"}``; ``table_error`` is the mean absolute
+    difference between the file's table and libjpeg's table at that quality (0: an exact match).
+    """
+    from PIL import Image, JpegImagePlugin
+
+    # ITU-T T.81 Annex K luminance table, natural (row-major) order, as Pillow returns tables.
+    base = np.array([16, 11, 10, 16, 24, 40, 51, 61, 12, 12, 14, 19, 26, 58, 60, 55,
+                     14, 13, 16, 24, 40, 57, 69, 56, 14, 17, 22, 29, 51, 87, 80, 62,
+                     18, 22, 37, 56, 68, 109, 103, 77, 24, 35, 55, 64, 81, 104, 113, 92,
+                     49, 64, 78, 87, 103, 121, 120, 101, 72, 92, 95, 98, 112, 100, 103, 99],
+                    dtype=np.float64)
+    with Image.open(path) as im:
+        if im.format != "JPEG":
+            raise ParameterError("image", str(path), "a JPEG file")
+        table = np.asarray(im.quantization[0], dtype=np.float64)
+        sampling = JpegImagePlugin.get_sampling(im)
+    best = None
+    for q in range(1, 101):
+        scale = 5000 / q if q < 50 else 200 - 2 * q
+        t = np.clip(np.floor((base * scale + 50) / 100), 1, 255)
+        err = float(np.mean(np.abs(t - table)))
+        if best is None or err < best[1]:
+            best = (q, err)
+    names = {0: "4:4:4", 1: "4:2:2", 2: "4:2:0"}
+    return {"quality": best[0], "subsampling": names.get(sampling, str(sampling)),
+            "table_error": best[1]}
+
+
+#: G-code bin edges of :func:`colour_levels` (the darkest codes are left out: JPEG chroma
+#: bleeding dominates there).
+LEVEL_EDGES = (4, 6, 9, 12, 16, 20, 25, 32, 40, 50, 64, 80, 100, 125, 150, 180, 210, 235, 250)
+
+
+def colour_levels(image, blobs, *, half_px: int | None = None) -> np.ndarray:
+    """Mean R, G, B codes of the LED pixels binned by their G code: rows ``(count, R, G, B)``.
+
+    Pixels of square crops (``half_px``: default one blob diameter at 10 %) around each blob,
+    binned by :data:`LEVEL_EDGES`. One LED colour seen at many levels (bands, skirt): how R and B
+    follow G reveals the tone curve's toe (:func:`fit_tone_curve`).
+    """
+    a = np.asarray(image)
+    if a.ndim != 3 or a.shape[2] != 3:
+        raise ParameterError("image", f"shape {a.shape}", "an H×W×3 colour image")
+    parts = []
+    for b in blobs:
+        half = int(half_px or max(8, b.diameter_10_px))
+        cx, cy = (int(round(c)) for c in b.centroid_px)
+        parts.append(a[max(0, cy - half):cy + half, max(0, cx - half):cx + half].reshape(-1, 3))
+    c = np.vstack(parts).astype(np.float64)
+    rows = []
+    for lo, hi in zip(LEVEL_EDGES[:-1], LEVEL_EDGES[1:], strict=True):
+        m = (c[:, 1] >= lo) & (c[:, 1] < hi)
+        if m.sum() >= 20:
+            rows.append((m.sum(), *c[m].mean(axis=0)))
+    return np.asarray(rows)
+
+
+def fit_tone_curve(levels, *, dark_rgb, gamma: float = 2.2) -> dict:
+    """Fit the ISP's tone curve, per-channel black offsets and the LED's R/G and B/G ratios.
+
+    Model (:func:`vlcsim.isp.develop`): code_c = 255·T(x_c) with ``x_c = ρ_c·u + β_c`` for one
+    LED colour at linear level ``u`` (ρ_G = 1), :class:`vlcsim.isp.ToneCurve` ``T`` with display
+    gamma ``gamma``. ``u`` is eliminated through G (``u = T⁻¹(G/255) − β_G``), so R and B as a
+    function of G fix ``T``'s toe power and knee, ρ and β; the dark floor ``dark_rgb`` (mean codes
+    of an LED-free patch, measured over millions of pixels: weight 5) pins ``T(β_c)``. Least
+    squares in codes, weighted by √count.
+
+    Returns ``{"power", "knee", "black_offset": (β_R, β_G, β_B), "ratio": (ρ_R, 1, ρ_B),
+    "rms_codes"}``.
+    """
+    import scipy.optimize
+
+    from vlcsim.isp import ToneCurve
+
+    rows = np.asarray(levels, dtype=np.float64)
+    dark = np.asarray(dark_rgb, dtype=np.float64)
+    w = np.sqrt(rows[:, 0] / rows[:, 0].sum())
+
+    def model(p):
+        a, log_knee, b_r, b_g, b_b, rho_r, rho_b = p
+        t = ToneCurve(gamma=gamma, power=a, knee=float(np.exp(log_knee)))
+        u = t.inverse(rows[:, 2] / 255) - b_g
+        return t, 255 * t(rho_r * u + b_r), 255 * t(rho_b * u + b_b)
+
+    def residuals(p):
+        t, r, b = model(p)
+        floor = 5 * (255 * t(np.maximum(p[2:5], 0)) - dark)
+        return np.concatenate([(r - rows[:, 1]) * w, (b - rows[:, 3]) * w, floor])
+
+    best = None
+    for a0 in (2.2, 3.0, 4.0, 5.0):
+        for k0 in (-1.0, 0.0, 1.0):
+            fit = scipy.optimize.least_squares(
+                residuals, (a0, k0, 0.0, 0.01, 0.0, 0.8, 1.0),
+                bounds=([1.0, -4, -0.3, 0.0, -0.3, 0.05, 0.05], [10.0, 4, 0.3, 0.3, 0.3, 4, 4]))
+            if best is None or fit.cost < best.cost:
+                best = fit
+    a, log_knee, b_r, b_g, b_b, rho_r, rho_b = best.x
+    _, r, b = model(best.x)
+    rms = float(np.sqrt(np.average(np.concatenate([(r - rows[:, 1]) ** 2, (b - rows[:, 3]) ** 2]),
+                                   weights=np.concatenate([rows[:, 0], rows[:, 0]]))))
+    return {"gamma": gamma, "power": float(a), "knee": float(np.exp(log_knee)),
+            "black_offset": (float(b_r), float(b_g), float(b_b)),
+            "ratio": (float(rho_r), 1.0, float(rho_b)), "rms_codes": rms}
+
+
+def dark_rgb(image, detections) -> tuple:
+    """Median over LED-free tiles (as :func:`dark_floor`) of each channel's mean code."""
+    a = np.asarray(image)
+    return tuple(dark_floor(a[..., c], detections)[0] for c in range(3))

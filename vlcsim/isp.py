@@ -1,0 +1,368 @@
+"""The phone's image signal processor: raw DN → the 8-bit picture a phone saves, and its files.
+
+Pipeline (:func:`develop`), after :func:`vlcsim.sensor.apply_sensor` (``output="raw"``):
+
+1. **demosaic** an H×W Bayer mosaic (OpenCV on the integer DN: ``"bilinear"`` or the
+   edge-aware ``"ea"``; the pattern names the top-left 2×2 block, as ``vlcsim.sensor.cfa``);
+2. **black pedestal**: ``x = (DN − black)/(white − black)`` (relative linear signal, may go
+   below 0 with noise);
+3. **white balance** gains per channel, then the **colour matrix** (3×3, applied as
+   ``rgb_out = M · rgb_in``; rows summing to 1 keep neutrals neutral), then a digital
+   ``exposure_gain``, then the per-channel ``black_offset`` (the black the ISP leaves: a phone's
+   tinted black, relative linear units);
+4. **denoise** in the linear domain (``"gaussian"``: a pixel-integrated Gaussian of
+   ``denoise_sigma_px``; ``"bilateral"``: OpenCV's bilateral filter with that spatial σ and a
+   range σ of ``denoise_range`` in relative linear units; ``"none"``);
+5. **tone curve** (:class:`ToneCurve`) to display values in [0, 1], × 255;
+6. **sharpen** (unsharp mask on the display values: ``y + amount·(y − G_σ * y)``);
+7. round and clip to uint8. :func:`encode_jpeg` then writes the JPEG (Pillow, libjpeg's
+   quality scale and chroma subsampling).
+
+Files (:func:`write_raw`, :func:`write_jpeg`): a DNG-like raw is a 16-bit PNG of the mosaic plus
+a JSON sidecar (``<name>.json``: black/white level, CFA pattern, white-balance gains, colour
+matrix, camera metadata); the phone's output is the JPEG. Both are written atomically.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vlcsim.errors import ParameterError, check_choice, check_int, check_non_negative, check_positive
+
+#: Demosaicing methods (OpenCV colour-conversion codes on uint16 mosaics).
+DEMOSAIC_METHODS = ("bilinear", "ea")
+#: Denoising methods of :func:`develop`.
+DENOISE_METHODS = ("none", "gaussian", "bilateral")
+#: JPEG chroma subsampling names → Pillow's ``subsampling`` argument.
+SUBSAMPLING = {"4:4:4": 0, "4:2:2": 1, "4:2:0": 2}
+_PATTERNS = ("RGGB", "BGGR", "GRBG", "GBRG")
+
+
+@dataclass(frozen=True)
+class ToneCurve:
+    """An invertible tone curve with a toe and a shoulder, [0, 1] → [0, 1]::
+
+        T(x) = [ (1 + c^a) · x^a / (x^a + c^a) ]^(1/γ)        T⁻¹(y) = c · (y^γ / (1 + c^a − y^γ))^(1/a)
+
+    ``gamma`` γ is the display gamma; ``power`` a sets the toe: near black ``T ∝ x^(a/γ)``, so
+    ``a > γ`` crushes the shadows (slope 0 at black, sensor noise there is compressed), ``a = γ``
+    is linear there and ``a < γ`` lifts them (as a pure gamma does); ``knee`` c (relative linear
+    level) sets the shoulder that rolls highlights off (``None``: no shoulder, ``T = x^(a/γ)``).
+    T(0) = 0 and T(1) = 1 always.
+    """
+
+    gamma: float = 2.2
+    power: float = 2.2
+    knee: float | None = None
+
+    def __post_init__(self):
+        check_positive("gamma", self.gamma)
+        check_positive("power", self.power)
+        if self.knee is not None:
+            check_positive("knee", self.knee)
+
+    def __call__(self, x) -> np.ndarray:
+        x = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
+        xa = x ** self.power
+        if self.knee is None:
+            t = xa
+        else:
+            ca = self.knee ** self.power
+            t = (1 + ca) * xa / (xa + ca)
+        return t ** (1 / self.gamma)
+
+    def inverse(self, y) -> np.ndarray:
+        """T⁻¹ on [0, 1] (closed form)."""
+        t = np.clip(np.asarray(y, dtype=np.float64), 0.0, 1.0) ** self.gamma
+        if self.knee is None:
+            return t ** (1 / self.power)
+        ca = self.knee ** self.power
+        return self.knee * (t / (1 + ca - t)) ** (1 / self.power)
+
+
+@dataclass(frozen=True)
+class IspSettings:
+    """Settings of :func:`develop` and the JPEG encoder (units in the names or below).
+
+    Attributes
+    ----------
+    wb_gains : tuple of 3 float
+        White-balance multipliers of R, G, B (relative linear signal).
+    ccm : tuple of 3 tuples
+        Colour matrix (3×3, row-major), ``rgb_out = M · rgb_in``.
+    exposure_gain : float
+        Digital gain on the relative linear signal before the tone curve.
+    tone : ToneCurve
+        Display tone curve.
+    black_offset : tuple of 3 float
+        Relative linear level added per channel before the tone curve (the ISP's residual black:
+        a positive G offset gives the green-tinted black of the Lumia's JPEGs).
+    denoise, denoise_sigma_px, denoise_range : str, float, float
+        Linear-domain denoiser (:data:`DENOISE_METHODS`), its spatial σ (px) and, for the
+        bilateral filter, its range σ (relative linear units).
+    sharpen_amount, sharpen_sigma_px : float
+        Unsharp mask: amount (0 = off) and blur σ (px).
+    demosaic : str
+        :data:`DEMOSAIC_METHODS`.
+    jpeg_quality : int
+        libjpeg quality 1–100 (Pillow).
+    chroma_subsampling : str
+        ``"4:4:4"``, ``"4:2:2"`` or ``"4:2:0"``.
+    source : str
+        Where the numbers come from.
+    """
+
+    wb_gains: tuple = (1.0, 1.0, 1.0)
+    ccm: tuple = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    exposure_gain: float = 1.0
+    tone: ToneCurve = field(default_factory=ToneCurve)
+    black_offset: tuple = (0.0, 0.0, 0.0)
+    denoise: str = "none"
+    denoise_sigma_px: float = 1.0
+    denoise_range: float = 0.05
+    sharpen_amount: float = 0.0
+    sharpen_sigma_px: float = 1.0
+    demosaic: str = "bilinear"
+    jpeg_quality: int = 95
+    chroma_subsampling: str = "4:2:0"
+    source: str = ""
+
+    def __post_init__(self):
+        wb = tuple(float(g) for g in np.ravel(self.wb_gains))
+        if len(wb) != 3 or min(wb) <= 0:
+            raise ParameterError("wb_gains", self.wb_gains, "three positive gains (R, G, B)")
+        ccm = np.asarray(self.ccm, dtype=np.float64)
+        if ccm.shape != (3, 3) or not np.all(np.isfinite(ccm)):
+            raise ParameterError("ccm", self.ccm, "a finite 3×3 matrix")
+        off = tuple(float(p) for p in np.ravel(self.black_offset))
+        if len(off) != 3 or not all(np.isfinite(off)):
+            raise ParameterError("black_offset", self.black_offset, "three levels (R, G, B)")
+        object.__setattr__(self, "wb_gains", wb)
+        object.__setattr__(self, "ccm", tuple(tuple(float(v) for v in row) for row in ccm))
+        object.__setattr__(self, "black_offset", off)
+        check_positive("exposure_gain", self.exposure_gain)
+        if not isinstance(self.tone, ToneCurve):
+            raise ParameterError("tone", self.tone, "a ToneCurve")
+        check_choice("denoise", self.denoise, DENOISE_METHODS)
+        check_positive("denoise_sigma_px", self.denoise_sigma_px, "px")
+        check_positive("denoise_range", self.denoise_range)
+        check_non_negative("sharpen_amount", self.sharpen_amount)
+        check_positive("sharpen_sigma_px", self.sharpen_sigma_px, "px")
+        check_choice("demosaic", self.demosaic, DEMOSAIC_METHODS)
+        object.__setattr__(self, "jpeg_quality", check_int("jpeg_quality", self.jpeg_quality, 1, 100))
+        check_choice("chroma_subsampling", self.chroma_subsampling, tuple(SUBSAMPLING))
+
+    def to_dict(self) -> dict:
+        """Plain-dict form (for sidecars and ``--json``)."""
+        d = asdict(self)
+        d["ccm"] = [list(r) for r in self.ccm]
+        return d
+
+
+def demosaic(raw, pattern: str, *, method: str = "bilinear") -> np.ndarray:
+    """H×W×3 from an H×W integer mosaic whose top-left 2×2 block is ``pattern`` (OpenCV)."""
+    import cv2
+
+    check_choice("bayer_pattern", pattern, _PATTERNS)
+    check_choice("demosaic", method, DEMOSAIC_METHODS)
+    raw = np.asarray(raw)
+    if raw.ndim != 2 or raw.dtype not in (np.uint8, np.uint16):
+        raise ParameterError("raw", f"{raw.dtype} array of shape {raw.shape}",
+                             "an H×W uint8/uint16 mosaic")
+    suffix = "_EA" if method == "ea" else ""
+    return cv2.cvtColor(raw, getattr(cv2, f"COLOR_Bayer{pattern}2RGB{suffix}"))
+
+
+def _gaussian_blur(image: np.ndarray, sigma_px: float) -> np.ndarray:
+    import cv2
+
+    from vlcsim.optics import gaussian_kernel_1d
+
+    k = gaussian_kernel_1d(sigma_px).astype(np.float32)
+    return cv2.sepFilter2D(image.astype(np.float32), cv2.CV_32F, k, k,
+                           borderType=cv2.BORDER_REFLECT)
+
+
+def denoise_std_factor(sigma_px: float) -> float:
+    """Factor by which the ``"gaussian"`` denoiser scales the std of white noise: ``√Σk²``."""
+    from vlcsim.optics import gaussian_kernel_1d
+
+    return float(np.sum(gaussian_kernel_1d(sigma_px) ** 2))
+
+
+def develop(raw, *, settings: IspSettings, black_level_dn: float, white_level_dn: float,
+            bayer_pattern: str | None = None) -> np.ndarray:
+    """The phone's 8-bit RGB picture (H×W×3 uint8) from raw DN.
+
+    Parameters
+    ----------
+    raw : array (H, W) or (H, W, 3)
+        ADC output (DN): a Bayer mosaic (needs ``bayer_pattern``) or planar RGB.
+    settings : IspSettings
+    black_level_dn, white_level_dn : float
+        The sensor's black level and white level (DN), e.g. from ``SensorOutput``.
+    bayer_pattern : str, optional
+        CFA layout of a mosaic (``"RGGB"`` …).
+    """
+    import cv2
+
+    if not isinstance(settings, IspSettings):
+        raise ParameterError("settings", settings, "an IspSettings")
+    raw = np.asarray(raw)
+    black = float(black_level_dn)
+    span = check_positive("white_level_dn − black_level_dn", float(white_level_dn) - black, "DN")
+    if raw.ndim == 2:
+        if bayer_pattern is None:
+            raise ParameterError("bayer_pattern", None, "the CFA pattern of an H×W mosaic")
+        rgb = demosaic(raw, bayer_pattern, method=settings.demosaic)
+    elif raw.ndim == 3 and raw.shape[2] == 3:
+        rgb = raw
+    else:
+        raise ParameterError("raw", f"shape {raw.shape}", "H×W (mosaic) or H×W×3")
+    x = (rgb.astype(np.float32) - np.float32(black)) / np.float32(span)
+    x *= np.asarray(settings.wb_gains, np.float32)
+    m = np.asarray(settings.ccm, np.float32) * np.float32(settings.exposure_gain)
+    x = x @ m.T + np.asarray(settings.black_offset, np.float32)
+    if settings.denoise == "gaussian":
+        x = _gaussian_blur(x, settings.denoise_sigma_px)
+    elif settings.denoise == "bilateral":
+        d = int(2 * np.ceil(2 * settings.denoise_sigma_px) + 1)
+        x = cv2.bilateralFilter(np.ascontiguousarray(x, np.float32), d, settings.denoise_range,
+                                settings.denoise_sigma_px, borderType=cv2.BORDER_REFLECT)
+    y = settings.tone(x) * 255.0
+    if settings.sharpen_amount > 0:
+        y = y + settings.sharpen_amount * (y - _gaussian_blur(y, settings.sharpen_sigma_px))
+    return np.clip(np.rint(y), 0, 255).astype(np.uint8)
+
+
+def _check_rgb8(image) -> np.ndarray:
+    image = np.asarray(image)
+    if image.dtype != np.uint8 or not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 3)):
+        raise ParameterError("image", f"{image.dtype} array of shape {image.shape}",
+                             "H×W or H×W×3 uint8")
+    return image
+
+
+def encode_jpeg(image, *, quality: int = 95, subsampling: str = "4:2:0") -> bytes:
+    """JPEG bytes of an 8-bit RGB (or gray) image (Pillow / libjpeg, baseline, optimized)."""
+    from PIL import Image
+
+    image = _check_rgb8(image)
+    quality = check_int("jpeg_quality", quality, 1, 100)
+    check_choice("chroma_subsampling", subsampling, tuple(SUBSAMPLING))
+    buf = io.BytesIO()
+    Image.fromarray(image).save(buf, format="JPEG", quality=quality,
+                                subsampling=SUBSAMPLING[subsampling], optimize=True)
+    return buf.getvalue()
+
+
+def decode_jpeg(data: bytes) -> np.ndarray:
+    """The decoded array (RGB uint8) of JPEG bytes, as a viewer (OpenCV/libjpeg) reads the file."""
+    import cv2
+
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise ParameterError("jpeg", f"{len(data)} bytes", "a decodable JPEG")
+    return image[..., ::-1] if image.ndim == 3 else image
+
+
+def phone_jpeg(raw, *, settings: IspSettings, black_level_dn: float, white_level_dn: float,
+               bayer_pattern: str | None = None) -> tuple[bytes, np.ndarray]:
+    """:func:`develop` then :func:`encode_jpeg` with the settings' quality: (bytes, decoded)."""
+    rgb = develop(raw, settings=settings, black_level_dn=black_level_dn,
+                  white_level_dn=white_level_dn, bayer_pattern=bayer_pattern)
+    data = encode_jpeg(rgb, quality=settings.jpeg_quality, subsampling=settings.chroma_subsampling)
+    return data, decode_jpeg(data)
+
+
+def write_jpeg(path, image, *, quality: int = 95, subsampling: str = "4:2:0") -> Path:
+    """Write :func:`encode_jpeg`'s bytes to ``path`` atomically."""
+    from vlcsim.io import atomic_path
+
+    data = encode_jpeg(image, quality=quality, subsampling=subsampling)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
+
+
+def sidecar_path(path) -> Path:
+    """The JSON sidecar of a raw PNG: ``frame.png`` → ``frame.json``."""
+    return Path(path).with_suffix(".json")
+
+
+def write_raw(path, raw, *, black_level_dn: float, white_level_dn: float,
+              bayer_pattern: str | None = None, metadata: dict | None = None) -> Path:
+    """A DNG-like raw: 16-bit PNG of the mosaic (or planar RGB) plus a JSON sidecar.
+
+    The sidecar holds ``black_level_dn``, ``white_level_dn``, ``cfa_pattern`` (``None`` for
+    planar RGB) and the caller's ``metadata`` (camera, exposure, ISO, white balance …).
+    """
+    from vlcsim.io import atomic_path, write_png
+
+    raw = np.asarray(raw)
+    if raw.dtype != np.uint16:
+        if not np.issubdtype(raw.dtype, np.integer) or raw.min() < 0 or raw.max() > 65535:
+            raise ParameterError("raw", str(raw.dtype), "uint16 DN (or integers in 0…65535)")
+        raw = raw.astype(np.uint16)
+    if raw.ndim == 2 and bayer_pattern is None:
+        raise ParameterError("bayer_pattern", None, "the CFA pattern of an H×W mosaic")
+    if bayer_pattern is not None:
+        check_choice("bayer_pattern", bayer_pattern, _PATTERNS)
+    side = {"format": "vlcsim-raw-1", "width": int(raw.shape[1]), "height": int(raw.shape[0]),
+            "black_level_dn": float(black_level_dn), "white_level_dn": float(white_level_dn),
+            "cfa_pattern": bayer_pattern if raw.ndim == 2 else None, **(metadata or {})}
+    text = json.dumps(side, indent=2, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+    with atomic_path(sidecar_path(path)) as tmp:
+        tmp.write_text(text + "\n")
+        write_png(path, raw)
+    return Path(path)
+
+
+def read_raw(path) -> tuple[np.ndarray, dict]:
+    """``(raw, sidecar)`` written by :func:`write_raw`."""
+    from vlcsim.io import read_image
+
+    side = sidecar_path(path)
+    if not side.is_file():
+        raise ParameterError("raw", str(path), f"a raw PNG with its sidecar {side.name}")
+    return read_image(path, name="raw"), json.loads(side.read_text())
+
+
+#: Neutral settings: no colour change, sRGB-like display gamma without toe or shoulder, q = 95.
+NEUTRAL = IspSettings(source="neutral: identity white balance and colour matrix, γ = 2.2")
+
+#: Per-camera ISP settings; ``lumia1020`` is calibrated on the two Luxapose photos
+#: (``docs/optics_isp.md`` §Calibration; measured by ``experiments/compare_real.py``).
+ISP_PRESETS: dict[str, IspSettings] = {
+    "neutral": NEUTRAL,
+    # Fitted by experiments/compare_real.py --calibrate on both Luxapose photos:
+    # JPEG: their quantization tables are libjpeg's at quality 95 exactly, 4:2:0.
+    # Tone curve, black offsets and colour: vlcsim.compare.fit_tone_curve on how R and B follow
+    # G across the LEDs' levels (rms 2.7 codes): toe power 3.64 (γ 2.2), knee 0.95, black offsets
+    # (−0.036, +0.034, +0.006) (the green black), LED ratios R/G 0.890, B/G 1.087; the white
+    # balance turns those ratios into gains for an LED of equal R, G, B radiance seen by the
+    # lumia1020 sensor preset (raw response ∝ QE·λ: 0.904, 1, 0.689 of G).
+    # exposure_gain: the digital gain at which a simulated dark frame of the lumia1020 sensor
+    # preset (60 µs, ISO 100) through these settings has the photos' dark-patch gray std
+    # (0.23 codes; 0.92 ± 0.29 simulated, real 1.02 ± 0.23): it trades off with the preset's read
+    # noise and sits next to a rounding threshold (15 gives 1.08 ± 0.55).
+    "lumia1020": IspSettings(
+        wb_gains=(0.8903 / 0.904, 1.0, 1.0871 / 0.689), exposure_gain=14.5,
+        tone=ToneCurve(gamma=2.2, power=3.638, knee=0.9499),
+        black_offset=(-0.0356, 0.0336, 0.0056), denoise="none", sharpen_amount=0.0,
+        demosaic="bilinear", jpeg_quality=95, chroma_subsampling="4:2:0",
+        source="calibrated on the Luxapose Lumia 1020 photos (small_blob.jpg, "
+               "2014-02-27--18-15-03-62.jpg) by experiments/compare_real.py --calibrate"),
+}
+
+
+def get_isp(name: str) -> IspSettings:
+    """Look up an ISP preset by name (a clear error lists the known names)."""
+    if name not in ISP_PRESETS:
+        raise ParameterError("isp", name, "one of " + ", ".join(sorted(ISP_PRESETS)))
+    return ISP_PRESETS[name]
