@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vlcsim.camera import get_preset
-from vlcsim.detect import detect, find_blobs, readout_axis_from_bands, resolve_camera
+from vlcsim.detect import detect, readout_axis_from_bands, resolve_camera
 from vlcsim.detect.synthetic import DiscLed, band_frame, to_uint8
 from vlcsim.errors import ParameterError
 from vlcsim.waveforms import Constant, Square
@@ -22,20 +22,6 @@ def _frame(leds=LEDS, seed=0, **kw):
     return to_uint8(f, white=1.0)
 
 
-def test_banded_disc_is_one_blob_with_its_centroid():
-    # 1 kHz, 1e-4 s exposure: 15.5-row period with dark bands of ~6 rows inside each disc.
-    blobs = find_blobs(_frame().astype(np.float32), merge_gap_px=1 / (1000 * CAM.row_time_s))
-    assert len(blobs) == 3
-    for led in LEDS:
-        near = [b for b in blobs if np.hypot(b.centroid_px[0] - led.centre_px[0],
-                                             b.centroid_px[1] - led.centre_px[1]) < 3]
-        assert len(near) == 1
-        b = near[0]
-        assert abs(b.centroid_px[0] - led.centre_px[0]) < 0.5  # bands do not bias x
-        x0, y0, x1, y1 = b.bbox_px
-        assert x1 - x0 == pytest.approx(2 * led.radius_px + 1, abs=2)
-
-
 def test_ids_centroids_and_rejection_of_the_unmodulated_light():
     dets = detect(_frame(), camera="iphone6", candidates_hz=CANDIDATES)
     assert sorted(d.led_id for d in dets) == [0, 2]  # the constant light is rejected
@@ -43,10 +29,10 @@ def test_ids_centroids_and_rejection_of_the_unmodulated_light():
         led = LEDS[0] if d.led_id == 0 else LEDS[1]
         assert d.frequency_hz == CANDIDATES[d.led_id]
         assert d.snr_db >= 14.0
-        assert np.hypot(d.centroid_px[0] - led.centre_px[0],
-                        d.centroid_px[1] - led.centre_px[1]) < 3
-        assert d.peak_frequency_hz == pytest.approx(d.frequency_hz, rel=0.05)
+        assert np.hypot(*np.subtract(d.centroid_px, led.centre_px)) < 0.25  # 0.06 px here
+        assert d.peak_frequency_hz == pytest.approx(d.frequency_hz, rel=5e-3)  # 1e-3 here
         assert d.readout_axis == 0
+        assert d.background_method == "none"
 
 
 def test_mapping_ids_and_free_frequency_estimate():
@@ -100,12 +86,12 @@ def test_camera_resolution_and_errors():
     assert cam.row_time_s == pytest.approx(12.65e-6 * 2448 / 240)
     cam, axis = resolve_camera((320, 240), "iphone6")
     assert (cam.width, cam.height, axis) == (320, 240, 1)
-    with pytest.raises(ParameterError, match="aspect ratio"):
+    with pytest.raises(ParameterError, match="crop_px"):  # not the ratio: a crop must say so
         resolve_camera((100, 100), "iphone6")
     with pytest.raises(ParameterError, match="aspect ratio"):
         resolve_camera((240, 320), "iphone6", readout_axis=1)
-    with pytest.raises(ParameterError, match="candidates_hz"):
-        detect(_frame(), camera=CAM, candidates_hz=[1e5])
+    with pytest.raises(ParameterError, match=r"candidates_hz=100000.0: .*\(0, 7750.14\) Hz \(row Nyq"):
+        detect(_frame(), camera=CAM, candidates_hz=[1000.0, 1e5])  # 1/(2·64.515 µs)
     with pytest.raises(ParameterError, match="roi"):
         detect(_frame(), camera=CAM, roi="everything")
 
@@ -114,3 +100,73 @@ def test_band_energy_finds_the_readout_axis():
     img = _frame().astype(np.float64)
     assert readout_axis_from_bands(img) == 0
     assert readout_axis_from_bands(img.T) == 1
+
+
+def test_background_method_default_follows_the_background_and_is_reported():
+    # The wall's texture has stripes at 1500 Hz (10.3 rows), a candidate: only the division by
+    # the background frame (the default when one is given) removes them.
+    rng = np.random.default_rng(3)
+    texture = 0.5 + 0.4 * np.sin(2 * np.pi * np.arange(CAM.height) * 1500.0 * CAM.row_time_s
+                                 )[:, None] * rng.random((1, CAM.width))
+    kw = {"reflectance": texture, "exposure_s": 3e-4}
+    wall = band_frame(CAM, wall_waveform=Square(1000.0), wall_level=0.4, ambient=0.1,
+                      noise_sigma=0.02, **kw)
+    background = texture * (0.1 + 0.4 * 0.5)
+    with_bg = detect(wall, camera=CAM, candidates_hz=CANDIDATES, roi="frame",
+                     background=background)
+    assert [(d.frequency_hz, d.background_method) for d in with_bg] == [(1000.0, "division")]
+    assert with_bg[0].to_dict()["background_method"] == "division"
+    without = detect(wall, camera=CAM, candidates_hz=CANDIDATES, roi="frame")
+    assert {d.background_method for d in without} == {"none"}
+    assert {1000.0, 1500.0} <= {d.frequency_hz for d in without}  # the stripes (and 1000+1500)
+    # A method that needs a background frame is refused without one (it used to turn into none).
+    for method in ("division", "log", "subtraction"):
+        with pytest.raises(ParameterError, match="background_method"):
+            detect(wall, camera=CAM, candidates_hz=CANDIDATES, roi="frame",
+                   background_method=method)
+    hp = detect(wall, camera=CAM, candidates_hz=CANDIDATES, roi="frame",
+                background_method="highpass")
+    assert {d.background_method for d in hp} == {"highpass"}
+
+
+def test_crop_keeps_the_native_row_time_and_decodes_the_right_frequency():
+    full = get_preset("iphone6")  # 3264×2448, τ_row = 12.65 µs
+    x0, y0 = 1000, 700
+    crop = resolve_camera((120, 160), full, crop_px=(x0, y0, 160, 120), readout_axis=0)[0]
+    assert crop.row_time_s == full.row_time_s and (crop.width, crop.height) == (160, 120)
+    assert (crop.cx_px, crop.cy_px) == (full.cx_px - x0, full.cy_px - y0)
+    assert crop.fx_px == full.fx_px
+    f = 8000.0  # 9.9 rows per period at the native row time
+    img = _frame_for(crop, [DiscLed((80, 60), 40, Square(f, phase_rad=0.4))], exposure_s=3e-5)
+    (d,) = detect(img, camera="iphone6", crop_px=(x0, y0, 160, 120))
+    assert d.frequency_hz == pytest.approx(f, rel=0.01)
+    (d,) = detect(img, camera="iphone6", crop_px=(x0, y0, 160, 120), candidates_hz=[f, 2 * f])
+    assert d.frequency_hz == f
+    # Taken as binned (the whole field of view in 160×120), τ_row would be 20.4× too long.
+    (binned,) = detect(img, camera="iphone6")
+    assert binned.frequency_hz == pytest.approx(f * 120 / 2448, rel=0.01)
+    # A portrait crop is the transposed sensor region; the crop must lie inside the frame.
+    cam_t, axis = resolve_camera((160, 120), full, crop_px=(y0, x0, 120, 160), readout_axis=1)
+    assert axis == 1 and cam_t.row_time_s == full.row_time_s
+    assert (cam_t.cx_px, cam_t.cy_px) == (crop.cx_px, crop.cy_px)
+    with pytest.raises(ParameterError, match="crop_px"):
+        resolve_camera((120, 160), full, crop_px=(3200, 2400, 160, 120))
+    with pytest.raises(ParameterError, match="crop_px"):
+        resolve_camera((120, 160), full, crop_px=(0, 0, 100, 100))  # not the image's size
+
+
+def test_nan_pixels_are_refused_with_their_count():
+    img = _frame().astype(np.float32)
+    img[10, 20] = np.nan
+    img[30, 40] = np.inf
+    with pytest.raises(ParameterError, match=r"image='2 NaN or infinite pixel\(s\) of 307200'"):
+        detect(img, camera=CAM, candidates_hz=CANDIDATES)
+    bg = np.ones_like(img)
+    bg[0, 0] = np.nan
+    with pytest.raises(ParameterError, match="background='1 NaN"):
+        detect(_frame(), camera=CAM, candidates_hz=CANDIDATES, background=bg)
+
+
+def _frame_for(cam, leds, exposure_s):
+    f = band_frame(cam, leds=leds, exposure_s=exposure_s, ambient=0.05, noise_sigma=0.01)
+    return to_uint8(f, white=1.0)

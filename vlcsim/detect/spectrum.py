@@ -208,7 +208,7 @@ def digital_frequencies(candidates_hz, timing: RollingShutter, *,
     f = np.atleast_1d(np.asarray(candidates_hz, dtype=np.float64))
     if f.ndim != 1 or f.size == 0:
         raise ParameterError(name, candidates_hz, "a non-empty list of frequencies in Hz")
-    for v in f:
+    for v in f.tolist():
         timing.check_frequency(v, name)
     return timing.digital_frequency(f)
 
