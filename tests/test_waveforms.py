@@ -1,3 +1,8 @@
+"""Waveforms: window means against hand-derived closed forms (trapezoid areas of the ramps, chip
+sums of OOK, each FSK symbol's square wave), additivity, far-from-zero exactness, parameters."""
+
+import math
+
 import numpy as np
 import pytest
 
@@ -15,18 +20,153 @@ WAVES = [
 ]
 
 
-def riemann_mean(w, a, b, n=400_000):
-    t = a + (np.arange(n) + 0.5) * (b - a) / n
-    return w.value(t).mean()
+# ---- references written from the definitions, not from the implementation -------------------
+
+def _ramp_integral(x, length, start_level, end_level):
+    """∫_0^x of a level going linearly from ``start_level`` to ``end_level`` over ``length``,
+    then staying at ``end_level`` (x ≥ 0): a trapezoid, then a rectangle."""
+    if length == 0 or x >= length:
+        return (start_level + end_level) / 2 * length + end_level * (x - length)
+    return start_level * x + (end_level - start_level) * x * x / (2 * length)
+
+
+def square_integral(w: Square, t):
+    """∫ of a trapezoidal pulse train from its on-edge t0 = −φ/(2πf): rise 0→1 over ``rise_s``,
+    on until duty·T, fall 1→0 over ``fall_s``, off until T."""
+    period, on = 1 / w.frequency_hz, w.duty / w.frequency_hz
+    t0 = -w.phase_rad / (2 * math.pi * w.frequency_hz)
+
+    def within(x):  # 0 ≤ x ≤ T
+        if x <= on:
+            return _ramp_integral(x, w.rise_s, 0.0, 1.0)
+        return _ramp_integral(on, w.rise_s, 0.0, 1.0) + _ramp_integral(x - on, w.fall_s, 1.0, 0.0)
+
+    k = math.floor((t - t0) / period)
+    return k * within(period) + within(t - t0 - k * period)
+
+
+def ook_integral(w: OOK, t):
+    """∫ of the chip sequence (Manchester: bit b → chips 1−b, b), each chip starting with a ramp
+    from the previous chip's level when the level changes (rise_s up, fall_s down)."""
+    chips = [c for b in w.bits for c in ((1 - b, b) if w.manchester else (b,))]
+    chip_s = 1 / (w.symbol_rate_hz * (2 if w.manchester else 1))
+    packet_s = chip_s * len(chips)
+    t0 = -w.phase_rad / (2 * math.pi) * packet_s
+
+    def chip(i, x):
+        prev, cur = chips[i - 1], chips[i]
+        ramp = 0.0 if prev == cur else (w.rise_s if cur > prev else w.fall_s)
+        return _ramp_integral(x, ramp, float(prev), float(cur))
+
+    def within(x):  # 0 ≤ x ≤ packet
+        i = min(int(x // chip_s), len(chips) - 1)
+        return sum(chip(j, chip_s) for j in range(i)) + chip(i, x - i * chip_s)
+
+    k = math.floor((t - t0) / packet_s)
+    return k * within(packet_s) + within(t - t0 - k * packet_s)
+
+
+def fsk_integral(w: FSK, t):
+    """∫ of FSK: symbol s is a duty-``duty`` square wave at ``frequencies_hz[s]`` restarted at
+    phase 0 every symbol period: ∫_0^x = ⌊xf⌋·duty/f + min(frac(xf), duty)/f."""
+    ts = 1 / w.symbol_rate_hz
+
+    def sym(s, x):
+        f = w.frequencies_hz[s]
+        whole = math.floor(x * f)
+        return (whole * w.duty + min(x * f - whole, w.duty)) / f
+
+    packet = sum(sym(s, ts) for s in w.symbols)
+    k = math.floor(t / ts)
+    n, i = divmod(k, len(w.symbols))
+    return n * packet + sum(sym(s, ts) for s in w.symbols[:i]) + sym(w.symbols[i], t - k * ts)
+
+
+def sine_integral(w: Sine, t):
+    om = 2 * math.pi * w.frequency_hz
+    return t / 2 - w.depth / (2 * om) * math.cos(om * t + w.phase_rad)
+
+
+def constant_integral(w: Constant, t):
+    return w.level * t
+
+
+REFERENCE = {"square": square_integral, "ook": ook_integral, "fsk": fsk_integral,
+             "sine": sine_integral, "constant": constant_integral}
+
+
+def reference_mean(w, a, b):
+    ref = REFERENCE[w.kind]
+    return (ref(w, b) - ref(w, a)) / (b - a)
 
 
 @pytest.mark.parametrize("w", WAVES, ids=lambda w: w.kind)
-def test_window_mean_matches_numerical_integral(w):
+def test_window_mean_matches_the_closed_form(w):
     rng = np.random.default_rng(1)
-    a = rng.uniform(0, 0.05, 8)
-    b = a + rng.uniform(1e-5, 3e-3, 8)
-    ref = [riemann_mean(w, x, y) for x, y in zip(a, b, strict=True)]
-    np.testing.assert_allclose(w.mean(a, b), ref, atol=2e-5)
+    a = rng.uniform(0, 0.05, 64)
+    b = a + rng.uniform(1e-5, 3e-3, 64)
+    ref = [reference_mean(w, x, y) for x, y in zip(a, b, strict=True)]
+    np.testing.assert_allclose(w.mean(a, b), ref, rtol=0, atol=1e-12)
+
+
+def test_square_ramps_are_trapezoids():
+    f, rise, fall = 777.0, 1e-4, 2e-4
+    w, period = Square(f, 0.5, 0.0, rise_s=rise, fall_s=fall), 1 / f
+    on = 0.5 * period
+    # On the rise the level is t/rise: a window's mean is the level at its midpoint.
+    assert w.mean(0.2e-4, 0.7e-4) == pytest.approx(0.45e-4 / rise, abs=1e-12)
+    assert w.mean(0.0, rise) == pytest.approx(0.5, abs=1e-12)               # whole rise
+    assert w.mean(on, on + fall) == pytest.approx(0.5, abs=1e-12)           # whole fall
+    # Mid-rise to mid-fall: trapezoids 3/8·rise and 3/8·fall around the flat top.
+    area = 3 / 8 * rise + (on - rise) + 3 / 8 * fall
+    assert w.mean(rise / 2, on + fall / 2) == pytest.approx(area / (on + fall / 2 - rise / 2),
+                                                            abs=1e-12)
+    # A whole period: duty − rise·f/2 + fall·f/2, wherever it starts.
+    starts = np.linspace(-1e-3, 1e-3, 11)
+    np.testing.assert_allclose(w.mean(starts, starts + period), 0.5 - rise * f / 2 + fall * f / 2,
+                               rtol=0, atol=1e-12)
+    assert w.average == pytest.approx(0.5 - rise * f / 2 + fall * f / 2, abs=1e-15)
+
+
+def test_ook_window_means_are_chip_sums():
+    # Manchester 1,0,1,1 → chips 0 1 | 1 0 | 0 1 | 0 1, a chip is 1/(2·2000 Hz) = 0.25 ms.
+    w, c = OOK((1, 0, 1, 1), 2000.0, manchester=True), 0.25e-3
+    chips = [0, 1, 1, 0, 0, 1, 0, 1]
+    for k, m in [(0, 1), (1, 3), (0, 8), (2, 7), (3, 5)]:
+        assert w.mean(k * c, m * c) == pytest.approx(sum(chips[k:m]) / (m - k), abs=1e-12)
+    # Partial chips: ½ chip of 0, a chip of 1, ¼ chip of 1 → 1.25/1.75.
+    assert w.mean(0.5 * c, 2.25 * c) == pytest.approx(1.25 / 1.75, abs=1e-12)
+    # With ramps each rise loses rise/2 and each fall adds fall/2: 3 rises (chips 1, 5, 7) and
+    # 3 falls (chips 3, 6, and chip 0 after the packet's last chip 1).
+    r, fl = 5e-5, 3e-5
+    ramped = OOK((1, 0, 1, 1), 2000.0, manchester=True, rise_s=r, fall_s=fl)
+    assert ramped.mean(0.0, 8 * c) == pytest.approx((4 * c - 3 * r / 2 + 3 * fl / 2) / (8 * c),
+                                                    abs=1e-12)
+    # Inside the second chip's rise the level is (t − c)/r.
+    assert ramped.mean(c, c + r) == pytest.approx(0.5, abs=1e-12)
+    assert ramped.mean(c + r / 4, c + r / 2) == pytest.approx(3 / 8, abs=1e-12)
+    # No Manchester: the bits are the chips (1 ms each); the phase moves the packet start.
+    plain = OOK((1, 0, 0, 0, 1), 1000.0, manchester=False, phase_rad=2 * math.pi / 5)
+    assert plain.mean(-1e-3, 0.0) == pytest.approx(1.0, abs=1e-12)           # bit 0 is at −1 ms
+    assert plain.mean(0.0, 3e-3) == pytest.approx(0.0, abs=1e-12)
+    assert plain.mean(2.5e-3, 4e-3) == pytest.approx(2 / 3, abs=1e-12)          # ½ ms off, 1 on
+
+
+def test_fsk_symbols_are_square_waves_at_their_frequencies():
+    # 2 ms symbols at 1, 2 and 3 kHz (2, 4, 6 whole periods, duty ½).
+    w = FSK((0, 1, 2, 1), 500.0, (1000.0, 2000.0, 3000.0))
+    assert w.mean(0.0, 0.5e-3) == pytest.approx(1.0, abs=1e-12)              # 1 kHz on-time
+    assert w.mean(0.5e-3, 1e-3) == pytest.approx(0.0, abs=1e-12)
+    assert w.mean(2e-3, 2.25e-3) == pytest.approx(1.0, abs=1e-12)            # 2 kHz on-time
+    assert w.mean(4e-3, 4e-3 + 1 / 6000) == pytest.approx(1.0, abs=1e-12)    # 3 kHz on-time
+    np.testing.assert_allclose(w.mean(np.arange(4) * 2e-3, np.arange(1, 5) * 2e-3), 0.5,
+                               rtol=0, atol=1e-12)
+    # A symbol period that is not a whole number of periods: 1.7 kHz over 1/300 s = 5.667
+    # periods; the symbol restarts at phase 0, so its on-time is 6 × (½/1700) s.
+    odd = FSK((0, 1), 300.0, (1000.0, 1700.0))
+    ts = 1 / 300
+    assert odd.mean(ts, 2 * ts) == pytest.approx(6 * 0.5 / 1700 / ts, abs=1e-12)
+    assert odd.mean(0.0, ts) == pytest.approx((3 * 0.5 / 1000 + 1 / 3 / 1000) / ts, abs=1e-12)
 
 
 @pytest.mark.parametrize("w", WAVES, ids=lambda w: w.kind)
