@@ -7,11 +7,11 @@ against the same code with one trial (so the per-trial cost of vectorization sho
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from dataclasses import replace
 
+from vlcsim.io import print_json
 from vlcsim.positioning.montecarlo import MonteCarloConfig, run_monte_carlo
 
 
@@ -39,9 +39,9 @@ def main() -> None:
     print(f"{f'1 trial × {cfg.duration_s:g} s':34s}{single:10.2f}")
     print(f"vectorized / (50 × single) = {ratio:.3f}  (target for 50 × 120 s: ≤ 30 s)")
     if args.json:
-        print(json.dumps({"seconds": full, "single_trial_seconds": single,
-                          "vectorized_over_looped_ratio": ratio, "trials": 50,
-                          "duration_s": cfg.duration_s, "cpu_count": os.cpu_count()}))
+        print_json({"seconds": full, "single_trial_seconds": single,
+                    "vectorized_over_looped_ratio": ratio, "trials": 50,
+                    "duration_s": cfg.duration_s, "cpu_count": os.cpu_count()})
 
 
 if __name__ == "__main__":
