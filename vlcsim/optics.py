@@ -39,6 +39,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.interpolate
 import scipy.signal
 import scipy.special
 
@@ -240,7 +241,7 @@ def distortion_map(camera: CameraPreset, *, step_px: int = 1) -> tuple[np.ndarra
     The forward model is OpenCV's (``cv2.projectPoints`` with ``camera.distortion``), so the map
     is its inverse, found per pixel by ``cv2.undistortPoints`` iterated to 1e-9 of the
     normalized coordinates. ``step_px > 1`` evaluates it every ``step_px`` pixels and
-    interpolates bicubically (the map is smooth; use it for large frames).
+    interpolates with a bicubic spline (the map is smooth; use it for large frames).
     """
     import cv2
 
@@ -248,8 +249,8 @@ def distortion_map(camera: CameraPreset, *, step_px: int = 1) -> tuple[np.ndarra
     if step < 1:
         raise ParameterError("step_px", step_px, "an integer ≥ 1")
     w, h = camera.width, camera.height
-    xs = np.arange(0, w + step, step, dtype=np.float64)[: (w - 1) // step + 2]
-    ys = np.arange(0, h + step, step, dtype=np.float64)[: (h - 1) // step + 2]
+    xs = step * np.arange(-(-(w - 1) // step) + 1, dtype=np.float64)  # covers 0 … w − 1
+    ys = step * np.arange(-(-(h - 1) // step) + 1, dtype=np.float64)
     gx, gy = np.meshgrid(xs, ys)
     pts = np.stack([gx.ravel(), gy.ravel()], axis=-1)[:, None, :]
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-9)
@@ -258,12 +259,11 @@ def distortion_map(camera: CameraPreset, *, step_px: int = 1) -> tuple[np.ndarra
                               criteria=criteria).reshape(gy.shape + (2,))
     if step == 1:
         return und[..., 0].astype(np.float32), und[..., 1].astype(np.float32)
-    # Upsample by bicubic interpolation on the coarse grid, sampled at every pixel.
-    fine_x = (np.arange(w, dtype=np.float32) / step)[None, :].repeat(h, 0)
-    fine_y = (np.arange(h, dtype=np.float32) / step)[:, None].repeat(w, 1)
-    maps = [cv2.remap(und[..., i].astype(np.float32), fine_x, fine_y, cv2.INTER_CUBIC,
-                      borderMode=cv2.BORDER_REPLICATE) for i in (0, 1)]
-    return maps[0], maps[1]
+    # A bicubic spline through the coarse grid, evaluated at every pixel.
+    fine_x, fine_y = np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64)
+    maps = [scipy.interpolate.RectBivariateSpline(ys, xs, und[..., i])(fine_y, fine_x)
+            for i in (0, 1)]
+    return maps[0].astype(np.float32), maps[1].astype(np.float32)
 
 
 def distort_image(image, camera: CameraPreset, *, step_px: int = 1) -> np.ndarray:
