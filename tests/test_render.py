@@ -194,9 +194,9 @@ def test_cli_render_writes_exr_with_metadata(tmp_path):
     assert image.dtype == np.float32 and image.shape == (60, 80, 3)
     assert meta["leds"][0]["waveform"]["frequency_hz"] == 600.0
     assert meta["timing"]["exposure_s"] == 0.000125
-    assert json.loads(r.stdout.strip().splitlines()[-1])["scene"] == "wall_plain"
+    assert json.loads(r.stdout)["scene"] == "wall_plain"  # stdout is exactly one JSON document
     assert (tmp_path / "wall.preview.png").exists()
-    scenes = json.loads(run_cli("scenes", "--json").stdout.strip().splitlines()[-1])
+    scenes = json.loads(run_cli("scenes", "--json").stdout)
     office = next(s for s in scenes if s["name"] == "office")
     assert {d["id"]: d["frequency_hz"] for d in office["leds"]}["A"] == 600.0
 
@@ -231,28 +231,95 @@ def test_cli_unknown_scene_and_bad_suffix(tmp_path):
     assert r.returncode == 2 and "--out" in r.stderr
 
 
+LED_VIEW_SCENE = """<scene version="3.0.0">
+    <default name="width" value="40"/> <default name="height" value="30"/>
+    <default name="spp" value="4"/> <default name="fx" value="40"/> <default name="fy" value="40"/>
+    <default name="cx" value="19.5"/> <default name="cy" value="14.5"/>
+    <default name="max_depth" value="1"/>
+    <integrator type="path"><integer name="max_depth" value="$max_depth"/></integrator>
+    <sensor type="vlc_rolling_shutter">
+        <float name="fx" value="$fx"/> <float name="fy" value="$fy"/>
+        <float name="cx" value="$cx"/> <float name="cy" value="$cy"/>
+        <transform name="to_world"><lookat origin="0, 0, 0" target="0, 0, 1" up="0, 1, 0"/></transform>
+        <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="$width"/>
+            <integer name="height" value="$height"/><rfilter type="box"/>
+            <string name="pixel_format" value="rgb"/><string name="component_format" value="float32"/>
+        </film>
+    </sensor>
+    <shape type="rectangle" id="panel">
+        <transform name="to_world"><scale x="5" y="5"/><rotate x="1" angle="180"/>
+            <translate x="0" y="0" z="1"/></transform>
+        <emitter type="area">
+            <texture type="vlc_led" name="radiance">
+                <string name="led_id" value="panel"/> <rgb name="radiance" value="300"/>
+                <string name="waveform" value="constant"/>
+            </texture>
+        </emitter>
+    </shape>
+</scene>
+"""
+DECLARED_LEVEL = 300.0  # W sr^-1 m^-2 per channel, the panel's declared radiance
+
+
+def write_led_view(folder):
+    path = folder / "led_view.xml"
+    path.write_text(LED_VIEW_SCENE)
+    return path
+
+
+def test_rgb_render_reads_the_declared_radiance_of_an_led_in_view(tmp_path):
+    """A constant LED filling the view, direct light only: every pixel reads V = 300 per channel."""
+    frame = render(write_led_view(tmp_path), camera=get_preset("iphone6").scaled(40), spp=4,
+                   max_depth=1)
+    np.testing.assert_allclose(frame.radiance, DECLARED_LEVEL, rtol=1e-6)
+
+
 SPECTRAL_CHECK = """
-import json, numpy as np
+import json, sys, numpy as np
 from vlcsim.render import render, resolve_camera
-from vlcsim.spectral import SpectralCamera, camera_sensitivities, equivalent_rgb_radiance, led_spd
-frame = render("wall_plain", camera=resolve_camera("iphone6", 80), spp=16, exposure_s=1 / 8000,
-               spectral=SpectralCamera())
-expected = equivalent_rgb_radiance(led_spd(), camera_sensitivities(), quantum_efficiency=[1, 1, 1])
-print(json.dumps({"rendered": frame.radiance.reshape(-1, 3).mean(0).tolist(),
-                  "expected": expected.tolist(), "variant": frame.metadata["variant"]}))
+from vlcsim.spectral import SpectralCamera
+spectral = SpectralCamera()
+led = render(sys.argv[1], camera=resolve_camera("iphone6", 40), spp=16, max_depth=1,
+             spectral=spectral)
+wall = render("wall_plain", camera=resolve_camera("iphone6", 80), spp=16, exposure_s=1 / 8000,
+              spectral=spectral)
+print(json.dumps({"led": led.radiance.reshape(-1, 3).mean(0).tolist(),
+                  "wall": wall.radiance.reshape(-1, 3).mean(0).tolist(),
+                  "expected": spectral.channel_radiance(1.0).tolist(),
+                  "variant": led.metadata["variant"]}))
 """
 
 
-def test_spectral_render_gives_the_camera_channel_ratios_of_the_led_spd():
-    """Grey wall lit by a phosphor-white LED, spectral variant: the raw RGB channel ratios equal
-    ∫L(λ)·λ·s_c(λ)dλ ratios of the LED SPD and the camera sensitivities (colour-science)."""
-    r = subprocess.run([sys.executable, "-c", SPECTRAL_CHECK], capture_output=True, text=True,
-                       env={**os.environ, "VLCSIM_VARIANT": "llvm_ad_spectral"})
+@pytest.fixture(scope="module")
+def spectral_renders(tmp_path_factory):
+    """Renders in llvm_ad_spectral (a subprocess: one variant per process)."""
+    scene = write_led_view(tmp_path_factory.mktemp("spectral"))
+    r = subprocess.run([sys.executable, "-c", SPECTRAL_CHECK, str(scene)], capture_output=True,
+                       text=True, env={**os.environ, "VLCSIM_VARIANT": "llvm_ad_spectral"})
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert out["variant"] == "llvm_ad_spectral"
-    rendered, expected = np.array(out["rendered"]), np.array(out["expected"])
-    np.testing.assert_allclose(rendered / rendered[1], expected / expected[1], rtol=0.02)
+    return {k: np.array(v) if k != "variant" else v for k, v in out.items()}
+
+
+def test_spectral_render_reads_the_declared_level_of_an_led_in_view(spectral_renders):
+    """The same LED in a spectral variant: its raw RGB channels average to V = 300, with the
+    channel ratios of ∫L(λ)·λ·s_c(λ)dλ (colour-science SPD and sensitivities)."""
+    led, unit = spectral_renders["led"], spectral_renders["expected"]
+    assert led.mean() == pytest.approx(DECLARED_LEVEL, rel=0.01)
+    np.testing.assert_allclose(led / led.mean(), unit / unit.mean(), rtol=0.02)
+
+
+def test_spectral_render_keeps_the_level_and_gives_the_camera_channel_ratios(spectral_renders):
+    """Grey wall lit by a phosphor-white LED: light transport is the same at every wavelength, so
+    the spectral render's channel mean equals the RGB render's grey level, and its channel ratios
+    are those of the LED SPD on the camera."""
+    rgb = render("wall_plain", camera=get_preset("iphone6").scaled(80), spp=16,
+                 exposure_s=1 / 8000).radiance.reshape(-1, 3).mean(0)
+    wall, unit = spectral_renders["wall"], spectral_renders["expected"]
+    assert wall.mean() == pytest.approx(rgb.mean(), rel=0.03)
+    np.testing.assert_allclose(wall / wall[1], unit / unit[1], rtol=0.02)
 
 
 def test_spectral_needs_a_spectral_variant():
@@ -263,19 +330,88 @@ def test_spectral_needs_a_spectral_variant():
 
 
 RENDER_HASH = """
-import hashlib
+import hashlib, sys
 from vlcsim.render import render
-frame = render("office", width=160, spp=2, seed=7)
-print(hashlib.sha256(frame.radiance.tobytes()).hexdigest())
+for strategy in ("single-pass", "row-by-row"):
+    frame = render("office", width=160, spp=1, seed=7, strategy=strategy)
+    print(strategy, hashlib.sha256(frame.radiance.tobytes()).hexdigest())
 """
 
 
 def test_same_seed_gives_the_same_bytes_in_another_process():
-    """Scene loading must not reorder emitters between processes (Mitsuba's shape merging did)."""
+    """Scene loading must not reorder emitters between processes (Mitsuba's shape merging did),
+    and row-by-row must not depend on a frozen function's replay (Dr.Jit's dr.freeze did)."""
     runs = [subprocess.run([sys.executable, "-c", RENDER_HASH], capture_output=True, text=True)
             for _ in range(2)]
     assert all(r.returncode == 0 for r in runs), runs[0].stderr
-    assert runs[0].stdout.split()[-1] == runs[1].stdout.split()[-1]
+    assert runs[0].stdout.split("\n")[:2] == runs[1].stdout.split("\n")[:2]
+    assert len(runs[0].stdout.split()) == 4
+
+
+def test_row_by_row_same_seed_same_bytes_in_one_process(wall):
+    a = render(wall, spp=8, seed=9, strategy="row-by-row", exposure_s=EXPOSURE_S).radiance
+    b = render(wall, spp=8, seed=9, strategy="row-by-row", exposure_s=EXPOSURE_S).radiance
+    assert a.tobytes() == b.tobytes()
+
+
+def band_phase_rad(frame, const, frequency_hz, row_time_s):
+    """Phase φ of the row profile's fundamental, profile ≈ A·cos(2π·f·τ_row·r + φ) + c."""
+    profile = frame.radiance[..., 1].mean(1) / const.radiance[..., 1].mean(1)
+    arg = 2 * np.pi * frequency_hz * row_time_s * np.arange(profile.size)
+    design = np.stack([np.cos(arg), np.sin(arg), np.ones_like(arg)], axis=1)
+    a, b, _ = np.linalg.lstsq(design, profile, rcond=None)[0]
+    return np.arctan2(-b, a)
+
+
+def test_blanking_delays_the_bands_of_later_frames(wall):
+    """Frame K starts at t0 + K·(rows·τ_row + blanking): adding a blanking b shifts frame 1's
+    bands by 2π·f·b (here π/2 for b = 1/(4f)), and frame 1 equals frame 0 started τ_frame later."""
+    f_hz, blanking_s = 800.0, 1 / (4 * 800.0)
+    kw = dict(spp=8, seed=12, exposure_s=EXPOSURE_S, waveforms={"tag": Square(f_hz)})
+    const = render(wall, spp=8, seed=13, exposure_s=EXPOSURE_S, waveforms={"tag": Constant()})
+    no_blank = render(wall, frame_index=1, blanking_s=0.0, **kw)
+    blank = render(wall, frame_index=1, blanking_s=blanking_s, **kw)
+    shift = band_phase_rad(blank, const, f_hz, CAM.row_time_s) \
+        - band_phase_rad(no_blank, const, f_hz, CAM.row_time_s)
+    expected = 2 * np.pi * f_hz * blanking_s
+    assert np.angle(np.exp(1j * (shift - expected))) == pytest.approx(0.0, abs=0.05)
+    later = render(wall, t0_s=CAM.height * CAM.row_time_s + blanking_s, **kw)
+    np.testing.assert_allclose(blank.radiance, later.radiance, rtol=1e-6, atol=1e-7)
+    assert blank.metadata["frame_index"] == 1
+    np.testing.assert_allclose(blank.row_windows_s, later.row_windows_s, rtol=1e-12)
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    ({"width": 80}, "width"), ({"camera": "generic640"}, "camera"), ({"max_depth": 2}, "max_depth"),
+    ({"spp": 4}, "spp"), ({"spectral": "any"}, "spectral"),
+])
+def test_loaded_scene_refuses_settings_it_was_not_loaded_with(wall, kwargs, name):
+    if name == "spectral":
+        from vlcsim.spectral import SpectralCamera
+
+        kwargs = {"spectral": SpectralCamera()}
+    with pytest.raises(ParameterError) as err:
+        render(wall, **kwargs)
+    assert err.value.name == name
+    assert render(wall, camera="iphone6", width=160, spp=8, max_depth=4).radiance.shape == \
+        (120, 160, 3)
+
+
+def test_far_frame_start_is_refused_with_the_allowed_range(wall):
+    bound = 2**28 * CAM.row_time_s
+    assert render(wall, spp=8, t0_s=0.99 * bound, exposure_s=EXPOSURE_S).metadata["frame_start_s"] \
+        == pytest.approx(0.99 * bound)
+    with pytest.raises(ParameterError, match="2\\^28"):
+        render(wall, spp=8, t0_s=1e300)
+    with pytest.raises(ParameterError, match="t0_s"):
+        render(wall, spp=8, t0_s=0.9 * bound, frame_index=int(0.2 * bound / CAM.frame_period_s))
+
+
+def test_strategies_are_a_mapping_of_functions():
+    from vlcsim.render import STRATEGIES
+
+    assert set(STRATEGIES) == {"single-pass", "basis", "row-by-row"}
+    assert all(callable(f) for f in STRATEGIES.values())
 
 
 def test_cli_png_is_the_sensor_model_applied_to_the_exr(tmp_path):

@@ -83,12 +83,13 @@ def equivalent_rgb_radiance(spd, sensitivities, *, quantum_efficiency,
 class SpectralCamera:
     """Spectral rendering setup: camera channel sensitivities and the LEDs' spectrum.
 
-    Used by :func:`vlcsim.scene.load_scene` in a spectral Mitsuba variant: each LED's declared
-    radiance ``V`` becomes its *total* radiance (W·sr⁻¹·m⁻², integrated over wavelength)
-    distributed with the LED's SPD, and the film is Mitsuba's ``specfilm`` with channels
-    ``s_c(λ) = (λ/λ_c)·sens_c(λ)/max(sens_c)``, so each rendered channel is the RGB radiance
-    :func:`equivalent_rgb_radiance` defines and the sensor model's per-channel QE and photon
-    energy give the spectral camera's electrons.
+    Used by :func:`vlcsim.scene.load_scene` in a spectral Mitsuba variant. The film is Mitsuba's
+    ``specfilm``, whose channel ``c`` integrates ``∫ L(λ)·s_c(λ) dλ`` with
+    ``s_c(λ) = (λ/λ_c)·sens_c(λ)/max(sens_c)``: each rendered channel is the RGB radiance
+    :func:`equivalent_rgb_radiance` defines, so the sensor model's per-channel QE and photon
+    energy give the spectral camera's electrons. Each LED's declared radiance ``V`` (W·sr⁻¹·m⁻²
+    per channel) keeps its meaning: the LED's SPD is scaled so the mean of its three rendered
+    channels is the mean of ``V`` — what an RGB render of the LED reads (:meth:`led_spectrum`).
     """
 
     camera_sensitivities: str = DEFAULT_CAMERA
@@ -108,13 +109,31 @@ class SpectralCamera:
                                              / values[:, c].max()).tolist(), strict=True))
                 for c, name in enumerate("RGB")}
 
-    def led_spectrum(self, total_radiance: float) -> list:
-        """``[(λ_nm, L_λ), …]`` (W·sr⁻¹·m⁻²·nm⁻¹) integrating to ``total_radiance``."""
-        spd = led_spd(self.led_spd)
-        wl = np.asarray(spd.wavelengths, dtype=np.float64)
-        values = np.clip(np.asarray(spd.values, dtype=np.float64), 0.0, None)
-        values *= total_radiance / scipy.integrate.trapezoid(values, wl)
-        return list(zip(wl.tolist(), values.tolist(), strict=True))
+    def channel_radiance(self, level: float) -> np.ndarray:
+        """Raw-camera RGB radiance (3,) of an LED declared at ``level`` (W·sr⁻¹·m⁻²): its mean
+        is ``level``, its ratios those of the LED's SPD seen by the camera."""
+        unit = self._unit_response()
+        return unit * (level / unit.mean())
+
+    def led_spectrum(self, level: float) -> list:
+        """``[(λ_nm, L_λ), …]`` (W·sr⁻¹·m⁻²·nm⁻¹): the LED's SPD scaled so that the film's three
+        channels ``∫ L_λ·s_c dλ`` average to ``level``, the declared radiance's channel mean."""
+        spd = self._spd()
+        values = np.asarray(spd.values, dtype=np.float64) * (level / self._unit_response().mean())
+        return list(zip(np.asarray(spd.wavelengths, dtype=np.float64).tolist(), values.tolist(),
+                        strict=True))
+
+    def _spd(self):
+        """The LED's SPD with negative samples (measurement noise) set to 0."""
+        spd = led_spd(self.led_spd).copy()
+        spd.values = np.clip(np.asarray(spd.values, dtype=np.float64), 0.0, None)
+        return spd
+
+    def _unit_response(self) -> np.ndarray:
+        """The film's channels (3,) for the SPD as tabulated."""
+        return equivalent_rgb_radiance(self._spd(),
+                                       camera_sensitivities(self.camera_sensitivities),
+                                       quantum_efficiency=(1.0, 1.0, 1.0))
 
 
 def spectrum_string(pairs) -> str:

@@ -6,6 +6,8 @@ EXR keeps the linear radiance (float32, metadata in the header); PNG runs the ca
 
 from __future__ import annotations
 
+import sys
+import tempfile
 from pathlib import Path
 
 from vlcsim.errors import ParameterError, check_positive
@@ -25,7 +27,9 @@ def register(sub) -> None:
     p.add_argument("--exposure-s", type=float, help="exposure time per row (s)")
     p.add_argument("--row-time-s", type=float, help="row readout time τ_row (s)")
     p.add_argument("--blanking-s", type=float, help="vertical blanking per frame (s)")
-    p.add_argument("--t0-s", type=float, default=0.0, help="exposure start of row 0 (s)")
+    p.add_argument("--t0-s", type=float, default=0.0, help="exposure start of row 0 of frame 0 (s)")
+    p.add_argument("--frame-index", type=int, default=0,
+                   help="frame K >= 0 of the video: it starts at t0 + K*(rows*row_time + blanking)")
     p.add_argument("--frequency-hz", type=float, help="override every LED's frequency (Hz)")
     p.add_argument("--waveform", choices=WAVEFORM_CHOICES, help="override every LED's waveform")
     p.add_argument("--duty", type=float, help="override every LED's duty cycle (0, 1)")
@@ -45,7 +49,8 @@ def register(sub) -> None:
                    help="colour-science camera sensitivity dataset for --spectral")
     p.add_argument("--led-spd", default=None, help="colour-science light source for --spectral")
     p.add_argument("--no-preview", action="store_true", help="no PNG preview next to an EXR")
-    p.add_argument("--json", action="store_true", help="print the frame metadata as JSON")
+    p.add_argument("--json", action="store_true",
+                   help="print a JSON summary as the only stdout (messages go to stderr)")
     p.set_defaults(func=run)
 
 
@@ -54,6 +59,9 @@ def override_waveforms(leds, *, waveform=None, frequency_hz=None, duty=None, bit
     """``led_id → Waveform`` after applying the CLI's overrides to every LED (empty if none)."""
     from vlcsim.waveforms import waveform_from_dict
 
+    for flag, value in (("--bits", bits), ("--symbol-rate-hz", symbol_rate_hz)):
+        if value is not None and waveform != "ook":
+            raise ParameterError(flag, value, "only with --waveform ook (OOK bits and bit rate)")
     if waveform is None and frequency_hz is None and duty is None:
         return {}
     out = {}
@@ -81,8 +89,28 @@ def override_waveforms(leds, *, waveform=None, frequency_hz=None, duty=None, bit
     return out
 
 
+def check_output(path: Path, flag: str = "--out") -> Path:
+    """Refuse an output path that cannot be written, before any work: a directory, a parent that is
+    a file, or a folder where no file can be created."""
+    path = Path(path)
+    if path.is_dir():
+        raise ParameterError(flag, str(path), "a file path, not a directory")
+    folder = path.parent
+    while not folder.exists():
+        folder = folder.parent
+    if not folder.is_dir():
+        raise ParameterError(flag, str(path), f"a path below a folder ({folder} is a file)")
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as err:
+        raise ParameterError(flag, str(path), f"a writable folder ({folder}: {err.strerror})") \
+            from None
+    return path
+
+
 def run(args) -> int:
-    from vlcsim.io import preview_png, print_json
+    from vlcsim.io import atomic_path, preview_png, print_json
     from vlcsim.render import render, resolve_camera
     from vlcsim.scene import parse_leds, scene_path
 
@@ -93,6 +121,14 @@ def run(args) -> int:
         raise ParameterError("--iso", args.iso, "only with a .png output (camera model)")
     if args.iso is not None:
         check_positive("iso", args.iso)  # before the render, not after it
+    if args.blanking_s is not None and args.frame_index == 0:
+        raise ParameterError("--blanking-s", args.blanking_s, "a frame index --frame-index K >= 1 "
+                             "(blanking delays frames K >= 1; frame 0 does not depend on it)")
+    preview = out.with_suffix(".preview.png") if out.suffix.lower() == ".exr" \
+        and not args.no_preview else None
+    check_output(out)
+    if preview is not None:
+        check_output(preview, "--out (its preview)")
     camera = resolve_camera(args.camera, args.width, args.height)
     leds = parse_leds(scene_path(args.scene))
     waveforms = override_waveforms(leds, waveform=args.waveform, frequency_hz=args.frequency_hz,
@@ -106,28 +142,36 @@ def run(args) -> int:
                                   led_spd=args.led_spd or DEFAULT_LED)
     frame = render(args.scene, camera=camera, spectral=spectral, exposure_s=args.exposure_s,
                    row_time_s=args.row_time_s, blanking_s=args.blanking_s, t0_s=args.t0_s,
-                   spp=args.spp, seed=args.seed, strategy=args.strategy, waveforms=waveforms,
-                   progress=True)
-    if out.suffix.lower() == ".exr":
-        frame.write_exr(out)
-        if not args.no_preview:
-            preview_png(out.with_suffix(".preview.png"), frame.radiance)
-    else:
-        from vlcsim.io import write_png
-        from vlcsim.sensor import apply_sensor
+                   frame_index=args.frame_index, spp=args.spp, seed=args.seed,
+                   strategy=args.strategy, waveforms=waveforms, progress=True)
+    try:
+        if out.suffix.lower() == ".exr":
+            with atomic_path(out) as tmp:  # the EXR appears only once its preview is written
+                frame.write_exr(tmp)
+                if preview is not None:
+                    preview_png(preview, frame.radiance)
+        else:
+            from vlcsim.io import write_png
+            from vlcsim.sensor import apply_sensor
 
-        kwargs = {} if args.iso is None else {"iso": args.iso}
-        sensed = apply_sensor(frame.radiance, camera=camera,
-                              exposure_s=frame.metadata["timing"]["exposure_s"],
-                              seed=args.seed, output=args.encoding, bit_depth_out=args.bit_depth,
-                              bayer=args.bayer, **kwargs)
-        write_png(out, sensed.image)
+            kwargs = {} if args.iso is None else {"iso": args.iso}
+            sensed = apply_sensor(frame.radiance, camera=camera,
+                                  exposure_s=frame.metadata["timing"]["exposure_s"],
+                                  seed=args.seed, output=args.encoding,
+                                  bit_depth_out=args.bit_depth, bayer=args.bayer, **kwargs)
+            write_png(out, sensed.image)
+    except OSError as err:
+        raise ParameterError("--out", str(out), f"a writable path ({err.strerror or err})") from None
     summary = {"out": str(out), **{k: frame.metadata[k] for k in
-                                   ("scene", "strategy", "spp", "seed", "variant", "timing")}}
+                                   ("scene", "strategy", "spp", "seed", "variant", "timing",
+                                    "frame_index")}}
+    t = frame.metadata["timing"]
+    message = (f"wrote {out} ({camera.width}x{camera.height}, {args.strategy}, {args.spp} spp, "
+               f"exposure {t['exposure_s']:g} s, row time {t['row_time_s']:g} s, "
+               f"frame {args.frame_index})")
     if args.json:
+        print(message, file=sys.stderr)
         print_json(summary)
     else:
-        t = frame.metadata["timing"]
-        print(f"wrote {out} ({camera.width}x{camera.height}, {args.strategy}, {args.spp} spp, "
-              f"exposure {t['exposure_s']:g} s, row time {t['row_time_s']:g} s)")
+        print(message)
     return 0

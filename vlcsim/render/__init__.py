@@ -138,11 +138,13 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
                              "row-by-row)")
     seed = check_int("seed", seed, 0, 2**31 - 1)
     frame_index = check_int("frame_index", frame_index, 0)
+    # Timing first: bad times are refused before the scene is loaded.
+    timing = timing_for(scene.camera if isinstance(scene, Scene) else resolve_camera(
+        camera, width, height), exposure_s=exposure_s, row_time_s=row_time_s,
+        blanking_s=blanking_s, t0_s=t0_s)
+    check_frame_start(timing.t0_s + frame_index * timing.frame_period_s, timing.row_time_s)
     scene = _as_scene(scene, camera, width, height, spp, max_depth, spectral,
                       images=2 * len(_declared_leds(scene)) + 2 if strategy == "basis" else 1)
-    timing = timing_for(scene.camera, exposure_s=exposure_s, row_time_s=row_time_s,
-                        blanking_s=blanking_s, t0_s=t0_s)
-    check_frame_start(timing.t0_s + frame_index * timing.frame_period_s, timing.row_time_s)
     means = row_means(scene, timing, waveforms, frame_index)
     poses = row_poses(scene, timing, camera_pose, frame_index)
     radiance = STRATEGIES[strategy](scene, means, timing, poses, seed=seed, spp=scene.spp,
