@@ -25,9 +25,10 @@ from vlcsim.variant import VariantError
 #: Option values that are numbers, so that ``--exposure-s -1e-3`` is a value, not an option.
 NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
-#: OSErrors that are the user's paths (not a bug): one line, exit 2.
-USER_OS_ERRNOS = {errno.ENOENT, errno.EISDIR, errno.ENOTDIR, errno.EEXIST, errno.EACCES,
-                  errno.EPERM, errno.EROFS, errno.ENOSPC, errno.ENAMETOOLONG}
+#: OSErrors about the user's paths, not bugs: one line, exit 2.
+PATH_ERRORS = (FileNotFoundError, IsADirectoryError, NotADirectoryError, FileExistsError,
+               PermissionError)
+PATH_ERRNOS = {errno.EROFS, errno.ENOSPC, errno.ENAMETOOLONG, errno.EDQUOT}
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -77,8 +78,7 @@ def main(argv=None) -> int:
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
     except OSError as err:
-        if err.errno not in USER_OS_ERRNOS and not isinstance(err, FileNotFoundError
-                                                              | IsADirectoryError):
+        if not isinstance(err, PATH_ERRORS) and err.errno not in PATH_ERRNOS:
             raise
         print(f"{command}: error: {_os_message(err)}", file=sys.stderr)
         return 2
