@@ -14,8 +14,9 @@ orientation (rows along the readout axis, bands across it):
   crossings interpolated linearly.
 - **row profile**: the mean over the central columns (± a quarter of the half-maximum diameter)
   of each row of the blob's core (its readout extent less a fifth at each end). Within it, over
-  the rows at least half a period from its ends: ``bright_code`` / ``dark_code`` are the medians of
-  the running maximum / minimum over one band period, ``contrast`` is Michelson's
+  the whole band periods that fit at least half a period from its ends: ``bright_code`` /
+  ``dark_code`` are the medians of the running maximum / minimum over one band period,
+  ``contrast`` is Michelson's
   ``(bright − dark)/(bright + dark)`` and ``duty`` the share of rows above the running mid-level.
 - **band period**: ``1/(f·τ_row)`` rows with the detector's refined peak frequency ``f`` and the
   camera's τ_row at the image's size.
@@ -165,9 +166,11 @@ def blob_stats(image, detection: Detection, *, row_time_s: float) -> BlobStats:
     size_p = max(2, int(round(period)))
     mx = scipy.ndimage.maximum_filter1d(p, size_p, mode="nearest")
     mn = scipy.ndimage.minimum_filter1d(p, size_p, mode="nearest")
-    valid = slice(half, max(half + 1, p.size - half))
-    if p[valid].size < 2:
-        valid = slice(0, p.size)
+    # Whole band periods (as many as fit at least half a period inside the ends), centred.
+    inner = p.size - 2 * half
+    n_rows = int(np.floor(inner / period) * period) if inner >= period else min(p.size, size_p)
+    start = (p.size - n_rows) // 2
+    valid = slice(start, start + max(n_rows, 1))
     bright, dark = float(np.median(mx[valid])), float(np.median(mn[valid]))
     duty = float(np.mean(p[valid] > 0.5 * (mx[valid] + mn[valid])))
     contrast = (bright - dark) / (bright + dark) if bright + dark > 0 else 0.0

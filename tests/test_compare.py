@@ -1,0 +1,121 @@
+"""Sim-vs-real blob statistics on synthetic blobs with known answers, the CLI, and (when present) the
+real Luxapose photos."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vlcsim.camera import get_preset
+from vlcsim.cli import main
+from vlcsim.compare import compare, fit_tone_curve, measure
+from vlcsim.io import read_image, write_png
+from vlcsim.isp import ToneCurve
+
+REAL = Path(__file__).resolve().parents[2] / "shared" / "real" / "luxapose"
+FREQS = [2000, 2500, 3000, 3500, 4000]
+CAM = get_preset("generic640").scaled(320)  # 320×240, τ_row = 1/(30·240) s
+R_PX, SKIRT_PX = 14.0, 4.0
+PERIOD_ROWS = 10
+FREQ_HZ = 1 / (PERIOD_ROWS * CAM.row_time_s)
+
+
+def _banded_disc(*, bright=200.0, dark=40.0, duty=0.5, centre=(160.0, 120.0), skirt=True,
+                 radius=R_PX):
+    """A disc (radius R) with a Gaussian skirt exp(−(r−R)²/2s²) outside, times square-wave bands
+    of PERIOD_ROWS rows (a bright band through the centre row), on a black floor of 1 code."""
+    yy, xx = np.mgrid[0:CAM.height, 0:CAM.width].astype(float)
+    r = np.hypot(xx - centre[0], yy - centre[1])
+    shape = np.where(r <= radius, 1.0, np.exp(-((r - radius) ** 2) / (2 * SKIRT_PX ** 2)) if skirt
+                     else 0.0)
+    phase = (yy - centre[1] + duty * PERIOD_ROWS / 2) % PERIOD_ROWS
+    band = np.where(phase < duty * PERIOD_ROWS, bright, dark)
+    return 1.0 + shape * (band - 1.0)
+
+
+def test_diameters_at_50_and_10_percent_follow_the_skirt():
+    stats = measure(_banded_disc(), camera=CAM, candidates_hz=[FREQ_HZ])
+    (b,) = stats.blobs
+    # level f of the way from the floor to the peak: r = R + s·√(2 ln(1/f))
+    assert b.diameter_50_px == pytest.approx(2 * (R_PX + SKIRT_PX * np.sqrt(2 * np.log(2))), abs=0.5)
+    assert b.diameter_10_px == pytest.approx(2 * (R_PX + SKIRT_PX * np.sqrt(2 * np.log(10))), abs=0.5)
+    assert b.dark_mean_code == pytest.approx(1.0, abs=0.01) and b.dark_std_code < 0.01
+
+
+@pytest.mark.parametrize("duty", [0.5, 0.7])
+def test_band_period_duty_and_contrast_of_a_square_wave_disc(duty):
+    img = _banded_disc(bright=180.0, dark=30.0, duty=duty, skirt=False, radius=40.0)
+    (b,) = measure(img, camera=CAM, candidates_hz=[FREQ_HZ]).blobs
+    assert b.period_px == pytest.approx(PERIOD_ROWS, rel=0.01)
+    assert b.period_hz == pytest.approx(FREQ_HZ, rel=0.01)
+    assert b.duty == pytest.approx(duty, abs=0.03)
+    assert b.bright_code == pytest.approx(180.0) and b.dark_code == pytest.approx(30.0)
+    assert b.contrast == pytest.approx(150 / 210, abs=1e-6)
+    assert b.peak_code == pytest.approx(180.0)
+
+
+def test_blobs_pair_by_position_without_candidates():
+    a = _banded_disc(centre=(80.0, 120.0), skirt=False)
+    a = np.maximum(a, _banded_disc(centre=(240.0, 120.0), bright=120.0, skirt=False))
+    real, sim, pairs = compare(a, a, camera=CAM)
+    assert len(pairs) == 2
+    for r, s in pairs:
+        assert r.centroid_px == pytest.approx(s.centroid_px)
+    assert pairs[0][0].centroid_px[0] < pairs[1][0].centroid_px[0]
+
+
+def test_tone_curve_fit_recovers_a_known_curve():
+    """Codes made with a known toe, black offsets and LED colour are fitted back."""
+    curve = ToneCurve(2.2, 3.5, 0.9)
+    u = np.geomspace(0.02, 0.95, 30)
+    g = 255 * curve(u + 0.03)
+    r = 255 * curve(0.85 * u - 0.03)
+    b = 255 * curve(1.1 * u + 0.005)
+    levels = np.c_[np.full(u.size, 1000.0), r, g, b]
+    fit = fit_tone_curve(levels, dark_rgb=255 * curve(np.array([0.0, 0.03, 0.005])))
+    assert fit["power"] == pytest.approx(3.5, rel=0.05)
+    assert fit["ratio"][0] == pytest.approx(0.85, rel=0.03) and fit["rms_codes"] < 0.3
+
+
+def test_compare_cli_json_table_and_montage(tmp_path, capsys):
+    img = np.clip(_banded_disc(), 0, 255).astype(np.uint8)
+    real, sim = tmp_path / "real.png", tmp_path / "sim.png"
+    write_png(real, np.repeat(img[..., None], 3, 2))
+    write_png(sim, np.repeat(img[..., None], 3, 2))
+    argv = ["compare", str(real), str(sim), "--camera", "generic640", "--candidates-hz",
+            f"{FREQ_HZ:.3f}", "--montage", str(tmp_path / "m.png"), "--json"]
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)
+    assert doc["real"]["blobs"][0]["diameter_10_px"] == doc["sim"]["blobs"][0]["diameter_10_px"]
+    assert "diameter_50_px" in captured.err
+    m = read_image(tmp_path / "m.png")
+    assert m.shape == (160, 324, 3) and np.array_equal(m[:, :160], m[:, 164:])
+
+
+def test_compare_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
+    assert main(["compare", str(tmp_path / "none.png"), str(tmp_path / "none.png"),
+                 "--camera", "generic640"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("vlcsim compare: error: real=")
+
+
+@pytest.mark.skipif(not REAL.is_dir(), reason="real photos not available")
+def test_real_small_blob_has_five_leds_with_the_photo_statistics():
+    img = read_image(REAL / "small_blob.jpg")
+    stats = measure(img, camera="lumia1020", candidates_hz=FREQS)
+    by_freq = {}
+    for b in stats.blobs:
+        by_freq.setdefault(round(b.frequency_hz), []).append(b)
+    assert set(by_freq) == set(FREQS)  # all five LEDs
+    tau = get_preset("lumia1020").row_time_s
+    for f, blobs in by_freq.items():
+        b = max(blobs, key=lambda x: x.diameter_50_px)
+        assert b.period_px == pytest.approx(1 / (f * tau), rel=0.03)
+        assert 1.4 < b.skirt_ratio < 2.6  # the glow skirt of a real LED
+        assert b.contrast > 0.9 and b.snr_db > 20
+    assert stats.dark_mean_code == pytest.approx(1.0, abs=0.2)
+    assert stats.dark_std_code == pytest.approx(0.23, abs=0.1)
