@@ -47,3 +47,30 @@ def test_bad_toml_is_a_one_line_error(tmp_path):
     (tmp_path / "c.toml").write_text("[sweep\nname = 1")
     with pytest.raises(ParameterError, match="valid TOML"):
         read_toml(tmp_path / "c.toml")
+
+
+def test_oversized_header_is_refused_before_decoding(tmp_path):
+    import struct
+    import zlib
+
+    from vlcsim.io import MAX_IMAGE_BYTES, WORKING_BYTES_PER_PIXEL
+
+    def png(path, width, height, colour_type):
+        def chunk(kind, data):
+            return (struct.pack(">I", len(data)) + kind + data
+                    + struct.pack(">I", zlib.crc32(kind + data)))
+        ihdr = struct.pack(">IIBBBBB", width, height, 8, colour_type, 0, 0, 0)
+        path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IEND", b""))
+        return path
+
+    # Gray 8-bit: 1 + 12 bytes per pixel. The most rows under the bound pass the check (and then
+    # fail to decode: the file has no pixel data); one row more is refused from the header.
+    width = 12000
+    rows = MAX_IMAGE_BYTES // (width * (1 + WORKING_BYTES_PER_PIXEL))
+    with pytest.raises(ParameterError, match="readable"):
+        read_image(png(tmp_path / "ok.png", width, rows, 0))
+    with pytest.raises(ParameterError, match=f"header says {width}×{rows + 1} pixels"):
+        read_image(png(tmp_path / "big.png", width, rows + 1, 0))
+    with pytest.raises(ParameterError, match="GiB decoded") as err:
+        read_image(png(tmp_path / "bomb.png", 40000, 30000, 2), name="--background")
+    assert err.value.name == "--background" and "\n" not in str(err.value)

@@ -40,13 +40,27 @@ def test_spacing_and_capacity_follow_the_window_and_profile_length():
 def test_exposure_gain_matches_row_means_of_a_sine():
     cam = get_preset("generic640")
     exposure = 1.3e-3
+    t = cam.rolling_shutter(exposure_s=exposure).row_start_s() + exposure / 2  # window centres
     for f in (300.0, 769.2307692, 1100.0, 2400.0):
         m = row_means(Sine(f, depth=1.0), cam, exposure_s=exposure)
-        amplitude = (m.max() - m.min()) / 2
-        # Rows sample the box-filtered sine; the peak row is within half a row of the crest.
-        assert amplitude == pytest.approx(0.5 * exposure_gain(f, exposure), abs=0.03)
+        # The row means are ½ + ½·sinc(f·τ_exp)·sin(2πf·t_mid): least squares on [1, sin, cos]
+        # at the window centres recovers the amplitude exactly.
+        basis = np.c_[np.ones_like(t), np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t)]
+        coef = np.linalg.lstsq(basis, m, rcond=None)[0]
+        assert np.hypot(coef[1], coef[2]) == pytest.approx(0.5 * exposure_gain(f, exposure),
+                                                           abs=1e-9)
     assert exposure_gain(1 / exposure, exposure) == pytest.approx(0.0, abs=1e-12)
     assert exposure_gain(0.5 / exposure, exposure) == pytest.approx(2 / np.pi)
+
+
+def test_flicker_limit_and_row_nyquist_come_from_one_place():
+    from vlcsim.detect import FLICKER_HZ as detect_flicker
+    from vlcsim.detect.limits import FLICKER_HZ
+
+    assert detect_flicker is FLICKER_HZ
+    cam = get_preset("lumia1020")
+    assert limits(cam).nyquist_hz == cam.rolling_shutter().nyquist_hz
+    assert limits(cam, samples=4352).f_min_hz == max(FLICKER_HZ, 1 / cam.frame_period_s)
 
 
 def test_bad_arguments():

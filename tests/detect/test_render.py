@@ -30,7 +30,7 @@ def test_office_ids_and_centroids(office):
     waves = {k: Square(f, phase_rad=0.7 * i) for i, (k, f) in enumerate(tags.items())}
     dets = detect(frame(waves, 1e-4, noise_seed=3), camera=cam, candidates_hz=tags)
     assert sorted(d.led_id for d in dets) == sorted(tags)
-    found = match(dets, centres, max_px=3.0)  # centroid within 3 px of the projected centre
+    found = match(dets, centres, max_px=1.5)  # square panels: up to 0.9 px measured (docs/detect.md)
     assert sorted(found) == sorted(tags)
     for k, d in found.items():
         assert d.led_id == k and d.snr_db >= 14
