@@ -8,6 +8,7 @@ from scipy import constants
 from vlcsim.camera import CHANNEL_WAVELENGTHS_M
 from vlcsim.errors import ParameterError
 from vlcsim.spectral import (
+    SpectralCamera,
     camera_sensitivities,
     channel_response,
     equivalent_rgb_radiance,
@@ -39,14 +40,34 @@ def test_white_led_on_a_camera_is_green_heavy_and_normalized():
     np.testing.assert_allclose(raw_rgb_weights(sd, camera_sensitivities()), w, rtol=1e-12)
 
 
-def test_equivalent_rgb_radiance_reproduces_spectral_electrons():
-    sens, sd = camera_sensitivities(), led_spd()
-    qe = (0.45, 0.55, 0.45)
-    rgb = equivalent_rgb_radiance(sd, sens, quantum_efficiency=qe)
-    lam = np.asarray(CHANNEL_WAVELENGTHS_M)
-    electrons_rgb = rgb * lam / (constants.h * constants.c) * np.asarray(qe)
-    electrons_spec = channel_response(sd, sens) * np.asarray(qe) / sens.values.max(axis=0)
-    np.testing.assert_allclose(electrons_rgb, electrons_spec, rtol=1e-12)
+@pytest.mark.parametrize("line_nm", [450.0, 540.0, 620.0])
+def test_equivalent_rgb_radiance_of_a_spectral_line_from_first_principles(line_nm):
+    """A line of radiance L0 at λ0 sends L0·λ0/(h·c) photons (per s·sr·m²); channel c turns a
+    fraction QE_c·sens_c(λ0)/max(sens_c) of them into electrons. An RGB radiance L_c at λ_c gives
+    L_c·λ_c/(h·c)·QE_c: the two agree when L_c = L0·(λ0/λ_c)·sens_c(λ0)/max(sens_c), for any QE."""
+    sens = camera_sensitivities()
+    line = _narrow(line_nm, sens.shape)
+    l0 = sens.shape.interval  # a one-sample spike of height 1 integrates (trapezoid) to Δλ
+    lam_nm = np.asarray(CHANNEL_WAVELENGTHS_M) * 1e9
+    expected = l0 * (line_nm / lam_nm) * sens[line_nm] / sens.values.max(axis=0)
+    for qe in ((0.45, 0.55, 0.45), (0.9, 0.1, 0.3)):
+        rgb = equivalent_rgb_radiance(line, sens, quantum_efficiency=qe)
+        np.testing.assert_allclose(rgb, expected, rtol=1e-9)
+
+
+def test_led_spectrum_is_scaled_to_the_declared_channel_mean():
+    """The film's channels ∫L(λ)·s_c(λ)dλ of the SPD made for a declared level V average to V."""
+    camera = SpectralCamera()
+    spectrum = np.array(camera.led_spectrum(300.0))
+    channels = []
+    for pairs in camera.film_channels().values():
+        wl, response = np.array(pairs).T
+        radiance = np.interp(wl, spectrum[:, 0], spectrum[:, 1], left=0.0, right=0.0)
+        channels.append(np.sum(0.5 * (radiance[1:] * response[1:] + radiance[:-1] * response[:-1])
+                               * np.diff(wl)))
+    assert np.mean(channels) == pytest.approx(300.0, rel=1e-9)
+    np.testing.assert_allclose(camera.channel_radiance(300.0), channels, rtol=1e-9)
+    assert channels[1] > channels[0]  # a white LED is green-heavy in raw RGB
 
 
 def test_unknown_names_are_refused():

@@ -49,3 +49,16 @@ def test_cli_variant_problems_are_one_line_exit_2(tmp_path, env):
                        env={**os.environ, **env})
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not out.exists()
+
+
+def test_choosing_the_variant_imports_no_later_stage():
+    """variant is infrastructure: it sets Mitsuba up and registers nothing (the scene loader
+    registers vlcsim's plugins)."""
+    import os
+
+    code = ("import sys; from vlcsim.variant import mitsuba; mitsuba(); "
+            "print(sorted(m for m in sys.modules if m.startswith('vlcsim.')))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env={**os.environ})
+    assert r.returncode == 0, r.stderr
+    assert "vlcsim.plugins" not in r.stdout and "vlcsim.scene" not in r.stdout
