@@ -343,18 +343,18 @@ ISP_PRESETS: dict[str, IspSettings] = {
     # Fitted by experiments/compare_real.py --calibrate on both Luxapose photos:
     # JPEG: their quantization tables are libjpeg's at quality 95 exactly, 4:2:0.
     # Tone curve, black offsets and colour: vlcsim.compare.fit_tone_curve on how R and B follow
-    # G across the LEDs' levels (rms 2.7 codes): toe power 3.64 (γ 2.2), knee 0.95, black offsets
-    # (−0.036, +0.034, +0.006) (the green black), LED ratios R/G 0.890, B/G 1.087; the white
-    # balance turns those ratios into gains for an LED of equal R, G, B radiance seen by the
-    # lumia1020 sensor preset (raw response ∝ QE·λ: 0.904, 1, 0.689 of G).
+    # G across the LEDs' levels (rms 2.7 codes): toe power 3.661 (γ 2.2), knee 0.942, black
+    # offsets (−0.0356, +0.0341, +0.0057) (the green black), LED ratios R/G 0.891, B/G 1.088;
+    # the white balance turns those ratios into gains for an LED of equal R, G, B radiance seen
+    # by the lumia1020 sensor preset (raw response ∝ QE·λ: 0.904, 1, 0.689 of G).
     # exposure_gain: the digital gain at which a simulated dark frame of the lumia1020 sensor
-    # preset (60 µs, ISO 100) through these settings has the photos' dark-patch gray std
-    # (0.23 codes; 0.92 ± 0.29 simulated, real 1.02 ± 0.23): it trades off with the preset's read
-    # noise and sits next to a rounding threshold (15 gives 1.08 ± 0.55).
+    # preset (60 µs, ISO 100) through these settings has the photos' dark-patch gray std (0.23
+    # codes; simulated 0.93 ± 0.28, real 1.02 ± 0.23). It trades off with the preset's read
+    # noise and sits just above a rounding threshold (14.25 gives 1.00 ± 0.03, 15 gives 1.10 ± 0.55).
     "lumia1020": IspSettings(
-        wb_gains=(0.8903 / 0.904, 1.0, 1.0871 / 0.689), exposure_gain=14.5,
-        tone=ToneCurve(gamma=2.2, power=3.638, knee=0.9499),
-        black_offset=(-0.0356, 0.0336, 0.0056), denoise="none", sharpen_amount=0.0,
+        wb_gains=(0.986, 1.0, 1.5799), exposure_gain=14.75,
+        tone=ToneCurve(gamma=2.2, power=3.661, knee=0.9418),
+        black_offset=(-0.0356, 0.0341, 0.0057), denoise="none", sharpen_amount=0.0,
         demosaic="bilinear", jpeg_quality=95, chroma_subsampling="4:2:0",
         source="calibrated on the Luxapose Lumia 1020 photos (small_blob.jpg, "
                "2014-02-27--18-15-03-62.jpg) by experiments/compare_real.py --calibrate"),
