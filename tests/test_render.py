@@ -55,6 +55,18 @@ def test_three_strategies_agree(wall):
         assert np.mean(z**2) < 2.0, name
 
 
+def test_row_by_row_agrees_with_single_pass_with_several_emitters():
+    """Office (four LEDs and a window): row-by-row matches single-pass row by row (Dr.Jit's frozen
+    replay of the row renderer got most rows wrong here)."""
+    office = load_scene("office", camera=CAM, spp=4)
+    ref_mean, ref_err = row_stats(render(office, spp=4, seed=21, exposure_s=EXPOSURE_S).radiance)
+    mean, err = row_stats(render(office, spp=4, seed=22, exposure_s=EXPOSURE_S,
+                                 strategy="row-by-row").radiance)
+    z = (mean - ref_mean) / np.hypot(err, ref_err).clip(1e-12)
+    assert np.max(np.abs(z)) < 5.0
+    assert np.mean(z**2) < 2.0
+
+
 def test_row_profile_peak_at_digital_frequency(wall):
     """(c) the row profile's spectral peak sits at f·τ_row cycles per row."""
     f_hz = 700.0
