@@ -18,6 +18,8 @@ from vlcsim.report import (
 
     fig3_2,
     fig3_3,
+    fig3_4,
+    fig3_5,
 
 
 
@@ -29,7 +31,7 @@ from vlcsim.report.entry import ROW_FIELDS, SCALES, Entry, check_scale, finite
 __all__ = ["ENTRIES", "SCALES", "Entry", "run_report", "select", "write_report"]
 
 #: Entry name → module (thesis order).
-ENTRIES = {m.NAME: m for m in (fig3_2, fig3_3,
+ENTRIES = {m.NAME: m for m in (fig3_2, fig3_3, fig3_4, fig3_5,
 )}
 
 
