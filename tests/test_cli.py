@@ -24,15 +24,15 @@ width = 160
 height = 120
 led = "tag"
 seed = 1
-metrics = ["detected", "snr_db"]
+metrics = ["detected", "snr_db", "contrast"]
 
 [fixed]
 iso = 100
 spp = 1
-exposure_s = 1e-3
 
 [axes]
 frequency_hz = { start = 300, stop = 600, num = 2 }
+exposure_s = { start = 1e-4, stop = 1e-3, num = 2, log = true }
 """
 
 TINY_DATASET = """
@@ -88,6 +88,8 @@ JSON_COMMANDS = {
     "scenes": lambda w: ["scenes"],
     "render": lambda w: ["render", "wall_plain", "--out", w / "r.png", "--camera", "generic640",
                          "--width", 160, "--height", 120, "--spp", 1],
+    "compare": lambda w: ["compare", _frame(w), _frame(w), "--camera", "generic640",
+                          "--candidates-hz", "500"],
     "detect": lambda w: ["detect", _frame(w), "--camera", "generic640", "--candidates-hz", "500"],
     "position": lambda w: ["position", "--trials", 2, "--duration-s", 2, "--plots", w / "plots"],
     "sweep": lambda w: ["sweep", w / "sweep.toml", "--out", w / "s.zarr", "--workers", 1,
