@@ -24,15 +24,18 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from vlcsim import __version__
-from vlcsim.errors import ParameterError, check_int
-from vlcsim.io import read_toml
-from vlcsim.sweep.config import PARAMETERS, _known
+from vlcsim.errors import ParameterError
+from vlcsim.sweep.config import config_from_dict, known_keys, read_config
+from vlcsim.sweep.geometry import project_leds
+from vlcsim.sweep.parameters import PARAMETERS, strict_bool, strict_int
+from vlcsim.sweep.pipeline import compose_point, prepare_group, render_params
 
 FORMAT = "vlcsim-dataset"
 VERSION = 1
@@ -41,6 +44,8 @@ DATASET_KEYS = {"name", "scene", "camera", "width", "height", "spp", "seed", "po
 RANDOM_KEYS = {"exposure_s", "iso", "t0_s", "ambient_scale", "camera_dx_m", "camera_dy_m",
                "camera_dz_m"}
 MASK_FRACTION = 0.5  # a pixel sees an LED directly where its basis image is ≥ half its peak
+#: Most images a dataset may hold (each is 3–4 files and a planned entry in memory).
+MAX_IMAGES = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -66,22 +71,20 @@ class DatasetConfig:
 
 def load_dataset_config(path) -> DatasetConfig:
     """Read and validate a dataset TOML file."""
-    path = Path(path)
-    raw = read_toml(path)
-    return dataset_config_from_dict(raw)
+    return dataset_config_from_dict(read_config(path))
 
 
 def dataset_config_from_dict(raw: dict) -> DatasetConfig:
     """Validate a dataset config given as nested dicts."""
-    from vlcsim.sweep.config import config_from_dict
-
-    _known("config", raw, {"dataset", "randomize"})
+    known_keys("config", raw, {"dataset", "randomize"})
     ds = raw.get("dataset")
     if not isinstance(ds, dict):
         raise ParameterError("dataset", ds, "a [dataset] table with at least 'scene'")
-    _known("dataset", ds, DATASET_KEYS)
+    known_keys("dataset", ds, DATASET_KEYS)
     rnd = raw.get("randomize", {})
-    _known("randomize", rnd, RANDOM_KEYS)
+    if not isinstance(rnd, dict):
+        raise ParameterError("randomize", rnd, "a [randomize] table")
+    known_keys("randomize", rnd, RANDOM_KEYS)
     randomize = {}
     for k, v in rnd.items():
         p = PARAMETERS[k]
@@ -95,8 +98,16 @@ def dataset_config_from_dict(raw: dict) -> DatasetConfig:
         else:
             x = p.check(f"randomize.{k}", v)
             randomize[k] = (x, x)
-    spp = check_int("dataset.spp", ds.get("spp", 8), 1, 4096)
-    seed = check_int("dataset.seed", ds.get("seed", 0), 0, 2**31 - 1)
+    spp = strict_int("dataset.spp", ds.get("spp", 8), 1, 4096)
+    seed = strict_int("dataset.seed", ds.get("seed", 0), 0, 2**31 - 1)
+    poses = strict_int("dataset.poses", ds.get("poses", 1), 1, MAX_IMAGES)
+    per_pose = strict_int("dataset.images_per_pose", ds.get("images_per_pose", 1), 1, MAX_IMAGES)
+    if poses * per_pose > MAX_IMAGES:
+        raise ParameterError("dataset.images_per_pose", per_pose, f"at most {MAX_IMAGES} images "
+                             f"in all (poses × images_per_pose = {poses * per_pose})")
+    name = ds.get("name", "dataset")
+    if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
+        raise ParameterError("dataset.name", name, "a non-empty name without '/' or a leading '.'")
     # The sweep validator checks scene, camera, size and the extreme exposures' timing.
     axes = {k: sorted(set(randomize[k])) for k in ("exposure_s",) if k in randomize}
     sweep = config_from_dict({
@@ -109,12 +120,11 @@ def dataset_config_from_dict(raw: dict) -> DatasetConfig:
             or not abs(sum(splits.values()) - 1) < 1e-9:
         raise ParameterError("dataset.splits", splits, "a table of fractions >= 0 summing to 1")
     return DatasetConfig(
-        raw=raw, name=str(ds.get("name", "dataset")), sweep=sweep, spp=spp, seed=seed,
-        poses=check_int("dataset.poses", ds.get("poses", 1), 1, 100_000),
-        images_per_pose=check_int("dataset.images_per_pose", ds.get("images_per_pose", 1), 1,
-                                  100_000),
-        exr=bool(ds.get("exr", False)), splits=dict(splits),
-        random_phase=bool(ds.get("random_phase", True)), randomize=randomize)
+        raw=raw, name=name, sweep=sweep, spp=spp, seed=seed, poses=poses,
+        images_per_pose=per_pose, exr=strict_bool("dataset.exr", ds.get("exr", False)),
+        splits=dict(splits),
+        random_phase=strict_bool("dataset.random_phase", ds.get("random_phase", True)),
+        randomize=randomize)
 
 
 def plan_images(config: DatasetConfig) -> list[dict]:
@@ -173,19 +183,30 @@ def _complete(out: Path, image: dict) -> bool:
         return False
 
 
+def check_output_folder(out: Path) -> None:
+    """A one-line error unless ``out`` is (or can be made as) a writable folder; creates nothing."""
+    existing = out
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ParameterError("out", str(out), f"a folder path ({existing} is a file)")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ParameterError("out", str(out), f"a writable folder ({existing} is not writable)")
+
+
 def write_dataset(config: DatasetConfig, out, *, progress: bool = False) -> dict:
     """Write (or complete) the dataset in ``out``; returns the manifest."""
-    import dataclasses
-
     from tqdm import tqdm
 
-    from vlcsim.sweep.pipeline import prepare_group, project_leds, render_params
-
     out = Path(out)
+    check_output_folder(out)
     manifest_path = out / "manifest.json"
     if manifest_path.is_file():
-        old = json.loads(manifest_path.read_text())
-        if old.get("config") != config.raw:
+        try:
+            old = json.loads(manifest_path.read_text())
+        except (OSError, ValueError):
+            old = None
+        if not isinstance(old, dict) or old.get("config") != config.raw:
             raise ParameterError("out", str(out), "an empty folder or a dataset made by the same "
                                  "config (its manifest.json differs)")
     images = plan_images(config)
@@ -201,7 +222,7 @@ def write_dataset(config: DatasetConfig, out, *, progress: bool = False) -> dict
         setup = prepare_group(config.sweep, render_params(config.sweep, point0))
         variant = setup.variant
         for im in pose_images:
-            _write_image(out, config, setup, im, project_leds, dataclasses)
+            _write_image(out, config, setup, im)
             bar.update(1)
     bar.close()
     manifest = {
@@ -226,10 +247,11 @@ def _provenance(variant) -> dict:
             "variant": variant or choose_variant()}
 
 
-def _write_image(out: Path, config: DatasetConfig, setup, im: dict, project_leds, dataclasses):
+def _write_image(out: Path, config: DatasetConfig, setup, im: dict):
+    import dataclasses
+
     from vlcsim.io import write_exr, write_png
     from vlcsim.sensor import apply_sensor
-    from vlcsim.sweep.pipeline import compose_point
 
     basis = setup.basis
     leds = tuple(dataclasses.replace(led, waveform=dataclasses.replace(
@@ -280,47 +302,65 @@ def _write_image(out: Path, config: DatasetConfig, setup, im: dict, project_leds
 
 def validate(path) -> list[str]:
     """Problems found in a dataset folder (empty list: intact). Checks the manifest, every
-    file's presence and SHA-256, that images decode at their labelled size, and the splits."""
-    from vlcsim.io import read_image
-
+    file's presence and SHA-256, that images decode at their labelled size, and the splits. A
+    manifest or label file with a missing key or a value of the wrong type is a problem, not a
+    crash."""
     out = Path(path)
-    problems = []
     try:
         manifest = json.loads((out / "manifest.json").read_text())
     except (OSError, ValueError) as err:
         return [f"manifest.json: unreadable ({err})"]
-    if manifest.get("format") != FORMAT or manifest.get("version") != VERSION:
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT \
+            or manifest.get("version") != VERSION:
         return [f"manifest.json: not a {FORMAT} v{VERSION} manifest"]
-    ids = [im["id"] for im in manifest.get("images", [])]
-    in_splits = [i for members in manifest.get("splits", {}).values() for i in members]
-    if sorted(in_splits) != sorted(ids):
-        problems.append("manifest.json: splits do not list every image exactly once")
-    for entry in manifest.get("images", []):
-        lab_path = out / entry["labels"]
-        if not lab_path.is_file():
-            problems.append(f"{entry['labels']}: missing")
+    entries, splits = manifest.get("images"), manifest.get("splits")
+    if not isinstance(entries, list) or not isinstance(splits, dict) \
+            or not all(isinstance(m, list) for m in splits.values()):
+        return ["manifest.json: malformed ('images' must be a list, 'splits' a table of lists)"]
+    problems = []
+    try:
+        ids = [im["id"] for im in entries]
+        in_splits = [i for members in splits.values() for i in members]
+        if sorted(map(str, in_splits)) != sorted(map(str, ids)):
+            problems.append("manifest.json: splits do not list every image exactly once")
+    except (KeyError, TypeError) as err:
+        return [f"manifest.json: malformed image entry ({type(err).__name__}: {err})"]
+    for n, entry in enumerate(entries):
+        try:
+            problems += _validate_entry(out, entry)
+        except (KeyError, TypeError, AttributeError, ValueError) as err:
+            problems.append(f"manifest.json: image entry {n} malformed "
+                            f"({type(err).__name__}: {err})")
+    return problems
+
+
+def _validate_entry(out: Path, entry: dict) -> list[str]:
+    from vlcsim.io import read_image
+
+    lab_path = out / entry["labels"]
+    if not lab_path.is_file():
+        return [f"{entry['labels']}: missing"]
+    if _sha256(lab_path) != entry["labels_sha256"]:
+        return [f"{entry['labels']}: checksum mismatch (corrupted or modified)"]
+    lab = json.loads(lab_path.read_text())
+    problems = []
+    for k in ("image", "mask", "exr"):
+        if not lab.get(k):
             continue
-        if _sha256(lab_path) != entry["labels_sha256"]:
-            problems.append(f"{entry['labels']}: checksum mismatch (corrupted or modified)")
-            continue
-        lab = json.loads(lab_path.read_text())
-        for k in ("image", "mask", "exr"):
-            if not lab.get(k):
+        f = out / lab[k]
+        if not f.is_file():
+            problems.append(f"{lab[k]}: missing")
+        elif _sha256(f) != lab[k + "_sha256"]:
+            problems.append(f"{lab[k]}: checksum mismatch (corrupted or truncated)")
+        elif k != "exr":
+            try:
+                shape = read_image(f).shape[:2]
+            except (ParameterError, OSError) as err:
+                problems.append(f"{lab[k]}: unreadable ({err})")
                 continue
-            f = out / lab[k]
-            if not f.is_file():
-                problems.append(f"{lab[k]}: missing")
-            elif _sha256(f) != lab[k + "_sha256"]:
-                problems.append(f"{lab[k]}: checksum mismatch (corrupted or truncated)")
-            elif k != "exr":
-                try:
-                    shape = read_image(f).shape[:2]
-                except (ParameterError, OSError) as err:
-                    problems.append(f"{lab[k]}: unreadable ({err})")
-                    continue
-                if shape != (lab["height"], lab["width"]):
-                    problems.append(f"{lab[k]}: size {shape[::-1]} != labelled "
-                                    f"{lab['width']}x{lab['height']}")
+            if shape != (lab["height"], lab["width"]):
+                problems.append(f"{lab[k]}: size {shape[::-1]} != labelled "
+                                f"{lab['width']}x{lab['height']}")
     return problems
 
 

@@ -1,19 +1,31 @@
-"""Plots of sweep results: heatmaps (with the 14 dB contour) and frequency-response lines.
+"""Plots of sweep results: heatmaps (with the detection-threshold contour) and frequency responses.
 
 ``plot_result(ds)`` writes, for the first two numeric swept axes, one heatmap per metric (other
 axes averaged: a mean of ``detected`` over a ``seed`` axis is the detection rate) with the
-SNR = 14 dB contour drawn on every heatmap when ``snr_db`` was recorded, and — when
-``frequency_hz`` and ``exposure_s`` are swept and a contrast metric was recorded — the frequency
-response at each exposure against the closed form ``|sinc(f·τ_exp)|`` (thesis §3.2, Fig. 3.5).
+SNR = :data:`SNR_CONTOUR_DB` contour drawn on every heatmap when ``snr_db`` was recorded, and —
+when ``frequency_hz`` is swept and a contrast metric was recorded — the frequency response at
+each exposure: the measured tone depths, the sampled model ``contrast_model`` (aliased harmonics,
+:mod:`vlcsim.sweep.tone_model`) when recorded, and the continuous-time fundamental
+``K·|sinc(f·τ_exp)|`` (thesis §3.2, Fig. 3.5) for reference.
+
+Only stores written by ``vlcsim sweep`` are plotted, and a variable whose metadata is broken
+(listed but missing, not over the swept axes, not numeric, no ``units``) is an error, never
+skipped.
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 
-SNR_CONTOUR_DB = 14.0
+from vlcsim.detect.spectrum import SNR_THRESHOLD_DB
+from vlcsim.errors import ParameterError
+from vlcsim.sweep.store import FORMAT, store_format
+
+#: Level of the contour drawn on the heatmaps: the detector's decision threshold (dB).
+SNR_CONTOUR_DB = SNR_THRESHOLD_DB
 CONTRASTS = ("contrast", "contrast_radiance")
 
 
@@ -44,7 +56,7 @@ def heatmaps(ds, out_dir, *, prefix: str) -> list[Path]:
     if len(axes) < 2:
         return []
     y, x = axes[0], axes[1]
-    metrics = [m for m in ds.attrs.get("metrics", []) if m in ds]
+    metrics = checked_metrics(ds)
     snr = _reduce(ds["snr_db"], (y, x)).transpose(y, x).values if "snr_db" in ds else None
     paths = []
     for m in metrics:
@@ -72,10 +84,12 @@ def heatmaps(ds, out_dir, *, prefix: str) -> list[Path]:
 
 
 def frequency_response(ds, out_dir, *, prefix: str) -> list[Path]:
-    """Tone depth vs frequency at each exposure, with the closed form ``K·|sinc(f·τ_exp)|``.
+    """Tone depth vs frequency at each exposure: measured, the sampled model (when recorded) and
+    the continuous-time fundamental ``K·|sinc(f·τ_exp)|``.
 
-    ``K`` is the model's ``(2/π) sin(πD)·share`` (from ``contrast_model`` when recorded, else a
-    least-squares fit of the measured curve), so the curves compare shape and level.
+    ``K`` is a least-squares fit of ``|sinc|`` to the sampled model when recorded (else to the
+    measured curve), so the dotted curve shows what the continuous-time fundamental alone
+    predicts, and the gap to the sampled model what the aliased harmonics add.
     """
     import matplotlib
 
@@ -97,21 +111,21 @@ def frequency_response(ds, out_dir, *, prefix: str) -> list[Path]:
         sel = {} if t is None else {"exposure_s": t}
         tau = float(t) if t is not None else float(ds.attrs["camera"]["exposure_s"])
         sinc = np.abs(np.sinc(f * tau))
+        ref = "contrast_model" if "contrast_model" in ds else measured[0]
+        y = _reduce(ds[ref], keep).sel(sel).values
+        ok = np.isfinite(y)
+        k = float(np.dot(y[ok], sinc[ok]) / max(np.dot(sinc[ok], sinc[ok]), 1e-300))
+        ax.plot(fine, k * np.abs(np.sinc(fine * tau)), color=colour, lw=1, ls=":",
+                label=f"continuous fundamental |sinc(f·{tau * 1e3:.3g} ms)|")
         if "contrast_model" in ds:
-            model = _reduce(ds["contrast_model"], keep).sel(sel).values
-            k = float(np.nanmedian(model[sinc > 0.05] / sinc[sinc > 0.05]))
-        else:
-            y = _reduce(ds[measured[0]], keep).sel(sel).values
-            ok = np.isfinite(y)
-            k = float(np.dot(y[ok], sinc[ok]) / max(np.dot(sinc[ok], sinc[ok]), 1e-300))
-        ax.plot(fine, k * np.abs(np.sinc(fine * tau)), color=colour, lw=1,
-                label=f"|sinc(f·{tau * 1e3:.3g} ms)| model")
+            ax.plot(f, _reduce(ds["contrast_model"], keep).sel(sel).values, "-", color=colour,
+                    lw=1.5, label="sampled model (aliased harmonics)" if n == 0 else None)
         for m, marker in zip(measured, ("o", "x"), strict=False):
             ax.plot(f, _reduce(ds[m], keep).sel(sel).values, marker, color=colour, ms=4,
                     label=m if n == 0 else None)
     ax.set_xlabel("frequency_hz [Hz]")
     ax.set_ylabel("tone depth (relative amplitude of the fundamental)")
-    ax.set_title(f"{ds.attrs.get('title', '')}: frequency response vs |sinc(f·τ_exp)|")
+    ax.set_title(f"{ds.attrs.get('title', '')}: frequency response (row-sampled model)")
     ax.legend(fontsize=7, ncol=2)
     path = Path(out_dir) / f"{prefix}_frequency_response.png"
     with atomic_path(path) as tmp:
@@ -120,16 +134,62 @@ def frequency_response(ds, out_dir, *, prefix: str) -> list[Path]:
     return [path]
 
 
+def checked_metrics(ds) -> list[str]:
+    """The store's metrics, each checked: listed in ``attrs['metrics']``, present, numeric, over
+    the swept axes and with a ``units`` attribute (a one-line ParameterError otherwise)."""
+    listed = ds.attrs.get("metrics")
+    if not isinstance(listed, list) or not all(isinstance(m, str) for m in listed):
+        raise ParameterError("result.attrs.metrics", listed, "a list of metric names")
+    axes = {d for d in ds.dims}
+    for m in listed:
+        if m not in ds.data_vars:
+            raise ParameterError(f"result.{m}", "missing", "every listed metric in the store")
+        da = ds[m]
+        if set(da.dims) != axes or not np.issubdtype(da.dtype, np.number):
+            raise ParameterError(f"result.{m}", f"dims {da.dims}, dtype {da.dtype}",
+                                 "a numeric variable over the swept axes " + str(tuple(ds.dims)))
+        if not isinstance(da.attrs.get("units"), str):
+            raise ParameterError(f"result.{m}.units", da.attrs.get("units"), "a units string")
+    return listed
+
+
+def open_result(path):
+    """The Dataset of a store written by ``vlcsim sweep`` (one-line errors for anything else)."""
+    import xarray as xr
+
+    path = Path(path)
+    if not path.exists():
+        raise ParameterError("result", str(path), "an existing sweep store (Zarr folder)")
+    if store_format(path) != FORMAT:
+        raise ParameterError("result", str(path), "a Zarr store written by 'vlcsim sweep' "
+                             f"(no zarr.json with format='{FORMAT}')")
+    try:
+        return xr.open_zarr(str(path), chunks=None).load()  # one chunk per point: skip Dask
+    except Exception as err:  # noqa: BLE001 - any decoding failure of a damaged store
+        raise ParameterError("result", str(path), f"an intact sweep store ({type(err).__name__}: "
+                             f"{str(err).splitlines()[0] if str(err) else ''})") from None
+
+
+def check_out_dir(out_dir: Path) -> None:
+    """A one-line error unless ``out_dir`` is (or can be made as) a writable folder."""
+    existing = out_dir
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ParameterError("out_dir", str(out_dir), f"a folder path ({existing} is a file)")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ParameterError("out_dir", str(out_dir), f"a writable folder ({existing} is not "
+                             "writable)")
+
+
 def plot_result(ds, out_dir="renders", *, prefix: str | None = None) -> list[Path]:
     """Every plot for a sweep Dataset (or a path to its Zarr store); returns the PNG paths."""
     import xarray as xr
 
-    if not isinstance(ds, xr.Dataset):
-        path = Path(ds)
-        if not path.exists():
-            raise FileNotFoundError(f"no such sweep store: {path}")
-        ds = xr.open_zarr(str(path), chunks=None)  # one chunk per point: skip Dask
-    ds = ds.load()
+    out_dir = Path(out_dir)
+    check_out_dir(out_dir)
+    ds = open_result(ds) if not isinstance(ds, xr.Dataset) else ds.load()
+    checked_metrics(ds)
     prefix = prefix or str(ds.attrs.get("title", "sweep"))
-    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    out_dir.mkdir(parents=True, exist_ok=True)
     return heatmaps(ds, out_dir, prefix=prefix) + frequency_response(ds, out_dir, prefix=prefix)

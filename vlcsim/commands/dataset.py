@@ -1,10 +1,14 @@
 """``vlcsim dataset CONFIG.toml --out DIR``: write a labelled synthetic dataset (or complete one).
 
 ``vlcsim dataset --validate DIR`` checks a dataset's integrity (missing, corrupted or truncated
-files) and exits with status 1 when it finds a problem.
+files, malformed manifest or labels) and exits with status 1 when it finds a problem. With
+``--json`` stdout is one JSON document and the human lines go to stderr.
 """
 
 from __future__ import annotations
+
+import functools
+import sys
 
 
 def register(sub) -> None:
@@ -14,7 +18,8 @@ def register(sub) -> None:
     p.add_argument("--out", help="dataset folder (default: datasets/<config name>)")
     p.add_argument("--validate", metavar="DIR", help="validate the dataset in DIR and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print one JSON object last")
+    p.add_argument("--json", action="store_true",
+                   help="print a JSON summary as the only stdout (the rest goes to stderr)")
     p.set_defaults(func=run)
 
 
@@ -25,13 +30,14 @@ def run(args) -> int:
     from vlcsim.errors import ParameterError
     from vlcsim.io import print_json
 
+    say = functools.partial(print, file=sys.stderr if args.json else sys.stdout)
     if args.validate:
         if not Path(args.validate).is_dir():
-            raise FileNotFoundError(f"no such dataset folder: {args.validate}")
+            raise ParameterError("--validate", args.validate, "an existing dataset folder")
         problems = validate(args.validate)
         for p in problems:
-            print(p)
-        print(f"{args.validate}: " + ("OK" if not problems else f"{len(problems)} problem(s)"))
+            say(p)
+        say(f"{args.validate}: " + ("OK" if not problems else f"{len(problems)} problem(s)"))
         if args.json:
             print_json({"dataset": args.validate, "ok": not problems, "problems": problems})
         return 1 if problems else 0
@@ -41,7 +47,7 @@ def run(args) -> int:
     out = Path(args.out) if args.out else Path("datasets") / config.name
     manifest = write_dataset(config, out, progress=not args.no_progress)
     counts = {k: len(v) for k, v in manifest["splits"].items()}
-    print(f"{out}: {len(manifest['images'])} images, splits " +
+    say(f"{out}: {len(manifest['images'])} images, splits " +
           ", ".join(f"{k} {n}" for k, n in counts.items()))
     if args.json:
         print_json({"dataset": str(out), "images": len(manifest["images"]), "splits": counts})

@@ -1,6 +1,13 @@
-"""``vlcsim plot RESULT.zarr``: heatmaps (14 dB contour) and frequency-response plots to PNG."""
+"""``vlcsim plot RESULT.zarr``: heatmaps (SNR-threshold contour) and frequency-response plots to PNG.
+
+Only stores written by ``vlcsim sweep`` are read; with ``--json`` stdout is one JSON document
+and the file list goes to stderr.
+"""
 
 from __future__ import annotations
+
+import functools
+import sys
 
 
 def register(sub) -> None:
@@ -8,20 +15,27 @@ def register(sub) -> None:
     p.add_argument("result", help="Zarr store written by 'vlcsim sweep'")
     p.add_argument("--out-dir", default="renders", help="folder for the PNG files (renders/)")
     p.add_argument("--prefix", help="file-name prefix (default: the sweep's name)")
-    p.add_argument("--json", action="store_true", help="print one JSON object last")
+    p.add_argument("--json", action="store_true",
+                   help="print a JSON summary as the only stdout (the file list goes to stderr)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from vlcsim.errors import ParameterError
     from vlcsim.io import print_json
     from vlcsim.plots import plot_result
 
+    if args.prefix is not None and (not args.prefix or "/" in args.prefix
+                                    or args.prefix.startswith(".")):
+        raise ParameterError("--prefix", args.prefix, "a file-name prefix without '/' or a "
+                             "leading '.'")
+    say = functools.partial(print, file=sys.stderr if args.json else sys.stdout)
     paths = plot_result(args.result, args.out_dir, prefix=args.prefix)
     for p in paths:
-        print(p)
+        say(p)
     if not paths:
-        print("nothing to plot: a heatmap needs two numeric swept axes, a response plot a "
-              "frequency_hz axis and a contrast metric")
+        say("nothing to plot: a heatmap needs two numeric swept axes, a response plot a "
+            "frequency_hz axis and a contrast metric")
     if args.json:
         print_json({"result": args.result, "plots": [str(p) for p in paths]})
     return 0

@@ -1,11 +1,15 @@
 """``vlcsim sweep CONFIG.toml --out RESULT.zarr``: run a parameter sweep into a Zarr store.
 
-The config is validated before any work starts; ``--resume`` completes a store made by the same
-config (computing only its missing points); ``--scheduler ADDRESS`` runs on a Dask cluster.
+The config is validated before any work starts (and before anything is written); ``--check``
+validates only (O(groups), no point is enumerated); ``--resume`` completes a store made by the
+same config (computing its missing or damaged points); ``--scheduler ADDRESS`` runs on a Dask
+cluster. With ``--json`` stdout is one JSON document and the summary table goes to stderr.
 """
 
 from __future__ import annotations
 
+import functools
+import sys
 import time
 from pathlib import Path
 
@@ -19,10 +23,11 @@ def register(sub) -> None:
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core; "
                    "0 = in this process)")
     p.add_argument("--resume", action="store_true", help="complete an interrupted store")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing store")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing vlcsim store")
     p.add_argument("--check", action="store_true", help="validate the config and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print one JSON object last")
+    p.add_argument("--json", action="store_true",
+                   help="print a JSON summary as the only stdout (the table goes to stderr)")
     p.set_defaults(func=run)
 
 
@@ -31,17 +36,19 @@ def run(args) -> int:
     from vlcsim.io import print_json
     from vlcsim.sweep import load_config, run_sweep
 
+    say = functools.partial(print, file=sys.stderr if args.json else sys.stdout)
+    if args.resume and args.overwrite:
+        raise ParameterError("--overwrite", True, "either --resume or --overwrite, not both")
     config = load_config(args.config)
-    if args.workers is not None and args.workers < 0:
-        raise ParameterError("--workers", args.workers, "an integer >= 0")
+    if args.workers is not None and not 0 <= args.workers <= 1024:
+        raise ParameterError("--workers", args.workers, "an integer in [0, 1024]")
     out = Path(args.out) if args.out else Path("renders") / f"{config.name}.zarr"
-    groups = _group_count(config)
     summary = {"config": str(args.config), "out": str(out), "points": config.size,
-               "axes": {k: len(v) for k, v in config.axes.items()}, "render_groups": groups,
-               "metrics": list(config.metrics)}
+               "axes": {k: len(v) for k, v in config.axes.items()},
+               "render_groups": config.group_count, "metrics": list(config.metrics)}
     if args.check:
-        print(f"config OK: {config.size} points in {groups} render group(s), axes "
-              + ", ".join(f"{k}[{n}]" for k, n in summary["axes"].items()))
+        say(f"config OK: {config.size} points in {config.group_count} render group(s), axes "
+            + ", ".join(f"{k}[{n}]" for k, n in summary["axes"].items()))
         if args.json:
             print_json(summary)
         return 0
@@ -50,26 +57,13 @@ def run(args) -> int:
                    resume=args.resume, overwrite=args.overwrite, progress=not args.no_progress)
     elapsed = time.perf_counter() - start
     done = int(ds["done"].sum())
-    print(f"{out}: {done}/{config.size} points, {elapsed:.1f} s")
+    say(f"{out}: {done}/{config.size} points, {elapsed:.1f} s")
     for m in config.metrics:
         v = ds[m].values
-        print(f"  {m:20s} [{ds[m].attrs.get('units', '')}]  min {_fmt(v, min)}  "
-              f"max {_fmt(v, max)}")
+        say(f"  {m:20s} [{ds[m].attrs.get('units', '')}]  min {_fmt(v, min)}  max {_fmt(v, max)}")
     if args.json:
         print_json({**summary, "done": done, "elapsed_s": elapsed})
     return 0
-
-
-def _indices(config):
-    import numpy as np
-
-    return np.ndindex(*config.shape)
-
-
-def _group_count(config) -> int:
-    from vlcsim.sweep import plan
-
-    return len(plan(config, _indices(config)))
 
 
 def _fmt(values, fn) -> str:

@@ -24,8 +24,10 @@ A config has four tables::
     [detect]                      # detector options (vlcsim.detect.detect)
     roi = "frame"
 
-Every parameter lives in :data:`PARAMETERS` with its unit, range and the stage it affects
-(``render``: needs new basis images; ``compose``: a new frame from the same basis; ``sensor``).
+Every parameter lives in :data:`vlcsim.sweep.parameters.PARAMETERS` with its unit, range and the
+stage it affects. Sizes are bounded before any work: the number of points by the store's files
+(one per point and variable, :data:`MAX_STORE_FILES`), each range axis before it is allocated,
+and the frame by the basis images' memory (:data:`MAX_BASIS_BYTES`).
 """
 
 from __future__ import annotations
@@ -36,88 +38,18 @@ from pathlib import Path
 
 import numpy as np
 
-from vlcsim.errors import ParameterError, check_choice, check_int
+from vlcsim.camera import CameraPreset
+from vlcsim.errors import ParameterError, check_choice
 from vlcsim.io import read_toml
-
-#: Stages a parameter can affect, in pipeline order.
-LEVELS = ("render", "compose", "sensor")
-
-
-@dataclass(frozen=True)
-class Parameter:
-    """A sweepable parameter: unit, the stage it affects, kind and allowed range."""
-
-    unit: str
-    level: str
-    description: str
-    kind: str = "float"            # float | int | str | bool
-    low: float | None = None
-    high: float | None = None
-    low_open: bool = False
-    high_open: bool = False
-
-    def check(self, name: str, value):
-        """The validated value (float/int/str) or a ParameterError naming ``name``."""
-        if self.kind == "str":
-            if not isinstance(value, str) or not value:
-                raise ParameterError(name, value, "a non-empty string")
-            return value
-        if self.kind == "bool":
-            if not isinstance(value, bool):
-                raise ParameterError(name, value, "true or false")
-            return value
-        if self.kind == "int":
-            return check_int(name, value, int(self.low or 0),
-                             None if self.high is None else int(self.high))
-        if isinstance(value, (bool, str)) or not isinstance(value, (int, float)) \
-                or not math.isfinite(value):
-            unit = f" in {self.unit}" if self.unit not in ("", "1") else ""
-            raise ParameterError(name, value, f"a finite number{unit}")
-        v = float(value)
-        lo_ok = self.low is None or (v > self.low if self.low_open else v >= self.low)
-        hi_ok = self.high is None or (v < self.high if self.high_open else v <= self.high)
-        if not (lo_ok and hi_ok):
-            lb = "(" if self.low_open else "["
-            hb = ")" if self.high_open else "]"
-            lo = "-inf" if self.low is None else f"{self.low:g}"
-            hi = "inf" if self.high is None else f"{self.high:g}"
-            raise ParameterError(name, value, f"a value in {lb}{lo}, {hi}{hb} {self.unit}".rstrip())
-        return v
-
-
-PARAMETERS: dict[str, Parameter] = {
-    "scene": Parameter("", "render", "scene name or XML path", kind="str"),
-    "spp": Parameter("1", "render", "samples per pixel of the basis renders", kind="int", low=1),
-    "render_seed": Parameter("1", "render", "Mitsuba sampler seed", kind="int", low=0,
-                             high=2**31 - 1),
-    "camera_dx_m": Parameter("m", "render", "camera shift along world x from the scene pose"),
-    "camera_dy_m": Parameter("m", "render", "camera shift along world y from the scene pose"),
-    "camera_dz_m": Parameter("m", "render", "camera shift along world z from the scene pose"),
-    "exposure_s": Parameter("s", "compose", "exposure time τ_exp", low=0.0, low_open=True),
-    "row_time_s": Parameter("s", "compose", "row readout time τ_row", low=0.0, low_open=True),
-    "t0_s": Parameter("s", "compose", "exposure start of row 0"),
-    "frequency_hz": Parameter("Hz", "compose", "square-wave frequency of the swept LED", low=0.0,
-                              low_open=True),
-    "duty": Parameter("1", "compose", "square-wave duty cycle of the swept LED", low=0.0,
-                      high=1.0, low_open=True, high_open=True),
-    "phase_rad": Parameter("rad", "compose", "square-wave phase of the swept LED"),
-    "ambient_scale": Parameter("1", "compose", "factor on the scene's ambient (non-LED) light",
-                               low=0.0),
-    "iso": Parameter("1", "sensor", "ISO speed (gain K = K_base·iso/base_iso)", low=0.0,
-                     low_open=True),
-    "seed": Parameter("1", "sensor", "sensor-noise seed (trials)", kind="int", low=0),
-    "bayer": Parameter("1", "sensor", "one colour per pixel through the camera's Bayer pattern, "
-                       "demosaiced (else every pixel sees R, G and B)", kind="bool"),
-}
-
-#: Parameters that replace fields of the swept LED's square waveform.
-WAVEFORM_PARAMETERS = ("frequency_hz", "duty", "phase_rad")
-POSE_PARAMETERS = ("camera_dx_m", "camera_dy_m", "camera_dz_m")
-#: Values a point has when a parameter is neither fixed nor swept (None: from scene/camera).
-DEFAULTS = {"spp": 16, "render_seed": None, "camera_dx_m": 0.0, "camera_dy_m": 0.0,
-            "camera_dz_m": 0.0, "exposure_s": None, "row_time_s": None, "t0_s": 0.0,
-            "frequency_hz": None, "duty": None, "phase_rad": None, "ambient_scale": 1.0,
-            "iso": None, "seed": None, "bayer": False}
+from vlcsim.sweep.metrics import METRICS, default_metrics
+from vlcsim.sweep.parameters import (
+    PARAMETERS,
+    WAVEFORM_PARAMETERS,
+    Parameter,
+    strict_bool,
+    strict_int,
+)
+from vlcsim.waveforms import tag_frequencies
 
 SWEEP_KEYS = {"name", "scene", "camera", "width", "height", "led", "seed", "metrics", "max_depth"}
 DETECT_KEYS = {"roi": ("blobs", "frame"), "window": ("rect", "hann", "hamming", "blackman"),
@@ -126,7 +58,10 @@ DETECT_KEYS = {"roi": ("blobs", "frame"), "window": ("rect", "hann", "hamming", 
                "max_aspect": None}
 TABLES = {"sweep", "fixed", "axes", "detect"}
 RANGE_KEYS = {"start", "stop", "num", "step", "log"}
-MAX_POINTS = 10_000_000
+#: Files a store may hold (one per point and variable: metrics, noise seed, done flag).
+MAX_STORE_FILES = 2_000_000
+#: Memory the basis images of one render group may take (float32, each LED + ambient).
+MAX_BASIS_BYTES = 2 * 2**30
 
 
 @dataclass(frozen=True)
@@ -154,7 +89,17 @@ class SweepConfig:
     @property
     def size(self) -> int:
         """Number of points."""
-        return int(np.prod(self.shape, dtype=np.int64)) if self.axes else 1
+        return math.prod(self.shape)
+
+    @property
+    def render_axes(self) -> tuple:
+        """Names of the swept parameters that need new basis images (they define the groups)."""
+        return tuple(k for k in self.axes if PARAMETERS[k].level == "render")
+
+    @property
+    def group_count(self) -> int:
+        """Number of render groups: the product of the render-level axes' lengths."""
+        return math.prod(len(self.axes[k]) for k in self.render_axes)
 
     def point(self, index: tuple) -> dict:
         """Parameter values of the point at ``index`` (one entry per axis, plus fixed values)."""
@@ -174,23 +119,30 @@ class SweepConfig:
                 "detect": dict(self.detect)}
 
 
+def read_config(path) -> dict:
+    """Parse a TOML config file: a missing file, bad UTF-8 or bad TOML is a one-line error."""
+    try:
+        return read_toml(path)
+    except UnicodeDecodeError as err:
+        raise ParameterError("config", str(path), f"a UTF-8 text file (byte {err.start} is "
+                             "not UTF-8)") from None
+
+
 def load_config(path) -> SweepConfig:
     """Read and validate a sweep TOML file (ParameterError on any problem)."""
     path = Path(path)
-    raw = read_toml(path)
-    return config_from_dict(raw, base_dir=path.parent)
+    return config_from_dict(read_config(path), base_dir=path.parent)
 
 
 def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
     """Validate a config given as nested dicts (the parsed TOML)."""
     from vlcsim.scene import bundled_scenes, parse_leds
-    from vlcsim.sweep.metrics import METRICS, default_metrics
 
-    _known("config", raw, TABLES)
+    known_keys("config", raw, TABLES)
     sweep = raw.get("sweep")
     if not isinstance(sweep, dict):
         raise ParameterError("sweep", sweep, "a [sweep] table with at least 'scene'")
-    _known("sweep", sweep, SWEEP_KEYS)
+    known_keys("sweep", sweep, SWEEP_KEYS)
     fixed_raw, axes_raw = raw.get("fixed", {}), raw.get("axes", {})
     for table, value in (("fixed", fixed_raw), ("axes", axes_raw), ("detect", raw.get("detect", {}))):
         if not isinstance(value, dict):
@@ -219,26 +171,27 @@ def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
     scene = resolved[0]
     leds_per_scene = [parse_leds(s) for s in resolved]
 
-    from vlcsim.camera import get_preset
+    from vlcsim.camera import PRESETS
 
     camera = sweep.get("camera", "iphone6")
-    preset = get_preset(camera)
+    check_choice("sweep.camera", camera if isinstance(camera, str) else repr(camera),
+                 sorted(PRESETS))
     width = sweep.get("width")
     height = sweep.get("height")
-    width = None if width is None else check_int("sweep.width", width, 8, 20000)
-    height = None if height is None else check_int("sweep.height", height, 8, 20000)
-    if width is not None or height is not None:
-        from vlcsim.render import resolve_camera
-
-        preset = resolve_camera(preset, width, height)
-    seed = check_int("sweep.seed", sweep.get("seed", 0), 0, 2**31 - 1)
-    max_depth = check_int("sweep.max_depth", sweep.get("max_depth", 4), 1, 64)
+    width = None if width is None else strict_int("sweep.width", width, 8, 20000)
+    height = None if height is None else strict_int("sweep.height", height, 8, 20000)
+    preset = camera_preset(camera, width, height)
+    seed = strict_int("sweep.seed", sweep.get("seed", 0), 0, 2**31 - 1)
+    max_depth = strict_int("sweep.max_depth", sweep.get("max_depth", 4), 1, 64)
 
     led = sweep.get("led", leds_per_scene[0][0].led_id if leds_per_scene[0] else None)
     for s, leds in zip(resolved, leds_per_scene, strict=True):
         ids = [x.led_id for x in leds]
         if led not in ids:
             raise ParameterError("sweep.led", led, f"an LED id of scene '{s}': " + ", ".join(ids))
+        if not tag_frequencies({x.led_id: x.waveform for x in leds}):
+            raise ParameterError("sweep.scene", s, "a scene with at least one modulated LED "
+                                 "(square or sine waveform)")
         waveform = leds[ids.index(led)].waveform
         changed = [p for p in WAVEFORM_PARAMETERS if p in fixed or p in axes]
         if changed and waveform.kind != "square":
@@ -256,7 +209,7 @@ def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
         raise ParameterError("sweep.metrics", metrics, "each metric once")
 
     detect = dict(raw.get("detect", {}))
-    _known("detect", detect, set(DETECT_KEYS))
+    known_keys("detect", detect, set(DETECT_KEYS))
     for k, choices in DETECT_KEYS.items():
         if k in detect and choices is not None:
             check_choice(f"detect.{k}", detect[k], choices)
@@ -268,18 +221,51 @@ def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
             detect[k] = Parameter("1", "sensor", "", low=0.0, low_open=True).check(f"detect.{k}",
                                                                                  detect[k])
     if "detrend_degree" in detect:
-        detect["detrend_degree"] = check_int("detect.detrend_degree", detect["detrend_degree"], 0, 9)
+        detect["detrend_degree"] = strict_int("detect.detrend_degree", detect["detrend_degree"], 0, 9)
 
-    cfg = SweepConfig(name=str(sweep.get("name", "sweep")), scene=scene, camera=camera,
+    name = sweep.get("name", "sweep")
+    if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
+        raise ParameterError("sweep.name", name, "a non-empty name without '/' or a leading '.'")
+    cfg = SweepConfig(name=name, scene=scene, camera=camera,
                       width=width, height=height, led=led, seed=seed, metrics=tuple(metrics),
                       fixed=fixed, axes=axes, detect=detect, max_depth=max_depth)
-    if cfg.size > MAX_POINTS:
-        raise ParameterError("axes", f"{cfg.size} points", f"at most {MAX_POINTS} points")
+    _check_size(cfg, preset, max(len(x) for x in leds_per_scene))
     _check_timing(cfg, preset, leds_per_scene)
     return cfg
 
 
-def _known(table: str, d: dict, allowed: set) -> None:
+def camera_preset(camera: str, width: int | None, height: int | None) -> CameraPreset:
+    """The named preset scaled to ``width``×``height`` (either may be omitted)."""
+    from vlcsim.render import resolve_camera
+
+    return resolve_camera(camera, width, height)
+
+
+def sweep_camera(config: SweepConfig) -> CameraPreset:
+    """The config's camera preset at the config's size."""
+    return camera_preset(config.camera, config.width, config.height)
+
+
+def max_points(config: SweepConfig) -> int:
+    """Most points a store of this config's variables may hold (:data:`MAX_STORE_FILES`)."""
+    return MAX_STORE_FILES // (len(config.metrics) + 2)
+
+
+def _check_size(cfg: SweepConfig, camera: CameraPreset, leds: int) -> None:
+    limit = max_points(cfg)
+    if cfg.size > limit:
+        raise ParameterError("axes", f"{cfg.size} points", f"at most {limit} points with "
+                             f"{len(cfg.metrics)} metric(s) (one store file per point and "
+                             "variable; split the sweep)")
+    basis = (leds + 1) * camera.width * camera.height * 3 * 4
+    if basis > MAX_BASIS_BYTES:
+        raise ParameterError("sweep.width", camera.width, f"a frame whose basis images fit in "
+                             f"{MAX_BASIS_BYTES / 2**30:g} GiB ({camera.width}x{camera.height} "
+                             f"with {leds} LED(s) needs {basis / 2**30:.3g} GiB)")
+
+
+def known_keys(table: str, d: dict, allowed: set) -> None:
+    """Refuse keys of ``d`` outside ``allowed`` (one-line error naming ``table.key``)."""
     for k in d:
         if k not in allowed:
             raise ParameterError(f"{table}.{k}", d[k], "one of the keys " + ", ".join(sorted(allowed)))
@@ -300,7 +286,7 @@ def _axis(name: str, spec) -> list:
     param = _parameter(name)
     label = f"axes.{name}"
     if isinstance(spec, dict):
-        _known(label, spec, RANGE_KEYS)
+        known_keys(label, spec, RANGE_KEYS)
         if "start" not in spec or "stop" not in spec or ("num" in spec) == ("step" in spec):
             raise ParameterError(label, spec, "{start, stop, num} or {start, stop, step}")
         if param.kind in ("str", "bool"):
@@ -310,9 +296,10 @@ def _axis(name: str, spec) -> list:
         stop = float(spec["stop"]) if isinstance(spec["stop"], (int, float)) else spec["stop"]
         if not isinstance(stop, float) or not math.isfinite(stop):
             raise ParameterError(f"{label}.stop", spec["stop"], f"a finite number in {param.unit}")
+        log = strict_bool(f"{label}.log", spec.get("log", False))
         if "num" in spec:
-            num = check_int(f"{label}.num", spec["num"], 1, MAX_POINTS)
-            if spec.get("log", False):
+            num = strict_int(f"{label}.num", spec["num"], 1, MAX_STORE_FILES)
+            if log:
                 if start <= 0 or stop <= 0:
                     raise ParameterError(f"{label}.start", start, "> 0 with log = true")
                 values = np.geomspace(start, stop, num)
@@ -320,8 +307,15 @@ def _axis(name: str, spec) -> list:
                 values = np.linspace(start, stop, num)
         else:
             step = spec["step"]
-            if isinstance(step, bool) or not isinstance(step, (int, float)) or not step > 0:
+            if isinstance(step, bool) or not isinstance(step, (int, float)) or not step > 0 \
+                    or not math.isfinite(step):
                 raise ParameterError(f"{label}.step", step, f"a number > 0 {param.unit}".rstrip())
+            if log:
+                raise ParameterError(f"{label}.log", True, "log = true only with num")
+            count = math.ceil((stop - start) / step) if stop > start else 0
+            if count > MAX_STORE_FILES:
+                raise ParameterError(f"{label}.step", step, f"a step giving at most "
+                                     f"{MAX_STORE_FILES} values ({count} from start to stop)")
             values = np.arange(start, stop, step)
         values = [v.item() for v in values]
     elif isinstance(spec, list):
@@ -340,7 +334,6 @@ def _axis(name: str, spec) -> list:
 
 def _check_timing(cfg: SweepConfig, camera, leds_per_scene) -> None:
     """Exposure within the frame period and frequencies below the row Nyquist, for every point."""
-    from vlcsim.render import timing_for
 
     def values(name, default):
         if name in cfg.axes:
@@ -350,9 +343,9 @@ def _check_timing(cfg: SweepConfig, camera, leds_per_scene) -> None:
     row_times = values("row_time_s", camera.row_time_s)
     exposures = values("exposure_s", camera.exposure_s)
     for rt in row_times:
-        timing = timing_for(camera, row_time_s=rt, exposure_s=min(exposures))
+        timing = camera.rolling_shutter(row_time_s=rt, exposure_s=min(exposures))
         try:
-            timing_for(camera, row_time_s=rt, exposure_s=max(exposures))
+            camera.rolling_shutter(row_time_s=rt, exposure_s=max(exposures))
         except ParameterError as err:
             raise ParameterError("exposure_s", err.value, err.expected) from None
         for leds in leds_per_scene:

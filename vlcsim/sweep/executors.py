@@ -8,7 +8,9 @@ tasks — and ``close``); ``renders_here`` says whether ``render`` runs in this 
   ``fork``, so no worker inherits a half-initialised Dr.Jit). The workers start at once and
   import the point pipeline (numpy, SciPy, OpenCV, sensor, detector — never Mitsuba) while this
   process renders the basis images (Mitsuba uses every core anyway). Shared objects (basis
-  images) go to a temporary pickle file that each worker reads once and caches.
+  images) go to a temporary pickle file that each worker reads once and caches. Workers die
+  with their parent (``PR_SET_PDEATHSIG`` on Linux, else a parent-pid watchdog), and the
+  temporary folder of a sweep that was killed is removed by the next one.
 * :class:`DaskExecutor`: a ``distributed.Client`` on a scheduler address (or a Client); render
   tasks run on the cluster and a shared result stays there as a future that Dask moves to the
   workers that need it.
@@ -18,17 +20,26 @@ tasks — and ``close``); ``renders_here`` says whether ``render`` runs in this 
 from __future__ import annotations
 
 import concurrent.futures
+import ctypes
 import multiprocessing
 import os
 import pickle
+import shutil
+import signal
+import sys
 import tempfile
+import threading
+import time
 from collections import OrderedDict
 from pathlib import Path
 
 from vlcsim.errors import ParameterError, check_int
+from vlcsim.sweep.store import pid_alive
 
 _SHARED_CACHE: OrderedDict = OrderedDict()
 _SHARED_CACHE_SIZE = 4
+TEMP_PREFIX = "vlcsim-sweep-"
+PR_SET_PDEATHSIG = 1
 
 
 def resolve_shared(handle):
@@ -50,6 +61,31 @@ class SharedFile:
 
     def __init__(self, path: str):
         self.path = path
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Worker initializer: end this worker when the sweep's process ends, even by SIGKILL."""
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0:
+            if os.getppid() != parent_pid:  # the parent died before the call
+                os._exit(1)
+            return
+
+    def watch():
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="vlcsim-parent-watchdog").start()
+
+
+def clean_stale_temp() -> None:
+    """Remove temporary folders (``vlcsim-sweep-PID-*``) of sweeps whose process is gone."""
+    for tmp in Path(tempfile.gettempdir()).glob(TEMP_PREFIX + "*-*"):
+        pid = tmp.name[len(TEMP_PREFIX):].split("-", 1)[0]
+        if pid.isdigit() and not pid_alive(int(pid)):
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _import_pipeline() -> None:
@@ -103,9 +139,11 @@ class LocalExecutor:
 
     def __init__(self, workers: int | None = None):
         self.workers = check_int("workers", workers or os.cpu_count() or 1, 1, 1024)
+        clean_stale_temp()
         self._pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
-        self._tmp = tempfile.TemporaryDirectory(prefix="vlcsim-sweep-")
+            max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+            initializer=_die_with_parent, initargs=(os.getpid(),))
+        self._tmp = tempfile.TemporaryDirectory(prefix=f"{TEMP_PREFIX}{os.getpid()}-")
         self._count = 0
         for _ in range(self.workers):  # spawn the workers and import the pipeline there now
             self._pool.submit(_import_pipeline)

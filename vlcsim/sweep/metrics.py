@@ -1,8 +1,10 @@
 """Metrics recorded per sweep point: a registry ``name → Metric`` (function, unit, description).
 
-Each metric is a function of a :class:`vlcsim.sweep.pipeline.PointContext` returning a float
-(NaN when undefined, e.g. the SNR of an LED the detector did not report). Detection metrics go
-through the sensor and the detector; ``*_radiance`` metrics use the noise-free composed frame.
+Each metric is a function of a point context (:class:`vlcsim.sweep.pipeline.PointContext`:
+the point, its camera, timing, waveforms, composed radiance, sensor output and detections)
+returning a float (NaN when undefined, e.g. the SNR of an LED the detector did not report).
+Detection metrics go through the sensor and the detector; ``*_radiance`` metrics use the
+noise-free composed frame; ``contrast_model`` is the sampled model (:mod:`vlcsim.sweep.tone_model`).
 """
 
 from __future__ import annotations
@@ -12,7 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vlcsim.sweep.config import POSE_PARAMETERS
+from vlcsim.sweep.geometry import project_leds
+from vlcsim.sweep.parameters import POSE_PARAMETERS
+from vlcsim.sweep.tone_model import sampled_row_means
+from vlcsim.waveforms import Sine, Square
 
 
 @dataclass(frozen=True)
@@ -42,6 +47,8 @@ def detected(ctx) -> float:
 def detection_rate(ctx) -> float:
     """Fraction of the modulated LEDs reported at ≥ the SNR threshold."""
     ids = list(ctx.candidates_hz)
+    if not ids:
+        return float("nan")
     found = {d.led_id for d in ctx.detections if d.snr_db >= ctx.threshold_db}
     return len(found & set(ids)) / len(ids)
 
@@ -58,8 +65,6 @@ def _region(ctx):
     the contrast metrics do not depend on whether the noisy frame's detection found the LED."""
     if ctx.config.detect.get("roi", "blobs") == "frame":
         return slice(None), slice(None)
-    from vlcsim.sweep.pipeline import project_leds
-
     _, box, in_front = project_leds(ctx.setup.leds, ctx.setup.world_from_camera,
                                     ctx.camera)[ctx.led]
     if not in_front or box is None:
@@ -124,15 +129,19 @@ def contrast_radiance(ctx) -> float:
 
 
 def contrast_model(ctx) -> float:
-    """Closed form of the tone depth: ``(2 sin(πD)/π)·|sinc(f·τ_exp)| · b̄/(b̄·D + ā)``.
+    """Sampled model of the tone depth: :func:`tone_depth` of ``ā + b̄·M(r)``.
 
-    A square wave of duty D has a fundamental of amplitude ``(2/π) sin(πD)``; averaging it over
-    the exposure window multiplies it by ``sinc(f·τ_exp)`` (thesis §3.2); ``b̄`` is the swept
-    LED's basis image and ``ā`` everything else (other LEDs at their mean level, ambient) over
-    the measured region.
+    ``M(r)`` is the swept LED's row sequence from its harmonic series
+    (:func:`vlcsim.sweep.tone_model.sampled_row_means`: the square wave convolved with the
+    exposure box, sampled at the rows, so the harmonics that alias onto the fundamental or the
+    mean level are counted); ``b̄`` is the swept LED's basis image and ``ā`` everything else
+    (other LEDs at their mean level, ambient) averaged over the measured region. Exact for a
+    region whose basis images are uniform along the rows; NaN for a waveform that is neither a
+    square nor a sine.
     """
     region = _region(ctx)
-    if region is None:
+    w = ctx.waveforms[ctx.led]
+    if region is None or not isinstance(w, Square | Sine):
         return float("nan")
     basis = ctx.setup.basis
     b = float(np.mean(basis.leds[ctx.led][region]))
@@ -140,14 +149,11 @@ def contrast_model(ctx) -> float:
     for k, img in basis.leds.items():
         if k != ctx.led:
             other += ctx.waveforms[k].average * float(np.mean(img[region]))
-    w = ctx.waveforms[ctx.led]
-    duty = getattr(w, "duty", 0.5)
-    denominator = b * duty + other
-    if denominator <= 0:
-        return float("nan")
-    fundamental = 2 * np.sin(np.pi * duty) / np.pi
-    return float(fundamental * abs(np.sinc(w.frequency_hz * ctx.timing.exposure_s))
-                 * b / denominator)
+    timing = ctx.timing
+    rows = timing.row_start_s()[region[0]]
+    profile = other + b * sampled_row_means(w, rows, timing.exposure_s)
+    return tone_depth(profile[:, None], frequency_hz=w.frequency_hz,
+                      row_time_s=timing.row_time_s)
 
 
 def saturated_fraction(ctx) -> float:
@@ -160,27 +166,25 @@ def position_error_m(ctx) -> float:
     """Camera position error (m) of a PnP fix from the detected LED centroids.
 
     The strongest detection of each LED id at ≥ the threshold is matched to that LED's world
-    centre; OpenCV's SQPnP (≥ 4 LEDs) gives the pose. NaN with fewer than 4 LEDs.
+    centre and :func:`vlcsim.positioning.static.solve_pose_from_detections` gives the pose
+    (gravity from the true pose, as in :func:`vlcsim.chain.process_frame`). NaN with fewer than
+    :data:`vlcsim.chain.MIN_LEDS_FOR_PNP` LEDs.
     """
-    import cv2
+    from vlcsim.chain import MIN_LEDS_FOR_PNP
+    from vlcsim.positioning.static import solve_pose_from_detections
 
     best = {}
     for d in ctx.detections:
         if d.snr_db >= ctx.threshold_db and (d.led_id not in best or d.snr_db > best[d.led_id].snr_db):
             best[d.led_id] = d
     centres = {led.led_id: led.centre_m for led in ctx.setup.leds}
-    ids = [k for k in best if k in centres]
-    if len(ids) < 4:
+    found = [(k, d.centroid_px) for k, d in best.items() if k in centres]
+    if len(found) < MIN_LEDS_FOR_PNP:
         return float("nan")
-    obj = np.array([centres[k] for k in ids], dtype=np.float64)
-    img = np.array([best[k].centroid_px for k in ids], dtype=np.float64)
-    ok, rvec, tvec = cv2.solvePnP(obj, img, ctx.camera.camera_matrix, np.zeros(5),
-                                  flags=cv2.SOLVEPNP_SQPNP)
-    if not ok:
-        return float("nan")
-    rot, _ = cv2.Rodrigues(rvec)
-    position = -rot.T @ tvec.ravel()
-    return float(np.linalg.norm(position - ctx.setup.world_from_camera[:3, 3]))
+    truth = ctx.setup.world_from_camera
+    gravity = truth[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    pose = solve_pose_from_detections(found, centres, ctx.camera, gravity=gravity)
+    return float(np.linalg.norm(pose.position_m - truth[:3, 3]))
 
 
 METRICS: dict[str, Metric] = {
@@ -191,7 +195,8 @@ METRICS: dict[str, Metric] = {
     "contrast_radiance": Metric(contrast_radiance, "1",
                                 "tone depth of the swept LED in the noise-free radiance"),
     "contrast_model": Metric(contrast_model, "1",
-                             "closed-form tone depth (2/π)sin(πD)|sinc(f·τ_exp)|·share"),
+                             "sampled model of the tone depth (aliased harmonics of the "
+                             "box-filtered square wave)"),
     "saturated_fraction": Metric(saturated_fraction, "1", "fraction of raw values at white level"),
     "position_error_m": Metric(position_error_m, "m", "PnP camera position error"),
 }

@@ -1,9 +1,11 @@
-"""The per-point pipeline: basis images per render group, then compose → sensor → detect → metrics.
+"""The per-point pipeline: basis images per render group, then compose → chain → metrics.
 
 A *render group* is the set of points that share every ``render``-level parameter (scene, pose,
-spp, render seed): its basis images (each LED alone plus the ambient light, DESIGN.md §2) are
-rendered once by :func:`prepare_group`, and every point of the group is a host-side composition
-(:func:`evaluate_point`), so only the groups ever touch Mitsuba.
+spp, render seed): its basis images (each LED alone plus the ambient light,
+docs/architecture.md) are rendered once by :func:`prepare_group`, and every point of the group is
+a host-side composition (:func:`compose_point`) passed through the one sensor → detector chain
+(:func:`vlcsim.chain.process_frame`) in :func:`evaluate_point`, so only the groups ever touch
+Mitsuba.
 """
 
 from __future__ import annotations
@@ -15,11 +17,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from vlcsim.camera import CameraPreset
-from vlcsim.errors import ParameterError
-from vlcsim.sweep.config import DEFAULTS, PARAMETERS, POSE_PARAMETERS, WAVEFORM_PARAMETERS
+from vlcsim.detect.spectrum import SNR_THRESHOLD_DB
+from vlcsim.sweep.config import sweep_camera
+from vlcsim.sweep.metrics import METRICS
+from vlcsim.sweep.parameters import DEFAULTS, PARAMETERS, POSE_PARAMETERS, WAVEFORM_PARAMETERS
+from vlcsim.waveforms import tag_frequencies
 
 #: Detection threshold used when asking the detector for every candidate's SNR; the decision at
-#: the configured threshold (14 dB by default) is taken afterwards.
+#: the configured threshold (SNR_THRESHOLD_DB by default) is taken afterwards.
 REPORT_ALL_DB = -300.0
 
 
@@ -49,13 +54,6 @@ def render_params(config, point: dict) -> dict:
 def group_key(params: dict) -> tuple:
     """Hashable key of a render group."""
     return tuple(sorted(params.items()))
-
-
-def sweep_camera(config) -> CameraPreset:
-    """The config's camera preset at the config's size."""
-    from vlcsim.render import resolve_camera
-
-    return resolve_camera(config.camera, config.width, config.height)
 
 
 def shifted_pose(world_from_camera: np.ndarray, params: dict) -> np.ndarray:
@@ -124,12 +122,7 @@ class PointContext:
 
     @property
     def candidates_hz(self) -> dict:
-        return candidates(self.waveforms)
-
-
-def candidates(waveforms: dict) -> dict:
-    """``{led_id: frequency_hz}`` of the modulated (square/sine) LEDs."""
-    return {k: float(w.frequency_hz) for k, w in waveforms.items() if hasattr(w, "frequency_hz")}
+        return tag_frequencies(self.waveforms)
 
 
 def point_waveforms(config, setup: GroupSetup, point: dict) -> dict:
@@ -151,14 +144,14 @@ def point_camera(setup: GroupSetup, point: dict) -> CameraPreset:
 
 def compose_point(config, setup: GroupSetup, point: dict):
     """(camera, timing, waveforms, radiance) of a point: the composed frame, float32 (H, W, 3)."""
-    from vlcsim.render import compose, timing_for
+    from vlcsim.render import compose
 
     camera = point_camera(setup, point)
-    timing = timing_for(camera, exposure_s=point.get("exposure_s"),
-                        t0_s=float(point.get("t0_s") or 0.0))
+    timing = camera.rolling_shutter(exposure_s=point.get("exposure_s"),
+                                    t0_s=float(point.get("t0_s") or 0.0))
     waveforms = point_waveforms(config, setup, point)
     windows = timing.row_windows()
-    for led_id, f in candidates(waveforms).items():
+    for led_id, f in tag_frequencies(waveforms).items():
         timing.check_frequency(f, name=f"{led_id}.frequency_hz")
     means = {k: w.mean(windows[:, 0], windows[:, 1]) for k, w in waveforms.items()}
     radiance = compose(setup.basis, means)
@@ -169,49 +162,20 @@ def compose_point(config, setup: GroupSetup, point: dict):
 
 
 def evaluate_point(config, setup: GroupSetup, point: dict) -> dict:
-    """Metrics of one point: compose → sensor → detect → every configured metric (floats)."""
-    from vlcsim.detect import detect
-    from vlcsim.sensor import apply_sensor
-    from vlcsim.sweep.metrics import METRICS
+    """Metrics of one point: compose → :func:`vlcsim.chain.process_frame` (sensor, detector with
+    every candidate's SNR, no pose) → every configured metric (floats)."""
+    from vlcsim.chain import process_frame
 
     camera, timing, waveforms, radiance = compose_point(config, setup, point)
     seed = noise_seed(config, point)
-    sensor = apply_sensor(radiance, camera=camera, exposure_s=timing.exposure_s,
-                          iso=point.get("iso"), seed=seed, bayer=bool(point.get("bayer", False)))
     options = {k: v for k, v in config.detect.items() if k != "snr_threshold_db"}
-    cands = candidates(waveforms)
-    if not cands:
-        raise ParameterError("scene", config.scene, "a scene with at least one modulated LED")
-    detections = detect(sensor.image, camera=camera, candidates_hz=cands,
-                        snr_threshold_db=REPORT_ALL_DB, readout_axis=0, **options)
+    result = process_frame(radiance, camera=camera, exposure_s=timing.exposure_s,
+                           waveforms=waveforms, iso=point.get("iso"), seed=seed,
+                           bayer=bool(point.get("bayer", False)),
+                           detect_options={"readout_axis": 0, **options},
+                           snr_threshold_db=REPORT_ALL_DB, solve_pose=False)
     ctx = PointContext(config=config, point=point, setup=setup, camera=camera, timing=timing,
-                       waveforms=waveforms, radiance=radiance, sensor=sensor,
-                       detections=detections, seed=seed,
-                       threshold_db=float(config.detect.get("snr_threshold_db", 14.0)))
+                       waveforms=waveforms, radiance=radiance, sensor=result.sensor,
+                       detections=result.detections, seed=seed,
+                       threshold_db=float(config.detect.get("snr_threshold_db", SNR_THRESHOLD_DB)))
     return {name: float(METRICS[name](ctx)) for name in config.metrics}
-
-
-def project_leds(leds, world_from_camera: np.ndarray, camera: CameraPreset) -> dict:
-    """``{led_id: (centre_px (2,), bbox_px (4,) or None, in_front)}`` by pinhole projection.
-
-    The renderer is an undistorted pinhole, so no lens distortion is applied. The box bounds the
-    projected corners of the LED's world bounding box (x0, y0, x1, y1), clipped to the image.
-    """
-    camera_from_world = np.linalg.inv(world_from_camera)
-    out = {}
-    for led in leds:
-        half = np.asarray(led.size_m) / 2
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-        pts = np.vstack([led.centre_m, led.centre_m + corners * half])
-        cam = pts @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
-        front = bool(np.all(cam[:, 2] > 1e-9))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = camera.fx_px * cam[:, 0] / cam[:, 2] + camera.cx_px
-            v = camera.fy_px * cam[:, 1] / cam[:, 2] + camera.cy_px
-        box = None
-        if front:
-            x0, x1 = np.clip([u[1:].min(), u[1:].max() + 1], 0, camera.width)
-            y0, y1 = np.clip([v[1:].min(), v[1:].max() + 1], 0, camera.height)
-            box = (float(x0), float(y0), float(x1), float(y1)) if x1 > x0 and y1 > y0 else None
-        out[led.led_id] = (np.array([u[0], v[0]]), box, front)
-    return out

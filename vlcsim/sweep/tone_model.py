@@ -1,0 +1,99 @@
+"""The sampled model of a tag's row sequence: a sum over the harmonics that alias after row sampling.
+
+A rolling-shutter row ``r`` integrates the LED over ``[t_r, t_r + τ_exp]``, ``t_r = t0 + r·τ_row``.
+For a periodic waveform ``m(t) = g(f·t + φ/2π)`` with Fourier coefficients ``C_n`` of ``g`` (one
+period, ``u ∈ [0, 1)``), the window mean is the waveform convolved with the exposure box, sampled
+at the rows::
+
+    M(r) = C_0 + Σ_{n≥1} 2·Re[C_n · sinc(n·f·τ_exp) · e^{i2πn(f·(t_r + τ_exp/2) + φ/2π)}]
+
+Harmonic ``n`` appears in the row sequence at the digital frequency ``n·f·τ_row`` (cycles/row),
+i.e. at ``n·ν mod 1`` with ``ν = f·τ_row``: when ``τ_exp ≲ τ_row`` the ``sinc`` no longer
+suppresses the odd harmonics, and those with ``(n ∓ 1)·ν`` (nearly) an integer fold onto the
+fundamental (``n ± 1`` multiples of 1/ν), those with ``n·ν`` (nearly) an integer onto the mean
+level. The continuous-time fundamental ``(2/π)·sin(πD)·|sinc(f·τ_exp)|`` alone misses both
+(0.8–1.09 of the rendered tone depth in ``experiments/example_sweep.toml``).
+
+Truncation: a square wave's ``g`` has total variation 2 per period, so ``|C_n| ≤ 1/(πn)``, and
+``|sinc(x)| ≤ 1/(π|x|)``; the harmonics above ``N`` change any ``M(r)`` by at most
+``2/(π²·f·τ_exp·N)`` (:func:`truncation_bound`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from vlcsim.waveforms import Sine, Square
+
+#: Row-sequence error (absolute, in units of the LED's full level) the harmonic count aims for.
+TOLERANCE = 1e-6
+#: Most harmonics summed; :func:`truncation_bound` gives the error actually reached.
+MAX_HARMONICS = 2**16
+_CHUNK = 4096
+
+
+def harmonic_coefficients(waveform, n: np.ndarray) -> np.ndarray:
+    """Fourier coefficients ``C_n`` (complex, n ≥ 1) of one period ``g(u)`` of the waveform.
+
+    Square: the trapezoid ``0 → 1`` over the rise ``[0, ρ]``, on until ``D``, ``1 → 0`` over the
+    fall ``[D, D + φ]`` (``ρ = rise_s·f``, ``φ = fall_s·f``), each linear piece integrated in
+    closed form. Sine ``½(1 + depth·sin 2πu)``: ``C_1 = depth/(4i)``, no other harmonic.
+    """
+    n = np.asarray(n, dtype=np.float64)
+    if isinstance(waveform, Sine):
+        return np.where(n == 1, waveform.depth / 4j, 0j)
+    if not isinstance(waveform, Square):
+        raise TypeError(f"no harmonic model for a {type(waveform).__name__} waveform")
+    f, duty = waveform.frequency_hz, waveform.duty
+    rise, fall = waveform.rise_s * f, waveform.fall_s * f
+    u = np.array([0.0, rise, duty, duty + fall, 1.0])
+    v = np.array([0.0, 1.0, 1.0, 0.0, 0.0])
+    k = 2 * np.pi * n[:, None]
+    a, b, va = u[:-1], u[1:], v[:-1]
+    width = b - a
+    slope = np.divide(np.diff(v), width, out=np.zeros_like(width), where=width > 0)
+    ea, eb = np.exp(-1j * k * a), np.exp(-1j * k * b)
+    # ∫_a^b (v_a + s·(u − a))·e^{−iku} du
+    pieces = va * (eb - ea) / (-1j * k) + slope * (width * eb / (-1j * k) + (eb - ea) / k**2)
+    return pieces.sum(axis=1)
+
+
+def mean_level(waveform) -> float:
+    """``C_0``, the long-term mean of the waveform."""
+    return float(waveform.average)
+
+
+def truncation_bound(frequency_hz: float, exposure_s: float, harmonics: int) -> float:
+    """Largest change of any ``M(r)`` from the harmonics above ``harmonics``: ``2/(π² f τ N)``."""
+    return 2.0 / (np.pi**2 * frequency_hz * exposure_s * harmonics)
+
+
+def harmonic_count(frequency_hz: float, exposure_s: float, tolerance: float = TOLERANCE) -> int:
+    """Harmonics needed for :func:`truncation_bound` ≤ ``tolerance`` (at most MAX_HARMONICS)."""
+    needed = math.ceil(2.0 / (np.pi**2 * frequency_hz * exposure_s * tolerance))
+    return int(min(max(needed, 1), MAX_HARMONICS))
+
+
+def sampled_row_means(waveform, row_start_s, exposure_s: float, *,
+                      harmonics: int | None = None) -> np.ndarray:
+    """``M(r)``: the waveform's mean over ``[t_r, t_r + τ_exp]`` from its harmonic series.
+
+    ``row_start_s`` are the rows' exposure starts (s); ``harmonics`` defaults to
+    :func:`harmonic_count`. Summed in blocks of harmonics (memory ``rows × 4096``).
+    """
+    t = np.asarray(row_start_s, dtype=np.float64)
+    f = float(waveform.frequency_hz)
+    count = harmonic_count(f, exposure_s) if harmonics is None else int(harmonics)
+    if isinstance(waveform, Sine):
+        count = 1
+    cycles = f * (t + exposure_s / 2) + waveform.phase_rad / (2 * np.pi)
+    frac = cycles - np.floor(cycles)  # exact phase per row, no large arguments in exp()
+    out = np.full(t.shape, mean_level(waveform))
+    for start in range(1, count + 1, _CHUNK):
+        n = np.arange(start, min(start + _CHUNK, count + 1), dtype=np.float64)
+        amplitude = harmonic_coefficients(waveform, n) * np.sinc(n * f * exposure_s)
+        phases = np.exp(2j * np.pi * np.multiply.outer(frac, n))
+        out += 2 * np.real(phases @ amplitude)
+    return out
