@@ -15,24 +15,22 @@ from pathlib import Path
 
 from vlcsim.errors import ParameterError, check_int
 from vlcsim.report import (
-
+    ekf,
     fig3_2,
     fig3_3,
     fig3_4,
     fig3_5,
-
-
-
-
-
+    imu_propagation,
+    snr_detection,
+    table3_1,
 )
 from vlcsim.report.entry import ROW_FIELDS, SCALES, Entry, check_scale, finite
 
 __all__ = ["ENTRIES", "SCALES", "Entry", "run_report", "select", "write_report"]
 
 #: Entry name → module (thesis order).
-ENTRIES = {m.NAME: m for m in (fig3_2, fig3_3, fig3_4, fig3_5,
-)}
+ENTRIES = {m.NAME: m for m in (fig3_2, fig3_3, fig3_4, fig3_5, table3_1, snr_detection,
+                               imu_propagation, ekf)}
 
 
 def select(only=None) -> list[str]:
