@@ -170,3 +170,66 @@ def test_nan_pixels_are_refused_with_their_count():
 def _frame_for(cam, leds, exposure_s):
     f = band_frame(cam, leds=leds, exposure_s=exposure_s, ambient=0.05, noise_sigma=0.01)
     return to_uint8(f, white=1.0)
+
+
+# --- The decision rule: a candidate only where the profile's spectral peak is -------------------
+
+LUMIA = get_preset("lumia1020")  # τ_row = 21.03 µs
+LUMIA_CROP = (3000, 1500, 480, 480)  # native row time
+RIG_PLAN = [2000.0, 3000.0, 4000.0, 5000.0]
+
+
+def _lumia_disc(waveform, seed=1):
+    cam = resolve_camera((480, 480), LUMIA, crop_px=LUMIA_CROP, readout_axis=0)[0]
+    frame = band_frame(cam, leds=[DiscLed((240, 240), 170, waveform)], exposure_s=60e-6,
+                       ambient=0.05, noise_sigma=0.002, seed=seed)
+    return to_uint8(frame, white=1.0), cam
+
+
+def test_foreign_lights_between_candidates_get_no_id():
+    # The measured case: foreign lights peaking at 1330–1635 Hz among the rig's 2/3/4/5 kHz plan
+    # passed 14 dB at a candidate through leakage (1635 Hz: 24 dB at 2000 Hz) or through their
+    # 3rd harmonic (1330 → 3990 Hz: 39 dB at 4000 Hz), and the old rule (the strongest
+    # candidate above 14 dB) put that candidate's id on them.
+    from vlcsim.detect.background import detrend, profile
+    from vlcsim.detect.spectrum import analyze
+    for f in (1330.0, 1511.0, 1560.0, 1635.0):
+        img, cam = _lumia_disc(Square(f, phase_rad=0.7))
+        prof = detrend(profile(img[70:410].astype(np.float64)), degree=3)
+        snr = analyze(prof, row_time_s=cam.row_time_s, candidates_hz=RIG_PLAN).snr_db
+        assert max(snr) >= 14.0  # the old rule's false id
+        assert detect(img, camera=LUMIA, crop_px=LUMIA_CROP, candidates_hz=RIG_PLAN,
+                      readout_axis=0) == []
+        free = detect(img, camera=LUMIA, crop_px=LUMIA_CROP, readout_axis=0)
+        assert [round(d.frequency_hz / 10) for d in free] == [round(f / 10)]
+
+
+@pytest.mark.parametrize("error", [-0.02, 0.0, 0.02])
+def test_a_tag_within_two_percent_of_its_channel_keeps_its_id(error):
+    # 2% of 2000 Hz is 0.84e-3 cycles/row: 0.29 bins of this 340-row blob, inside the Hann
+    # resolution (2 bins), and the SNR at the nominal frequency loses < 1 dB.
+    img, _ = _lumia_disc(Square(2000.0 * (1 + error), phase_rad=0.7))
+    (d,) = detect(img, camera=LUMIA, crop_px=LUMIA_CROP, candidates_hz=RIG_PLAN, readout_axis=0)
+    assert d.frequency_hz == 2000.0 and d.snr_db >= 40
+    assert d.peak_frequency_hz == pytest.approx(2000.0 * (1 + error), rel=2e-3)
+
+
+def test_a_harmonic_plan_in_frame_mode_gives_no_false_id():
+    # One strong 1400 Hz tag lights the wall; its 3rd harmonic sits exactly on the 4200 Hz
+    # channel of the unsafe plan 1400/2800/4200/5600 (vlcsim.detect.plans flags it) and passed
+    # 14 dB there. Only the 1400 Hz tag is reported: 4200 Hz is a harmonic of a stronger peak.
+    from vlcsim.detect.background import detrend, profile
+    from vlcsim.detect.spectrum import analyze
+    plan = [1400.0, 2800.0, 4200.0, 5600.0]
+    wall = band_frame(CAM, wall_waveform=Square(1400.0, phase_rad=0.4), wall_level=0.6,
+                      ambient=0.1, noise_sigma=0.002, exposure_s=5e-5)
+    snr = analyze(detrend(profile(wall), degree=3), row_time_s=CAM.row_time_s,
+                  candidates_hz=plan).snr_db
+    assert snr[2] >= 14.0  # the harmonic passes the threshold on its own
+    dets = detect(wall, camera=CAM, candidates_hz=plan, roi="frame")
+    assert [d.frequency_hz for d in dets] == [1400.0]
+    # A second tag on a safe channel is still found next to it.
+    wall2 = wall + band_frame(CAM, wall_waveform=Square(3100.0, phase_rad=1.0), wall_level=0.3,
+                              exposure_s=5e-5)
+    dets = detect(wall2, camera=CAM, candidates_hz=plan + [3100.0], roi="frame")
+    assert sorted(d.frequency_hz for d in dets) == [1400.0, 3100.0]

@@ -18,6 +18,14 @@ from vlcsim.detect.background import profile, to_gray  # noqa: E402
 from vlcsim.detect.calibration import calibrate_row_time  # noqa: E402
 from vlcsim.waveforms import Constant, Square  # noqa: E402
 
+OFFICE_PLAN = {"A": 1450.0, "B": 3600.0, "C": 5050.0, "D": 6500.0}
+
+
+def test_the_office_plan_is_safe():
+    from vlcsim.detect.plans import check_plan
+    cam = get_preset("iphone6").scaled(640)
+    assert check_plan(cam, OFFICE_PLAN, exposure_s=1e-4, samples=45, min_level_db=-20.0).safe
+
 
 @pytest.fixture(scope="module")
 def office():
@@ -26,7 +34,8 @@ def office():
 
 def test_office_ids_and_centroids(office):
     cam, centres, frame = office
-    tags = {"A": 1400.0, "B": 2800.0, "C": 4200.0, "D": 5600.0}  # one Hann lobe apart
+    # A plan vlcsim.detect.plans finds safe for 45-row blobs (harmonics above −20 dB).
+    tags = OFFICE_PLAN
     waves = {k: Square(f, phase_rad=0.7 * i) for i, (k, f) in enumerate(tags.items())}
     dets = detect(frame(waves, 1e-4, noise_seed=3), camera=cam, candidates_hz=tags)
     assert sorted(d.led_id for d in dets) == sorted(tags)
@@ -38,7 +47,7 @@ def test_office_ids_and_centroids(office):
 
 def test_office_unmodulated_and_dark_frames_give_no_ids(office):
     cam, centres, frame = office
-    tags = {"A": 1400.0, "B": 2800.0, "C": 4200.0, "D": 5600.0}
+    tags = OFFICE_PLAN
     for level in (0.0, 1.0):
         img = frame({k: Constant(level) for k in centres}, 1e-4, noise_seed=5)
         assert detect(img, camera=cam, candidates_hz=tags) == []

@@ -38,16 +38,19 @@ from vlcsim.detect.background import (
 from vlcsim.detect.blobs import Blob, find_blobs, readout_extent
 from vlcsim.detect.limits import FLICKER_HZ
 from vlcsim.detect.spectrum import (
+    HARMONIC_ORDERS,
     SNR_THRESHOLD_DB,
     SPECTRUM_METHODS,
     WINDOWS,
     analyze,
     digital_frequencies,
     find_peak,
+    fold,
     goertzel,
     noise_power,
     prepare,
     refine_peak,
+    spectral_peaks,
 )
 from vlcsim.errors import ParameterError, check_choice, check_int
 from vlcsim.timing import RollingShutter
@@ -343,17 +346,25 @@ def _candidates(candidates_hz, timing: RollingShutter):
 
 
 def _decide(prof, *, ids, freqs, timing, window, method, threshold_db, single):
-    """(led_id, frequency_hz, peak_frequency_hz, snr_db) of the tags found in one profile."""
+    """(led_id, frequency_hz, peak_frequency_hz, snr_db) of the tags found in one profile.
+
+    The decision rule (docs/detect.md): a candidate is a tag only where it passes the SNR
+    threshold *and* a significant spectral peak of the profile lies within the DTFT's resolution
+    of it (half a main lobe of this profile's length, :func:`resolution_cycles`); in ``blobs``
+    mode that peak must be the profile's strongest. A candidate within a main lobe of a stronger
+    chosen one, or that is a harmonic (2nd–7th, folded by the row sampling) of a stronger
+    significant peak, is not that candidate.
+    """
     tau = timing.row_time_s
     n = prof.size
     xw = prepare(prof, window=window)
-    half_lobe = WINDOWS[window].main_lobe_bins / (2 * n)
+    half_lobe = resolution_cycles(window, n)
+    # The detrend removed DC, so peaks are sought from half a main lobe above it, or the
+    # flicker / frame-rate limit if higher.
+    lo = max(half_lobe, FLICKER_HZ * tau, tau / timing.frame_period_s)
     if freqs is None:
-        # The detrend removed DC, so the search starts half a main lobe above it (limits()
-        # keeps a whole lobe), or at the flicker / frame-rate limit if higher; it ends half a
-        # lobe below the row Nyquist (the frame's exposure, which sets limits()' f_max, is
-        # not known here).
-        lo = max(half_lobe, FLICKER_HZ * tau, tau / timing.frame_period_s)
+        # It ends half a lobe below the row Nyquist (the frame's exposure, which sets limits()'
+        # f_max, is not known here).
         hi = 0.5 - half_lobe
         if not hi > lo:
             return []
@@ -366,14 +377,51 @@ def _decide(prof, *, ids, freqs, timing, window, method, threshold_db, single):
     spec = analyze(prof, row_time_s=tau, candidates_hz=freqs, window=window, method=method)
     power, snr = np.asarray(spec.power), np.asarray(spec.snr_db)
     nu = freqs * tau
-    order = np.argsort(-power, kind="stable")
+    # A candidate below the flicker limit is sought down to half a lobe below it; peaks that can
+    # be fundamentals of harmonics are sought from one main lobe above DC.
+    lo = min(lo, max(half_lobe, float(nu.min()) - half_lobe))
+    lo_harmonics = min(lo, max(2 * half_lobe, tau / timing.frame_period_s))
+    peak_nu, peak_power = spectral_peaks(xw, band_cycles=(lo_harmonics, 0.5))
+    significant = peak_power >= spec.noise_power * 10 ** (threshold_db / 10)
+    peak_nu, peak_power = peak_nu[significant], peak_power[significant]
+    in_band = peak_nu >= lo
+    if single:
+        if not in_band.any():
+            return []
+        top = peak_nu[in_band][0]
+        order = [i for i in np.argsort(-power, kind="stable") if abs(nu[i] - top) <= half_lobe][:1]
+    else:
+        order = np.argsort(-power, kind="stable")
     chosen = []
-    for i in order[:1] if single else order:
+    for i in order:
         if snr[i] < threshold_db:
             break
+        own = np.abs(peak_nu - nu[i]) <= half_lobe
+        if not (own & in_band).any():
+            continue  # no spectral peak here: leakage of a line elsewhere
         if any(abs(nu[i] - nu[j]) < 2 * half_lobe for j in chosen):
             continue  # inside a stronger tag's main lobe: its leakage, not a tag
+        if harmonic_source(nu[i], peak_nu[~own], peak_power[~own], power[i],
+                           half_lobe) is not None:
+            continue  # a harmonic (or its alias) of a stronger line
         chosen.append(i)
     return [(ids[i], float(freqs[i]),
              refine_peak(xw, cycles_per_row=nu[i], half_width_cycles=half_lobe) / tau,
              float(snr[i])) for i in chosen]
+
+
+def resolution_cycles(window: str, samples: int) -> float:
+    """The DTFT's resolution on a ``samples``-row profile: half the window's main lobe,
+    ``main_lobe_bins/(2N)`` cycles/row (Hann: 2/N)."""
+    return WINDOWS[window].main_lobe_bins / (2 * samples)
+
+
+def harmonic_source(nu: float, peak_nu, peak_power, power: float, tolerance: float):
+    """The strongest of ``peak_nu`` (stronger than ``power``) whose 2nd–7th harmonic, folded into
+    [0, 0.5] cycles/row by the row sampling, lies within ``tolerance`` of ``nu``; else ``None``."""
+    for p, pw in zip(np.atleast_1d(peak_nu), np.atleast_1d(peak_power), strict=True):
+        if pw <= power:
+            break  # strongest first
+        if np.any(np.abs(fold(np.asarray(HARMONIC_ORDERS) * p) - nu) <= tolerance):
+            return float(p)
+    return None

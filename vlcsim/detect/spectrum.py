@@ -48,6 +48,9 @@ WINDOWS: dict[str, WindowSpec] = {
 #: The default decision level: 14 dB (25 in linear terms, thesis §3.3.1).
 SNR_THRESHOLD_DB = 14.0
 
+#: Harmonic orders a square wave's (or a foreign light's) line is checked against: 2nd–7th.
+HARMONIC_ORDERS = tuple(range(2, 8))
+
 
 def get_window(name: str, samples: int) -> np.ndarray:
     """The DFT-even (periodic) window ``name`` of length ``samples`` (float64).
@@ -178,12 +181,14 @@ def refine_peak(windowed, *, cycles_per_row: float, half_width_cycles: float) ->
     return float(res.x)
 
 
-def find_peak(windowed, *, band_cycles: tuple, window: str, oversample: int = 8) -> float | None:
-    """The strongest spectral peak (cycles/row) of ``windowed`` within ``band_cycles``.
+def spectral_peaks(windowed, *, band_cycles: tuple, oversample: int = 8
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Local maxima of ``|X(ν)|²`` within ``band_cycles`` on a zero-padded FFT grid.
 
-    A zero-padded FFT (``oversample``× finer than the bins) finds the highest local maximum
-    inside the band (a spectrum that just falls away from DC has none: ``None``), then
-    :func:`refine_peak` places it between the grid points.
+    Returns ``(ν, power)`` (cycles/row, ``|X|²``), strongest first. The grid is ``oversample``×
+    finer than the FFT bins, so a peak is placed within ``1/(2·oversample·N)`` cycles/row and its
+    power within the window's scalloping at that offset (< 0.1 dB for Hann at 8×). A spectrum that
+    only falls away from DC inside the band has no peak there.
     """
     n = windowed.size
     lo, hi = band_cycles
@@ -195,10 +200,28 @@ def find_peak(windowed, *, band_cycles: tuple, window: str, oversample: int = 8)
                              f"{1 / (oversample * n):.3g} cycles/row")
     inside = inside[(inside > 0) & (inside < power.size - 1)]
     peaks = inside[(power[inside] > power[inside - 1]) & (power[inside] >= power[inside + 1])]
-    if peaks.size == 0:
+    peaks = peaks[np.argsort(-power[peaks], kind="stable")]
+    return grid[peaks], power[peaks]
+
+
+def find_peak(windowed, *, band_cycles: tuple, window: str, oversample: int = 8) -> float | None:
+    """The strongest spectral peak (cycles/row) of ``windowed`` within ``band_cycles``.
+
+    The highest local maximum of :func:`spectral_peaks` (``None`` when there is none), placed
+    between the grid points by :func:`refine_peak`.
+    """
+    nu, _ = spectral_peaks(windowed, band_cycles=band_cycles, oversample=oversample)
+    if nu.size == 0:
         return None
-    nu0 = grid[peaks[np.argmax(power[peaks])]]
-    return refine_peak(windowed, cycles_per_row=nu0, half_width_cycles=1.0 / (oversample * n))
+    return refine_peak(windowed, cycles_per_row=float(nu[0]),
+                       half_width_cycles=1.0 / (oversample * windowed.size))
+
+
+def fold(cycles_per_row) -> np.ndarray:
+    """A digital frequency folded into ``[0, 0.5]`` cycles/row: where row sampling puts a tone
+    of ν (or −ν, its mirror) — ``|ν − round(ν)|``."""
+    nu = np.asarray(cycles_per_row, dtype=np.float64)
+    return np.abs(nu - np.rint(nu))
 
 
 def digital_frequencies(candidates_hz, timing: RollingShutter, *,
