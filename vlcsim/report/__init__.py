@@ -120,5 +120,6 @@ def write_report(entries, out_dir, *, scale: str, seed: int) -> tuple[Path, Path
     with atomic_path(index) as tmp:
         tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
     with atomic_path(data) as tmp:
-        tmp.write_text(json.dumps(report_rows(entries), indent=1) + "\n", encoding="utf-8")
+        tmp.write_text(json.dumps(report_rows(entries), indent=1, ensure_ascii=False) + "\n",
+                       encoding="utf-8")
     return index, data

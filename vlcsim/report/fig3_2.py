@@ -75,8 +75,8 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
 
     configured = preset.row_time_s
     why = (f"rendered iPhone 6 preset, whose configured τ_row is the thesis's "
-           f"{configured * 1e6:g} µs: the fit recovers it to {tau / configured - 1:+.2%} "
-           f"(±{fit.stderr_s * 1e6:.3f} µs); the thesis measured a real phone")
+           f"{configured * 1e6:g} µs: the fit recovers it to {tau / configured - 1:+.4%} "
+           f"(±{fit.stderr_s * 1e6:.2g} µs); the thesis measured a real phone")
     rows_out = [
         row("τ_row (fitted slope)", 12.65, tau * 1e6, "µs", "Fig. 3.2 caption, p. 31; " + why),
         row("row sampling rate f_s = 1/τ_row", 79.0, 1e-3 / tau, "kHz", "§3.1.2, p. 31"),

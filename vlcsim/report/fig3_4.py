@@ -6,8 +6,9 @@ whole tag periods so no bands, ISO 32: the same brightness) are composed and exp
 the Hann-windowed, zero-padded FFT amplitude of the row profile minus its cubic trend
 (Algorithm 1), each normalised to its largest value above one main lobe, for the background, the
 signal, and the signal divided by the background (Eq. 3.9 on row means,
-:func:`vlcsim.detect.background.division_profile`). The detector's SNR at 800 Hz is taken
-without and with the division (:func:`vlcsim.detect.detect`, whole frame).
+:func:`vlcsim.detect.background.division_profile`). The SNR at 800 Hz (Eq. 3.6,
+:func:`vlcsim.detect.spectrum.analyze`, Hann) is taken on the whole-frame profile without and
+with the division.
 """
 
 from __future__ import annotations
@@ -53,8 +54,8 @@ def peak_hz(profile_values, row_time_s: float, lo_hz: float, hi_hz: float) -> fl
 def run(scale: str, out_dir, seed: int = 0) -> Entry:
     """Render, expose, remove the background; spectra figure and rows (see module doc)."""
     from vlcsim.camera import get_preset
-    from vlcsim.detect import detect
-    from vlcsim.detect.background import division_profile, profile, to_gray
+    from vlcsim.detect.background import detrend, division_profile, profile, to_gray
+    from vlcsim.detect.spectrum import analyze
     from vlcsim.render import compose, render_basis, row_means, timing_for
     from vlcsim.scene import load_scene
     from vlcsim.sensor import apply_sensor
@@ -83,9 +84,8 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
     harmonic = peak_hz(profiles["background"], tau, 2.5 * fundamental, 3.5 * fundamental)
     tag_peak = peak_hz(profiles["background removed"], tau, 0.75 * TAG_HZ, 1.25 * TAG_HZ)
     at_tag = {k: float(np.interp(tag_peak, f, a)) for k, (f, a) in spectra.items()}
-    snr = {m: detect(signal, camera=cam, candidates_hz=[TAG_HZ], roi="frame",
-                     background=None if m == "none" else background, background_method=m,
-                     snr_threshold_db=-1e9)[0].snr_db for m in ("none", "division")}
+    snr = {m: analyze(detrend(profiles[k]), row_time_s=tau, candidates_hz=[TAG_HZ]).snr_db[0]
+           for m, k in (("none", "signal"), ("division", "background removed"))}
 
     plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
@@ -117,9 +117,9 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
             f"{cite}c; the tag submerged by the background"),
         row("normalised amplitude at the tag, background removed", 1.0,
             at_tag["background removed"], "", f"{cite}d; the tag is the largest peak"),
-        row("detector SNR at 800 Hz, no removal", None, snr["none"], "dB",
+        row("SNR at 800 Hz, no removal", None, snr["none"], "dB",
             "Eq. 3.6; the thesis shows spectra, no SNR"),
-        row("detector SNR at 800 Hz, division", None, snr["division"], "dB",
+        row("SNR at 800 Hz, division", None, snr["division"], "dB",
             "Eq. 3.6 after Eq. 3.9 (row-mean division)"),
     ]
     return Entry(NAME, TITLE, [figure], rows, command(NAME, scale, seed),
