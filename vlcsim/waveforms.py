@@ -6,8 +6,11 @@ vectorized over arrays of windows, in float64; ``m = 1`` is the LED's full decla
 
 Waveforms: :class:`Square` (PWM, optional linear rise/fall), :class:`OOK` (bit sequence, optionally
 Manchester coded, repeated as a packet), :class:`FSK` (symbol → frequency), :class:`Sine`,
-:class:`Constant`. ``waveform_from_dict`` / ``Waveform.to_dict`` give the declarative form used in
-scene files and metadata.
+:class:`Constant`. Foreign lights, never tags (:data:`INTERFERENCE_KINDS`): :class:`PWM` (a
+dimmed LED at an unrelated rate), :class:`Mains` (rectified line, 100/120 Hz ripple and its
+harmonics), :class:`Fluorescent` (with phosphor persistence), :class:`Triac` (phase-dimmed),
+:class:`Display` (PWM backlight × refresh ripple). ``waveform_from_dict`` / ``Waveform.to_dict``
+give the declarative form used in scene files and metadata.
 """
 
 from __future__ import annotations
@@ -120,6 +123,10 @@ class Square(_PeriodicPiecewiseLinear):
 
     ``rise_s``/``fall_s`` model the LED's finite switching as linear ramps that start at the on/off
     edges (rise within the on-time, fall after it). The on-edge is at ``t = −phase_rad/(2π f)``.
+
+    ``frequency_error`` is the tag oscillator's relative offset: the LED runs at
+    ``frequency_hz·(1 + frequency_error)`` (|error| ≤ 0.1) while ``frequency_hz`` stays its
+    channel, the candidate :func:`tag_frequencies` gives the detector.
     """
 
     frequency_hz: float
@@ -127,10 +134,12 @@ class Square(_PeriodicPiecewiseLinear):
     phase_rad: float = 0.0
     rise_s: float = 0.0
     fall_s: float = 0.0
+    frequency_error: float = 0.0
     kind = "square"
 
     def __post_init__(self):
-        f = check_positive("frequency_hz", self.frequency_hz, "Hz")
+        check_positive("frequency_hz", self.frequency_hz, "Hz")
+        f = self.frequency_hz * (1 + check_range("frequency_error", self.frequency_error, -0.1, 0.1))
         d = check_range("duty", self.duty, 0.0, 1.0, low_open=True, high_open=True)
         rise = check_non_negative("rise_s", self.rise_s, "s") * f
         fall = check_non_negative("fall_s", self.fall_s, "s") * f
@@ -141,6 +150,12 @@ class Square(_PeriodicPiecewiseLinear):
                                  f"a value in [0, {(1 - d) / f:g}] s (the off-time)")
         self._setup(1.0 / f, float(self.phase_rad) / TWO_PI,
                     [0.0, rise, d, d + fall, 1.0], [0.0, 1.0, 1.0, 0.0, 0.0])
+
+    def to_dict(self) -> dict:
+        d = super().to_dict()
+        if not self.frequency_error:
+            del d["frequency_error"]  # the declarative form of an exact tag is unchanged
+        return d
 
 
 @dataclass(frozen=True)
@@ -303,7 +318,215 @@ class FSK(Waveform):
         return float(sum(self._squares[s].integral(ts) for s in self.symbols) / (ts * len(self.symbols)))
 
 
-WAVEFORMS: dict[str, type[Waveform]] = {c.kind: c for c in (Square, OOK, FSK, Sine, Constant)}
+# --- Foreign lights (interference): never tags -------------------------------------------------
+# Their rates are named ``*_hz`` other than ``frequency_hz``: they may lie far above a camera's row
+# Nyquist (a 20 kHz PWM driver), where row sampling aliases them, and they are no candidates.
+
+
+@dataclass(frozen=True)
+class PWM(_PeriodicPiecewiseLinear):
+    """A PWM-dimmed LED that is not a tag: on for ``duty`` of each period at ``pwm_hz``
+    (typically 200 Hz – 20 kHz), on-edge at ``t = −phase_rad/(2π·pwm_hz)``."""
+
+    pwm_hz: float
+    duty: float = 0.5
+    phase_rad: float = 0.0
+    kind = "pwm"
+
+    def __post_init__(self):
+        f = check_positive("pwm_hz", self.pwm_hz, "Hz")
+        d = check_range("duty", self.duty, 0.0, 1.0, low_open=True, high_open=True)
+        self._setup(1.0 / f, float(self.phase_rad) / TWO_PI, [0.0, 0.0, d, d, 1.0],
+                    [0.0, 1.0, 1.0, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class Mains(Waveform):
+    """Mains-driven light: the full-wave rectified line ``|sin(2π f_mains t + phase)|``, optionally
+    phase-cut by a triac dimmer and smoothed by the lamp's persistence.
+
+    Within each half cycle (phase ``θ = (2π f_mains t + phase) mod π``) the lamp is driven by
+    ``x = sin θ`` for ``θ ≥ cut`` and 0 before (leading-edge dimmer: ``cut_deg`` = firing angle;
+    0 = undimmed). The light ``y`` follows ``x`` through a first-order low-pass of time constant
+    ``persistence_s`` (phosphor or filament; 0 = none), ``τ·dy/dt = x − y``, in its periodic
+    steady state, and ``m = 1 − depth + depth·y`` ∈ [0, 1]. The ripple is at twice the mains
+    frequency (100/120 Hz) with all its harmonics.
+
+    Exact window means: with ``a = ωτ`` (ω = 2π f_mains) the steady state in a half cycle is
+    ``y = y0·e^{−θ/a}`` before the cut and ``y = y_p(θ) + D·e^{−(θ−cut)/a}`` after it,
+    ``y_p = (sin θ − a cos θ)/(1 + a²)``, ``D = y0·e^{−cut/a} − y_p(cut)``, and ``y(π) = y0``
+    gives ``y0 = (a/(1 + a²) − y_p(cut)·e^{−(π−cut)/a})/(1 − e^{−π/a})``; their antiderivatives
+    are closed forms, and whole half cycles are counted as integers.
+    """
+
+    mains_hz: float = 50.0
+    depth: float = 1.0
+    persistence_s: float = 0.0
+    cut_deg: float = 0.0
+    phase_rad: float = 0.0
+    kind = "mains"
+
+    def __post_init__(self):
+        check_positive("mains_hz", self.mains_hz, "Hz")
+        check_range("depth", self.depth, 0.0, 1.0)
+        check_non_negative("persistence_s", self.persistence_s, "s")
+        check_range("cut_deg", self.cut_deg, 0.0, 180.0, high_open=True)
+        a = TWO_PI * self.mains_hz * self.persistence_s
+        cut = np.radians(self.cut_deg)
+        if a > 0:
+            yp_cut = (np.sin(cut) - a * np.cos(cut)) / (1 + a * a)
+            y0 = (a / (1 + a * a) - yp_cut * np.exp(-(np.pi - cut) / a)) / -np.expm1(-np.pi / a)
+            d = y0 * np.exp(-cut / a) - yp_cut
+        else:
+            y0 = d = 0.0
+        for name, value in {"_a": a, "_cut": cut, "_y0": y0, "_d": d}.items():
+            object.__setattr__(self, name, float(value))
+        object.__setattr__(self, "_half", float(self._half_integral(np.pi)))
+
+    def _yp_integral(self, theta):
+        return (-np.cos(theta) - self._a * np.sin(theta)) / (1 + self._a ** 2)
+
+    def _half_integral(self, theta):
+        """∫_0^θ y dθ' within one half cycle, θ ∈ [0, π]."""
+        theta = np.asarray(theta, dtype=np.float64)
+        a, cut = self._a, self._cut
+        after = np.maximum(theta - cut, 0.0)
+        if a == 0:
+            return np.where(theta > cut, np.cos(cut) - np.cos(np.maximum(theta, cut)), 0.0)
+        before = self._y0 * a * -np.expm1(-np.minimum(theta, cut) / a)
+        rest = (self._yp_integral(cut + after) - self._yp_integral(cut)
+                + self._d * a * -np.expm1(-after / a))
+        return before + np.where(theta > cut, rest, 0.0)
+
+    def _halves(self, t_s):
+        x = (TWO_PI * self.mains_hz * np.asarray(t_s, dtype=np.float64) + self.phase_rad) / np.pi
+        whole = np.floor(x)
+        return whole, np.pi * (x - whole)
+
+    def _light_integral_between(self, a, b):
+        wa, ta = self._halves(a)
+        wb, tb = self._halves(b)
+        theta = (wb - wa) * self._half + self._half_integral(tb) - self._half_integral(ta)
+        return theta / (TWO_PI * self.mains_hz)  # dθ = ω dt
+
+    def _integral_between(self, a, b):
+        return (1 - self.depth) * (b - a) + self.depth * self._light_integral_between(a, b)
+
+    def integral(self, t_s):
+        return self._integral_between(np.zeros_like(np.asarray(t_s, dtype=np.float64)), t_s)
+
+    def value(self, t_s):
+        _, theta = self._halves(t_s)
+        a, cut = self._a, self._cut
+        if a == 0:
+            y = np.where(theta >= cut, np.sin(theta), 0.0)
+        else:
+            yp = (np.sin(theta) - a * np.cos(theta)) / (1 + a * a)
+            y = np.where(theta < cut, self._y0 * np.exp(-theta / a),
+                         yp + self._d * np.exp(-np.maximum(theta - cut, 0.0) / a))
+        return 1 - self.depth + self.depth * y
+
+    @property
+    def average(self) -> float:
+        return float(1 - self.depth + self.depth * self._half / np.pi)
+
+
+@dataclass(frozen=True)
+class Fluorescent(Mains):
+    """A fluorescent tube on a magnetic ballast: :class:`Mains` with phosphor persistence
+    (default 3 ms: at 50 Hz the light swings between 0.42 and 0.82, mean 2/π)."""
+
+    persistence_s: float = 3e-3
+    kind = "fluorescent"
+
+
+@dataclass(frozen=True)
+class Triac(Mains):
+    """A phase-dimmed (leading-edge triac) lamp without persistence: :class:`Mains` cut at
+    ``cut_deg`` (default 90°: half power) in each half cycle."""
+
+    cut_deg: float = 90.0
+    kind = "triac"
+
+
+@dataclass(frozen=True)
+class Display(Waveform):
+    """A screen: PWM backlight (``backlight_hz``, ``backlight_duty``, ``phase_rad``) times a
+    refresh-rate ripple ``1 − refresh_depth·(1 − cos(2π·refresh_hz·t + refresh_phase_rad))/2``.
+
+    Exact window means: ``m = B·(1 − δ/2) + (δ/2)·B·cos(ω_r t + φ_r)``; ``∫B`` is the PWM's and
+    ``∫B·cos`` sums ``∫cos`` over the backlight's on-intervals, a geometric series in closed form
+    (``Σ_{m<n} cos(Ωm + β) = sin(nΩ/2)/sin(Ω/2)·cos(β + (n−1)Ω/2)``, Ω = ω_r/backlight_hz).
+    """
+
+    refresh_hz: float = 60.0
+    backlight_hz: float = 240.0
+    backlight_duty: float = 0.5
+    refresh_depth: float = 0.1
+    phase_rad: float = 0.0
+    refresh_phase_rad: float = 0.0
+    _pwm: PWM = field(init=False, repr=False, compare=False)
+    kind = "display"
+
+    def __post_init__(self):
+        check_positive("refresh_hz", self.refresh_hz, "Hz")
+        check_range("refresh_depth", self.refresh_depth, 0.0, 1.0)
+        object.__setattr__(self, "_pwm", PWM(self.backlight_hz, self.backlight_duty,
+                                             self.phase_rad))
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, **{k: getattr(self, k) for k in (
+            "refresh_hz", "backlight_hz", "backlight_duty", "refresh_depth", "phase_rad",
+            "refresh_phase_rad")}}
+
+    def _on_cos_integral(self, t_s):
+        """∫_0^t B(s)·cos(ω_r s + φ_r) ds (s)."""
+        t_b = 1.0 / self.backlight_hz
+        p = self.phase_rad / TWO_PI
+        omega = TWO_PI * self.refresh_hz * t_b  # refresh radians per backlight cycle
+        psi = self.refresh_phase_rad - omega * p
+        d = self.backlight_duty
+
+        def upto(x):  # ∫ over x' ∈ [0, x] (backlight cycles) of 1_on(x')·cos(Ωx' + ψ)
+            n = np.floor(x)
+            u = x - n
+            beta = omega * d / 2 + psi
+            half = np.sin(omega / 2)
+            if abs(half) < 1e-12:
+                whole = n * np.cos(beta)
+            else:
+                whole = np.sin(n * omega / 2) / half * np.cos(beta + (n - 1) * omega / 2)
+            whole = whole * 2 * np.sin(omega * d / 2) / omega
+            part = (np.sin(omega * (n + np.minimum(u, d)) + psi) - np.sin(omega * n + psi)) / omega
+            return whole + part
+
+        x = np.asarray(t_s, dtype=np.float64) / t_b + p
+        return t_b * (upto(x) - upto(np.full_like(x, p)))
+
+    def _integral_between(self, a, b):
+        half = self.refresh_depth / 2
+        return ((1 - half) * self._pwm._integral_between(a, b)
+                + half * (self._on_cos_integral(b) - self._on_cos_integral(a)))
+
+    def integral(self, t_s):
+        return self._integral_between(np.zeros_like(np.asarray(t_s, dtype=np.float64)), t_s)
+
+    def value(self, t_s):
+        t = np.asarray(t_s, dtype=np.float64)
+        ripple = 1 - self.refresh_depth * (1 - np.cos(TWO_PI * self.refresh_hz * t
+                                                      + self.refresh_phase_rad)) / 2
+        return self._pwm.value(t) * ripple
+
+    @property
+    def average(self) -> float:
+        return float(self.backlight_duty * (1 - self.refresh_depth / 2))
+
+
+#: Waveform kinds of foreign lights: emitters that are never tags.
+INTERFERENCE_KINDS = ("pwm", "mains", "fluorescent", "triac", "display")
+
+WAVEFORMS: dict[str, type[Waveform]] = {c.kind: c for c in (
+    Square, OOK, FSK, Sine, Constant, PWM, Mains, Fluorescent, Triac, Display)}
 
 
 def waveform_from_dict(spec: dict) -> Waveform:
@@ -316,10 +539,16 @@ def waveform_from_dict(spec: dict) -> Waveform:
         raise ParameterError("waveform", spec, f"parameters of a '{kind}' waveform ({err})") from None
 
 
+def is_tag(waveform: Waveform) -> bool:
+    """Whether an emitter with this waveform is a tag tone (a square or sine wave); foreign
+    lights (:data:`INTERFERENCE_KINDS`), constant lights and data waveforms are not."""
+    return isinstance(waveform, Square | Sine)
+
+
 def tag_frequencies(waveforms: dict) -> dict[str, float]:
-    """``{led_id: frequency_hz}`` of the LEDs whose waveform is a tag tone (square or sine).
+    """``{led_id: frequency_hz}`` of the LEDs whose waveform is a tag tone (:func:`is_tag`): the
+    channel ``frequency_hz``, not an oscillator's offset from it.
 
     The one definition of a scene's candidate frequencies, used by the chain, sweeps and datasets.
     """
-    return {k: float(w.frequency_hz) for k, w in waveforms.items()
-            if isinstance(w, Square | Sine)}
+    return {k: float(w.frequency_hz) for k, w in waveforms.items() if is_tag(w)}
