@@ -45,7 +45,7 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
     from vlcsim.sensor import apply_sensor
     from vlcsim.waveforms import Square
 
-    width, rows, count = pick(scale, (16, 2448, 5), (64, 2448, 19), (128, 2448, 37))
+    width, rows, count = pick(scale, (16, 2448, 5), (64, 2448, 19), (256, 2448, 37))
     preset = get_preset("iphone6")
     cam = preset.cropped(width, rows)
     scene = load_scene("wall_plain", camera=cam, spp=4)

@@ -36,7 +36,7 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
     from vlcsim.sensor import NoiseSwitches, apply_sensor, decode_image, photons_per_radiance
     from vlcsim.waveforms import Square
 
-    width, spp = pick(scale, (160, 4), (320, 8), (816, 16))
+    width, spp = pick(scale, (160, 4), (816, 16), (1632, 32))
     preset = get_preset("iphone6")
     cam = preset.scaled(width)
     scene = load_scene("wall_plain", camera=cam, spp=spp)

@@ -61,7 +61,7 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
     from vlcsim.sensor import apply_sensor
     from vlcsim.waveforms import Square
 
-    width, spp = pick(scale, (240, 4), (320, 8), (816, 16))
+    width, spp = pick(scale, (240, 4), (816, 16), (1632, 32))
     cam = get_preset("iphone6").scaled(width)
     scene = load_scene("wall", camera=cam, spp=spp)
     basis = render_basis(scene, spp=spp, seed=seed)

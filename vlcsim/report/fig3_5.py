@@ -51,7 +51,7 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
     from vlcsim.sensor import apply_sensor
     from vlcsim.waveforms import Constant, Square
 
-    width, count = pick(scale, (16, 60), (32, 250), (64, 1000))
+    width, count = pick(scale, (16, 60), (64, 500), (128, 1000))
     preset = get_preset("iphone6")
     cam = preset.cropped(width, preset.height)
     scene = load_scene("wall_plain", camera=cam, spp=4)

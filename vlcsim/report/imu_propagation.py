@@ -38,7 +38,7 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
     from vlcsim.positioning.imu import ImuNoise, handheld_walk, ideal_imu, simulate_imu
     from vlcsim.positioning.propagation import dead_reckon
 
-    duration_s, trials = pick(scale, (20.0, 5), (120.0, 20), (120.0, 50))
+    duration_s, trials = pick(scale, (20.0, 5), (120.0, 50), (120.0, 50))
     t = np.arange(int(round(duration_s * RATE_HZ)) + 1) / RATE_HZ
     truth = handheld_walk().sample(t)
     rng = np.random.default_rng(seed)

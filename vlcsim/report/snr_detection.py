@@ -31,7 +31,7 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
     from vlcsim.detect.spectrum import SNR_THRESHOLD_DB, analyze, get_window
 
     samples, step_db, trials, noise_only = pick(scale, (512, 2.0, 100, 300),
-                                                (1024, 1.0, 400, 2000),
+                                                (1024, 1.0, 1000, 5000),
                                                 (2448, 0.5, 2000, 20000))
     tau = get_preset("iphone6").row_time_s
     w = get_window("hann", samples)
