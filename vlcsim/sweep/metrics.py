@@ -151,7 +151,11 @@ def contrast_model(ctx) -> float:
             other += ctx.waveforms[k].average * float(np.mean(img[region]))
     timing = ctx.timing
     rows = timing.row_start_s()[region[0]]
-    profile = other + b * sampled_row_means(w, rows, timing.exposure_s)
+    if not b > 0:
+        return float("nan")
+    # Tone depth is scale-free: ā/b̄ + M(r), so b̄'s last bits (they depend on how the basis
+    # arrived, e.g. through Dask) cancel exactly when there is no other light.
+    profile = other / b + sampled_row_means(w, rows, timing.exposure_s)
     return tone_depth(profile[:, None], frequency_hz=w.frequency_hz,
                       row_time_s=timing.row_time_s)
 

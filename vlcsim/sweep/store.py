@@ -167,8 +167,8 @@ def _new_store(path: Path, config: SweepConfig) -> tuple:
     """
     tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.creating-{os.getpid()}-"))
     try:
+        create_store(tmp, config)  # (mode "w" empties the folder: the lock comes after)
         lock = StoreLock(tmp, path)
-        create_store(tmp, config)
         try:
             os.rename(tmp, path)
         except OSError:
@@ -299,19 +299,24 @@ def _read(array, shape: tuple) -> tuple:
 
 def done_mask(group, shape: tuple, metrics=()) -> np.ndarray:
     """Boolean array of the points stored intact: ``done`` set, and every metric's and the
-    seed's chunk present and readable (a point whose data went missing is computed again)."""
+    seed's chunk present and readable. The chunks of every other point are deleted, so a point
+    whose data went missing or were damaged is computed and written again from scratch."""
     path = Path(str(group.store.root))
+    names = (*metrics, SEED, DONE)
+    chunks = {name: {i for i in _chunk_indices(path, name, len(shape))
+                     if all(j < n for j, n in zip(i, shape, strict=True))} for name in names}
     done, ok = _read(group[DONE], shape)
     mask = done.astype(bool) & ok
-    if not mask.any():
-        return mask
-    for name in (*metrics, SEED):
+    for name in names[:-1]:
         _, readable = _read(group[name], shape)
         present = np.zeros(shape, dtype=bool)
-        for index in _chunk_indices(path, name, len(shape)):
-            if all(i < n for i, n in zip(index, shape, strict=True)):
-                present[index] = True
+        for index in chunks[name]:
+            present[index] = True
         mask &= present & readable
+    for name in names:
+        for index in chunks[name]:
+            if not mask[index]:
+                (path / name / "c").joinpath(*map(str, index)).unlink(missing_ok=True)
     return mask
 
 

@@ -81,7 +81,7 @@ def sampled_row_means(waveform, row_start_s, exposure_s: float, *,
     """``M(r)``: the waveform's mean over ``[t_r, t_r + τ_exp]`` from its harmonic series.
 
     ``row_start_s`` are the rows' exposure starts (s); ``harmonics`` defaults to
-    :func:`harmonic_count`. Summed in blocks of harmonics (memory ``rows × 4096``).
+    :func:`harmonic_count`. Summed in blocks of 4096 harmonics (memory ``rows × 4096`` complex).
     """
     t = np.asarray(row_start_s, dtype=np.float64)
     f = float(waveform.frequency_hz)
@@ -95,5 +95,7 @@ def sampled_row_means(waveform, row_start_s, exposure_s: float, *,
         n = np.arange(start, min(start + _CHUNK, count + 1), dtype=np.float64)
         amplitude = harmonic_coefficients(waveform, n) * np.sinc(n * f * exposure_s)
         phases = np.exp(2j * np.pi * np.multiply.outer(frac, n))
-        out += 2 * np.real(phases @ amplitude)
+        # An elementwise product and numpy's pairwise sum, not BLAS: the same bits on every
+        # machine and thread count (stores from different executors are identical).
+        out += 2 * np.real((phases * amplitude).sum(axis=-1))
     return out
