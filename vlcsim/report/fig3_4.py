@@ -1,14 +1,14 @@
 """Thesis Fig. 3.4 and 3.9: spectra of the background, the signal and the background-removed signal.
 
-The ``wall`` scene (stripes whose row frequency is near the tag, an 800 Hz tag out of view) is
-rendered once per light; a signal frame (1/1000 s, ISO 320) and a background frame (10 ms, eight
-whole tag periods so no bands, ISO 32: the same brightness) are composed and exposed. Spectra:
-the Hann-windowed, zero-padded FFT amplitude of the row profile minus its cubic trend
-(Algorithm 1), each normalised to its largest value above one main lobe, for the background, the
-signal, and the signal divided by the background (Eq. 3.9 on row means,
-:func:`vlcsim.detect.background.division_profile`). The SNR at 800 Hz (Eq. 3.6,
-:func:`vlcsim.detect.spectrum.analyze`, Hann) is taken on the whole-frame profile without and
-with the division.
+The ``wall`` scene (stripes whose row frequency is near the tag, an 800 Hz tag out of view, a
+uniform ambient light :data:`AMBIENT`) is rendered once per light; a signal frame (1/1000 s,
+ISO 320) and a background frame (10 ms, eight whole tag periods so no bands, ISO 32: the same
+brightness) are composed and exposed. Spectra: the Hann-windowed, zero-padded FFT amplitude of
+the row profile minus its cubic trend (Algorithm 1), each normalised to its largest value above
+one main lobe, for the background, the signal, and the signal divided by the background
+(Eq. 3.9 on row means, :func:`vlcsim.detect.background.division_profile`). The SNR at 800 Hz
+(Eq. 3.6, :func:`vlcsim.detect.spectrum.analyze`, Hann) is taken on the whole-frame profile
+without and with the division.
 """
 
 from __future__ import annotations
@@ -25,6 +25,9 @@ TAG_HZ = 800.0
 SIGNAL = (1e-3, 320.0)        # exposure (s), ISO
 BACKGROUND = (10e-3, 32.0)    # eight whole 800 Hz periods: every row sees the same mean
 PLOT_HZ = 2500.0
+#: Uniform ambient radiance (W·sr⁻¹·m⁻²): the thesis's "strong ambient light" (p. 47), which the
+#: wallpaper reflects; 1.0 puts its stripes above the tag as in Fig. 3.9b (the thesis gives no level).
+AMBIENT = 1.0
 OVERSAMPLE = 8
 
 
@@ -63,7 +66,7 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
 
     width, spp = pick(scale, (240, 4), (816, 16), (1632, 32))
     cam = get_preset("iphone6").scaled(width)
-    scene = load_scene("wall", camera=cam, spp=spp)
+    scene = load_scene("wall", camera=cam, spp=spp, params={"ambient": AMBIENT})
     basis = render_basis(scene, spp=spp, seed=seed)
     (tag,) = [led.led_id for led in scene.leds]
     rng = np.random.default_rng(seed)
@@ -118,7 +121,9 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
         row("normalised amplitude at the tag, background removed", 1.0,
             at_tag["background removed"], "", f"{cite}d; the tag is the largest peak"),
         row("SNR at 800 Hz, no removal", None, snr["none"], "dB",
-            "Eq. 3.6; the thesis shows spectra, no SNR"),
+            "Eq. 3.6; p. 47: 'the signal is submerged by the background … not detectable' (no "
+            "SNR given); the noise floor here is the spectrum's median, which the wallpaper's "
+            "few strong lines barely raise"),
         row("SNR at 800 Hz, division", None, snr["division"], "dB",
             "Eq. 3.6 after Eq. 3.9 (row-mean division)"),
     ]
