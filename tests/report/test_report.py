@@ -100,6 +100,10 @@ def test_index_links_every_figure_and_each_exists(report):
     for e in summary["entries"]:
         assert f"--only {e['name']}" in e["command"] and e["command"] in index
     assert "| quantity | thesis | vlcsim | difference |" in index
+    # Every table line has its columns (a "|" inside a cell is escaped).
+    for line in index.splitlines():
+        if line.startswith("|"):
+            assert len(re.findall(r"(?<!\\)\|", line)) in (5, 8), line
 
 
 def test_unknown_entry_is_one_line_and_writes_nothing(tmp_path, capsys):

@@ -83,6 +83,10 @@ def _fmt(x) -> str:
     return f"{x:.4g}"
 
 
+def _cell(text: str) -> str:
+    return str(text).replace("|", "\\|")
+
+
 def report_rows(entries) -> list[dict]:
     """The rows of every entry, each with its entry's name (report.json)."""
     return [{"entry": e.name, **r} for e in entries for r in e.rows]
@@ -104,16 +108,16 @@ def write_report(entries, out_dir, *, scale: str, seed: int) -> tuple[Path, Path
              "|---|---|---|---|---|---|---|"]
     for e in entries:
         for r in e.rows:
-            lines.append(f"| {e.name} | {r['quantity']} | {_fmt(r['thesis'])} | "
+            lines.append(f"| {e.name} | {_cell(r['quantity'])} | {_fmt(r['thesis'])} | "
                          f"{_fmt(r['vlcsim'])} | {r['unit']} | {_fmt(r['difference'])} | "
-                         f"{r['note']} |")
+                         f"{_cell(r['note'])} |")
     for e in entries:
         lines += ["", f"## {e.title}", "", f"{e.summary} ({e.seconds:.1f} s)", ""]
         for fig in e.figures:
             rel = Path(fig).resolve().relative_to(out_dir.resolve())
             lines.append(f"![{rel.stem}]({rel.as_posix()})")
         lines += ["", "| quantity | thesis | vlcsim | difference |", "|---|---|---|---|"]
-        lines += [f"| {r['quantity']} | {_fmt(r['thesis'])} | {_fmt(r['vlcsim'])} {r['unit']} | "
+        lines += [f"| {_cell(r['quantity'])} | {_fmt(r['thesis'])} | {_fmt(r['vlcsim'])} {r['unit']} | "
                   f"{_fmt(r['difference'])} |" for r in e.rows]
         lines += ["", "Regenerate:", "", "```", e.command, "```"]
     index, data = out_dir / "index.md", out_dir / "report.json"
