@@ -17,7 +17,7 @@ EXPERIMENTS = PACKAGE.parent / "experiments"
 STAGES = [
     ("vlcsim", "vlcsim.errors", "vlcsim.io", "vlcsim.variant"),
     ("vlcsim.timing", "vlcsim.waveforms", "vlcsim.camera"),
-    ("vlcsim.spectral", "vlcsim.textures"),
+    ("vlcsim.spectral", "vlcsim.textures", "vlcsim.luminaire"),
     ("vlcsim.plugins",),
     ("vlcsim.scene",),
     ("vlcsim.render",),

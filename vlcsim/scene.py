@@ -28,6 +28,8 @@ import numpy as np
 
 from vlcsim.camera import CameraPreset, get_preset
 from vlcsim.errors import ParameterError, check_int
+from vlcsim.luminaire import KEYS as LUMINAIRE_KEYS
+from vlcsim.luminaire import Luminaire, from_properties, read_beam_file
 from vlcsim.plugins import led_textures, register_plugins, rolling_shutter_class
 from vlcsim.plugins.textures.vlc_led import waveform_spec_from_properties
 from vlcsim.textures import ensure_textures
@@ -152,7 +154,7 @@ def _check(root, path) -> None:
             rgb = _floats(path, el, value, (1, 3))
             if el.get("name") == "radiance" and min(rgb) < 0:
                 raise _bad(path, f"a radiance >= 0 W sr^-1 m^-2, not {value!r}")
-        elif tag == "string" and el.get("name") == "filename":
+        elif tag == "string" and el.get("name") in ("filename", "beam_file"):
             _inside(path, folder, value)
         elif tag in ("translate", "scale", "rotate"):
             for attr in ("x", "y", "z", "angle", "value"):
@@ -186,9 +188,15 @@ class LedInfo:
     normal: np.ndarray | None = None
     size_m: np.ndarray | None = None
     area_m2: float | None = None
+    luminaire: Luminaire | None = None
+    core_radiance: float | None = None  # L₀ of a photometric LED (W·sr⁻¹·m⁻², mean channel)
 
     def to_dict(self) -> dict:
         d = {"id": self.led_id, "shape_id": self.shape_id, "waveform": self.waveform.to_dict()}
+        if self.luminaire is not None:
+            d["luminaire"] = self.luminaire.to_dict()
+        if self.core_radiance is not None:
+            d["core_radiance_w_sr_m2"] = self.core_radiance
         if self.centre_m is not None:
             d.update(centre_m=self.centre_m.tolist(), normal=self.normal.tolist(),
                      size_m=self.size_m.tolist(), area_m2=self.area_m2)
@@ -221,18 +229,59 @@ def parse_leds(path, root: ET.Element | None = None) -> list[LedInfo]:
             led_id = props.pop("led_id", shape.get("id"))
             if led_id is None or shape.get("id") is None:
                 raise _bad(path, "an id on every LED shape (<shape id=…>) and its vlc_led")
-            if tex.find("rgb[@name='radiance']") is None:
-                raise _bad(path, f"an <rgb name=\"radiance\"> in the vlc_led of LED {led_id!r}")
+            photometric = [k for k in ("intensity_cd", "flux_lm") if k in props]
+            declared = tex.find("rgb[@name='radiance']") is not None
+            if declared == bool(photometric) or len(photometric) > 1:
+                raise _bad(path, f"either an <rgb name=\"radiance\"> or one of intensity_cd/"
+                           f"flux_lm in the vlc_led of LED {led_id!r}")
             try:
                 spec = waveform_spec_from_properties(props)
             except ParameterError as err:
                 raise _bad(path, f"a valid waveform for LED {led_id!r} ({err})") from None
+            try:
+                luminaire = _luminaire(path, shape, tex, props)
+            except ParameterError as err:
+                raise _bad(path, f"a valid luminaire for LED {led_id!r} ({err})") from None
             leds.append(LedInfo(led_id=str(led_id), shape_id=shape.get("id"),
-                                waveform=waveform_from_dict(spec)))
+                                waveform=waveform_from_dict(spec), luminaire=luminaire))
     ids = [led.led_id for led in leds]
     if len(set(ids)) != len(ids):
         raise ParameterError("led_id", ids, f"distinct LED ids in {path}")
     return leds
+
+
+def _luminaire(path, shape, tex, props: dict) -> Luminaire:
+    """The LED's :class:`~vlcsim.luminaire.Luminaire`; rewrites ``tex`` for Mitsuba: the shape's
+    type as ``luminaire_shape``, a ``beam_file`` read into ``beam_table``, a photometric LED's
+    ``colour`` (raw-camera channel ratios, default 1) as its ``radiance`` normalized to mean 1
+    (the scene loader sets the level through the texture's gain)."""
+    own = {k: v for k, v in props.items() if k in LUMINAIRE_KEYS}
+    if "beam_file" in own:
+        el = tex.find("string[@name='beam_file']")
+        beam = read_beam_file(path.resolve().parent / own.pop("beam_file"))
+        tex.remove(el)
+        text = ", ".join(f"{a:g}:{v:.9g}" for a, v in zip(beam.angles_deg, beam.relative, strict=True))
+        ET.SubElement(tex, "string", name="beam_table", value=text)
+        own["beam_table"] = text
+        own.setdefault("beam", "table")
+    kind = shape.get("type")
+    if kind in ("disk", "rectangle"):
+        if tex.find("string[@name='luminaire_shape']") is None:
+            ET.SubElement(tex, "string", name="luminaire_shape", value=kind)
+        own["luminaire_shape"] = kind
+    luminaire = from_properties(own)
+    if not luminaire.trivial and kind not in ("disk", "rectangle"):
+        raise ParameterError("shape", kind, "a disk or rectangle for a beam or radiance profile")
+    if luminaire.photometric:
+        el = tex.find("rgb[@name='colour']")
+        colour = _floats(path, el, el.get("value"), (1, 3)) if el is not None else [1.0]
+        if min(colour) < 0 or max(colour) <= 0:
+            raise ParameterError("colour", colour, "channel ratios >= 0, not all 0")
+        if el is not None:
+            tex.remove(el)
+        mean = float(np.mean(colour))
+        ET.SubElement(tex, "rgb", name="radiance", value=", ".join(f"{c / mean:.9g}" for c in colour))
+    return luminaire
 
 
 @dataclass
@@ -288,7 +337,7 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
         if not mi.is_spectral:
             raise ParameterError("spectral", mi.variant(), "a spectral variant (set "
                                  "VLCSIM_VARIANT=llvm_ad_spectral or cuda_ad_spectral)")
-        _make_spectral(root, spectral)
+        _make_spectral(root, spectral, {led.led_id: led.luminaire for led in leds})
     register_plugins(mi)
     ensure_textures(TEXTURES_DIR)
     mi_scene = _mitsuba_load(mi, path, root)
@@ -309,12 +358,20 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
         shape = shapes[led.shape_id]
         ps = shape.sample_position(0.0, mi.Point2f(0.5, 0.5))
         bbox = shape.bbox()
+        area = float(shape.surface_area()[0])
+        core = None
+        if led.luminaire.photometric:
+            from vlcsim.spectral import DEFAULT_CAMERA
+
+            core = led.luminaire.core_radiance(area, spectral.camera_sensitivities
+                                               if spectral is not None else DEFAULT_CAMERA)
+            textures[led.led_id].set_gain(core)
         with_geometry.append(LedInfo(
             led_id=led.led_id, shape_id=led.shape_id, waveform=led.waveform,
             centre_m=np.array(ps.p, dtype=np.float64).ravel(),
             normal=np.array(ps.n, dtype=np.float64).ravel(),
             size_m=np.array(bbox.max, dtype=np.float64) - np.array(bbox.min, dtype=np.float64),
-            area_m2=float(shape.surface_area()[0])))
+            area_m2=area, luminaire=led.luminaire, core_radiance=core))
     return Scene(name=path.stem, path=path, camera=camera, spp=spp, mi_scene=mi_scene,
                  leds=with_geometry, textures=textures, sensor=sensor, max_depth=max_depth,
                  spectral=spectral)
@@ -340,24 +397,30 @@ def _mitsuba_load(mi, path: Path, root: ET.Element):
             resolver.append(entry)
 
 
-def _make_spectral(root, spectral) -> None:
+def _make_spectral(root, spectral, luminaires: dict) -> None:
     """Give every ``vlc_led`` the SPD of ``spectral`` at its declared level, the film the camera's
     channel sensitivities.
 
     The declared radiance's channel mean becomes the mean raw-camera channel radiance of the LED
     (:meth:`vlcsim.spectral.SpectralCamera.led_spectrum`), so RGB and spectral renders of the LED
-    read the same level.
+    read the same level. An LED whose luminaire names its ``spd`` gets that spectrum.
     """
+    from dataclasses import replace
+
     from vlcsim.spectral import spectrum_string  # scipy: only for spectral scenes
 
-    for tex in root.iter("texture"):
-        if tex.get("type") != "vlc_led":
-            continue
-        for el in [e for e in tex if e.get("name") == "radiance"]:
-            level = float(np.mean([float(v) for v in el.get("value").replace(",", " ").split()]))
-            tex.remove(el)
-            ET.SubElement(tex, "spectrum", name="radiance",
-                          value=spectrum_string(spectral.led_spectrum(level)))
+    for shape in root.iter("shape"):
+        for tex in shape.iter("texture"):
+            if tex.get("type") != "vlc_led":
+                continue
+            led_id = next((e.get("value") for e in tex if e.get("name") == "led_id"), shape.get("id"))
+            own = luminaires.get(led_id)
+            camera = replace(spectral, led_spd=own.spd) if own is not None and own.spd else spectral
+            for el in [e for e in tex if e.get("name") == "radiance"]:
+                level = float(np.mean([float(v) for v in el.get("value").replace(",", " ").split()]))
+                tex.remove(el)
+                ET.SubElement(tex, "spectrum", name="radiance",
+                              value=spectrum_string(camera.led_spectrum(level)))
     for film in root.iter("film"):
         film.set("type", "specfilm")
         for el in [e for e in film if e.get("name") == "pixel_format"]:

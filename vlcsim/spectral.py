@@ -112,26 +112,26 @@ class SpectralCamera:
     def channel_radiance(self, level: float) -> np.ndarray:
         """Raw-camera RGB radiance (3,) of an LED declared at ``level`` (W·sr⁻¹·m⁻²): its mean
         is ``level``, its ratios those of the LED's SPD seen by the camera."""
-        unit = self._unit_response()
+        unit = self.unit_response()
         return unit * (level / unit.mean())
 
     def led_spectrum(self, level: float) -> list:
         """``[(λ_nm, L_λ), …]`` (W·sr⁻¹·m⁻²·nm⁻¹): the LED's SPD scaled so that the film's three
         channels ``∫ L_λ·s_c dλ`` average to ``level``, the declared radiance's channel mean."""
-        spd = self._spd()
-        values = np.asarray(spd.values, dtype=np.float64) * (level / self._unit_response().mean())
+        spd = self.spd()
+        values = np.asarray(spd.values, dtype=np.float64) * (level / self.unit_response().mean())
         return list(zip(np.asarray(spd.wavelengths, dtype=np.float64).tolist(), values.tolist(),
                         strict=True))
 
-    def _spd(self):
+    def spd(self):
         """The LED's SPD with negative samples (measurement noise) set to 0."""
         spd = led_spd(self.led_spd).copy()
         spd.values = np.clip(np.asarray(spd.values, dtype=np.float64), 0.0, None)
         return spd
 
-    def _unit_response(self) -> np.ndarray:
+    def unit_response(self) -> np.ndarray:
         """The film's channels (3,) for the SPD as tabulated."""
-        return equivalent_rgb_radiance(self._spd(),
+        return equivalent_rgb_radiance(self.spd(),
                                        camera_sensitivities(self.camera_sensitivities),
                                        quantum_efficiency=(1.0, 1.0, 1.0))
 

@@ -24,6 +24,18 @@ mean of the three rendered raw-camera channels is the mean of ``V`` (see
 Waveform properties are those of :func:`vlcsim.waveforms.waveform_from_dict` (``bits`` as a string
 of 0/1, ``frequencies_hz``/``symbols`` as comma-separated lists).
 
+Luminaire properties (:mod:`vlcsim.luminaire`, all optional): ``beam`` (``lambertian``, ``cosn``
+with ``beam_n``, ``dome``, ``table`` with ``beam_table="θ:I, …"``; ``beam_file`` is read by the
+scene loader), the diffuser profile ``edge``, ``skirt``, ``skirt_level``, ``skirt_length``,
+``hot_spots="x,y,σ,a; …"``, and the photometric level ``intensity_cd``/``flux_lm`` with ``spd``
+(the scene loader turns those into ``gain``, :meth:`set_gain`). The texture then returns
+``V · gain · p(x) · b(cos θ)``: ``x`` from ``si.uv`` (disc: ``u`` is the radius, ``v`` the
+angle/2π; rectangle: ``(2u − 1, 2v − 1)``), ``cos θ = si.wi.z`` — the direction towards the
+viewer in the shape's frame for rays that hit the LED (camera rays, BSDF-sampled paths). For
+emitter sampling (next-event estimation) Mitsuba 3.9 passes ``si.wi = (0, 0, 1)`` whatever the
+receiver (measured), so light *reflected* off the room sees the on-axis radiance there; the
+direct view of an LED, what a camera images, is exact.
+
 At render time the texture multiplies ``V`` by ``scale · table[row]``, ``row = ⌊t/τ_row⌋`` from the
 ray time the ``vlc_rolling_shutter`` sensor gives each ray; the host fills ``table`` with the exact
 window means of the waveform. Light reflected by the room keeps the ray's time, so reflections are
@@ -37,8 +49,11 @@ found through the scene graph (:func:`led_textures`), not a global list.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
+from vlcsim import luminaire as lum
 from vlcsim.errors import ParameterError
 from vlcsim.waveforms import waveform_from_dict
 
@@ -51,7 +66,7 @@ def waveform_spec_from_properties(props: dict) -> dict:
     """Waveform dict from texture properties (lists given as strings such as ``"1011"``/``"1,2"``)."""
     spec = {"kind": props.get("waveform", "square")}
     for name, value in props.items():
-        if name == "waveform":
+        if name == "waveform" or name in lum.KEYS:
             continue
         if name in LIST_KEYS and isinstance(value, str):
             items = list(value) if name == "bits" and "," not in value else value.split(",")
@@ -91,6 +106,10 @@ def led_textures(mi, mi_scene) -> dict:
 def _define(mi) -> type:
     import drjit as dr
 
+    ops = SimpleNamespace(exp=dr.exp, sqrt=dr.sqrt, maximum=dr.maximum, minimum=dr.minimum,
+                          abs=dr.abs, select=dr.select, floor=dr.floor, size=dr.width,
+                          index=mi.UInt32, gather=lambda table, i: dr.gather(mi.Float, table, i))
+
     class LedTexture(mi.Texture):
         """``vlc_led`` for one variant (see the module docstring)."""
 
@@ -99,8 +118,17 @@ def _define(mi) -> type:
             self.led_id = props.get("led_id", props.id())
             self.radiance = props.get_emissive_texture("radiance")
             names = [n for n in props.keys() if n not in ("led_id", "radiance")]
-            self.waveform_spec = waveform_spec_from_properties({n: props.get(n) for n in names})
+            values = {n: props.get(n) for n in names}
+            self.waveform_spec = waveform_spec_from_properties(values)
+            self.luminaire = lum.from_properties({n: v for n, v in values.items() if n in lum.KEYS})
+            self.beam_table = mi.Float(self.luminaire.beam.factor_table().astype(np.float32))
+            self.disk = self.luminaire.shape == "disk"
             self.set_rows(table=np.ones(1), scale=1.0, row_time_s=1.0)
+            self.set_gain(1.0)
+
+        def set_gain(self, gain: float) -> None:
+            """Photometric gain on the declared radiance (set by the scene loader; opaque)."""
+            self.gain = dr.opaque(mi.Float, float(gain))
 
         def set_rows(self, *, table: np.ndarray, scale: float, row_time_s: float) -> None:
             """Upload the per-row window means, the overall scale and τ_row (opaque: no recompile)."""
@@ -117,7 +145,17 @@ def _define(mi) -> type:
         def _factor(self, si, active):
             row = mi.UInt32(dr.clip(dr.floor(si.time / self.row_time_s), 0,
                                     dr.width(self.table) - 1))
-            return self.scale * dr.gather(mi.Float, self.table, row, active)
+            factor = self.scale * self.gain * dr.gather(mi.Float, self.table, row, active)
+            if self.luminaire.beam.kind != "lambertian":
+                factor *= lum.beam_factor(si.wi.z, self.beam_table, ops=ops)
+            if not self.luminaire.profile.uniform:
+                if self.disk:
+                    phi = dr.two_pi * si.uv.y
+                    x, y = si.uv.x * dr.cos(phi), si.uv.x * dr.sin(phi)
+                else:
+                    x, y = 2 * si.uv.x - 1, 2 * si.uv.y - 1
+                factor *= lum.profile_value(x, y, self.luminaire.profile, disk=self.disk, ops=ops)
+            return factor
 
         def eval(self, si, active=True):
             return self.radiance.eval(si, active) * self._factor(si, active)
@@ -130,7 +168,7 @@ def _define(mi) -> type:
             return self.radiance.mean()
 
         def is_spatially_varying(self):
-            return self.radiance.is_spatially_varying()
+            return self.radiance.is_spatially_varying() or not self.luminaire.trivial
 
         def to_string(self):
             return f"LedTexture[led_id={self.led_id}, waveform={self.waveform_spec}]"
