@@ -48,6 +48,10 @@ def register(sub) -> None:
     p.add_argument("--camera-sensitivities", default=None,
                    help="colour-science camera sensitivity dataset for --spectral")
     p.add_argument("--led-spd", default=None, help="colour-science light source for --spectral")
+    p.add_argument("--roi", help="x0,y0,x1,y1: render only this window of the full frame (pixels, "
+                   "x1/y1 excluded; native row timing; .exr output)")
+    p.add_argument("--rois", help="x0,y0,x1,y1;x0,y0,x1,y1;...: render these windows into a "
+                   "full-size frame that is zero elsewhere")
     p.add_argument("--no-preview", action="store_true", help="no PNG preview next to an EXR")
     p.add_argument("--json", action="store_true",
                    help="print a JSON summary as the only stdout (messages go to stderr)")
@@ -109,6 +113,25 @@ def check_output(path: Path, flag: str = "--out") -> Path:
     return path
 
 
+def window_options(args, camera, *, png: bool) -> dict:
+    """``roi=``/``rois=`` for :func:`vlcsim.render.render` from ``--roi``/``--rois``, checked."""
+    from vlcsim.render import Window
+
+    if args.roi is not None and args.rois is not None:
+        raise ParameterError("--rois", args.rois, "either --roi or --rois, not both")
+    if args.roi is not None:
+        if png:
+            raise ParameterError("--roi", args.roi, "an .exr output (the camera model needs the "
+                                 "whole frame: use --rois for a full-size frame)")
+        return {"roi": Window.parse(args.roi, camera.width, camera.height, "--roi")}
+    if args.rois is not None:
+        parts = [w for w in args.rois.split(";") if w.strip()]
+        if not parts:
+            raise ParameterError("--rois", args.rois, "windows x0,y0,x1,y1 separated by ';'")
+        return {"rois": [Window.parse(w, camera.width, camera.height, "--rois") for w in parts]}
+    return {}
+
+
 def run(args) -> int:
     from vlcsim.io import atomic_path, preview_png, print_json
     from vlcsim.render import render, resolve_camera
@@ -130,6 +153,7 @@ def run(args) -> int:
     if preview is not None:
         check_output(preview, "--out (its preview)")
     camera = resolve_camera(args.camera, args.width, args.height)
+    windows = window_options(args, camera, png=out.suffix.lower() == ".png")
     leds = parse_leds(scene_path(args.scene))
     waveforms = override_waveforms(leds, waveform=args.waveform, frequency_hz=args.frequency_hz,
                                    duty=args.duty, bits=args.bits,
@@ -143,7 +167,7 @@ def run(args) -> int:
     frame = render(args.scene, camera=camera, spectral=spectral, exposure_s=args.exposure_s,
                    row_time_s=args.row_time_s, blanking_s=args.blanking_s, t0_s=args.t0_s,
                    frame_index=args.frame_index, spp=args.spp, seed=args.seed,
-                   strategy=args.strategy, waveforms=waveforms, progress=True)
+                   strategy=args.strategy, waveforms=waveforms, progress=True, **windows)
     try:
         if out.suffix.lower() == ".exr":
             with atomic_path(out) as tmp:  # the EXR appears only once its preview is written

@@ -15,10 +15,16 @@ name → function in :mod:`vlcsim.render.strategies`) compute it and agree withi
 ``row-by-row``
     The reference: one render per row with that row's LED scales and camera pose.
 
+Every strategy renders the whole sensor or one window of it (``roi=``), with the native row
+timing: row ``r`` of a window starting at sensor row ``y0`` is exposed as sensor row ``y0 + r``.
+``rois=`` pastes several windows into a full-size frame, zero elsewhere. A reduced-size preset's
+rows average their native sub-rows' staggered windows (:mod:`~vlcsim.render.binning`).
+
 Rendered radiance is in the scene's units, W·sr⁻¹·m⁻² per RGB channel (raw camera RGB in a
 spectral variant). Modules: :mod:`~vlcsim.render.frames` (Frame, Basis, compose),
-:mod:`~vlcsim.render.launch` (Mitsuba launches), :mod:`~vlcsim.render.strategies`,
-:mod:`~vlcsim.render.limits` (memory and time bounds checked before any work).
+:mod:`~vlcsim.render.launch` (Mitsuba launches, windows), :mod:`~vlcsim.render.strategies`,
+:mod:`~vlcsim.render.binning` (rows of reduced-size presets), :mod:`~vlcsim.render.limits`
+(memory and time bounds checked before any work).
 """
 
 from __future__ import annotations
@@ -30,7 +36,10 @@ import numpy as np
 from vlcsim import __version__
 from vlcsim.camera import CameraPreset, get_preset
 from vlcsim.errors import ParameterError, check_choice, check_int
+from vlcsim.render.binning import DEFAULT_ROW_BINNING, ROW_BINNING, binned_means, sub_rows
 from vlcsim.render.frames import RADIANCE_UNIT, Basis, Frame, basis_stack, compose
+from vlcsim.render.launch import Window, block_seed, channels
+from vlcsim.render.launch import progress as progress_bar
 from vlcsim.render.limits import check_frame_start, check_memory
 from vlcsim.render.strategies import STATIC_ONLY, STRATEGIES, basis_images
 from vlcsim.scene import Scene, load_scene, parse_leds, scene_path
@@ -40,12 +49,14 @@ from vlcsim.waveforms import Waveform
 
 __all__ = ["render", "render_basis", "compose", "basis_stack", "row_means", "row_poses",
            "resolve_camera", "resolve_waveforms", "timing_for", "frame_metadata", "Frame",
-           "Basis", "STRATEGIES", "RADIANCE_UNIT", "DEFAULT_CAMERA", "MAX_SPP"]
+           "Basis", "Window", "STRATEGIES", "ROW_BINNING", "RADIANCE_UNIT", "DEFAULT_CAMERA",
+           "MAX_SPP", "roi_seed"]
 
 DEFAULT_CAMERA = "iphone6"
 DEFAULT_SPP = 16
 DEFAULT_MAX_DEPTH = 4
 MAX_SPP = 1 << 16
+ROI_SEED_BLOCK = 1 << 16  # launch-seed block of ROI 0 of ``rois=`` (see :func:`roi_seed`)
 
 Pose = Callable[[float], np.ndarray]
 
@@ -69,18 +80,24 @@ def timing_for(camera: CameraPreset, *, exposure_s=None, row_time_s=None, blanki
 
 
 def row_means(scene: Scene, timing: RollingShutter, waveforms: dict | None = None,
-              frame_index: int = 0) -> dict:
+              frame_index: int = 0, *, row_binning: str = DEFAULT_ROW_BINNING) -> dict:
     """``{led_id: M_k(r)}``: each LED's exact mean over every row's window of frame
-    ``frame_index`` (float64, (rows,))."""
+    ``frame_index`` (float64, (rows,)).
+
+    For a reduced-size preset (``scene.camera`` scaled from a registry preset) ``row_binning=
+    "sub-rows"`` averages each row's native sub-rows' staggered windows and ``"video"`` takes one
+    window per binned row (:mod:`vlcsim.render.binning`).
+    """
+    check_choice("row_binning", row_binning, ROW_BINNING)
     chosen = resolve_waveforms(scene, waveforms)
-    windows = timing.row_windows(frame=frame_index)
     for led_id, w in chosen.items():
         for name in ("frequency_hz", "symbol_rate_hz"):
             if hasattr(w, name):
                 timing.check_frequency(getattr(w, name), name=f"{led_id}.{name}")
         for f in getattr(w, "frequencies_hz", ()):
             timing.check_frequency(f, name=f"{led_id}.frequencies_hz")
-    return {k: w.mean(windows[:, 0], windows[:, 1]) for k, w in chosen.items()}
+    bins = sub_rows(scene.camera) if row_binning == "sub-rows" else 1.0
+    return {k: binned_means(w, timing, bins, frame_index) for k, w in chosen.items()}
 
 
 def resolve_waveforms(scene: Scene, waveforms: dict | None) -> dict[str, Waveform]:
@@ -102,6 +119,7 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
            frame_index: int = 0, spp: int | None = None, seed: int = 0,
            strategy: str = "single-pass", waveforms: dict | None = None,
            camera_pose: Pose | None = None, max_depth: int | None = None, spectral=None,
+           roi=None, rois=None, row_binning: str = DEFAULT_ROW_BINNING,
            progress: bool = False) -> Frame:
     """Render frame ``frame_index`` of a rolling-shutter video.
 
@@ -130,8 +148,19 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
         Longest light path (default 4).
     spectral : vlcsim.spectral.SpectralCamera, optional
         Spectral rendering to raw camera RGB (spectral variants; see :func:`load_scene`).
+    roi : (x0, y0, x1, y1) or "x0,y0,x1,y1", optional
+        Render only pixels ``[x0, x1) × [y0, y1)`` of the full frame, each row with its own sensor
+        row's window and pose; the Frame holds the window ((y1−y0, x1−x0, C)).
+    rois : list of windows, optional
+        Render each window (ROI ``i`` with sampler seed :func:`roi_seed` ``(seed, i)``) and paste
+        it into a full-size frame that is zero elsewhere; overlapping windows: the later one wins.
+    row_binning : {"sub-rows", "video"}
+        How a row of a reduced-size preset integrates (:data:`ROW_BINNING`).
     """
     check_choice("strategy", strategy, STRATEGIES)
+    check_choice("row_binning", row_binning, ROW_BINNING)
+    if roi is not None and rois is not None:
+        raise ParameterError("rois", rois, "either roi or rois, not both")
     if strategy in STATIC_ONLY and camera_pose is not None:
         raise ParameterError("camera_pose", "a moving camera",
                              f"a static camera for strategy '{strategy}' (use single-pass or "
@@ -139,21 +168,48 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
     seed = check_int("seed", seed, 0, 2**31 - 1)
     frame_index = check_int("frame_index", frame_index, 0)
     # Timing first: bad times are refused before the scene is loaded.
-    timing = timing_for(scene.camera if isinstance(scene, Scene) else resolve_camera(
-        camera, width, height), exposure_s=exposure_s, row_time_s=row_time_s,
-        blanking_s=blanking_s, t0_s=t0_s)
+    cam = scene.camera if isinstance(scene, Scene) else resolve_camera(camera, width, height)
+    timing = timing_for(cam, exposure_s=exposure_s, row_time_s=row_time_s,
+                        blanking_s=blanking_s, t0_s=t0_s)
     check_frame_start(timing.t0_s + frame_index * timing.frame_period_s, timing.row_time_s)
+    windows = [Window.parse(roi, cam.width, cam.height)] if roi is not None else None
+    if rois is not None:
+        if isinstance(rois, str) or len(rois) == 0:
+            raise ParameterError("rois", rois, "a non-empty list of windows x0,y0,x1,y1")
+        windows = [Window.parse(w, cam.width, cam.height, f"rois[{i}]") for i, w in enumerate(rois)]
     scene = _as_scene(scene, camera, width, height, spp, max_depth, spectral,
-                      images=2 * len(_declared_leds(scene)) + 2 if strategy == "basis" else 1)
-    means = row_means(scene, timing, waveforms, frame_index)
+                      images=2 * len(_declared_leds(scene)) + 2 if strategy == "basis" else 1,
+                      windows=windows, pasted=rois is not None)
+    means = row_means(scene, timing, waveforms, frame_index, row_binning=row_binning)
     poses = row_poses(scene, timing, camera_pose, frame_index)
-    radiance = STRATEGIES[strategy](scene, means, timing, poses, seed=seed, spp=scene.spp,
-                                    show=progress)
+    run = STRATEGIES[strategy]
+    row_windows = timing.row_windows(frame=frame_index)
+    if rois is not None:
+        radiance = np.zeros((cam.height, cam.width, channels()), np.float32)
+        for i, win in enumerate(progress_bar(windows, progress and len(windows) > 1, "rois",
+                                                  "roi")):
+            radiance[win.slices] = run(scene, means, timing, poses, seed=roi_seed(seed, i),
+                                       spp=scene.spp, window=win)
+    else:
+        window = windows[0] if windows else None
+        radiance = run(scene, means, timing, poses, seed=seed, spp=scene.spp, show=progress,
+                       window=window)
+        if window is not None:
+            row_windows = row_windows[window.slices[0]]
     meta = frame_metadata(scene, timing, strategy=strategy, spp=scene.spp, seed=seed,
                           waveforms=resolve_waveforms(scene, waveforms),
                           moving=camera_pose is not None, poses=poses, frame_index=frame_index)
-    return Frame(radiance=radiance, row_windows_s=timing.row_windows(frame=frame_index),
-                 metadata=meta)
+    meta["row_binning"] = {"mode": row_binning, "sub_rows": sub_rows(scene.camera)
+                           if row_binning == "sub-rows" else 1.0}
+    meta["roi"] = windows[0].to_list() if roi is not None else None
+    meta["rois"] = [w.to_list() for w in windows] if rois is not None else None
+    return Frame(radiance=radiance, row_windows_s=row_windows, metadata=meta)
+
+
+def roi_seed(seed: int, index: int) -> int:
+    """Sampler seed of ROI ``index`` of ``render(rois=…)``: distinct windows draw distinct streams
+    (a window's launches then derive their seeds from it as a frame's do)."""
+    return block_seed(seed, ROI_SEED_BLOCK + index)
 
 
 def render_basis(scene, *, camera=None, width=None, height=None, spp: int | None = None,
@@ -213,12 +269,12 @@ def _declared_leds(scene) -> list:
 
 
 def _as_scene(scene, camera, width, height, spp, max_depth, spectral=None, *,
-              images: int = 1) -> Scene:
+              images: int = 1, windows: list | None = None, pasted: bool = False) -> Scene:
     """A loaded scene; for one already loaded, refuse settings that differ from its own."""
     if not isinstance(scene, Scene):
         cam = resolve_camera(camera, width, height)
         spp = check_int("spp", DEFAULT_SPP if spp is None else spp, 1, MAX_SPP)
-        check_memory(cam, spp, images)
+        check_memory(cam, spp, images, windows=windows, pasted=pasted)
         return load_scene(scene, camera=cam, spp=spp,
                           max_depth=DEFAULT_MAX_DEPTH if max_depth is None else max_depth,
                           spectral=spectral)

@@ -36,25 +36,38 @@ def available_bytes() -> int:
     return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
 
 
-def render_bytes(camera: CameraPreset, spp: int, images: int = 1) -> int:
+def render_bytes(camera: CameraPreset, spp: int, images: int = 1, *, windows=None,
+                 pasted: bool = False) -> int:
     """Estimated peak memory (bytes) of rendering ``camera``'s frame at ``spp``.
 
-    ``images`` counts the full-frame images held at once (``2K + 2`` for a K-LED basis). A launch
-    covers whole rows, so its wavefront is at least one row: ``max(min(H·W·spp, 2²⁴), W·spp)``.
+    ``images`` counts the images held at once (``2K + 2`` for a K-LED basis). ``windows``
+    (:class:`~vlcsim.render.launch.Window` list, rendered one after another) replaces the full frame
+    by the largest window; ``pasted`` adds the full-size float32 frame they are pasted into
+    (``12·H·W``: 403 MB for a 7712×4352 sensor). A launch covers whole rows, so its wavefront is
+    at least one row: ``max(min(h·w·spp, 2²⁴), w·spp)``.
     """
-    pixels = camera.width * camera.height
-    wavefront = max(min(pixels * spp, SAMPLES_PER_BLOCK), camera.width * spp)
-    return pixels * (BYTES_PER_PIXEL + images * BYTES_PER_IMAGE_PIXEL) + wavefront * BYTES_PER_SAMPLE
+    sizes = [(camera.width, camera.height)] if not windows else \
+        [(win.width, win.height) for win in windows]
+    width, height = max(sizes, key=lambda s: s[0] * s[1])
+    pixels = width * height
+    wavefront = max(min(pixels * spp, SAMPLES_PER_BLOCK), max(w for w, _ in sizes) * spp)
+    frame = camera.width * camera.height * BYTES_PER_IMAGE_PIXEL if pasted else 0
+    return (pixels * (BYTES_PER_PIXEL + images * BYTES_PER_IMAGE_PIXEL)
+            + wavefront * BYTES_PER_SAMPLE + frame)
 
 
-def check_memory(camera: CameraPreset, spp: int, images: int = 1) -> None:
+def check_memory(camera: CameraPreset, spp: int, images: int = 1, *, windows=None,
+                 pasted: bool = False) -> None:
     """Refuse a render whose estimated memory exceeds what is available now."""
-    need, have = render_bytes(camera, spp, images), available_bytes()
+    need, have = render_bytes(camera, spp, images, windows=windows, pasted=pasted), \
+        available_bytes()
     if need > have:
-        raise ParameterError("width", camera.width,
-                             f"an image whose render fits in memory ({camera.width}x{camera.height} "
-                             f"at {spp} spp needs about {need / 2**30:.3g} GiB, "
-                             f"{have / 2**30:.3g} GiB available)")
+        what = f"{camera.width}x{camera.height}" if not windows else \
+            f"{len(windows)} window(s) of a {camera.width}x{camera.height} frame"
+        raise ParameterError("roi" if windows else "width", camera.width if not windows else
+                             [w.to_list() for w in windows],
+                             f"an image whose render fits in memory ({what} at {spp} spp needs "
+                             f"about {need / 2**30:.3g} GiB, {have / 2**30:.3g} GiB available)")
 
 
 def check_frame_start(t_frame_s: float, row_time_s: float, *, name: str = "t0_s") -> float:
