@@ -11,7 +11,8 @@ centre, in world coordinates (OpenCV's camera frame). World frame: x, y horizont
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -62,6 +63,8 @@ class CameraPreset:
         Highest ISO accepted (default 6400); the sensor takes ISO in ``[base_iso, max_iso]``.
     bayer_pattern : str
         Colour-filter layout used when the sensor is asked for a mosaic (``bayer=True``).
+    isp : dict, optional
+        The phone's ISP settings as read from a camera file (kept as given; not compared).
     """
 
     name: str
@@ -94,6 +97,7 @@ class CameraPreset:
     base_gain_dn_per_e: float | None = None
     bayer_pattern: str = "RGGB"
     max_iso: float = 6400.0
+    isp: dict | None = field(default=None, compare=False)
 
     def __post_init__(self):
         for name in ("width", "height"):
@@ -232,15 +236,19 @@ class CameraPreset:
                        row_noise_e=self.row_noise_e * bx * float(np.sqrt(by)),
                        column_fpn_e=self.column_fpn_e * by * float(np.sqrt(bx)))
 
-    def cropped(self, width: int, height: int) -> CameraPreset:
-        """A centred ``width``×``height`` region of interest of the same sensor.
+    def cropped(self, width: int, height: int, *, x0: int | None = None,
+                y0: int | None = None) -> CameraPreset:
+        """A ``width``×``height`` region of interest of the same sensor, its top-left pixel at
+        ``(x0, y0)`` (default: centred).
 
         Pixels, focal lengths and τ_row are unchanged (the frame period shrinks with the rows);
         the principal point moves with the crop.
         """
         width = check_int("width", width, 1, self.width)
         height = check_int("height", height, 1, self.height)
-        x0, y0 = (self.width - width) // 2, (self.height - height) // 2
+        x0 = (self.width - width) // 2 if x0 is None else check_int("x0", x0, 0, self.width - width)
+        y0 = (self.height - height) // 2 if y0 is None else check_int("y0", y0, 0,
+                                                                       self.height - height)
         return replace(self, width=width, height=height, cx_px=self.cx_px - x0,
                        cy_px=self.cy_px - y0)
 
@@ -250,6 +258,25 @@ class CameraPreset:
         d["distortion"] = list(self.distortion)
         d["quantum_efficiency"] = list(self.quantum_efficiency)
         return d
+
+    def to_file(self, path) -> Path:
+        """Write the camera as a camera file (``.toml`` or ``.json``, atomically); read it back
+        with :func:`get_preset` (``load_camera``). ``None`` values are left out."""
+        import json
+
+        from vlcsim.io import atomic_path
+
+        path = Path(path)
+        suffix = _camera_suffix(path)
+        d = {k: v for k, v in self.to_dict().items() if v is not None}
+        with atomic_path(path) as tmp:
+            if suffix == ".json":
+                tmp.write_text(json.dumps(d, indent=2) + "\n")
+            else:
+                import tomli_w
+
+                tmp.write_text(tomli_w.dumps(d))
+        return path
 
 
 def _centred(width: int, height: int) -> dict:
@@ -318,8 +345,108 @@ PRESETS: dict[str, CameraPreset] = {
 }
 
 
+#: Endings of camera files that ``--camera``/:func:`get_preset` accept in place of a preset name.
+CAMERA_FILE_SUFFIXES = (".toml", ".json")
+
+
 def get_preset(name: str) -> CameraPreset:
-    """Look up a preset by name (a clear error lists the known names)."""
+    """Look up a preset by name, or load a camera file (a path ending ``.toml``/``.json``,
+    :func:`load_camera`); a clear error lists the known names."""
+    if str(name).lower().endswith(CAMERA_FILE_SUFFIXES):
+        return load_camera(name)
     if name not in PRESETS:
-        raise ParameterError("camera", name, "one of " + ", ".join(sorted(PRESETS)))
+        raise ParameterError("camera", name, "one of " + ", ".join(sorted(PRESETS))
+                             + " or a camera file (.toml, .json)")
     return PRESETS[name]
+
+
+def _camera_suffix(path: Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix not in CAMERA_FILE_SUFFIXES:
+        raise ParameterError("camera", str(path), "a camera file ending .toml or .json")
+    return suffix
+
+
+def load_camera(path) -> CameraPreset:
+    """A camera from a ``.toml`` or ``.json`` file (:func:`camera_from_dict`); ``name`` defaults to
+    the file's stem. Unreadable files and bad values are one-line ``ParameterError``s."""
+    import json
+
+    from vlcsim.io import read_toml
+
+    path = Path(path)
+    suffix = _camera_suffix(path)
+    if suffix == ".toml":
+        d = read_toml(path)
+    else:
+        if not path.is_file():
+            raise FileNotFoundError(2, "No such file", str(path))
+        try:
+            d = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            raise ParameterError("camera", str(path), f"valid JSON ({err})") from None
+    if not isinstance(d, dict):
+        raise ParameterError("camera", str(path), "a table of camera values")
+    return camera_from_dict(d, name=path.stem)
+
+
+def _numbers(name: str, value, count: tuple) -> list[float]:
+    try:
+        flat = [float(v) for v in np.ravel(np.asarray(value, dtype=np.float64))]
+    except (TypeError, ValueError):
+        flat = []
+    if len(flat) not in count:
+        raise ParameterError(name, value, f"{' or '.join(map(str, count))} numbers")
+    return flat
+
+
+def camera_from_dict(d: dict, *, name: str | None = None) -> CameraPreset:
+    """A camera from a plain dict: the :class:`CameraPreset` fields, with these conveniences.
+
+    - ``base = "<preset>"`` starts from a built-in preset (then any field may be given);
+      without it ``width``, ``height``, the intrinsics, ``row_time_s`` and ``exposure_s`` are
+      required and the sensor numbers take the class defaults;
+    - ``size = [width, height]``;
+    - OpenCV's calibration as-is: ``K`` (or ``camera_matrix``; 3×3, nested or flat) gives fx,
+      fy, cx, cy, and ``dist`` (or ``dist_coeffs``; ``k1, k2, p1, p2[, k3]``, nested or flat)
+      the distortion;
+    - ``isp`` (a table) is kept as a dict.
+    """
+    d = dict(d)
+    known = {f.name for f in fields(CameraPreset)}
+    values = {}
+    base = d.pop("base", None)
+    if base is not None:
+        values = {k: v for k, v in get_preset(str(base)).__dict__.items()
+                  if k in known and k != "name"}
+    if "size" in d:
+        values["width"], values["height"] = (int(v) for v in _numbers("size", d.pop("size"), (2,)))
+    for key in ("K", "camera_matrix"):
+        if key in d:
+            k = _numbers(key, d.pop(key), (9,))
+            if k[1] != 0 or k[3] != 0 or k[6:] != [0.0, 0.0, 1.0]:
+                raise ParameterError(key, k, "a pinhole matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]")
+            values.update(fx_px=k[0], cx_px=k[2], fy_px=k[4], cy_px=k[5])
+    for key in ("dist", "dist_coeffs", "distortion"):
+        if key in d:
+            dist = _numbers(key, d.pop(key), (4, 5))
+            values["distortion"] = tuple(dist + [0.0] * (5 - len(dist)))
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise ParameterError("camera", unknown[0], "a camera field (" + ", ".join(sorted(known))
+                             + ", base, size, K, dist)")
+    values.update(d)
+    values["name"] = str(values.get("name") or name or "camera")
+    missing = [k for k in ("width", "height", "fx_px", "fy_px", "cx_px", "cy_px", "row_time_s",
+                           "exposure_s") if k not in values]
+    if missing:
+        raise ParameterError("camera", missing[0], "a value (or base = a preset name)")
+    if values.get("isp") is not None and not isinstance(values["isp"], dict):
+        raise ParameterError("isp", values["isp"], "a table of ISP settings")
+    for key in ("quantum_efficiency", "distortion"):
+        if key in values:
+            values[key] = tuple(np.ravel(values[key]).tolist())
+    try:
+        return CameraPreset(**values)
+    except TypeError as err:
+        raise ParameterError("camera", values["name"], f"valid camera values ({err})") from None

@@ -55,7 +55,7 @@ from vlcsim.detect.spectrum import (
 from vlcsim.errors import ParameterError, check_choice, check_int
 from vlcsim.timing import RollingShutter
 
-__all__ = ["Blob", "Detection", "ROIS", "detect", "find_blobs", "readout_axis_from_bands",
+__all__ = ["Blob", "Detection", "ROIS", "RegionSpectrum", "detect", "find_blobs", "readout_axis_from_bands",
            "resolve_camera"]
 
 #: Regions the spectrum is taken over (``roi=``).
@@ -96,6 +96,17 @@ class Detection:
         d = asdict(self)
         d["centroid_px"], d["bbox_px"] = list(self.centroid_px), list(self.bbox_px)
         return d
+
+
+@dataclass(frozen=True)
+class RegionSpectrum:
+    """One region's SNR (dB, Eq. 3.6) at every candidate ``{led_id: snr_db}``, before the
+    decision rule; ``centroid_px``, ``bbox_px`` and ``samples`` as in :class:`Detection`."""
+
+    centroid_px: tuple
+    bbox_px: tuple
+    samples: int
+    snr_db: dict
 
 
 def resolve_camera(shape, camera: CameraPreset | str, *, readout_axis="auto", gray=None,
@@ -188,7 +199,8 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
            crop_px=None, detrend_degree: int = 3, align: str | None = None,
            threshold: float | None = None, threshold_fraction: float = 0.25,
            merge_gap_px: float | None = None, min_area_px: float | None = None,
-           max_aspect: float = 8.0, downsample: int | None = None) -> list[Detection]:
+           max_aspect: float = 8.0, downsample: int | None = None,
+           spectra: list | None = None) -> list[Detection]:
     """Detect LED ids and their image positions in one rolling-shutter frame.
 
     Parameters
@@ -229,6 +241,9 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
     threshold, threshold_fraction, merge_gap_px, min_area_px, max_aspect, downsample
         Blob search (:func:`vlcsim.detect.blobs.find_blobs`); ``merge_gap_px`` defaults to one
         band period of the lowest candidate (at most a tenth of the frame).
+    spectra : list, optional
+        When given (and with candidates), one :class:`RegionSpectrum` per region is appended to
+        it: every candidate's SNR before the decision (for experiments that measure the rule).
 
     Returns
     -------
@@ -292,6 +307,12 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
         if prof.size < max(8, detrend_degree + 2):
             continue
         prof = detrend(prof, degree=detrend_degree)
+        if spectra is not None and freqs is not None:
+            snr = analyze(prof, row_time_s=tau, candidates_hz=freqs, window=window,
+                          method=method).snr_db
+            spectra.append(RegionSpectrum(tuple(float(c) for c in centroid),
+                                          (int(x0), int(y0), int(x1), int(y1)), int(prof.size),
+                                          dict(zip(ids, snr, strict=True))))
         hits = _decide(prof, ids=ids, freqs=freqs, timing=timing, window=window, method=method,
                        threshold_db=threshold_db, single=roi == "blobs")
         out += [Detection(led_id=led_id, frequency_hz=f, peak_frequency_hz=peak, snr_db=snr,
