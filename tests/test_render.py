@@ -11,7 +11,7 @@ import pytest
 from vlcsim.camera import get_preset
 from vlcsim.errors import ParameterError
 from vlcsim.io import read_exr
-from vlcsim.render import render, row_means, timing_for
+from vlcsim.render import render, render_basis, row_means, timing_for
 from vlcsim.scene import list_leds, load_scene, parse_leds
 from vlcsim.waveforms import Constant, Square
 
@@ -65,6 +65,22 @@ def test_row_by_row_agrees_with_single_pass_with_several_emitters():
     z = (mean - ref_mean) / np.hypot(err, ref_err).clip(1e-12)
     assert np.max(np.abs(z)) < 5.0
     assert np.mean(z**2) < 2.0
+
+
+def test_basis_led_images_hold_no_ambient_light():
+    """Office (a window as ambient light): with the same seed the basis samples the same paths as
+    single-pass, so its ambient image is the render with every LED off and its composed frame the
+    single-pass frame (float32 rounding); LED images rendered with the window on counted the
+    ambient light 1 + Σ M_k times (1.9× in the rows without LEDs)."""
+    office = load_scene("office", camera=CAM, spp=2)
+    off = {led.led_id: Constant(0.0) for led in office.leds}
+    basis = render_basis(office, seed=5)
+    dark = render(office, seed=5, waveforms=off).radiance
+    np.testing.assert_allclose(basis.ambient, dark, rtol=1e-5, atol=1e-6)
+    assert dark.mean() > 0.05
+    frame = render(office, seed=5, exposure_s=EXPOSURE_S).radiance
+    composed = render(office, seed=5, exposure_s=EXPOSURE_S, strategy="basis").radiance
+    np.testing.assert_allclose(composed, frame, rtol=1e-4, atol=1e-5)
 
 
 def test_row_profile_peak_at_digital_frequency(wall):
