@@ -108,6 +108,9 @@ def dataset_config_from_dict(raw: dict) -> DatasetConfig:
     name = ds.get("name", "dataset")
     if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
         raise ParameterError("dataset.name", name, "a non-empty name without '/' or a leading '.'")
+    for k in ("width", "height"):
+        if k in ds:
+            strict_int(f"dataset.{k}", ds[k], 8, 20000)
     # The sweep validator checks scene, camera, size and the extreme exposures' timing.
     axes = {k: sorted(set(randomize[k])) for k in ("exposure_s",) if k in randomize}
     sweep = config_from_dict({
