@@ -175,3 +175,13 @@ def test_cli_roi_writes_the_window_and_refuses_a_bad_one(tmp_path):
                        text=True)
     assert r.returncode == 2 and len(r.stderr.splitlines()) == 1 and "--roi" in r.stderr
     assert not bad.exists()
+    pasted = tmp_path / "p.exr"
+    r = subprocess.run(base + ["--out", str(pasted), "--rois", "10,5,40,30;100,60,120,90"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    image, meta = read_exr(pasted)
+    assert image.shape[:2] == (120, 160) and meta["rois"] == [[10, 5, 40, 30], [100, 60, 120, 90]]
+    assert not image[:5].any() and image[5:30, 10:40].any()
+    r = subprocess.run(base + ["--out", str(tmp_path / "x.png"), "--roi", "10,5,40,30"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.splitlines()) == 1 and ".exr" in r.stderr
