@@ -1,0 +1,172 @@
+<?xml version="1.0" encoding="utf-8"?>
+<!-- luxapose_rig: digital twin of the Luxapose test rig (Kuo et al., MobiCom 2014; the photos in
+     shared/real/luxapose). Five LEDs, 50 % duty square waves at 2000/2500/3000/3500/4000 Hz, on
+     the corners and centre of a 28 x 29 inch rectangle (w = 0.7112 m along x, l = 0.7366 m along
+     y) 2.46 m above the floor; world origin on the floor under the rig centre, z up. 2000 Hz at
+     (+w/2, +l/2), 2500 (-w/2, +l/2), 3000 (-w/2, -l/2), 3500 (+w/2, -l/2), 4000 (0, 0).
+     Each LED is a downward disc luminaire (vlcsim.luminaire): a diffuser of radius
+     $led_radius_m * $led_edge (the shape is larger: it emits the glow skirt), an exponential
+     skirt, a cos^n beam and an on-axis intensity in cd; neutral raw colour (the lumia1020 ISP's
+     white balance gives the photos' cyan-white). Numbers fitted to the photos by
+     experiments/twin_luxapose.py (docs/optics_isp.md). No room: the photos' background is black
+     at 60 us. The camera pose here is a placeholder; render with world_from_camera. -->
+<scene version="3.0.0">
+    <default name="width" value="160"/>
+    <default name="height" value="90"/>
+    <default name="spp" value="4"/>
+    <default name="fx" value="116.6"/>
+    <default name="fy" value="116.6"/>
+    <default name="cx" value="79.5"/>
+    <default name="cy" value="44.5"/>
+    <default name="max_depth" value="1"/>
+    <default name="led_radius_m" value="0.022"/>
+    <default name="led_edge" value="0.32"/>
+    <default name="led_skirt_level" value="0.45"/>
+    <default name="led_skirt_length" value="0.28"/>
+    <default name="led_beam_n" value="2"/>
+    <default name="led_intensity_cd" value="7"/>
+
+    <integrator type="path">
+        <integer name="max_depth" value="$max_depth"/>
+    </integrator>
+
+    <sensor type="vlc_rolling_shutter">
+        <float name="fx" value="$fx"/>
+        <float name="fy" value="$fy"/>
+        <float name="cx" value="$cx"/>
+        <float name="cy" value="$cy"/>
+        <transform name="to_world">
+            <lookat origin="0.72, 0.72, 1.77" target="0, 0, 2.46" up="0, 0, 1"/>
+        </transform>
+        <sampler type="independent">
+            <integer name="sample_count" value="$spp"/>
+        </sampler>
+        <film type="hdrfilm">
+            <integer name="width" value="$width"/>
+            <integer name="height" value="$height"/>
+            <rfilter type="box"/>
+            <string name="pixel_format" value="rgb"/>
+            <string name="component_format" value="float32"/>
+        </film>
+    </sensor>
+
+    <shape type="disk" id="led_2000">
+        <transform name="to_world">
+            <scale value="$led_radius_m"/>
+            <rotate x="1" angle="180"/>
+            <translate x="0.3556" y="0.3683" z="2.46"/>
+        </transform>
+        <emitter type="area">
+            <texture type="vlc_led" name="radiance">
+                <string name="led_id" value="2000"/>
+                <float name="intensity_cd" value="$led_intensity_cd"/>
+                <rgb name="colour" value="1, 1, 1"/>
+                <string name="beam" value="cosn"/>
+                <float name="beam_n" value="$led_beam_n"/>
+                <float name="edge" value="$led_edge"/>
+                <float name="skirt_level" value="$led_skirt_level"/>
+                <float name="skirt_length" value="$led_skirt_length"/>
+                <string name="waveform" value="square"/>
+                <float name="frequency_hz" value="2000"/>
+                <float name="duty" value="0.5"/>
+                <float name="phase_rad" value="0.0"/>
+            </texture>
+        </emitter>
+    </shape>
+
+    <shape type="disk" id="led_2500">
+        <transform name="to_world">
+            <scale value="$led_radius_m"/>
+            <rotate x="1" angle="180"/>
+            <translate x="-0.3556" y="0.3683" z="2.46"/>
+        </transform>
+        <emitter type="area">
+            <texture type="vlc_led" name="radiance">
+                <string name="led_id" value="2500"/>
+                <float name="intensity_cd" value="$led_intensity_cd"/>
+                <rgb name="colour" value="1, 1, 1"/>
+                <string name="beam" value="cosn"/>
+                <float name="beam_n" value="$led_beam_n"/>
+                <float name="edge" value="$led_edge"/>
+                <float name="skirt_level" value="$led_skirt_level"/>
+                <float name="skirt_length" value="$led_skirt_length"/>
+                <string name="waveform" value="square"/>
+                <float name="frequency_hz" value="2500"/>
+                <float name="duty" value="0.5"/>
+                <float name="phase_rad" value="1.3"/>
+            </texture>
+        </emitter>
+    </shape>
+
+    <shape type="disk" id="led_3000">
+        <transform name="to_world">
+            <scale value="$led_radius_m"/>
+            <rotate x="1" angle="180"/>
+            <translate x="-0.3556" y="-0.3683" z="2.46"/>
+        </transform>
+        <emitter type="area">
+            <texture type="vlc_led" name="radiance">
+                <string name="led_id" value="3000"/>
+                <float name="intensity_cd" value="$led_intensity_cd"/>
+                <rgb name="colour" value="1, 1, 1"/>
+                <string name="beam" value="cosn"/>
+                <float name="beam_n" value="$led_beam_n"/>
+                <float name="edge" value="$led_edge"/>
+                <float name="skirt_level" value="$led_skirt_level"/>
+                <float name="skirt_length" value="$led_skirt_length"/>
+                <string name="waveform" value="square"/>
+                <float name="frequency_hz" value="3000"/>
+                <float name="duty" value="0.5"/>
+                <float name="phase_rad" value="2.6"/>
+            </texture>
+        </emitter>
+    </shape>
+
+    <shape type="disk" id="led_3500">
+        <transform name="to_world">
+            <scale value="$led_radius_m"/>
+            <rotate x="1" angle="180"/>
+            <translate x="0.3556" y="-0.3683" z="2.46"/>
+        </transform>
+        <emitter type="area">
+            <texture type="vlc_led" name="radiance">
+                <string name="led_id" value="3500"/>
+                <float name="intensity_cd" value="$led_intensity_cd"/>
+                <rgb name="colour" value="1, 1, 1"/>
+                <string name="beam" value="cosn"/>
+                <float name="beam_n" value="$led_beam_n"/>
+                <float name="edge" value="$led_edge"/>
+                <float name="skirt_level" value="$led_skirt_level"/>
+                <float name="skirt_length" value="$led_skirt_length"/>
+                <string name="waveform" value="square"/>
+                <float name="frequency_hz" value="3500"/>
+                <float name="duty" value="0.5"/>
+                <float name="phase_rad" value="3.9"/>
+            </texture>
+        </emitter>
+    </shape>
+
+    <shape type="disk" id="led_4000">
+        <transform name="to_world">
+            <scale value="$led_radius_m"/>
+            <rotate x="1" angle="180"/>
+            <translate x="0.0000" y="0.0000" z="2.46"/>
+        </transform>
+        <emitter type="area">
+            <texture type="vlc_led" name="radiance">
+                <string name="led_id" value="4000"/>
+                <float name="intensity_cd" value="$led_intensity_cd"/>
+                <rgb name="colour" value="1, 1, 1"/>
+                <string name="beam" value="cosn"/>
+                <float name="beam_n" value="$led_beam_n"/>
+                <float name="edge" value="$led_edge"/>
+                <float name="skirt_level" value="$led_skirt_level"/>
+                <float name="skirt_length" value="$led_skirt_length"/>
+                <string name="waveform" value="square"/>
+                <float name="frequency_hz" value="4000"/>
+                <float name="duty" value="0.5"/>
+                <float name="phase_rad" value="5.2"/>
+            </texture>
+        </emitter>
+    </shape>
+</scene>
