@@ -73,6 +73,22 @@ def _store(work: Path) -> Path:
     return store
 
 
+OFFICE_MAP = "".join(f"[[led]]\nid = '{i}'\nfrequency_hz = {f}\nposition_m = [{x}, {y}, 2.99]\n"
+                     for i, f, x, y in (("A", 600, 1.4, 1.4), ("B", 900, 2.6, 1.4),
+                                        ("C", 1200, 2.6, 2.6), ("D", 1500, 1.4, 2.6)))
+
+
+def _office(work: Path) -> tuple[Path, Path]:
+    """A 160×120 office frame (3 of its 4 tags detectable) and the map of its LEDs."""
+    png, led_map = work / "office.png", work / "office_map.toml"
+    if not png.exists():
+        r = vlcsim("render", "office", "--out", png, "--camera", "generic640", "--width", 160,
+                   "--height", 120, "--spp", 2, "--exposure-s", 1.25e-4)
+        assert r.returncode == 0, r.stderr
+        led_map.write_text(OFFICE_MAP)
+    return png, led_map
+
+
 def _frame(work: Path) -> Path:
     png = work / "made.png"
     if not png.exists():
@@ -89,8 +105,10 @@ JSON_COMMANDS = {
     "render": lambda w: ["render", "wall_plain", "--out", w / "r.png", "--camera", "generic640",
                          "--width", 160, "--height", 120, "--spp", 1],
     "compare": lambda w: ["compare", _frame(w), _frame(w), "--camera", "generic640",
-                          "--candidates-hz", "500"],
-    "detect": lambda w: ["detect", _frame(w), "--camera", "generic640", "--candidates-hz", "500"],
+                          "--candidates-hz", "800"],
+    "detect": lambda w: ["detect", _frame(w), "--camera", "generic640", "--candidates-hz", "800"],
+    "locate": lambda w: ["locate", _office(w)[0], "--camera", "generic640", "--map", _office(w)[1]],
+    "report": lambda w: ["report", "--tiny", "--only", "ekf", "--out", w / "report"],
     "position": lambda w: ["position", "--trials", 2, "--duration-s", 2, "--plots", w / "plots"],
     "sweep": lambda w: ["sweep", w / "sweep.toml", "--out", w / "s.zarr", "--workers", 1,
                         "--no-progress"],
