@@ -23,7 +23,7 @@ EXPOSURE_S = 1e-3
 ISO = 100.0
 
 
-def tag_frequencies(count: int, exposure_s: float = EXPOSURE_S) -> np.ndarray:
+def sweep_frequencies(count: int, exposure_s: float = EXPOSURE_S) -> np.ndarray:
     """``count`` frequencies over 200–2000 Hz, moved off the exposure nulls ``k/τ_exp``.
 
     A tag with a whole number of periods per exposure leaves no bands (Fig. 3.6b), so a
@@ -52,7 +52,7 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
     basis = render_basis(scene, spp=4, seed=seed)
     (tag,) = [led.led_id for led in scene.leds]
     rng = np.random.default_rng(seed)
-    freqs = tag_frequencies(count)
+    freqs = sweep_frequencies(count)
     profiles = []
     for i, f in enumerate(freqs):
         timing = timing_for(cam, exposure_s=EXPOSURE_S, t0_s=float(rng.uniform(0, 1e-2)))
