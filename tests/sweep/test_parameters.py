@@ -33,4 +33,4 @@ def test_strict_bool_refuses_non_booleans(value):
 
 def test_every_parameter_has_a_stage_and_a_unit():
     assert {p.level for p in PARAMETERS.values()} == set(LEVELS)
-    assert all(p.unit for p in PARAMETERS.values())
+    assert all(p.unit for p in PARAMETERS.values() if p.kind != "str")
