@@ -23,6 +23,7 @@ import numpy as np
 
 from vlcsim.camera import CameraPreset
 from vlcsim.errors import ParameterError, check_choice, check_int, check_positive
+from vlcsim.optics import bloom_columns
 from vlcsim.sensor.cfa import demosaic, mosaic
 from vlcsim.sensor.electronics import (
     collect_charge,
@@ -42,7 +43,7 @@ from vlcsim.sensor.radiometry import (
     photons_per_radiance,
     radiance_to_photons,
 )
-from vlcsim.sensor.samplers import GAUSSIAN_SHOT_MIN_E
+from vlcsim.sensor.samplers import GAUSSIAN_SHOT_MIN_E, standard_normal
 
 __all__ = ["GAUSSIAN_SHOT_MIN_E", "OUTPUTS", "NoiseSwitches", "SensorOutput", "apply_sensor",
            "decode_image", "encode_linear", "expose_photons", "lens_falloff",
@@ -50,11 +51,19 @@ __all__ = ["GAUSSIAN_SHOT_MIN_E", "OUTPUTS", "NoiseSwitches", "SensorOutput", "a
 
 #: Samples per block of the pipeline: its int64 temporaries (512 KiB) stay in the L2 cache.
 _BLOCK_SAMPLES = 2 ** 16
+#: A full well no charge reaches (blooming collects the charge unclipped first).
+_NO_WELL_E = float(np.finfo(np.float32).max) / 4
 
 
 @dataclass(frozen=True)
 class NoiseSwitches:
-    """Which noise sources are on (all by default). ``dark_current`` also removes dark signal."""
+    """Which noise sources are on (all by default). ``dark_current`` also removes dark signal.
+
+    ``blooming`` (off by default: an effect, not a noise source) spills the shot-noisy charge
+    above the full well along each sensor column before the full-well clip
+    (:func:`vlcsim.optics.bloom_columns`, whole frame), conserving it except what leaves the
+    column's ends.
+    """
 
     shot: bool = True
     dark_current: bool = True
@@ -64,6 +73,7 @@ class NoiseSwitches:
     prnu: bool = True
     dsnu: bool = True
     quantization: bool = True
+    blooming: bool = False
 
     @classmethod
     def off(cls) -> NoiseSwitches:
@@ -266,11 +276,25 @@ def _expose(source: np.ndarray, factor: np.ndarray, *, camera, exposure_s, iso, 
     table = lut(output, black, white, bit_depth_out, gamma) if encode_now else None
     image = np.empty(shape, table.dtype) if encode_now else None
     per_row = width * (1 if len(shape) == 2 else 3)
+
+    def _read_out(rows: slice) -> None:
+        """Offsets, row noise, ADC and encoding of the collected charge of ``rows``."""
+        charge = electrons[rows]
+        if offsets is not None:
+            charge += offsets[rows]
+        if row_e is not None:
+            charge += row_e[rows]
+        digitize(charge, gain_dn_per_e=gain, black_dn=black, white_dn=white,
+                 quantize=noise.quantization, out=raw_dn[rows],
+                 scratch=lam_buf[:charge.size].reshape(charge.shape))
+        if encode_now:
+            np.take(table, raw_dn[rows], out=image[rows])
+
     block = max(2, (_BLOCK_SAMPLES // per_row) // 2 * 2)  # even: Bayer blocks start on row 0
     lam_buf = np.empty(block * per_row, np.float32)
     z_buf = np.empty(block * per_row, np.float32)
-    for r0 in range(0, height, block):
-        rows = slice(r0, r0 + block)
+    blocks = [slice(r0, r0 + block) for r0 in range(0, height, block)]
+    for rows in blocks:
         charge = electrons[rows]
         lam = lam_buf[:charge.size].reshape(charge.shape)
         if bayer:
@@ -281,16 +305,21 @@ def _expose(source: np.ndarray, factor: np.ndarray, *, camera, exposure_s, iso, 
             lam *= gain_map[rows]
         if dark_e > 0:
             lam += np.float32(dark_e)
+        if noise.blooming:  # shot-noisy charge, not yet clipped: bloomed over the whole frame below
+            collect_charge(lam, z_buf[:charge.size], rng, out=charge, full_well_e=_NO_WELL_E,
+                           read_e=0.0, shot=noise.shot)
+            continue
         collect_charge(lam, z_buf[:charge.size], rng, out=charge,
                        full_well_e=camera.full_well_e, read_e=read_e, shot=noise.shot)
-        if offsets is not None:
-            charge += offsets[rows]
-        if row_e is not None:
-            charge += row_e[rows]
-        digitize(charge, gain_dn_per_e=gain, black_dn=black, white_dn=white,
-                 quantize=noise.quantization, out=raw_dn[rows], scratch=lam)
-        if encode_now:
-            np.take(table, raw_dn[rows], out=image[rows])
+        _read_out(rows)
+    if noise.blooming:
+        electrons[...] = bloom_columns(electrons, full_well_e=camera.full_well_e)[0]
+        for rows in blocks:
+            charge = electrons[rows]
+            z = z_buf[:charge.size].reshape(charge.shape)
+            standard_normal(rng, out=z.reshape(-1))
+            charge += z * np.float32(read_e)
+            _read_out(rows)
 
     if image is None:
         planar = demosaic(raw_dn, camera.bayer_pattern) if bayer else raw_dn
