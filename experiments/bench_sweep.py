@@ -93,7 +93,8 @@ def measure(*, n: int, width: int, height: int, spp: int, sensor: str, naive_poi
             workers: int | None) -> dict:
     """Run the sweep end to end, then time the naive path on ``naive_points`` points."""
     from vlcsim.sweep import run_sweep
-    from vlcsim.sweep.pipeline import load_cached_scene, sweep_camera
+    from vlcsim.sweep.config import sweep_camera
+    from vlcsim.sweep.pipeline import load_cached_scene
 
     cfg = config(n, spp, width, height, bayer=sensor == "bayer")
     load = os.getloadavg()[0]

@@ -1,4 +1,4 @@
-"""Parameter sweeps: a TOML config → one labelled ``xarray.Dataset`` in Zarr (DESIGN.md §5).
+"""Parameter sweeps: a TOML config → one labelled ``xarray.Dataset`` in Zarr (docs/sweep.md).
 
 Points that share a scene, camera pose, spp and render seed form a *render group*: its basis
 images are rendered once (in this process for local runs, on a worker on Dask) and every point
