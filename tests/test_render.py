@@ -255,7 +255,7 @@ def test_cli_bad_input_is_one_line_exit_2_and_no_output(tmp_path, args, name):
 def test_cli_unknown_scene_and_bad_suffix(tmp_path):
     r = run_cli("render", "nosuchscene", "--out", str(tmp_path / "a.exr"))
     assert r.returncode == 2 and "scene" in r.stderr and len(r.stderr.splitlines()) == 1
-    r = run_cli("render", "wall", "--out", str(tmp_path / "a.jpg"))
+    r = run_cli("render", "wall", "--out", str(tmp_path / "a.txt"))
     assert r.returncode == 2 and "--out" in r.stderr
 
 
