@@ -153,7 +153,7 @@ def run(args) -> int:
     if preview is not None:
         check_output(preview, "--out (its preview)")
     camera = resolve_camera(args.camera, args.width, args.height)
-    windows = window_options(args, camera, png=out.suffix.lower() == ".png")
+    windows = window_options(args, camera, png=out.suffix.lower() != ".exr")
     leds = parse_leds(scene_path(args.scene))
     waveforms = override_waveforms(leds, waveform=args.waveform, frequency_hz=args.frequency_hz,
                                    duty=args.duty, bits=args.bits,
