@@ -53,6 +53,27 @@ def register(sub) -> None:
     p.add_argument("--rois", help="x0,y0,x1,y1;x0,y0,x1,y1;...: render these windows into a "
                    "full-size frame that is zero elsewhere")
     p.add_argument("--no-preview", action="store_true", help="no PNG preview next to an EXR")
+    p.add_argument("--world-from-camera", default=None,
+                   help="camera pose: 16 comma-separated numbers (row-major 4x4, OpenCV camera "
+                        "axes x right, y down, z forward) or a JSON file holding that matrix")
+    p.add_argument("--isp", default=None,
+                   help="ISP preset for .jpg output (default: the camera's, else 'neutral')")
+    p.add_argument("--jpeg-quality", type=int, default=None, help="JPEG quality 1-100 (.jpg)")
+    p.add_argument("--chroma-subsampling", choices=("4:4:4", "4:2:2", "4:2:0"), default=None,
+                   help="JPEG chroma subsampling (.jpg)")
+    p.add_argument("--raw", default=None,
+                   help="also write the Bayer raw: 16-bit PNG + JSON sidecar (black/white level, "
+                        "CFA pattern, metadata)")
+    p.add_argument("--blooming", action="store_true",
+                   help="sensor: charge above the full well spills along the columns")
+    p.add_argument("--psf-sigma-px", type=float, default=0.0, help="optics: Gaussian blur σ (px)")
+    p.add_argument("--defocus-px", type=float, default=0.0, help="optics: defocus disc radius (px)")
+    p.add_argument("--glare-fraction", type=float, default=0.0,
+                   help="optics: share of the flux in the veiling-glare tail")
+    p.add_argument("--glare-radius-px", type=float, default=4.0,
+                   help="optics: glare tail core radius (px)")
+    p.add_argument("--no-distortion", action="store_true",
+                   help="optics: no lens distortion (with the other optics flags)")
     p.add_argument("--json", action="store_true",
                    help="print a JSON summary as the only stdout (messages go to stderr)")
     p.set_defaults(func=run)
@@ -91,6 +112,53 @@ def override_waveforms(leds, *, waveform=None, frequency_hz=None, duty=None, bit
                    "duty": duty if duty is not None else spec.get("duty", 0.5)}
         out[led.led_id] = waveform_from_dict(new)
     return out
+
+
+def parse_pose(value: str):
+    """``world_from_camera`` (4×4) from 16 comma-separated numbers or a JSON file of the matrix."""
+    import json
+
+    import numpy as np
+
+    expected = ("16 comma-separated numbers (row-major 4x4, last row 0,0,0,1) or a JSON file "
+                "holding that matrix")
+    path = Path(value)
+    try:
+        numbers = json.loads(path.read_text()) if path.suffix.lower() == ".json" and path.is_file() \
+            else [float(v) for v in value.split(",")]
+        m = np.asarray(numbers, dtype=np.float64).reshape(4, 4)
+    except (ValueError, TypeError, OSError):
+        raise ParameterError("--world-from-camera", value, expected) from None
+    if not np.all(np.isfinite(m)) or not np.allclose(m[3], (0, 0, 0, 1)) or \
+            not np.allclose(m[:3, :3] @ m[:3, :3].T, np.eye(3), atol=1e-6) or \
+            np.linalg.det(m[:3, :3]) <= 0:
+        raise ParameterError("--world-from-camera", value, expected + " with a rotation block")
+    return m
+
+
+def optics_lens(args):
+    """The :class:`vlcsim.optics.Lens` of the optics flags (None when none is given)."""
+    from vlcsim.optics import Lens
+
+    given = (args.psf_sigma_px, args.defocus_px, args.glare_fraction)
+    if not any(given) and not args.no_distortion:
+        return None
+    return Lens(sigma_px=args.psf_sigma_px, defocus_radius_px=args.defocus_px,
+                glare_fraction=args.glare_fraction, glare_radius_px=args.glare_radius_px,
+                distortion=not args.no_distortion)
+
+
+def isp_settings(args, camera):
+    """The ISP of a .jpg output: ``--isp`` or the camera's preset (else neutral), with overrides."""
+    from dataclasses import replace
+
+    from vlcsim.isp import ISP_PRESETS, get_isp
+
+    name = args.isp or (camera.name if camera.name in ISP_PRESETS else "neutral")
+    settings = get_isp(name)
+    changes = {k: v for k, v in (("jpeg_quality", args.jpeg_quality),
+                                 ("chroma_subsampling", args.chroma_subsampling)) if v is not None}
+    return replace(settings, **changes) if changes else settings
 
 
 def check_output(path: Path, flag: str = "--out") -> Path:
@@ -138,10 +206,18 @@ def run(args) -> int:
     from vlcsim.scene import parse_leds, scene_path
 
     out = Path(args.out)
-    if out.suffix.lower() not in (".exr", ".png"):
-        raise ParameterError("--out", args.out, "a path ending in .exr or .png")
-    if args.iso is not None and out.suffix.lower() != ".png":
-        raise ParameterError("--iso", args.iso, "only with a .png output (camera model)")
+    suffix = out.suffix.lower()
+    if suffix not in (".exr", ".png", ".jpg", ".jpeg"):
+        raise ParameterError("--out", args.out, "a path ending in .exr, .png or .jpg")
+    if args.iso is not None and suffix == ".exr":
+        raise ParameterError("--iso", args.iso, "only with a .png or .jpg output (camera model)")
+    for flag, value in (("--isp", args.isp), ("--jpeg-quality", args.jpeg_quality),
+                        ("--chroma-subsampling", args.chroma_subsampling)):
+        if value is not None and suffix not in (".jpg", ".jpeg"):
+            raise ParameterError(flag, value, "only with a .jpg output (the phone's ISP)")
+    if (args.raw is not None or args.blooming) and suffix == ".exr":
+        raise ParameterError("--raw" if args.raw else "--blooming", args.raw or True,
+                             "a .png or .jpg output (the sensor model)")
     if args.iso is not None:
         check_positive("iso", args.iso)  # before the render, not after it
     if args.blanking_s is not None and args.frame_index == 0:
@@ -152,7 +228,12 @@ def run(args) -> int:
     check_output(out)
     if preview is not None:
         check_output(preview, "--out (its preview)")
+    if args.raw is not None:
+        check_output(Path(args.raw), "--raw")
+    pose = None if args.world_from_camera is None else parse_pose(args.world_from_camera)
+    lens = optics_lens(args)
     camera = resolve_camera(args.camera, args.width, args.height)
+    isp = isp_settings(args, camera) if suffix in (".jpg", ".jpeg") else None
     windows = window_options(args, camera, png=out.suffix.lower() != ".exr")
     leds = parse_leds(scene_path(args.scene))
     waveforms = override_waveforms(leds, waveform=args.waveform, frequency_hz=args.frequency_hz,
@@ -167,7 +248,18 @@ def run(args) -> int:
     frame = render(args.scene, camera=camera, spectral=spectral, exposure_s=args.exposure_s,
                    row_time_s=args.row_time_s, blanking_s=args.blanking_s, t0_s=args.t0_s,
                    frame_index=args.frame_index, spp=args.spp, seed=args.seed,
-                   strategy=args.strategy, waveforms=waveforms, progress=True, **windows)
+                   strategy=args.strategy, waveforms=waveforms, progress=True, **windows,
+                   camera_pose=None if pose is None else (lambda _t: pose))
+    if lens is not None:
+        # The composed-frame approximation (docs/optics_isp.md): the optics act after the rows
+        # integrated; exact per-basis optics is the render package's (a basis render).
+        from dataclasses import replace as _replace
+
+        from vlcsim.optics import apply_optics
+
+        frame = _replace(frame, radiance=apply_optics(frame.radiance, camera=camera, lens=lens,
+                                                      step_px=8))
+        frame.metadata["optics"] = {**lens.__dict__, "applied_to": "composed frame"}
     try:
         if out.suffix.lower() == ".exr":
             with atomic_path(out) as tmp:  # the EXR appears only once its preview is written
@@ -176,14 +268,40 @@ def run(args) -> int:
                     preview_png(preview, frame.radiance)
         else:
             from vlcsim.io import write_png
-            from vlcsim.sensor import apply_sensor
+            from vlcsim.sensor import NoiseSwitches, apply_sensor
 
             kwargs = {} if args.iso is None else {"iso": args.iso}
+            phone = isp is not None or args.raw is not None
             sensed = apply_sensor(frame.radiance, camera=camera,
                                   exposure_s=frame.metadata["timing"]["exposure_s"],
-                                  seed=args.seed, output=args.encoding,
-                                  bit_depth_out=args.bit_depth, bayer=args.bayer, **kwargs)
-            write_png(out, sensed.image)
+                                  seed=args.seed, output="raw" if phone else args.encoding,
+                                  bit_depth_out=args.bit_depth, bayer=args.bayer or phone,
+                                  noise=NoiseSwitches(blooming=args.blooming), **kwargs)
+            levels = {"black_level_dn": sensed.black_level_dn,
+                      "white_level_dn": sensed.white_level_dn}
+            if args.raw is not None:
+                from vlcsim.isp import write_raw
+
+                write_raw(args.raw, sensed.raw_dn, bayer_pattern=camera.bayer_pattern,
+                          metadata={"sensor": sensed.metadata, "render": frame.metadata},
+                          **levels)
+            if isp is not None:
+                from vlcsim.isp import phone_jpeg
+
+                data, _ = phone_jpeg(sensed.raw_dn, settings=isp, bayer_pattern=camera.bayer_pattern,
+                                     **levels)
+                with atomic_path(out) as tmp:
+                    tmp.write_bytes(data)
+            elif phone:  # --raw with a .png: the mosaic demosaiced and encoded as without it
+                from vlcsim.sensor.cfa import demosaic
+                from vlcsim.sensor.encoding import encode
+
+                write_png(out, encode(demosaic(sensed.raw_dn, camera.bayer_pattern),
+                                      output=args.encoding, black=sensed.black_level_dn,
+                                      white=sensed.white_level_dn, bits=args.bit_depth,
+                                      gamma=sensed.gamma))
+            else:
+                write_png(out, sensed.image)
     except OSError as err:
         raise ParameterError("--out", str(out), f"a writable path ({err.strerror or err})") from None
     summary = {"out": str(out), **{k: frame.metadata[k] for k in

@@ -1,0 +1,107 @@
+"""The luxapose_rig twin: layout and frequencies as specified, the render CLI's pose / ISP / raw
+wiring, and (photos present) a native-timing window of one LED at the photo's PnP pose has the
+real band period within 2 %."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from vlcsim.scene import list_leds, parse_leds
+
+INCH = 0.0254
+W, L = 28 * INCH, 29 * INCH
+EXPECTED = {"2000": (W / 2, L / 2), "2500": (-W / 2, L / 2), "3000": (-W / 2, -L / 2),
+            "3500": (W / 2, -L / 2), "4000": (0.0, 0.0)}
+ROOT = Path(__file__).resolve().parent.parent
+REAL = ROOT.parent / "shared" / "real" / "luxapose"
+
+# Camera 1.26 m below the rig, looking straight up: OpenCV z forward = world +z, x right =
+# world +x, hence y down = world +y (a right-handed frame): the rotation is the identity.
+POSE = np.array([[1, 0, 0, 0.1], [0, 1, 0, -0.05], [0, 0, 1, 1.2], [0, 0, 0, 1]], float)
+
+
+def test_twin_layout_and_frequencies():
+    leds = {led.led_id: led for led in list_leds("luxapose_rig")}
+    assert set(leds) == set(EXPECTED)
+    for led_id, (x, y) in EXPECTED.items():
+        led = leds[led_id]
+        np.testing.assert_allclose(led.centre_m, (x, y, 2.46), atol=1e-4)
+        np.testing.assert_allclose(led.normal, (0, 0, -1), atol=1e-9)
+        assert led.waveform.frequency_hz == float(led_id)
+        assert led.luminaire.photometric and led.luminaire.beam.kind == "cosn"
+    assert {led.led_id for led in parse_leds("luxapose_rig")} == set(EXPECTED)
+
+
+def _vlcsim(*args):
+    return subprocess.run([sys.executable, "-m", "vlcsim.cli", *args], capture_output=True,
+                          text=True, cwd=ROOT)
+
+
+def test_render_cli_pose_jpeg_and_raw(tmp_path):
+    """--world-from-camera puts the LEDs where cv2.projectPoints does; a .jpg goes through the
+    camera's ISP (lumia1020: q 95); --raw writes the mosaic and its sidecar."""
+    pose_file = tmp_path / "pose.json"
+    pose_file.write_text(json.dumps(POSE.tolist()))
+    out, raw = tmp_path / "twin.jpg", tmp_path / "twin_raw.png"
+    r = _vlcsim("render", "luxapose_rig", "--camera", "lumia1020", "--width", "160", "--spp", "4",
+                "--waveform", "constant", "--exposure-s", "60e-6", "--world-from-camera",
+                str(pose_file), "--out", str(out), "--raw", str(raw))
+    assert r.returncode == 0, r.stderr
+    from vlcsim.camera import get_preset
+    from vlcsim.io import read_image
+    from vlcsim.isp import read_raw
+
+    cam = get_preset("lumia1020").scaled(160)
+    gray = read_image(out).mean(axis=2)
+    inv = np.linalg.inv(POSE)
+    centres = np.array([(x, y, 2.46) for x, y in EXPECTED.values()])
+    proj, _ = cv2.projectPoints(centres, cv2.Rodrigues(inv[:3, :3])[0], inv[:3, 3],
+                                cam.camera_matrix, np.zeros(5))
+    assert np.median(gray) < 10
+    for u, v in proj.reshape(-1, 2):  # each LED's blob is centred on its projection
+        iu, iv = int(round(u)), int(round(v))
+        patch = gray[iv - 6:iv + 7, iu - 6:iu + 7] - np.median(gray)
+        yy, xx = np.mgrid[iv - 6:iv + 7, iu - 6:iu + 7]
+        assert patch.max() > 30
+        cu, cv = (patch * xx).sum() / patch.sum(), (patch * yy).sum() / patch.sum()
+        assert np.hypot(cu - u, cv - v) < 1.0, (u, v, cu, cv)
+    mosaic, side = read_raw(raw)
+    assert mosaic.shape == (cam.height, cam.width) and side["cfa_pattern"] == cam.bayer_pattern
+    assert side["black_level_dn"] == cam.black_level_dn
+
+
+@pytest.mark.parametrize("value", ["1,2,3", "1,0,0,0,0,1,0,0,0,0,1,0,0,0,0,2"])
+def test_bad_pose_is_one_line(value, tmp_path):
+    r = _vlcsim("render", "luxapose_rig", "--width", "160", "--world-from-camera", value,
+                "--out", str(tmp_path / "x.png"))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--world-from-camera" in r.stderr
+    assert not (tmp_path / "x.png").exists()
+
+
+@pytest.mark.skipif(not (REAL / "small_blob.jpg").is_file(), reason="real photos absent")
+def test_twin_window_has_the_real_band_period():
+    """At the PnP pose of small_blob.jpg, the 4000 Hz LED's native-timing window: the band
+    period of the twin's JPEG is the photo's within 2 %."""
+    spec = importlib.util.spec_from_file_location("twin", ROOT / "experiments" / "twin_luxapose.py")
+    twin = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(twin)
+    from vlcsim.camera import get_preset
+    from vlcsim.io import read_image
+
+    cam = get_preset("lumia1020")
+    real = twin.sensor_view(read_image(REAL / "small_blob.jpg"))
+    pose, found = twin.solve_pose(real, cam, list_leds("luxapose_rig"))
+    assert np.linalg.norm(pose[:3, 3] - (0.72, 0.72, 1.77)) < 0.05
+    det = next(d for d in found if d.led_id == "4000")
+    x0, y0, w, h = twin.window(det, cam)
+    sim, crop, _ = twin.render_window({}, pose, cam, (x0, y0, w, h), spp=2, seed=1)
+    real_blob, sim_blob = twin.compare_led(real[y0:y0 + h, x0:x0 + w], sim, crop, "4000")
+    assert sim_blob.period_px == pytest.approx(real_blob.period_px, rel=0.02)
