@@ -6,8 +6,10 @@ light's phase) and tag phases, exposed by the sensor model at its ISO (``apply_s
 detected (:func:`vlcsim.detect.detect`) with each candidate plan. The foreign lights are a
 fluorescent strip, two PWM downlights, a screen and a triac-dimmed sconce; the 0.24 m downlight's
 PWM rate is drawn per frame, log-uniform in 200 Hz – 20 kHz, away from every candidate (its
-row-folded fundamental more than one main lobe of its blob from each: a light on a channel *is*
-that tag to any detector; the draws refused are counted). A detection is correct when its id is
+row-folded fundamental more than one main lobe of its blob from each, its 2nd–7th harmonics above
+−20 dB more than half a lobe: ``check_plan(foreign_hz=…)``; a light on a channel *is* that tag to
+any detector; the draws refused are counted). The safe plan is also kept off the 100 Hz mains
+ripple's harmonics. A detection is correct when its id is
 the tag whose projected centre is within ``MATCH_PX``; any other id is a false id. A visible tag's
 SNR is the detector's at its own candidate over its blob, before the decision
 (``detect(spectra=…)``). The same counts on the real Luxapose photos, with the rig's plan and with
@@ -31,13 +33,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from vlcsim.camera import get_preset  # noqa: E402
 from vlcsim.detect import detect  # noqa: E402
 from vlcsim.detect.plans import check_plan, suggest_plan  # noqa: E402
-from vlcsim.detect.spectrum import SNR_THRESHOLD_DB, fold  # noqa: E402
+from vlcsim.detect.spectrum import SNR_THRESHOLD_DB  # noqa: E402
 from vlcsim.io import print_json  # noqa: E402
 from vlcsim.waveforms import PWM, Square, is_tag  # noqa: E402
 
 SCENE = "office_interference"
 TAGS = ("A", "B", "C", "D")
-MATCH_PX = 15.0
+MATCH_PX = 45.0  # about half a panel's image (90 px): a tag cut by the frame's border still matches
+MAINS_HZ = (100.0,)  # the 50 Hz lights' ripple
 TAG_ROWS = 90  # a 0.3 m panel at 640×480
 DOWNLIGHT_ROWS = 72  # the 0.24 m downlight P1
 REAL = Path(__file__).resolve().parents[2] / "shared" / "real" / "luxapose"
@@ -51,7 +54,7 @@ REAL_PLANS = {"rig 2/2.5/3/3.5/4 kHz": [2000.0, 2500.0, 3000.0, 3500.0, 4000.0],
 def plans(cam) -> dict:
     """Candidate plans: one the checker finds safe for the panels, and the unsafe harmonic one."""
     safe = suggest_plan(cam, 4, f_min_hz=600.0, exposure_s=1e-4, samples=TAG_ROWS,
-                        min_level_db=-20.0, step_hz=50.0)
+                        min_level_db=-20.0, step_hz=50.0, foreign_hz=MAINS_HZ)
     return {"safe": dict(zip(TAGS, safe, strict=True)),
             "harmonic 1.4/2.8/4.2/5.6 kHz": dict(zip(TAGS, (1400.0, 2800.0, 4200.0, 5600.0),
                                                      strict=True))}
@@ -79,6 +82,14 @@ def wilson(k: int, n: int) -> list:
     return [float(ci.low), float(ci.high)]
 
 
+def foreign_clear(cam, plan: dict, line_hz: float, exposure_s: float) -> bool:
+    """Whether a foreign line and its harmonics (down to −20 dB) keep off every channel of
+    ``plan`` for the downlight's blob (:func:`vlcsim.detect.plans.check_plan`)."""
+    check = check_plan(cam, plan, exposure_s=exposure_s, samples=DOWNLIGHT_ROWS,
+                       foreign_hz=[line_hz], min_level_db=-20.0)
+    return not any(str(c.a).startswith("foreign") for c in check.conflicts)
+
+
 def interference_source(width: int = 640, spp: int = 4, seed: int = 0, pose_count: int = 3):
     """``(camera, scene, [(basis, tag centres {id: (x, y)})] per pose)`` of the interference scene."""
     from vlcsim.render import render_basis
@@ -97,7 +108,7 @@ def interference_source(width: int = 640, spp: int = 4, seed: int = 0, pose_coun
             p = camera_from_world @ np.r_[led.centre_m, 1.0]
             uv = cam.camera_matrix @ p[:3]
             u, v = uv[0] / uv[2], uv[1] / uv[2]
-            if p[2] > 0 and 20 <= u < cam.width - 20 and 20 <= v < cam.height - 20:
+            if p[2] > 0:  # every tag in front: one cut by the border is matched too
                 centres[led.led_id] = (float(u), float(v))
         out.append((basis, centres))
     return cam, scene, out
@@ -115,7 +126,7 @@ def compose_frame(scene, basis, waveforms: dict, *, exposure_s: float, t0_s: flo
                         seed=seed).image
 
 
-def score(dets, spectra, centres: dict, plan: dict) -> dict:
+def score(dets, spectra, centres: dict, width: int, height: int) -> dict:
     """Correct and false ids of one frame, and each visible tag's (SNR, found)."""
     def nearest(c):
         if not centres:
@@ -126,7 +137,9 @@ def score(dets, spectra, centres: dict, plan: dict) -> dict:
     correct = {d.led_id for d in dets if nearest(d.centroid_px) == d.led_id}
     false = [d for d in dets if nearest(d.centroid_px) != d.led_id]
     tags = {}
-    for k in centres:
+    for k, (x, y) in centres.items():
+        if not (MATCH_PX <= x < width - MATCH_PX and MATCH_PX <= y < height - MATCH_PX):
+            continue  # counted for the detection rate only when wholly in view
         snr = [s.snr_db[k] for s in spectra if nearest(s.centroid_px) == k]
         tags[k] = (max(snr) if snr else -np.inf, k in correct)
     return {"false": false, "tags": tags}
@@ -140,7 +153,6 @@ def synthetic(args) -> dict:
     isos = [cam.base_iso] if args.quick else [cam.base_iso, 4 * cam.base_iso]
     base_waves = {led.led_id: led.waveform for led in scene.leds}
     rng = np.random.default_rng(11)
-    lobe_cycles = 4.0 / DOWNLIGHT_ROWS
     results = {}
     for name, plan in plans(cam).items():
         check = check_plan(cam, plan, exposure_s=1e-4, samples=TAG_ROWS, min_level_db=-20.0)
@@ -151,11 +163,9 @@ def synthetic(args) -> dict:
             for exposure in exposures:
                 for iso in isos:
                     for _ in range(phases):
-                        while True:  # the downlight's PWM rate, off every channel
+                        while True:  # the downlight's PWM rate, its lines off every channel
                             pwm = float(np.exp(rng.uniform(np.log(200.0), np.log(20000.0))))
-                            far = [abs(float(fold(pwm * cam.row_time_s)) - f * cam.row_time_s)
-                                   > lobe_cycles for f in plan.values()]
-                            if all(far):
+                            if foreign_clear(cam, plan, pwm, exposure):
                                 break
                             refused += 1
                         waves = dict(base_waves)
@@ -167,7 +177,7 @@ def synthetic(args) -> dict:
                                             seed=int(rng.integers(2**31)))
                         spectra = []
                         dets = detect(img, camera=cam, candidates_hz=plan, spectra=spectra)
-                        s = score(dets, spectra, centres, plan)
+                        s = score(dets, spectra, centres, cam.width, cam.height)
                         frames += 1
                         false_ids += len(s["false"])
                         false_frames += bool(s["false"])

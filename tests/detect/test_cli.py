@@ -15,7 +15,9 @@ from vlcsim.waveforms import Square
 @pytest.fixture(scope="module")
 def frame_png(tmp_path_factory):
     cam = get_preset("iphone6").scaled(320, 240)
-    leds = [DiscLed((80, 70), 22, Square(500.0)), DiscLed((230, 160), 26, Square(1000.0, 0.5, 1.0))]
+    # 500 Hz is 15.5 rows a period here: the 68-row disc shows 4.4 of them, above the one main
+    # lobe (4 cycles for Hann) the detector needs to tell a tag from the blob's own shape.
+    leds = [DiscLed((80, 70), 34, Square(500.0)), DiscLed((230, 160), 26, Square(1000.0, 0.5, 1.0))]
     img = to_uint8(band_frame(cam, leds=leds, exposure_s=1e-4, ambient=0.03, noise_sigma=0.01),
                    white=1.0)
     path = tmp_path_factory.mktemp("detect") / "frame.png"

@@ -369,12 +369,13 @@ def _candidates(candidates_hz, timing: RollingShutter):
 def _decide(prof, *, ids, freqs, timing, window, method, threshold_db, single):
     """(led_id, frequency_hz, peak_frequency_hz, snr_db) of the tags found in one profile.
 
-    The decision rule (docs/detect.md): a candidate is a tag only where it passes the SNR
-    threshold *and* a significant spectral peak of the profile lies within the DTFT's resolution
-    of it (half a main lobe of this profile's length, :func:`resolution_cycles`); in ``blobs``
-    mode that peak must be the profile's strongest. A candidate within a main lobe of a stronger
-    chosen one, or that is a harmonic (2nd–7th, folded by the row sampling) of a stronger
-    significant peak, is not that candidate.
+    The decision rule (docs/detect.md): a candidate is a tag only where it lies at least 3/4 of
+    a main lobe above DC (Hann: 3 cycles over the profile), passes the SNR threshold *and* a
+    significant spectral peak of the profile lies within the DTFT's resolution of it (half a
+    main lobe of this profile's length, :func:`resolution_cycles`); in ``blobs`` mode that peak
+    must be the profile's strongest. A candidate within a main lobe of a stronger chosen one,
+    or that is a harmonic (2nd–7th, folded by the row sampling) of a stronger significant peak,
+    is not that candidate.
     """
     tau = timing.row_time_s
     n = prof.size
@@ -398,11 +399,11 @@ def _decide(prof, *, ids, freqs, timing, window, method, threshold_db, single):
     spec = analyze(prof, row_time_s=tau, candidates_hz=freqs, window=window, method=method)
     power, snr = np.asarray(spec.power), np.asarray(spec.snr_db)
     nu = freqs * tau
-    # A candidate below the flicker limit is sought down to half a lobe below it; peaks that can
-    # be fundamentals of harmonics are sought from one main lobe above DC.
-    lo = min(lo, max(half_lobe, float(nu.min()) - half_lobe))
-    lo_harmonics = min(lo, max(2 * half_lobe, tau / timing.frame_period_s))
-    peak_nu, peak_power = spectral_peaks(xw, band_cycles=(lo_harmonics, 0.5))
+    # Candidates and peaks only from 3/4 of a main lobe above DC: below it (fewer than 3 Hann
+    # cycles over the blob) the detrend and the blob's own shape make the spectral peaks.
+    lo = max(1.5 * half_lobe, tau / timing.frame_period_s)
+    decidable = nu >= lo
+    peak_nu, peak_power = spectral_peaks(xw, band_cycles=(lo, 0.5))
     significant = peak_power >= spec.noise_power * 10 ** (threshold_db / 10)
     peak_nu, peak_power = peak_nu[significant], peak_power[significant]
     in_band = peak_nu >= lo
@@ -417,6 +418,8 @@ def _decide(prof, *, ids, freqs, timing, window, method, threshold_db, single):
     for i in order:
         if snr[i] < threshold_db:
             break
+        if not decidable[i]:
+            continue  # too few cycles over this blob to tell a tag from the blob's shape
         own = np.abs(peak_nu - nu[i]) <= half_lobe
         if not (own & in_band).any():
             continue  # no spectral peak here: leakage of a line elsewhere
