@@ -30,6 +30,7 @@ STAGES = [
     ("vlcsim.chain",),
     ("vlcsim.sweep",),
     ("vlcsim.dataset",),
+    ("vlcsim.video",),
     ("vlcsim.report", "vlcsim.plots"),
     ("vlcsim.commands", "vlcsim.cli"),
 ]
