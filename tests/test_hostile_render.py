@@ -49,6 +49,13 @@ def test_bad_render_flags(tmp_path, capsys, args, name):
     refused(capsys, tmp_path, "wall_plain", "--out", str(tmp_path / "f.exr"), *args, name=name)
 
 
+@pytest.mark.parametrize("iso", ["1e300", "10"])
+def test_iso_outside_the_cameras_range_is_refused_before_rendering(tmp_path, capsys, iso):
+    err = refused(capsys, tmp_path, "wall_plain", "--out", str(tmp_path / "f.png"), "--width", "40",
+                  "--iso", iso, name="iso")
+    assert "[32, 2112]" in err  # the iPhone 6's ISO range
+
+
 def test_preview_path_that_is_a_directory_leaves_no_exr(tmp_path, capsys):
     (tmp_path / "f.preview.png").mkdir()
     err = refused(capsys, tmp_path, "wall_plain", "--out", str(tmp_path / "f.exr"), "--width", "40",

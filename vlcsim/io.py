@@ -166,7 +166,9 @@ def read_toml(path) -> dict:
 
     path = _existing(path)
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise ParameterError("config", str(path), "a UTF-8 text file (TOML)") from None
     except tomllib.TOMLDecodeError as err:
         raise ParameterError("config", str(path), f"valid TOML ({err})") from None
 

@@ -10,7 +10,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from vlcsim.errors import ParameterError, check_positive
+from vlcsim.errors import ParameterError
 
 WAVEFORM_CHOICES = ("square", "sine", "constant", "ook")
 
@@ -218,8 +218,6 @@ def run(args) -> int:
     if (args.raw is not None or args.blooming) and suffix == ".exr":
         raise ParameterError("--raw" if args.raw else "--blooming", args.raw or True,
                              "a .png or .jpg output (the sensor model)")
-    if args.iso is not None:
-        check_positive("iso", args.iso)  # before the render, not after it
     if args.blanking_s is not None and args.frame_index == 0:
         raise ParameterError("--blanking-s", args.blanking_s, "a frame index --frame-index K >= 1 "
                              "(blanking delays frames K >= 1; frame 0 does not depend on it)")
@@ -233,6 +231,8 @@ def run(args) -> int:
     pose = None if args.world_from_camera is None else parse_pose(args.world_from_camera)
     lens = optics_lens(args)
     camera = resolve_camera(args.camera, args.width, args.height)
+    if args.iso is not None:
+        camera.check_iso(args.iso)  # the camera's ISO range, before the render, not after it
     isp = isp_settings(args, camera) if suffix in (".jpg", ".jpeg") else None
     windows = window_options(args, camera, png=out.suffix.lower() != ".exr")
     leds = parse_leds(scene_path(args.scene))
