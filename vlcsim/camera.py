@@ -267,7 +267,7 @@ class CameraPreset:
         from vlcsim.io import atomic_path
 
         path = Path(path)
-        suffix = _camera_suffix(path)
+        suffix = camera_file_suffix(path)
         d = {k: v for k, v in self.to_dict().items() if v is not None}
         with atomic_path(path) as tmp:
             if suffix == ".json":
@@ -360,7 +360,8 @@ def get_preset(name: str) -> CameraPreset:
     return PRESETS[name]
 
 
-def _camera_suffix(path: Path) -> str:
+def camera_file_suffix(path: Path) -> str:
+    """``.toml`` or ``.json`` (lower case) for a camera file's path; anything else is refused."""
     suffix = path.suffix.lower()
     if suffix not in CAMERA_FILE_SUFFIXES:
         raise ParameterError("camera", str(path), "a camera file ending .toml or .json")
@@ -375,7 +376,7 @@ def load_camera(path) -> CameraPreset:
     from vlcsim.io import read_toml
 
     path = Path(path)
-    suffix = _camera_suffix(path)
+    suffix = camera_file_suffix(path)
     if suffix == ".toml":
         d = read_toml(path)
     else:
