@@ -63,3 +63,18 @@ def test_errors_are_one_line_with_status_2(tmp_path, frame_png, capsys):
         assert main(["detect", *extra, "--camera", "iphone6"]) == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("vlcsim detect: error:") and "\n" not in err
+
+
+def test_check_plan_flags_the_harmonic_plan(capsys):
+    # The office at 640×480 (45-row blobs): 3·1400 = 4200 Hz, 5·1400 = 7000 Hz.
+    assert main(["detect", "--check-plan", "--camera", "iphone6", "--width", "640",
+                 "--candidates-hz", "1400,4200,7000", "--samples", "45", "--exposure-s", "1e-4",
+                 "--json"]) == 0
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert out["safe"] is False and out["samples"] == 45
+    pairs = {(c["a"], c["order"], c["b"]) for c in out["conflicts"]}
+    assert {(0, 3, 1), (0, 5, 2)} <= pairs
+    assert "harmonic 3 of 0 (1400 Hz)" in captured.err
+    assert main(["detect", "--check-plan", "--camera", "iphone6"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1

@@ -18,8 +18,10 @@ def register(sub) -> None:
     from vlcsim.detect.spectrum import SNR_THRESHOLD_DB, SPECTRUM_METHODS, WINDOWS
 
     p = sub.add_parser("detect", help="detect LED ids (tag frequencies) and centroids in an image")
-    p.add_argument("image", help="PNG/JPEG/TIFF frame from a rolling-shutter camera")
-    p.add_argument("--camera", required=True, help="camera preset (see 'vlcsim cameras')")
+    p.add_argument("image", nargs="?",
+                   help="PNG/JPEG/TIFF frame from a rolling-shutter camera (not with --check-plan)")
+    p.add_argument("--camera", required=True,
+                   help="camera preset (see 'vlcsim cameras') or camera file (.toml, .json)")
     p.add_argument("--candidates-hz", help="comma-separated tag frequencies F1,F2,… (Hz); "
                    "without it the strongest peak per blob is estimated")
     p.add_argument("--crop-px", metavar="X0,Y0,W,H",
@@ -35,9 +37,46 @@ def register(sub) -> None:
     p.add_argument("--snr-threshold-db", type=float, default=SNR_THRESHOLD_DB)
     p.add_argument("--roi", default="blobs", choices=ROIS,
                    help="blobs: visible LEDs; frame: tags seen on a lit surface")
+    p.add_argument("--check-plan", action="store_true",
+                   help="check the --candidates-hz plan for the camera instead (main lobes, "
+                        "row-folded harmonics; vlcsim.detect.plans)")
+    p.add_argument("--exposure-s", type=float, help="with --check-plan: exposure (s)")
+    p.add_argument("--width", type=int,
+                   help="with --check-plan: the image width the camera is binned to (px)")
+    p.add_argument("--samples", type=int,
+                   help="with --check-plan: rows of the smallest blob (default the frame's)")
+    p.add_argument("--foreign-hz", help="with --check-plan: foreign lines F1,F2,… (e.g. 100)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object on stdout (the table goes to stderr)")
     p.set_defaults(func=run)
+
+
+def check_plan_command(args) -> int:
+    """``--check-plan``: which candidates the camera cannot tell apart."""
+    from vlcsim.camera import get_preset
+    from vlcsim.detect.plans import check_plan
+    from vlcsim.io import print_json
+
+    if args.image is not None:
+        raise ParameterError("image", args.image, "no image with --check-plan")
+    if args.candidates_hz is None:
+        raise ParameterError("--candidates-hz", None, "a plan to check with --check-plan")
+    camera = get_preset(args.camera)
+    if args.width is not None:
+        camera = camera.scaled(args.width)
+    foreign = parse_frequencies(args.foreign_hz) if args.foreign_hz else ()
+    check = check_plan(camera, parse_frequencies(args.candidates_hz), exposure_s=args.exposure_s,
+                       window=args.window, samples=args.samples, foreign_hz=foreign)
+    table = sys.stderr if args.json else sys.stdout
+    print(f"plan {args.candidates_hz} Hz on camera {camera.name} ({camera.width}×{camera.height}, "
+          f"row time {check.row_time_s * 1e6:.3f} µs, Nyquist {check.nyquist_hz:.0f} Hz), "
+          f"{check.samples}-row profiles, {check.window} main lobe {check.spacing_hz:.0f} Hz: "
+          f"{'safe' if check.safe else f'{len(check.conflicts)} conflict(s)'}", file=table)
+    for c in check.conflicts:
+        print(f"  {c.describe()}", file=table)
+    if args.json:
+        print_json(check.to_dict())
+    return 0
 
 
 def parse_frequencies(text: str | None):
@@ -64,6 +103,10 @@ def parse_crop(text: str | None):
 
 
 def run(args) -> int:
+    if args.check_plan:
+        return check_plan_command(args)
+    if args.image is None:
+        raise ParameterError("image", None, "an image (or --check-plan)")
     from vlcsim.camera import get_preset
     from vlcsim.detect import background_method_for, detect, resolve_camera
     from vlcsim.detect.background import to_gray
