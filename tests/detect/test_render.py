@@ -62,3 +62,36 @@ def test_row_time_recovered_from_rendered_wall_frames():
     fit = calibrate_row_time(profiles, freqs)
     assert fit.row_time_s == pytest.approx(cam.row_time_s, rel=0.01)
     assert fit.stderr_s < 0.005 * cam.row_time_s
+
+
+def test_foreign_lights_in_the_interference_scene_get_no_id():
+    # office_interference at 640×480: the 1330 Hz PWM downlight P1 (72 rows, duty 0.35) among
+    # candidates at 2000 Hz and at its harmonics' neighbours (3·1330 = 3990 ≈ 4000 Hz): its
+    # blob passes 14 dB at a candidate (the old rule's false id) but is no tag; the four tags
+    # are found, the fluorescent strip, the 18 kHz downlight and the wall lights give nothing.
+    from vlcsim.render import render
+    from vlcsim.scene import load_scene
+    from vlcsim.sensor import apply_sensor
+
+    cam = get_preset("iphone6").scaled(640)
+    scene = load_scene("office_interference", camera=cam, spp=2)
+    plan = {"A": 2000.0, "B": 4000.0, "C": 5300.0, "D": 6650.0}
+    waves = {k: Square(f, phase_rad=0.9 * i) for i, (k, f) in enumerate(plan.items())}
+    frame = render(scene, exposure_s=1e-4, waveforms=waves, seed=3)
+    img = apply_sensor(frame.radiance, camera=cam, exposure_s=1e-4, seed=4).image
+    spectra = []
+    dets = detect(img, camera=cam, candidates_hz=plan, spectra=spectra)
+    cfw = np.linalg.inv(scene.world_from_camera)
+
+    def pixel(led_id):
+        led = next(x for x in scene.leds if x.led_id == led_id)
+        uv = cam.camera_matrix @ (cfw @ np.r_[led.centre_m, 1.0])[:3]
+        return uv[:2] / uv[2]
+
+    found = {d.led_id: d for d in dets}
+    assert sorted(found) == sorted(plan)
+    for k, d in found.items():
+        assert np.hypot(*(np.asarray(d.centroid_px) - pixel(k))) < 1.5
+    p1 = pixel("P1")
+    (region,) = [s for s in spectra if np.hypot(*(np.asarray(s.centroid_px) - p1)) < 5]
+    assert max(region.snr_db.values()) >= 14.0  # the old rule would have named it
