@@ -287,3 +287,94 @@ class Scenario:
     imu_rate_hz: float = 100.0
     camera_rate_hz: float = 10.0
     blocked_s: tuple = ((30.0, 33.0), (75.0, 79.0))
+
+
+def line_walk(*, centre_m=(0.0, 0.0), height_m: float = 1.2, speed_m_s: float = 1.0,
+              amplitude_m: float = 1.0, heading_rad: float = 0.0, step_frequency_hz: float = 1.8,
+              start_ramp_s: float = 2.0) -> Trajectory:
+    """Walking back and forth along x through ``centre_m`` with peak speed ``speed_m_s``, screen up.
+
+    ``x = cx + A sin(ω t)`` with ``ω = speed / A`` (mean speed 2/π of the peak), a ±5 cm sway in y,
+    a ±2 cm bob at the step frequency, a constant heading and ±1–2° tilt wobble. For the
+    rolling-shutter comparison: at 1 m/s a frame's readout spans centimetres of travel.
+    """
+    speed = check_positive("speed_m_s", speed_m_s, "m/s")
+    amp = check_positive("amplitude_m", amplitude_m, "m")
+    w = speed / amp
+    ws = 2 * np.pi * check_positive("step_frequency_hz", step_frequency_hz, "Hz")
+    cx, cy = (float(c) for c in centre_m)
+    return Trajectory(
+        x=SinusoidSum(cx, 0.0, (amp,), (w,), (0.0,)),
+        y=SinusoidSum(cy, 0.0, (0.05,), (0.5 * w,), (0.3,)),
+        z=SinusoidSum(check_positive("height_m", height_m, "m"), 0.0, (0.02,), (ws,), (0.0,)),
+        yaw=SinusoidSum(float(heading_rad), 0.0, (0.03,), (0.4,), (0.0,)),
+        pitch=SinusoidSum(0.0, 0.0, (0.02,), (0.9,), (0.4,)),
+        roll=SinusoidSum(0.0, 0.0, (0.02,), (1.3,), (2.0,)),
+        start_ramp_s=check_non_negative("start_ramp_s", start_ramp_s, "s"),
+    )
+
+
+@dataclass(frozen=True)
+class RollingFrames:
+    """Rolling-shutter LED observations: frame stamps ``t_s`` (F,) (exposure start of row 0 on
+    the camera clock), the true times ``led_time_s`` (F, L) each LED was seen (its row's
+    mid-exposure on the IMU clock), ``visible`` (F, L), noisy ``pixels`` (N, F, L, 2) (NaN where not
+    visible) and ``true_pixels`` (F, L, 2)."""
+
+    t_s: np.ndarray
+    led_time_s: np.ndarray
+    visible: np.ndarray
+    pixels: np.ndarray
+    true_pixels: np.ndarray
+    led_positions_m: np.ndarray
+    pixel_sigma_px: float
+
+
+def rolling_pixels(trajectory, frame_start_s, led_positions_m, *, camera: CameraPreset,
+                   row_time_s: float, exposure_s: float, extrinsics: Extrinsics = FRONT_CAMERA,
+                   iterations: int = 4):
+    """Where and when each LED images on a rolling-shutter camera: ``(pixels (F, L, 2), times
+    (F, L), points in the camera (F, L, 3))``.
+
+    Row ``v`` of a frame starting at ``t_f`` is exposed around ``t_f + v·τ_row + τ_exp/2``; the
+    LED's row depends on the pose at that time, so the fixed point is iterated (the change per
+    iteration is ``|dv/dt|·τ_row`` ≈ 1e-3 of the previous one for hand-held motion).
+    """
+    leds = np.atleast_2d(np.asarray(led_positions_m, dtype=float))
+    t_f = np.asarray(frame_start_s, dtype=float)
+    times = np.broadcast_to(t_f[:, None] + exposure_s / 2, t_f.shape + (leds.shape[0],)).copy()
+    for _ in range(iterations):
+        s = trajectory.sample(times.reshape(-1))
+        pts = np.einsum("kji,kj->ki", s.world_from_body,
+                        np.repeat(leds[None], t_f.size, 0).reshape(-1, 3) - s.position_m)
+        pts = (pts @ extrinsics.camera_from_imu.T + extrinsics.imu_in_camera_m).reshape(
+            times.shape + (3,))
+        px = project(pts, camera)
+        row = np.clip(np.nan_to_num(px[..., 1], nan=0.0), 0, camera.height - 1)
+        times = t_f[:, None] + row * row_time_s + exposure_s / 2
+    return px, times, pts
+
+
+def simulate_rolling_camera(trajectory, frame_start_s, led_positions_m, *,
+                            camera: CameraPreset | None = None, row_time_s: float,
+                            exposure_s: float, extrinsics: Extrinsics = FRONT_CAMERA,
+                            pixel_sigma_px: float = 4.0, blocked_s=(), trials: int = 1,
+                            time_offset_s: float = 0.0, rng: np.random.Generator,
+                            margin_px: float = 2.0) -> RollingFrames:
+    """:func:`simulate_camera` for a rolling shutter: each LED is projected with the pose at its
+    own row's time. The camera clock lags the IMU's by ``time_offset_s``: a frame stamped ``t``
+    starts at ``t + time_offset_s``."""
+    camera = camera or get_preset("generic640")
+    trials = check_int("trials", trials, 1)
+    stamps = np.asarray(frame_start_s, dtype=float)
+    px, times, pts = rolling_pixels(trajectory, stamps + time_offset_s, led_positions_m,
+                                    camera=camera, row_time_s=row_time_s, exposure_s=exposure_s,
+                                    extrinsics=extrinsics)
+    visible = in_view(px, pts, camera, margin_px=margin_px)
+    for start, end in blocked_s:
+        visible &= ~((stamps >= start) & (stamps < end))[:, None]
+    noisy = px[None] + rng.normal(0.0, pixel_sigma_px, (trials,) + px.shape)
+    noisy = np.where(visible[None, ..., None], noisy, np.nan)
+    return RollingFrames(stamps, times, visible, noisy,
+                         np.where(visible[..., None], px, np.nan),
+                         np.atleast_2d(np.asarray(led_positions_m, float)), pixel_sigma_px)

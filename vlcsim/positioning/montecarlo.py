@@ -10,7 +10,7 @@ error components inside ±3σ.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 from scipy.stats import chi2
@@ -20,7 +20,16 @@ from vlcsim.errors import ParameterError, check_int, check_positive, check_range
 from vlcsim.positioning import quaternion as jpl
 from vlcsim.positioning.ekf import FilterState, error_state, run_filter
 from vlcsim.positioning.geometry import FRONT_CAMERA
-from vlcsim.positioning.imu import ImuNoise, handheld_walk, simulate_camera, simulate_imu
+from vlcsim.positioning.imu import (
+    ImuNoise,
+    handheld_walk,
+    line_walk,
+    simulate_camera,
+    simulate_imu,
+    simulate_rolling_camera,
+)
+
+WALKS = ("loop", "line")
 
 DEFAULT_LEDS_M = ((0.0, 0.0, 2.8),)
 
@@ -39,7 +48,17 @@ class MonteCarloConfig:
     100 Hz, BMI160, initial position σ = 0.1 m). Angles in rad, positions in m.
 
     ``noise`` is the simulated IMU; ``filter_noise`` the one the filter assumes (``None``: the
-    same, a well-tuned filter; another value mis-tunes it, for consistency checks).
+    same, a well-tuned filter; another value mis-tunes it, for consistency checks);
+    ``filter_pixel_sigma_px`` likewise for the pixel σ.
+
+    ``filter`` names a configuration of :data:`vlcsim.positioning.filter.FILTERS` (``"thesis"``:
+    9 states, frame time; ``"improved"``: biases, gating, rolling-shutter times) and ``timing``
+    overrides its measurement timing (``"frame"``/``"rolling"``). The simulated camera is a
+    rolling shutter with ``row_time_s`` (0: global shutter, every LED at the frame time) and
+    ``exposure_s``; its clock lags the IMU's by ``time_offset_s`` (estimated when
+    ``estimate_time_offset``). ``walk`` is ``"loop"`` (:func:`handheld_walk` around the first
+    LED) or ``"line"`` (:func:`line_walk` at ``walk_speed_m_s``). ``magnetometer``: heading
+    updates at each frame.
     """
 
     trials: int = 50
@@ -56,8 +75,31 @@ class MonteCarloConfig:
     sigma_velocity0_m_s: float = 0.02
     sigma_angle0_rad: float = 1e-3
     blocked_s: tuple = ((30.0, 33.0), (75.0, 79.0))
+    filter: str = "thesis"
+    timing: str | None = None
+    filter_pixel_sigma_px: float | None = None
+    row_time_s: float = 0.0
+    exposure_s: float = 0.0
+    time_offset_s: float = 0.0
+    estimate_time_offset: bool = False
+    sigma_time_offset0_s: float = 0.01
+    walk: str = "loop"
+    walk_speed_m_s: float = 1.0
+    magnetometer: bool = False
 
     def __post_init__(self):
+        from vlcsim.errors import check_choice
+        from vlcsim.positioning.filter import FILTERS, TIMINGS
+
+        check_choice("filter", self.filter, FILTERS)
+        if self.timing is not None:
+            check_choice("timing", self.timing, TIMINGS)
+        check_choice("walk", self.walk, WALKS)
+        check_range("row_time_s", self.row_time_s, 0.0, 1e-2, unit="s")
+        check_range("exposure_s", self.exposure_s, 0.0, 1.0, unit="s")
+        check_range("time_offset_s", self.time_offset_s, -0.5, 0.5, unit="s")
+        check_range("sigma_time_offset0_s", self.sigma_time_offset0_s, 1e-6, 0.5, unit="s")
+        check_range("walk_speed_m_s", self.walk_speed_m_s, 1e-3, 10.0, unit="m/s")
         object.__setattr__(self, "trials", check_int("trials", self.trials, 1))
         check_int("seed", self.seed, 0)
         check_positive("imu_rate_hz", self.imu_rate_hz, "Hz")
@@ -75,6 +117,9 @@ class MonteCarloConfig:
         diagonal = float(np.hypot(camera.width, camera.height))
         check_range("pixel_sigma_px", self.pixel_sigma_px, 1e-3, diagonal,
                     unit=f"px (up to the {camera.name} image diagonal)")
+        if self.filter_pixel_sigma_px is not None:
+            check_range("filter_pixel_sigma_px", self.filter_pixel_sigma_px, 1e-3, diagonal,
+                        unit="px")
         # P0 must be positive definite (NEES); the angle error is a small rotation.
         check_range("sigma_position0_m", self.sigma_position0_m, 1e-6, 10.0, unit="m")
         check_range("sigma_velocity0_m_s", self.sigma_velocity0_m_s, 1e-6, 10.0, unit="m/s")
@@ -123,6 +168,26 @@ class MonteCarloConfig:
         d["blocked_s"] = [list(b) for b in self.blocked_s]
         return d
 
+    @property
+    def options(self):
+        """The filter's :class:`~vlcsim.positioning.filter.FilterOptions`."""
+        from vlcsim.positioning.filter import FILTERS
+
+        opts = FILTERS[self.filter]
+        changes = {"timing": self.timing} if self.timing else {}
+        if self.estimate_time_offset:
+            changes |= {"estimate_biases": True, "estimate_time_offset": True}
+        if self.magnetometer:
+            changes["magnetometer_sigma_ut"] = self.noise.mag_sigma_ut
+        return replace(opts, **changes)
+
+    def trajectory(self):
+        """The true trajectory (around / through the first LED)."""
+        centre = tuple(np.asarray(self.led_positions_m, float)[0, :2])
+        if self.walk == "line":
+            return line_walk(centre_m=centre, speed_m_s=self.walk_speed_m_s)
+        return handheld_walk(centre_m=centre)
+
 
 @dataclass(frozen=True)
 class MonteCarloResult:
@@ -153,6 +218,9 @@ def _nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
 
 def run_monte_carlo(config: MonteCarloConfig = MonteCarloConfig()) -> MonteCarloResult:
     """Simulate ``config.trials`` runs, filter them all at once and compute the statistics."""
+    if (config.filter != "thesis" or config.row_time_s or config.time_offset_s
+            or config.estimate_time_offset or config.magnetometer or config.timing == "rolling"):
+        return _run_general(config)
     rng = np.random.default_rng(config.seed)
     camera = get_preset(config.camera)
     leds = np.asarray(config.led_positions_m, dtype=float)
@@ -160,7 +228,7 @@ def run_monte_carlo(config: MonteCarloConfig = MonteCarloConfig()) -> MonteCarlo
     n_steps = int(round(config.duration_s * config.imu_rate_hz))
     n_steps -= n_steps % stride
     t_imu = np.arange(n_steps + 1) / config.imu_rate_hz
-    truth = handheld_walk(centre_m=tuple(leds[0, :2])).sample(t_imu)
+    truth = config.trajectory().sample(t_imu)
     imu = simulate_imu(truth, rate_hz=config.imu_rate_hz, noise=config.noise,
                        trials=config.trials, rng=rng)
     frame_idx = np.arange(0, n_steps + 1, stride)
@@ -168,8 +236,7 @@ def run_monte_carlo(config: MonteCarloConfig = MonteCarloConfig()) -> MonteCarlo
     frames = simulate_camera(frame_truth, leds, camera=camera, extrinsics=FRONT_CAMERA,
                              pixel_sigma_px=config.pixel_sigma_px, blocked_s=config.blocked_s,
                              trials=config.trials, rng=rng)
-    sig0 = np.repeat([config.sigma_angle0_rad, config.sigma_position0_m,
-                      config.sigma_velocity0_m_s], 3)
+    sig0 = _initial_sigma(config)
     p0 = np.diag(sig0**2)
     e0 = rng.normal(size=(config.trials, 9)) * sig0       # true = estimate ⊕ e0
     q0 = jpl.multiply(truth.quaternion[0], jpl.conjugate(jpl.small_angle(e0[:, 0:3])))
@@ -181,12 +248,123 @@ def run_monte_carlo(config: MonteCarloConfig = MonteCarloConfig()) -> MonteCarlo
                      accel_m_s2=imu.accel_m_s2, imu_rate_hz=config.imu_rate_hz,
                      frame_pixels=frames.pixels, frame_visible=frames.visible,
                      frame_stride=stride, led_positions_m=leds, camera=camera,
-                     pixel_sigma_px=config.pixel_sigma_px,
+                     pixel_sigma_px=_filter_sigma(config),
                      accel_density_m_s2_rt_hz=assumed.accel_density_m_s2_rt_hz,
                      gyro_density_rad_s_rt_hz=assumed.gyro_density_rad_s_rt_hz)
     err = error_state(frame_truth.quaternion[None], frame_truth.position_m[None],
                       frame_truth.velocity_m_s[None], run.q, run.p_m, run.v_m_s)
     return evaluate(config, run.t_s, frames.visible.sum(-1), err, run.cov)
+
+
+def _initial_sigma(config: MonteCarloConfig) -> np.ndarray:
+    return np.repeat([config.sigma_angle0_rad, config.sigma_position0_m,
+                      config.sigma_velocity0_m_s], 3)
+
+
+def _filter_sigma(config: MonteCarloConfig) -> float:
+    return (config.pixel_sigma_px if config.filter_pixel_sigma_px is None
+            else config.filter_pixel_sigma_px)
+
+
+#: Smallest prior bias σ the filter assumes (m/s², rad/s) when the simulated biases are zero:
+#: the bias covariance stays positive definite.
+MIN_BIAS_SIGMA = (1e-4, 1e-6)
+
+
+def initial_filter_state(config: MonteCarloConfig, truth0, rng: np.random.Generator, *,
+                         t_s: float = 0.0):
+    """Initial :class:`~vlcsim.positioning.filter.State` = truth ⊕ N(0, P0) per trial, biases and
+    time offset estimated as 0 with their prior σ (the filter's noise model)."""
+    from vlcsim.positioning.filter import initial_state
+
+    opts = config.options
+    sig = list(_initial_sigma(config))
+    assumed = config.noise if config.filter_noise is None else config.filter_noise
+    if opts.estimate_biases:
+        sig += [max(assumed.gyro_bias_sigma_rad_s, MIN_BIAS_SIGMA[1])] * 3
+        sig += [max(assumed.accel_bias_sigma_m_s2, MIN_BIAS_SIGMA[0])] * 3
+    if opts.estimate_time_offset:
+        sig.append(config.sigma_time_offset0_s)
+    sig = np.asarray(sig)
+    e0 = rng.normal(size=(config.trials, 9)) * sig[:9]
+    q0 = jpl.multiply(truth0.quaternion[0], jpl.conjugate(jpl.small_angle(e0[:, 0:3])))
+    cov = np.broadcast_to(np.diag(sig**2), (config.trials, sig.size, sig.size))
+    return initial_state(jpl.normalize(q0), truth0.position_m[0] - e0[:, 3:6],
+                         truth0.velocity_m_s[0] - e0[:, 6:9], cov, t_s=t_s)
+
+
+def run_errors(trajectory, run, *, gyro_bias=None, accel_bias=None, time_offset_s=0.0):
+    """Errors of a :class:`~vlcsim.positioning.filter.Run` against ``trajectory`` at each
+    recorded time: ``(err (N, F, 9), extra (N, F, 6 or 7) or None)``, extra = bias (gyro, accel)
+    and time-offset errors when the run estimates them."""
+    n, f = run.t_s.shape
+    truth = trajectory.sample(run.t_s.reshape(-1))
+    shape = (n, f)
+    err = error_state(truth.quaternion.reshape(shape + (4,)), truth.position_m.reshape(shape + (3,)),
+                      truth.velocity_m_s.reshape(shape + (3,)), run.q, run.p_m, run.v_m_s)
+    dim = run.cov.shape[-1]
+    if dim < 15:
+        return err, None
+    extra = [np.asarray(gyro_bias)[:, None] - run.bg, np.asarray(accel_bias)[:, None] - run.ba]
+    if dim == 16:
+        extra.append((time_offset_s - run.td_s)[..., None])
+    return err, np.concatenate(extra, -1)
+
+
+def extra_summary(extra: np.ndarray, cov: np.ndarray) -> dict:
+    """Bias / time-offset consistency at the last step: fraction of components within 3σ, the
+    per-trial NEES of the 6 bias components, their final σ."""
+    c = cov[:, -1, 9:, 9:]
+    e = extra[:, -1]
+    sig = np.sqrt(np.diagonal(c, axis1=-2, axis2=-1))
+    out = {"bias_within_3sigma_fraction": float(np.mean(np.abs(e[:, :6]) <= 3 * sig[:, :6])),
+           "bias_nees_mean_6dof": float(_nees(e[:, :6], c[:, :6, :6]).mean()),
+           "final_gyro_bias_sigma_rad_s": sig[:, 0:3].mean(0).tolist(),
+           "final_accel_bias_sigma_m_s2": sig[:, 3:6].mean(0).tolist()}
+    if e.shape[-1] == 7:
+        out |= {"time_offset_error_rmse_s": float(np.sqrt(np.mean(e[:, 6] ** 2))),
+                "final_time_offset_sigma_s": float(sig[:, 6].mean())}
+    return out
+
+
+def _run_general(config: MonteCarloConfig) -> MonteCarloResult:
+    """The general path: rolling-shutter camera, :func:`vlcsim.positioning.filter.run`."""
+    from vlcsim.positioning import filter as fl
+
+    rng = np.random.default_rng(config.seed)
+    camera = get_preset(config.camera)
+    leds = np.asarray(config.led_positions_m, dtype=float)
+    stride = round(config.imu_rate_hz / config.camera_rate_hz)
+    n_steps = int(round(config.duration_s * config.imu_rate_hz))
+    n_steps -= n_steps % stride
+    t_imu = np.arange(n_steps + 1) / config.imu_rate_hz
+    trajectory = config.trajectory()
+    truth = trajectory.sample(t_imu)
+    imu = simulate_imu(truth, rate_hz=config.imu_rate_hz, noise=config.noise,
+                       trials=config.trials, rng=rng)
+    # Frames stamped on the camera clock; the last one's readout must end inside the IMU data.
+    stamps = t_imu[:-stride:stride] if n_steps else t_imu[:1]
+    frames = simulate_rolling_camera(trajectory, stamps, leds, camera=camera,
+                                     row_time_s=config.row_time_s, exposure_s=config.exposure_s,
+                                     pixel_sigma_px=config.pixel_sigma_px,
+                                     blocked_s=config.blocked_s, trials=config.trials,
+                                     time_offset_s=config.time_offset_s, rng=rng)
+    initial = initial_filter_state(config, truth, rng)
+    assumed = config.noise if config.filter_noise is None else config.filter_noise
+    run = fl.run(initial,
+                 fl.Imu(imu.gyro_rad_s, imu.accel_m_s2, config.imu_rate_hz,
+                        assumed.accel_density_m_s2_rt_hz, assumed.gyro_density_rad_s_rt_hz,
+                        mag_ut=imu.mag_ut),
+                 fl.Frames(stamps, frames.pixels, leds, camera, config.row_time_s,
+                           config.exposure_s, _filter_sigma(config)),
+                 options=config.options)
+    err, extra = run_errors(trajectory, run, gyro_bias=imu.gyro_bias_rad_s,
+                            accel_bias=imu.accel_bias_m_s2, time_offset_s=config.time_offset_s)
+    result = evaluate(config, stamps, frames.visible.sum(-1), err, run.cov[..., :9, :9])
+    result.summary["gated_fraction"] = float(run.gated.sum() / max(1, (run.used + run.gated).sum()))
+    if extra is not None:
+        result.summary.update(extra_summary(extra, run.cov))
+    return result
 
 
 def evaluate(config: MonteCarloConfig, t_s: np.ndarray, leds_visible: np.ndarray,
