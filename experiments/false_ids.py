@@ -5,7 +5,8 @@ Each pose of the interference scene is rendered once per emitter and once for th
 light's phase) and tag phases, exposed by the sensor model at its ISO (``apply_sensor``) and
 detected (:func:`vlcsim.detect.detect`) with each candidate plan. The foreign lights are a
 fluorescent strip, two PWM downlights, a screen and a triac-dimmed sconce; the 0.24 m downlight's
-PWM rate is drawn per frame, log-uniform in 200 Hz – 20 kHz, away from every candidate (its
+PWM rate is drawn per frame, log-uniform in 200 Hz – 20 kHz (the 0.16 m one's in 5–20 kHz, which
+row sampling aliases into the band), away from every candidate (its
 row-folded fundamental more than one main lobe of its blob from each, its 2nd–7th harmonics above
 −20 dB more than half a lobe: ``check_plan(foreign_hz=…)``; a light on a channel *is* that tag to
 any detector; the draws refused are counted). The safe plan is also kept off the 100 Hz mains
@@ -42,7 +43,7 @@ TAGS = ("A", "B", "C", "D")
 MATCH_PX = 45.0  # about half a panel's image (90 px): a tag cut by the frame's border still matches
 MAINS_HZ = (100.0,)  # the 50 Hz lights' ripple
 TAG_ROWS = 90  # a 0.3 m panel at 640×480
-DOWNLIGHT_ROWS = 72  # the 0.24 m downlight P1
+DOWNLIGHT_ROWS = 48  # the 0.16 m downlight P2 (P1, 0.24 m: 72 rows)
 REAL = Path(__file__).resolve().parents[2] / "shared" / "real" / "luxapose"
 REAL_EXPECTED = {"small_blob.jpg": {2000, 2500, 3000, 3500, 4000},
                  "2014-02-27--18-15-03-62.jpg": {3000, 3500, 4000}}
@@ -55,7 +56,7 @@ def plans(cam) -> dict:
     """Candidate plans: one the checker finds safe for the panels, and the unsafe harmonic one."""
     safe = suggest_plan(cam, 4, f_min_hz=600.0, exposure_s=1e-4, samples=TAG_ROWS,
                         min_level_db=-20.0, step_hz=50.0, foreign_hz=MAINS_HZ)
-    return {"safe": dict(zip(TAGS, safe, strict=True)),
+    return {"safe " + "/".join(f"{f:g}" for f in safe): dict(zip(TAGS, safe, strict=True)),
             "harmonic 1.4/2.8/4.2/5.6 kHz": dict(zip(TAGS, (1400.0, 2800.0, 4200.0, 5600.0),
                                                      strict=True))}
 
@@ -147,7 +148,7 @@ def score(dets, spectra, centres: dict, width: int, height: int) -> dict:
 
 def synthetic(args) -> dict:
     exposures = [1e-4] if args.quick else [5e-5, 1e-4, 2e-4]
-    phases = 4 if args.quick else 56  # full: 3 poses × 3 exposures × 2 ISO × 56 = 1008 per plan
+    phases = 4 if args.quick else args.phases  # 3 poses × 3 exposures × 2 ISO × phases per plan
     cam, scene, views = interference_source(spp=2 if args.quick else 4,
                                             pose_count=1 if args.quick else 3)
     isos = [cam.base_iso] if args.quick else [cam.base_iso, 4 * cam.base_iso]
@@ -163,15 +164,19 @@ def synthetic(args) -> dict:
             for exposure in exposures:
                 for iso in isos:
                     for _ in range(phases):
-                        while True:  # the downlight's PWM rate, its lines off every channel
-                            pwm = float(np.exp(rng.uniform(np.log(200.0), np.log(20000.0))))
-                            if foreign_clear(cam, plan, pwm, exposure):
-                                break
-                            refused += 1
+                        rates = []
+                        for lo, hi in ((200.0, 20000.0), (5000.0, 20000.0)):  # P1, P2
+                            while True:  # a PWM rate whose lines keep off every channel
+                                pwm = float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+                                if foreign_clear(cam, plan, pwm, exposure):
+                                    break
+                                refused += 1
+                            rates.append(pwm)
                         waves = dict(base_waves)
                         waves.update({k: Square(f, phase_rad=float(rng.uniform(0, 2 * np.pi)))
                                       for k, f in plan.items()})
-                        waves["P1"] = PWM(pwm, duty=float(rng.uniform(0.2, 0.8)))
+                        waves["P1"] = PWM(rates[0], duty=float(rng.uniform(0.2, 0.8)))
+                        waves["P2"] = PWM(rates[1], duty=float(rng.uniform(0.1, 0.5)))
                         img = compose_frame(scene, basis, waves, exposure_s=exposure,
                                             t0_s=float(rng.uniform(0, 1.0)), iso=iso,
                                             seed=int(rng.integers(2**31)))
@@ -183,7 +188,7 @@ def synthetic(args) -> dict:
                         false_frames += bool(s["false"])
                         if s["false"] and len(examples) < 5:
                             examples.append({"pose": v, "exposure_s": exposure, "iso": iso,
-                                             "pwm_hz": pwm, "ids": [
+                                             "pwm_hz": rates, "ids": [
                                                  [d.led_id, d.peak_frequency_hz, d.snr_db,
                                                   list(d.centroid_px)] for d in s["false"]]})
                         for snr, found in s["tags"].values():
@@ -227,6 +232,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one pose, one exposure and ISO, 4 phases")
     ap.add_argument("--json", action="store_true", help="print one JSON object last")
+    ap.add_argument("--phases", type=int, default=56,
+                    help="frames per pose, exposure and ISO (default 56: 1008 frames per plan)")
     args = ap.parse_args(argv)
     syn = synthetic(args)
     rl = real()
@@ -236,7 +243,7 @@ def main(argv=None) -> int:
         lo, hi = r["false_id_frame_rate_ci95"]
         dlo, dhi = r["detection_rate_ci95"]
         found = f"{r['tags_found_snr_ge_14db']}/{r['tags_snr_ge_14db']}"
-        print(f"{name:>30} {r['checker_safe']!s:>5} {r['frames']:6d} {r['false_ids']:9d} "
+        print(f"{name[:30]:>30} {r['checker_safe']!s:>5} {r['frames']:6d} {r['false_ids']:9d} "
               f"{f'[{lo:.4f}, {hi:.4f}]':>22} {found:>18} {f'[{dlo:.4f}, {dhi:.4f}]':>16}")
     for name, r in rl.items():
         print(f"real {name}: expected {r['expected_hz']}, found {r['found_hz']}, "
