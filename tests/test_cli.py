@@ -98,12 +98,36 @@ def _frame(work: Path) -> Path:
     return png
 
 
+def _tag_photos(work: Path) -> list[Path]:
+    """Three synthetic photos of a wall lit by a tag at known frequencies (generic640, 320×240)."""
+    import numpy as np
+
+    from vlcsim.camera import get_preset
+    from vlcsim.detect.synthetic import band_frame, to_uint8
+    from vlcsim.io import write_png
+    from vlcsim.waveforms import Square
+
+    cam = get_preset("generic640").scaled(320)
+    paths = []
+    for i, f in enumerate(TAG_PHOTO_HZ):
+        img = band_frame(cam, wall_waveform=Square(f, phase_rad=0.5 * i), wall_level=0.5,
+                         ambient=0.1, noise_sigma=0.003, exposure_s=1e-4, seed=i)
+        paths.append(work / f"tag{i}.png")
+        if not paths[-1].exists():
+            write_png(paths[-1], np.stack([to_uint8(img, white=1.0)] * 3, axis=-1))
+    return paths
+
+
+TAG_PHOTO_HZ = (300.0, 450.0, 600.0)
+
 #: Every subcommand that has ``--json``, with tiny inputs (callables of the work folder).
 JSON_COMMANDS = {
     "cameras": lambda w: ["cameras"],
     "scenes": lambda w: ["scenes"],
     "render": lambda w: ["render", "wall_plain", "--out", w / "r.png", "--camera", "generic640",
                          "--width", 160, "--height", 120, "--spp", 1],
+    "calibrate-readout": lambda w: ["calibrate-readout", *_tag_photos(w), "--frequencies-hz",
+                                    ",".join(map(str, TAG_PHOTO_HZ)), "--camera", "generic640"],
     "compare": lambda w: ["compare", _office(w)[0], _office(w)[0], "--camera", "generic640",
                           "--candidates-hz", "600,900,1200,1500"],
     "detect": lambda w: ["detect", _frame(w), "--camera", "generic640", "--candidates-hz", "800"],
