@@ -14,7 +14,9 @@ with 9 (thesis: no biases), 15 (biases) or 16 (biases and the time offset) dimen
   first-order couplings over an interval of length h, with ``R = G_R_{I_k}``::
 
       Φ_θ,bg = −R h,   Φ_v,ba = −R h,   Φ_p,ba = −R h²/2,
-      Φ_v,bg = ⌊(R s)×⌋ R h/2,   Φ_p,bg = ⌊(R y)×⌋ R h/3   (checked numerically in the tests)
+      Φ_v,bg = ⌊(R s)×⌋ R h/2,   Φ_p,bg = ⌊(R y)×⌋ R h/3
+
+  (R of the bias blocks taken halfway through the interval; checked numerically in the tests)
 
 * **Rolling shutter**: an LED whose centroid lies on image row ``v`` of frame ``f`` (stamp
   ``t_f`` = exposure start of row 0) was seen at ``t_f + v·τ_row + τ_exp/2`` (``timing="rolling"``);
@@ -23,7 +25,10 @@ with 9 (thesis: no biases), 15 (biases) or 16 (biases and the time offset) dimen
 * **Time offset**: the true time of a camera stamp is ``t + t_d``; the filter propagates to
   ``t + t̂_d`` and ``∂z/∂t_d = J_π C_R_I (−⌊ω×⌋ I_R_G (p_L − p) − I_R_G v)``.
 * **Gating**: an LED whose innovation has Mahalanobis distance ``νᵀS⁻¹ν`` above
-  ``χ²₂(gate_probability)`` is rejected (for that trial).
+  ``χ²₂(gate_probability)`` is rejected (for that trial). The default 1 − 1e-9 (41.4, a 6.4σ
+  innovation) rejects wrong ids and gross centroid errors; 0.999 or 1 − 1e-6 also rejected good
+  LEDs entering the view after a one-LED stretch (linearization, not outliers), and the filter
+  then diverged on the 1 m/s line walk.
 * **Magnetometer** (optional, at each frame stamp): ``m = I_R_G m_G + n``, ``H_θ = I_R̂_G ⌊m_G×⌋``.
 
 Everything is batched over trials; each trial has its own LED times, so the state carries its own
@@ -59,7 +64,7 @@ class FilterOptions:
     estimate_biases: bool = True
     estimate_time_offset: bool = False
     timing: str = "rolling"
-    gate_probability: float | None = 0.999
+    gate_probability: float | None = 1 - 1e-9
     bias_walk_accel: float = 1e-6
     bias_walk_gyro: float = 1e-7
     magnetometer_sigma_ut: float | None = None
@@ -174,8 +179,14 @@ def _interp(samples: np.ndarray, k: np.ndarray, frac: np.ndarray) -> np.ndarray:
     return (1 - frac)[:, None] * samples[rows, k] + frac[:, None] * samples[rows, k + 1]
 
 
-def transition(rot: np.ndarray, s: np.ndarray, y: np.ndarray, h: np.ndarray, dim: int):
-    """Φ (N, D, D) over intervals ``h`` (N,) with ``rot = G_R_{I_k}``; see the module docstring."""
+def transition(rot: np.ndarray, s: np.ndarray, y: np.ndarray, h: np.ndarray, dim: int,
+               rot_mid: np.ndarray | None = None):
+    """Φ (N, D, D) over intervals ``h`` (N,) with ``rot = G_R_{I_k}``; see the module docstring.
+
+    The bias blocks use ``rot_mid`` (default ``rot``), the rotation halfway through the interval
+    (``(G_R_{I_k} + G_R_{I_k+1})/2`` to O(ω²h²)): with ``rot`` they are off by O(ω h).
+    """
+    mid = rot if rot_mid is None else rot_mid
     n = h.shape[0]
     phi = np.broadcast_to(np.eye(dim), (n, dim, dim)).copy()
     rs, ry = np.einsum("nij,nj->ni", rot, s), np.einsum("nij,nj->ni", rot, y)
@@ -184,11 +195,11 @@ def transition(rot: np.ndarray, s: np.ndarray, y: np.ndarray, h: np.ndarray, dim
     phi[:, 3:6, 6:9] = hh * np.eye(3)
     phi[:, 6:9, 0:3] = -jpl.skew(rs)
     if dim >= 15:
-        phi[:, 0:3, 9:12] = -rot * hh
-        phi[:, 6:9, 9:12] = jpl.skew(rs) @ rot * hh / 2
-        phi[:, 3:6, 9:12] = jpl.skew(ry) @ rot * hh / 3
-        phi[:, 6:9, 12:15] = -rot * hh
-        phi[:, 3:6, 12:15] = -rot * hh**2 / 2
+        phi[:, 0:3, 9:12] = -mid * hh
+        phi[:, 6:9, 9:12] = jpl.skew(rs) @ mid * hh / 2
+        phi[:, 3:6, 9:12] = jpl.skew(ry) @ mid * hh / 3
+        phi[:, 6:9, 12:15] = -mid * hh
+        phi[:, 3:6, 12:15] = -mid * hh**2 / 2
     return phi
 
 
@@ -230,7 +241,8 @@ def propagate_to(state: State, target_s: np.ndarray, imu: Imu, options: FilterOp
         a1 = _interp(imu.accel_m_s2, k, f1) - state.ba
         dq, s, y = relative_motion(w0, w1, a0, a1, h[:, None])
         q, p, v, rot = step(state.q, state.p_m, state.v_m_s, dq, s, y, h[:, None])
-        phi = transition(rot, s, y, h, dim)
+        mid = 0.5 * (rot + np.swapaxes(jpl.to_matrix(q), -1, -2))
+        phi = transition(rot, s, y, h, dim, mid)
         cov = phi @ state.cov @ np.swapaxes(phi, -1, -2) + noise(h, dim, imu, options)
         state = State(q, p, v, state.bg, state.ba, state.td_s, cov, end)
     return state

@@ -1,0 +1,179 @@
+"""The improved EKF: the thesis options reproduce the thesis filter, Φ with bias states, biases
+and time offset recovered within 3σ, a filter told 2× or ½× the pixel σ fails the NEES check,
+gating rejects wrong ids, the rolling-shutter timing beats the frame time at 1 m/s, and yaw with
+one LED (unobservable) against a second LED or the magnetometer."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from vlcsim.camera import get_preset
+from vlcsim.positioning import filter as fl
+from vlcsim.positioning import quaternion as jpl
+from vlcsim.positioning.ekf import FilterState, error_state, run_filter
+from vlcsim.positioning.imu import ImuNoise, handheld_walk, simulate_camera, simulate_imu
+from vlcsim.positioning.montecarlo import run_monte_carlo
+from vlcsim.positioning.propagation import relative_motion
+
+from .test_montecarlo import BASE, consistent
+
+CAMERA = get_preset("generic640")
+GRID = ((0.0, 0.0, 2.8), (1.2, 0.0, 2.8), (0.0, 1.2, 2.8), (1.2, 1.2, 2.8))
+BIASED = ImuNoise(accel_bias_sigma_m_s2=0.02, gyro_bias_sigma_rad_s=2e-3)
+
+
+def _inputs(trials=4, duration_s=10.0, seed=0):
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(duration_s * 100) + 1) / 100.0
+    walk = handheld_walk()
+    truth = walk.sample(t)
+    imu = simulate_imu(truth, rate_hz=100.0, trials=trials, rng=rng)
+    frame_truth = walk.sample(t[::10])
+    frames = simulate_camera(frame_truth, np.array([[0.0, 0.0, 2.8]]), camera=CAMERA,
+                             pixel_sigma_px=4.0, trials=trials, rng=rng)
+    sig0 = np.repeat([1e-3, 0.1, 0.02], 3)
+    e0 = rng.normal(size=(trials, 9)) * sig0
+    q0 = jpl.normalize(jpl.multiply(truth.quaternion[0], jpl.conjugate(jpl.small_angle(e0[:, :3]))))
+    p0 = np.broadcast_to(np.diag(sig0**2), (trials, 9, 9)).copy()
+    return truth, imu, frame_truth, frames, (q0, truth.position_m[0] - e0[:, 3:6],
+                                             truth.velocity_m_s[0] - e0[:, 6:9], p0)
+
+
+def test_thesis_options_reproduce_the_thesis_filter():
+    _, imu, frame_truth, frames, (q0, p0, v0, c0) = _inputs()
+    noise = ImuNoise()
+    old = run_filter(FilterState(q0, p0, v0, c0), gyro_rad_s=imu.gyro_rad_s,
+                     accel_m_s2=imu.accel_m_s2, imu_rate_hz=100.0, frame_pixels=frames.pixels,
+                     frame_visible=frames.visible, frame_stride=10,
+                     led_positions_m=frames.led_positions_m, camera=CAMERA, pixel_sigma_px=4.0,
+                     accel_density_m_s2_rt_hz=noise.accel_density_m_s2_rt_hz,
+                     gyro_density_rad_s_rt_hz=noise.gyro_density_rad_s_rt_hz)
+    new = fl.run(fl.initial_state(q0, p0, v0, c0),
+                 fl.Imu(imu.gyro_rad_s, imu.accel_m_s2, 100.0, noise.accel_density_m_s2_rt_hz,
+                        noise.gyro_density_rad_s_rt_hz),
+                 fl.Frames(frame_truth.t_s, frames.pixels, frames.led_positions_m, CAMERA, 0.0,
+                           0.0, 4.0), options="thesis", record_delay_s=0.0)
+    assert np.allclose(new.p_m, old.p_m, rtol=0, atol=1e-12)
+    assert np.allclose(new.cov, old.cov, rtol=0, atol=1e-14)
+
+
+def test_transition_with_bias_states_matches_a_numerical_jacobian():
+    """Φ of one 10 ms interval against finite differences of the nominal propagation."""
+    truth, imu, _, _, _ = _inputs(trials=1)
+    k = 300
+    dim = 15
+    imu1 = fl.Imu(imu.gyro_rad_s, imu.accel_m_s2, 100.0, 0.0, 0.0, t0_s=0.0)
+    opts = fl.FilterOptions(bias_walk_accel=0.0, bias_walk_gyro=0.0)
+
+    def prop(dx):
+        q = jpl.multiply(truth.quaternion[k:k + 1], jpl.small_angle(dx[None, 0:3]))
+        s = fl.State(q, truth.position_m[k:k + 1] + dx[3:6], truth.velocity_m_s[k:k + 1] + dx[6:9],
+                     dx[None, 9:12], dx[None, 12:15], np.zeros(1), np.zeros((1, dim, dim)),
+                     np.array([k / 100.0]))
+        return fl.propagate_to(s, np.array([(k + 1) / 100.0]), imu1, opts)
+
+    ref = prop(np.zeros(dim))
+    eps = 1e-6
+    num = np.zeros((dim, dim))
+    for i in range(dim):
+        d = np.zeros(dim)
+        d[i] = eps
+        out = []
+        for sign in (1, -1):
+            p = prop(sign * d)
+            e9 = error_state(ref.q, ref.p_m, ref.v_m_s, p.q, p.p_m, p.v_m_s)[0]
+            out.append(np.concatenate([-e9, p.bg[0] - ref.bg[0], p.ba[0] - ref.ba[0]]))
+        num[:, i] = (out[0] - out[1]) / (2 * eps)
+    g, acc = imu.gyro_rad_s[0, k:k + 2], imu.accel_m_s2[0, k:k + 2]
+    dq, sk, yk = relative_motion(g[0], g[1], acc[0], acc[1], 0.01)
+    rot, rot1 = (jpl.to_matrix(truth.quaternion[i]).T for i in (k, k + 1))
+    phi = fl.transition(rot[None], sk[None], yk[None], np.array([0.01]), dim,
+                        0.5 * (rot + rot1)[None])[0]
+    # The bias blocks are first order: Φ_θ,bg, Φ_v,ba (size h = 1e-2) within 1e-7 (the mid
+    # rotation here comes from the true, not the noisy, rate); Φ_v,bg (size g h²/2 = 5e-4)
+    # within 0.2% (9.5e-7).
+    assert np.allclose(phi[:, :9], num[:, :9], rtol=0, atol=1e-9)
+    assert np.allclose(phi[0:3, 9:12], num[0:3, 9:12], rtol=0, atol=1e-7)
+    assert np.allclose(phi[6:9, 12:15], num[6:9, 12:15], rtol=0, atol=1e-7)
+    assert np.allclose(phi, num, rtol=0, atol=1.2e-6)
+
+
+@pytest.mark.parametrize("scale", [2.0, 0.5])
+def test_filter_told_a_wrong_pixel_sigma_fails_the_nees_check(scale):
+    """Told 2× the pixel σ the position NEES is too small (1.3), told ½× too large (8.7)."""
+    assert not consistent(run_monte_carlo(replace(BASE, filter_pixel_sigma_px=4.0 * scale)))
+
+
+@pytest.fixture(scope="module")
+def biased():
+    return run_monte_carlo(replace(BASE, filter="improved", led_positions_m=GRID, noise=BIASED,
+                                   blocked_s=()))
+
+
+def test_biases_are_recovered_within_3_sigma(biased):
+    s = biased.summary
+    assert s["bias_within_3sigma_fraction"] >= 0.97
+    # 6-dof bias NEES of a consistent estimate: mean 6 (20 trials: 99% of means in [3.9, 8.5]).
+    assert 3.9 <= s["bias_nees_mean_6dof"] <= 8.5
+    # Recovered, not just the prior: every final σ well below the prior.
+    assert max(s["final_gyro_bias_sigma_rad_s"]) < 0.5 * BIASED.gyro_bias_sigma_rad_s
+    assert max(s["final_accel_bias_sigma_m_s2"]) < 0.5 * BIASED.accel_bias_sigma_m_s2
+    assert consistent(biased)
+
+
+def test_thesis_filter_is_inconsistent_with_biases():
+    assert not consistent(run_monte_carlo(replace(BASE, led_positions_m=GRID, noise=BIASED,
+                                                  blocked_s=())))
+
+
+LINE = replace(BASE, led_positions_m=GRID, walk="line", pixel_sigma_px=0.5, blocked_s=(),
+               row_time_s=CAMERA.row_time_s, exposure_s=1e-3, filter="improved")
+
+
+def test_rolling_shutter_timing_beats_the_frame_time_at_1_m_s():
+    rolling = run_monte_carlo(LINE).summary
+    frame = run_monte_carlo(replace(LINE, timing="frame")).summary
+    assert rolling["rmse_position_m"] < 0.3 * frame["rmse_position_m"]
+    assert rolling["nees_position_mean"] < 6 < frame["nees_position_mean"]
+
+
+def test_time_offset_is_recovered():
+    s = run_monte_carlo(replace(LINE, time_offset_s=0.02, estimate_time_offset=True,
+                                trials=8)).summary
+    assert s["time_offset_error_rmse_s"] < 3 * s["final_time_offset_sigma_s"] < 0.01
+
+
+def test_gating_rejects_a_wrong_id():
+    """A frame whose LED pixels belong to another LED (a false id) is gated, not absorbed."""
+    _, imu, frame_truth, frames, (q0, p0, v0, c0) = _inputs()
+    noise = ImuNoise()
+    two = np.array([[0.0, 0.0, 2.8], [5.0, 5.0, 2.8]])
+    px = np.concatenate([frames.pixels, np.full(frames.pixels.shape, np.nan)], axis=2)
+    px[:, 60, 1] = px[:, 60, 0]          # frame 60 reports LED 0's blob also as LED 1
+    args = (fl.Imu(imu.gyro_rad_s, imu.accel_m_s2, 100.0, noise.accel_density_m_s2_rt_hz,
+                   noise.gyro_density_rad_s_rt_hz),
+            fl.Frames(frame_truth.t_s, px, two, CAMERA, 0.0, 0.0, 4.0))
+    opts = fl.FilterOptions(estimate_biases=False, timing="frame")
+    gated = fl.run(fl.initial_state(q0, p0, v0, c0), *args, options=opts)
+    open_ = fl.run(fl.initial_state(q0, p0, v0, c0), *args,
+                   options=replace(opts, gate_probability=None))
+    assert gated.gated[:, 60].tolist() == [1] * 4 and gated.gated.sum() == 4
+    assert np.all(np.isnan(gated.nis[:, :60, 1]))
+    jump = lambda r: np.linalg.norm(r.p_m[:, 60] - r.p_m[:, 59], axis=-1)  # noqa: E731
+    assert np.all(jump(open_) > 10 * jump(gated))
+
+
+def test_one_led_yaw_sigma_grows_and_a_second_led_or_the_magnetometer_bounds_it():
+    """Initial angle σ 20 mrad: with one LED the yaw σ stays near its prior (19.8 → 17.7 mrad:
+    only the 0.1 m position prior, seen from 0.55 m, says anything about yaw), a second LED 1.2 m
+    away or the magnetometer (0.3 µT against a 46 µT field) bring it down to a few mrad."""
+    short = replace(BASE, trials=4, blocked_s=(), filter="improved", sigma_angle0_rad=0.02)
+    one = run_monte_carlo(short)
+    yaw = one.angle_sigma_rad[:, :, 2].mean(0)
+    roll_pitch = one.angle_sigma_rad[:, -1, :2].mean()
+    assert yaw[-1] > 0.8 * yaw[0] and yaw[-1] > 20 * roll_pitch
+    two = run_monte_carlo(replace(short, led_positions_m=((0.0, 0.0, 2.8), (1.2, 0.0, 2.8))))
+    mag = run_monte_carlo(replace(short, magnetometer=True))
+    for other in (two, mag):
+        assert other.angle_sigma_rad[:, -1, 2].mean() < 0.25 * yaw[-1]
