@@ -1,7 +1,9 @@
 """Benchmark: LED-ID detection time per full-resolution iPhone 6 frame (3264×2448, 4 LEDs).
 
 The frame is a synthetic rolling-shutter frame (exact waveform window means per row, seeded
-noise, 8-bit RGB), so the figure measures the detector alone. Runs on one core (CPU affinity and
+noise, 8-bit RGB), so the figure measures the detector alone. The LEDs use four channels of a
+plan that :func:`vlcsim.detect.plans.check_plan` finds safe for this camera, size, exposure and
+the smallest blob (``CANDIDATES``; ``--json`` reports the check). Runs on one core (CPU affinity and
 OpenCV's thread count). Prints the median time of ``--repeats`` runs per variant and its ratio to
 the 100 ms target, then (with ``--json``) one JSON object.
 
@@ -22,15 +24,20 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from vlcsim.camera import get_preset  # noqa: E402
 from vlcsim.detect import detect  # noqa: E402
+from vlcsim.detect.plans import check_plan  # noqa: E402
 from vlcsim.detect.synthetic import DiscLed, band_frame, to_uint8  # noqa: E402
 from vlcsim.io import print_json  # noqa: E402
 from vlcsim.waveforms import Square  # noqa: E402
 
 TARGET_MS = 100.0
-# Channels 1.7 kHz apart: the Hann main lobe of a ~190-row LED blob (limits(samples=190)).
-CANDIDATES = [2000.0, 3700.0, 5400.0, 7100.0, 8800.0, 10500.0]
-LEDS = [((700, 600), 110, 2000.0), ((2500, 650), 95, 5400.0), ((900, 1800), 100, 7100.0),
-        ((2600, 1900), 120, 10500.0)]
+EXPOSURE_S = 5e-5
+# suggest_plan("iphone6", 6, f_min_hz=2000, exposure_s=EXPOSURE_S, samples=190, step_hz=50): the
+# lowest plan check_plan finds safe for the smallest LED (95 px radius: 190 rows) at 3264×2448:
+# channels at least a Hann main lobe (1664 Hz) apart and off every 2nd–7th harmonic above −40 dB,
+# folded by the row sampling. (The old 2000/3700/5400/… Hz plan had 2·2000 Hz 300 Hz from 3700 Hz.)
+CANDIDATES = [2000.0, 4850.0, 6850.0, 8850.0, 10850.0, 15600.0]
+LEDS = [((700, 600), 110, 2000.0), ((2500, 650), 95, 6850.0), ((900, 1800), 100, 8850.0),
+        ((2600, 1900), 120, 15600.0)]
 
 
 def make_frame(seed: int = 0) -> np.ndarray:
@@ -38,7 +45,7 @@ def make_frame(seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     leds = [DiscLed(c, r, Square(f, phase_rad=rng.uniform(0, 2 * np.pi)), level=1.0)
             for c, r, f in LEDS]
-    frame = band_frame(cam, leds=leds, exposure_s=5e-5, ambient=0.03, noise_sigma=0.01, seed=seed)
+    frame = band_frame(cam, leds=leds, exposure_s=EXPOSURE_S, ambient=0.03, noise_sigma=0.01, seed=seed)
     gray = to_uint8(frame, white=1.0)
     return np.stack([gray] * 3, axis=-1)
 
@@ -78,6 +85,11 @@ def main(argv=None) -> int:
                                                          candidates_hz=CANDIDATES, downsample=1),
     }
     rows = {}
+    check = check_plan("iphone6", CANDIDATES, exposure_s=EXPOSURE_S,
+                       samples=2 * min(r for _, r, _ in LEDS))
+    print(f"plan {'/'.join(f'{f:g}' for f in CANDIDATES)} Hz: "
+          f"{'safe' if check.safe else 'UNSAFE'} for {check.samples}-row blobs "
+          f"(check_plan, {len(check.conflicts)} conflicts)")
     print(f"frame 3264×2448 RGB uint8, {len(LEDS)} LEDs, one core, median of {repeats}")
     print(f"{'variant':32} {'ms/frame':>9} {'/target':>8} {'ids':>5}")
     for name, fn in variants.items():
@@ -89,7 +101,8 @@ def main(argv=None) -> int:
               f"{'' if correct else '  (wrong ids)'}")
     if args.json:
         print_json({"frame": [3264, 2448], "leds": len(LEDS), "target_ms": TARGET_MS,
-                    "repeats": repeats, "variants": rows})
+                    "repeats": repeats, "candidates_hz": CANDIDATES,
+                    "plan_safe": check.safe, "variants": rows})
     return 0
 
 
