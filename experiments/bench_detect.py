@@ -4,8 +4,8 @@ The frame is a synthetic rolling-shutter frame (exact waveform window means per 
 noise, 8-bit RGB), so the figure measures the detector alone. The LEDs use four channels of a
 plan that :func:`vlcsim.detect.plans.check_plan` finds safe for this camera, size, exposure and
 the smallest blob (``CANDIDATES``; ``--json`` reports the check). Runs on one core (CPU affinity and
-OpenCV's thread count). Prints the median time of ``--repeats`` runs per variant and its ratio to
-the 100 ms target, then (with ``--json``) one JSON object.
+OpenCV's thread count). Prints the median wall and CPU time of ``--repeats`` runs per variant and
+the wall time's ratio to the 100 ms target, then (with ``--json``) one JSON object.
 
     .venv/bin/python experiments/bench_detect.py [--quick] [--json]
 """
@@ -58,14 +58,18 @@ def one_core() -> None:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
 
 
-def time_ms(fn, repeats: int) -> tuple[float, object]:
+def time_ms(fn, repeats: int) -> tuple[float, float, object]:
+    """Median wall and CPU (this process) ms of ``repeats`` calls after one warm-up, and the
+    result: on a shared machine the CPU time is what the detector costs, the wall time what the
+    load adds."""
     result = fn()  # warm-up (imports, caches)
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         result = fn()
-        times.append(time.perf_counter() - t)
-    return 1e3 * float(np.median(times)), result
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return 1e3 * float(np.median(wall)), 1e3 * float(np.median(cpu)), result
 
 
 def main(argv=None) -> int:
@@ -91,13 +95,13 @@ def main(argv=None) -> int:
           f"{'safe' if check.safe else 'UNSAFE'} for {check.samples}-row blobs "
           f"(check_plan, {len(check.conflicts)} conflicts)")
     print(f"frame 3264×2448 RGB uint8, {len(LEDS)} LEDs, one core, median of {repeats}")
-    print(f"{'variant':32} {'ms/frame':>9} {'/target':>8} {'ids':>5}")
+    print(f"{'variant':32} {'ms/frame':>9} {'CPU ms':>7} {'/target':>8} {'ids':>5}")
     for name, fn in variants.items():
-        ms, dets = time_ms(fn, repeats)
+        ms, cpu_ms, dets = time_ms(fn, repeats)
         correct = sorted(round(d.frequency_hz, -1) for d in dets) == sorted(f for _, _, f in LEDS)
-        rows[name] = {"ms": ms, "ratio_to_target": ms / TARGET_MS, "detections": len(dets),
-                      "correct": bool(correct)}
-        print(f"{name:32} {ms:9.1f} {ms / TARGET_MS:8.2f} {len(dets):5d}"
+        rows[name] = {"ms": ms, "cpu_ms": cpu_ms, "ratio_to_target": ms / TARGET_MS,
+                      "detections": len(dets), "correct": bool(correct)}
+        print(f"{name:32} {ms:9.1f} {cpu_ms:7.1f} {ms / TARGET_MS:8.2f} {len(dets):5d}"
               f"{'' if correct else '  (wrong ids)'}")
     if args.json:
         print_json({"frame": [3264, 2448], "leds": len(LEDS), "target_ms": TARGET_MS,
