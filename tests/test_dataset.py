@@ -120,6 +120,8 @@ def test_loader_splits_and_label_geometry(written, config):
     ({"randomize": {"exposure_s": [2e-4, 1e-4]}}, "randomize.exposure_s"),
     ({"randomize": {"exposure_ms": 1}}, "randomize.exposure_ms"),
     ({"dataset": {"poses": 0}}, "dataset.poses"),
+    ({"randomize": {"iso": [50, 400]}}, "randomize.iso"),      # below generic640's base ISO 100
+    ({"randomize": {"iso": 12800}}, "randomize.iso"),          # above its max ISO 6400
 ])
 def test_bad_dataset_configs(change, name):
     raw = copy.deepcopy(RAW)

@@ -189,7 +189,7 @@ def test_resume_with_a_garbage_chunk_recomputes_it(store, tmp_path):
     cfg, out = store
     copy = tmp_path / "copy.zarr"
     shutil.copytree(out, copy)
-    (copy / "done" / "c" / "1").write_bytes(b"\x00garbage\xff" * 3)
+    (copy / "done" / "c" / "0").write_bytes(b"\x00garbage\xff" * 3)  # the one chunk
     (copy / "snr_db" / "c" / "0").unlink()
     res = vlcsim("sweep", cfg, "--out", copy, "--resume", "--workers", "0", "--no-progress")
     assert res.returncode == 0, res.stderr
@@ -260,7 +260,7 @@ def test_concurrent_writers_into_one_new_store(tmp_path):
     loser_err = results[1 - winner][1].strip().splitlines()
     assert len(loser_err) == 1 and "out=" in loser_err[0]
     ds = xr.open_zarr(out).load()
-    assert json.loads(ds.attrs["config"])["sweep"]["seed"] == raws[winner]["sweep"]["seed"]
+    assert ds.attrs["config"]["sweep"]["seed"] == raws[winner]["sweep"]["seed"]
     np.testing.assert_array_equal(ds["noise_seed"].values.ravel(), _expected_seeds(raws[winner]))
     assert ds["done"].values.all()
 

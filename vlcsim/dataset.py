@@ -32,7 +32,13 @@ import numpy as np
 
 from vlcsim import __version__
 from vlcsim.errors import ParameterError
-from vlcsim.sweep.config import config_from_dict, known_keys, read_config
+from vlcsim.sweep.config import (
+    check_iso_values,
+    config_from_dict,
+    known_keys,
+    read_config,
+    sweep_camera,
+)
 from vlcsim.sweep.geometry import project_leds
 from vlcsim.sweep.parameters import PARAMETERS, strict_bool, strict_int
 from vlcsim.sweep.pipeline import compose_point, prepare_group, render_params
@@ -117,6 +123,8 @@ def dataset_config_from_dict(raw: dict) -> DatasetConfig:
         "sweep": {k: ds[k] for k in ("scene", "camera", "width", "height", "max_depth") if k in ds}
         | {"seed": seed, "metrics": ["detected"]},
         "fixed": {"spp": spp}, "axes": axes})
+    if "iso" in randomize:
+        check_iso_values(sweep_camera(sweep), randomize["iso"], "randomize.iso")
     splits = ds.get("splits", {"train": 0.7, "val": 0.15, "test": 0.15})
     if not isinstance(splits, dict) or not splits or any(
             isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0 for v in splits.values()) \

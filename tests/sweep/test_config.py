@@ -7,7 +7,7 @@ import pytest
 
 from vlcsim.errors import ParameterError
 from vlcsim.sweep import config_from_dict
-from vlcsim.sweep.config import MAX_STORE_FILES, max_points
+from vlcsim.sweep.config import MAX_POINTS
 
 
 @pytest.mark.parametrize("tables, name", [
@@ -75,15 +75,16 @@ def test_scene_without_a_modulated_led_is_refused(raw_config, tmp_path):
     assert err.value.name == "sweep.scene"
 
 
-def test_point_count_bounded_by_the_store_files(raw_config):
-    """Refused before any allocation: one store file per point and variable."""
+def test_point_count_bounded(raw_config):
+    """Refused before any allocation: at most MAX_POINTS (10⁷) points; 10⁶ points are fine now
+    that a store chunk holds many points."""
     raw = raw_config(fixed={"spp": 4}, axes={"seed": {"start": 0, "stop": 10**6, "step": 1},
-                                             "iso": {"start": 100, "stop": 200, "num": 9}})
-    with pytest.raises(ParameterError, match="at most") as err:
+                                             "iso": {"start": 100, "stop": 200, "num": 11}})
+    with pytest.raises(ParameterError, match="at most 10000000 points") as err:
         config_from_dict(raw)
-    assert err.value.name == "axes"
-    cfg = config_from_dict(raw_config(fixed={}, axes={"iso": [100, 200]}))
-    assert max_points(cfg) == MAX_STORE_FILES // (len(cfg.metrics) + 2)
+    assert err.value.name == "axes" and MAX_POINTS == 10**7
+    raw["axes"]["iso"]["num"] = 1
+    assert config_from_dict(raw).size == 10**6
 
 
 def test_ranges_axis_order_and_group_count(make, raw_config):
@@ -97,3 +98,14 @@ def test_ranges_axis_order_and_group_count(make, raw_config):
     two = config_from_dict(raw_config(fixed={}, axes={"spp": [2, 4], "camera_dx_m": [0.0, 0.1, 0.2],
                                                       "iso": [100, 200]}))
     assert two.render_axes == ("spp", "camera_dx_m") and two.group_count == 6
+
+
+@pytest.mark.parametrize(("table", "value", "name"), [
+    ("fixed", 50, "fixed.iso"), ("axes", [100, 12800], "axes.iso")])
+def test_iso_outside_the_camera_range_is_refused(raw_config, table, value, name):
+    """generic640 has ISO 100–6400 (CameraPreset.check_iso): refused at validation (--check)."""
+    raw = raw_config(fixed={"spp": 4}, axes={"exposure_s": [1e-4]})
+    raw[table]["iso"] = value
+    with pytest.raises(ParameterError, match=r"\[100, 6400\]") as err:
+        config_from_dict(raw)
+    assert err.value.name == name

@@ -24,8 +24,10 @@ def test_render_groups_equal_the_point_by_point_plan(raw_config):
                                                       "camera_dx_m": [0.0, 0.1, 0.2]}))
     todo = np.ones(cfg.shape, dtype=bool)
     todo[1, 0, 2] = False
-    fast = {tuple(sorted(p.items())): sorted(map(tuple, i.tolist()))
-            for p, i in render_groups(cfg, todo)}
+    fast = {}
+    for p, count, indices in render_groups(cfg, todo):
+        fast[tuple(sorted(p.items()))] = sorted(indices)
+        assert count == len(fast[tuple(sorted(p.items()))])
     slow = {k: sorted(v) for k, (_, v) in plan(cfg, [i for i in np.ndindex(*cfg.shape)
                                                      if todo[i]]).items()}
     assert fast == slow and len(fast) == 6 and sum(map(len, fast.values())) == 11
@@ -49,12 +51,12 @@ def test_interrupted_sweep_resumes_to_identical_store(serial, config, tmp_path, 
 
     with pytest.raises(KeyboardInterrupt):
         run_sweep(config, out, workers=0, progress=False, on_point=stop_after_two)
-    partial = xr.open_zarr(out)
-    # Points are stored a task (one or more points) at a time, before they are reported: the
-    # interrupted run keeps at least the two reported points, and never all of them.
-    stored = int(partial["done"].sum())
+    # Points are journalled a task (one or more points) at a time, before they are reported: the
+    # interrupted run keeps at least the two reported points, and never all of them; the chunk
+    # (all 6 points) is not written yet.
+    assert np.isnan(xr.open_zarr(out)["snr_db"].values).all()
+    stored = int(_stored(out, config).sum())
     assert 2 <= stored < config.size
-    assert np.isnan(partial["snr_db"].values).sum() == config.size - stored
     recomputed = []
     with pytest.raises(ParameterError, match="out"):
         run_sweep(config, out, workers=0, progress=False)
@@ -66,6 +68,15 @@ def test_interrupted_sweep_resumes_to_identical_store(serial, config, tmp_path, 
         run_sweep(make(fixed={"iso": 200}), out, workers=0, progress=False, resume=True)
 
 
+def _stored(out, config) -> np.ndarray:
+    """Points stored in ``out`` (chunks written or journalled), as a resume finds them."""
+    import zarr
+
+    from vlcsim.sweep.store import PointWriter
+
+    return PointWriter(zarr.open_group(str(out), mode="r+"), config, resume=True).done
+
+
 def _toml(raw) -> str:
     lines = []
     for table, values in raw.items():
@@ -75,11 +86,14 @@ def _toml(raw) -> str:
 
 
 def test_killed_cli_sweep_resumes(tmp_path, raw_config, assert_same):
-    """SIGKILL a running ``vlcsim sweep`` after some points are stored, then --resume."""
+    """SIGKILL a running ``vlcsim sweep`` after some points are journalled, then --resume."""
     import zarr
 
-    raw = raw_config(axes={"seed": list(range(120))})
-    raw["sweep"]["metrics"] = ["snr_db"]
+    from vlcsim.sweep.store import JOURNAL, _journal_dtype
+
+    raw = raw_config(axes={"seed": list(range(400))})
+    raw["sweep"].update(metrics=["snr_db"], chunk_points=50, width=40, height=30)
+    raw["fixed"]["frequency_hz"] = 300.0  # below the 40×30 frame's row Nyquist (450 Hz)
     cfg = tmp_path / "kill.toml"
     cfg.write_text(_toml(raw))
     out = tmp_path / "kill.zarr"
@@ -89,15 +103,18 @@ def test_killed_cli_sweep_resumes(tmp_path, raw_config, assert_same):
     done = 0
     while proc.poll() is None:
         time.sleep(0.05)
-        try:
+        try:  # whole chunks written, plus the points journalled
             done = int(np.asarray(zarr.open_group(str(out), mode="r")["done"][...]).sum())
+            done += sum(p.stat().st_size for p in (out / JOURNAL).iterdir()) \
+                // _journal_dtype(1).itemsize
         except (FileNotFoundError, KeyError, ValueError):
             continue
         if done >= 5:
             os.kill(proc.pid, signal.SIGKILL)
             break
     proc.wait()
-    assert 5 <= done < 120, "the sweep finished before it could be killed"
+    assert 5 <= done < 400, "the sweep finished before it could be killed"
+    assert 5 <= _stored(out, config_from_dict(raw)).sum() < 400
     res = subprocess.run(cmd + ["--resume"], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     resumed = xr.open_zarr(out).load()

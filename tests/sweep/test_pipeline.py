@@ -55,3 +55,23 @@ def test_pose_axis_gives_position_error(tmp_path):
     assert (ds["detection_rate"].values == 1).all()
     print("position errors", ds["position_error_m"].values)
     assert np.all(ds["position_error_m"].values < 0.02)
+
+
+def test_scaled_preset_points_use_the_render_row_means(config):
+    """80×60 generic640 bins 8 native rows per row: a point's LED weights are render's
+    ``row_means`` (sub-row means), not one window per row, so the point equals the render."""
+    from vlcsim.render import compose, row_means
+    from vlcsim.render.binning import sub_rows
+    from vlcsim.sweep.pipeline import compose_point, load_cached_scene, prepare_group, render_params
+
+    point = config.point((0, 0))  # 300 Hz, 0.1 ms: a row spans 0.56 ms of sub-row starts
+    params = render_params(config, point)
+    setup = prepare_group(config, params)
+    scene = load_cached_scene(params["scene"], setup.camera, params["spp"], config.max_depth)
+    camera, timing, waveforms, radiance = compose_point(config, setup, point)
+    assert sub_rows(camera) == 8
+    expected = compose(setup.basis, row_means(scene, timing, waveforms))
+    np.testing.assert_array_equal(radiance, expected)
+    windows = timing.row_windows()
+    plain = {k: w.mean(windows[:, 0], windows[:, 1]) for k, w in waveforms.items()}
+    assert np.abs(compose(setup.basis, plain) - radiance).max() > 1e-3 * radiance.max()

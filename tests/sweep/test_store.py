@@ -1,5 +1,6 @@
-"""The store: layout, units and provenance; one writer at a time; only vlcsim stores are resumed or
-replaced; resume checks the data chunks, not only the done flags."""
+"""The store: layout (chunks along the swept axes, few files), units and provenance, fixed inputs as
+coordinates; one writer at a time; only vlcsim stores are resumed or replaced; resume checks the
+data chunks, not only the done flags, and keeps the intact journal records."""
 
 from __future__ import annotations
 
@@ -10,22 +11,101 @@ import pytest
 
 from vlcsim.errors import ParameterError
 from vlcsim.sweep import run_sweep
-from vlcsim.sweep.store import LOCK, StoreLock, done_mask, is_sweep_store, open_store
+from vlcsim.sweep.store import (
+    JOURNAL,
+    LOCK,
+    PointWriter,
+    StoreLock,
+    chunk_shape,
+    is_sweep_store,
+    open_store,
+)
 
 
 def test_store_layout_units_and_provenance(serial, config):
     assert dict(serial.sizes) == {"frequency_hz": 3, "exposure_s": 2}
     assert serial["done"].values.all()
     for m in config.metrics:
-        assert serial[m].encoding["chunks"] == (1, 1)
+        assert serial[m].encoding["chunks"] == (3, 2)  # 6 points < CHUNK_POINTS: one chunk
     assert serial["snr_db"].attrs["units"] == "dB"
     assert serial["exposure_s"].attrs["units"] == "s"
     assert serial.attrs["format"] == "vlcsim-sweep"
     for key in ("vlcsim_version", "mitsuba_version", "variant", "git_revision", "seed", "config"):
         assert key in serial.attrs
-    assert json.loads(serial.attrs["config"])["axes"]["frequency_hz"] == [300.0, 500.0, 700.0]
+    assert serial.attrs["config"]["axes"]["frequency_hz"] == [300.0, 500.0, 700.0]
+    assert serial.attrs["fixed"] == {"spp": 4, "iso": 100} and serial.attrs["detect"]["roi"] == "frame"
+    # Fixed inputs are scalar coordinates with units: ds.iso, ds.spp.
+    assert serial.iso.item() == 100 and serial.iso.attrs["units"] == "1" and serial.iso.ndim == 0
+    assert serial.spp.item() == 4
     seeds = serial["noise_seed"].values
     assert len(np.unique(seeds)) == seeds.size  # every point its own noise
+
+
+@pytest.mark.parametrize(("shape", "render", "target", "expected"), [
+    ((20, 20), [], 2**16, (20, 20)),              # small: one chunk
+    ((1000, 1000), [], 2**16, (65, 1000)),         # C order: whole inner rows
+    ((100, 50, 40), [0], 1000, (1, 25, 40)),      # a render axis stays 1 while a group is large
+    ((10**6, 2), [0], 2**16, (32768, 2)),          # small groups: the chunk spans groups
+    ((2, 10**5, 2), [1], 2**12, (2, 1024, 2)),     # a render axis in the middle
+    ((), [], 10, ()),
+])
+def test_chunk_shape_follows_the_fill_order(shape, render, target, expected):
+    chunk = chunk_shape(shape, render, target)
+    assert chunk == expected
+    assert int(np.prod(chunk)) <= max(target, 1)
+
+
+def test_store_files_are_few_and_journal_is_gone(make, tmp_path):
+    """A 10⁵-point store (metadata only) holds a few files per variable, not one per point."""
+    cfg = make(axes={"frequency_hz": {"start": 300, "stop": 800, "num": 400},
+                     "exposure_s": {"start": 1e-4, "stop": 2e-3, "num": 250}})
+    _, lock = open_store(tmp_path / "big.zarr", cfg, resume=False, overwrite=False)
+    lock.release()
+    files = [p for p in (tmp_path / "big.zarr").rglob("*") if p.is_file()]
+    assert cfg.size == 100_000 and len(files) < 30  # metadata: zarr.json per variable + lock
+
+
+def _fake(cfg, indices):
+    """Results as a worker returns them, with values derived from the index."""
+    return [(i, {m: float(10 * i[0] + i[1] + k / 8) for k, m in enumerate(cfg.metrics)},
+             1000 + 10 * i[0] + i[1]) for i in indices]
+
+
+def test_journal_keeps_intact_records_and_drops_a_cut_one(make, tmp_path):
+    """Points are journalled at once; a record cut by a kill is dropped; resume completes the
+    chunk with the same bytes as an uninterrupted write."""
+    import zarr
+
+    cfg = make(sweep={"chunk_points": 2})  # chunks (1, 2): points (f, 0) and (f, 1) together
+    all_points = list(np.ndindex(*cfg.shape))
+
+    def write(out, batches, resume=False):
+        group, lock = open_store(out, cfg, resume=resume, overwrite=False)
+        writer = PointWriter(group, cfg, resume=resume)
+        for batch in batches:
+            writer.add(_fake(cfg, batch))
+        writer.close()
+        lock.release()
+        return writer
+
+    full = tmp_path / "full.zarr"
+    write(full, [all_points])
+    assert not (full / JOURNAL).exists()
+    out = tmp_path / "cut.zarr"
+    w = write(out, [[(0, 0), (0, 1), (1, 0)], [(2, 0)]])
+    assert not np.isnan(zarr.open_group(str(out))["snr_db"][0, 1])  # chunk (0, ·) complete
+    journals = sorted(p.name for p in (out / JOURNAL).iterdir())
+    assert journals == ["1-0.bin", "2-0.bin"] and w.done.sum() == 4
+    (out / JOURNAL / "2-0.bin").write_bytes((out / JOURNAL / "2-0.bin").read_bytes()[:-3])
+    (out / JOURNAL / ".tmp.bin").write_bytes(b"stray")
+    resumed = PointWriter(zarr.open_group(str(out), mode="r+"), cfg, resume=True)
+    assert sorted(map(tuple, np.argwhere(resumed.done).tolist())) == [(0, 0), (0, 1), (1, 0)]
+    w = write(out, [[(1, 1), (2, 0), (2, 1)]], resume=True)
+    assert w.done.all() and not (out / JOURNAL).exists()
+    a, b = zarr.open_group(str(full)), zarr.open_group(str(out))
+    for name in (*cfg.metrics, "noise_seed", "done"):
+        assert np.array_equal(a[name][...], b[name][...], equal_nan=True)
+        assert (full / name / "c" / "2" / "0").read_bytes() == (out / name / "c" / "2" / "0").read_bytes()
 
 
 def test_a_second_writer_is_refused(config, tmp_path):
@@ -82,21 +162,23 @@ def test_only_vlcsim_stores_are_resumed_or_replaced(config, tmp_path, setup):
     assert (out.read_text() if setup == "file" else (out / "keep.md").read_text()) == "keep"
 
 
-def test_resume_recomputes_points_whose_data_went_missing(serial, config, tmp_path, assert_same):
-    """done = 1 but a metric chunk deleted or garbled: those points are computed again."""
-    out = tmp_path / "damaged.zarr"
-    run_sweep(config, out, workers=0, progress=False)
-    (out / "snr_db" / "c" / "1" / "0").unlink()
-    (out / "contrast" / "c" / "2" / "1").write_bytes(b"garbage")
+def test_resume_recomputes_points_whose_data_went_missing(serial, make, tmp_path):
+    """done = 1 but a metric chunk deleted or garbled: that chunk's points are computed again."""
     import zarr
 
-    mask = done_mask(zarr.open_group(str(out), mode="r"), config.shape, config.metrics)
-    assert mask.sum() == config.size - 2 and not mask[1, 0] and not mask[2, 1]
+    cfg = make(sweep={"chunk_points": 2})  # chunks (1, 2)
+    out = tmp_path / "damaged.zarr"
+    run_sweep(cfg, out, workers=0, progress=False)
+    (out / "snr_db" / "c" / "1" / "0").unlink()
+    (out / "contrast" / "c" / "2" / "0").write_bytes(b"garbage")
+    mask = PointWriter(zarr.open_group(str(out), mode="r+"), cfg, resume=True).done
+    assert mask.sum() == 2 and mask[0].all()
     recomputed = []
-    ds = run_sweep(config, out, workers=0, progress=False, resume=True,
+    ds = run_sweep(cfg, out, workers=0, progress=False, resume=True,
                    on_point=lambda i, m: recomputed.append(i)).load()
-    assert sorted(recomputed) == [(1, 0), (2, 1)]
-    assert_same(ds, serial)
+    assert sorted(recomputed) == [(1, 0), (1, 1), (2, 0), (2, 1)]
+    for name in (*cfg.metrics, "noise_seed", "done"):  # the same points as the serial store
+        assert np.array_equal(ds[name].values, serial[name].values, equal_nan=True)
 
 
 def test_lock_names_the_holder(tmp_path):

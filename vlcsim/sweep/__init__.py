@@ -3,10 +3,11 @@
 Points that share a scene, camera pose, spp and render seed form a *render group*: its basis
 images are rendered once (in this process for local runs, on a worker on Dask) and every point
 of the group is composed on the host (:mod:`vlcsim.sweep.pipeline`), then passed through the
-sensor, the detector and the metrics (:mod:`vlcsim.sweep.metrics`). Results go to a Zarr store,
-one point per chunk, as points finish (:mod:`vlcsim.sweep.store`); ``resume=True`` computes only
-the missing points. Executors (:mod:`vlcsim.sweep.executors`): local processes (default) or a
-Dask cluster, same code path. Planning is per group (the product of the render-level axes), and
+sensor, the detector and the metrics (:mod:`vlcsim.sweep.metrics`). Results go to a Zarr store
+chunked along the swept axes, journalled as points finish (:mod:`vlcsim.sweep.store`);
+``resume=True`` computes only the missing points. Executors (:mod:`vlcsim.sweep.executors`):
+local processes (default; the renders there too when there are many groups) or a Dask cluster,
+same code path. Planning is per group (the product of the render-level axes), and
 at most a few tasks per worker are in flight, so memory does not grow with the point count.
 
 >>> from vlcsim.sweep import load_config, run_sweep
@@ -18,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import os
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
@@ -35,7 +37,7 @@ from vlcsim.sweep.pipeline import (
     prepare_group,
     render_params,
 )
-from vlcsim.sweep.store import done_mask, open_store, write_points
+from vlcsim.sweep.store import PointWriter, open_store
 
 __all__ = ["METRICS", "PARAMETERS", "Metric", "SweepConfig", "compute_point", "config_from_dict",
            "load_config", "plan", "run_sweep"]
@@ -43,6 +45,11 @@ __all__ = ["METRICS", "PARAMETERS", "Metric", "SweepConfig", "compute_point", "c
 MAX_POINTS_PER_TASK = 32
 #: Point tasks in flight per worker (the rest are made as tasks finish).
 TASKS_PER_WORKER = 8
+#: Render groups rendered ahead of the points at least (an executor may allow more: one per
+#: render process).
+RENDERS_AHEAD = 2
+#: Render groups per local worker from which the groups render in the workers by default.
+RENDER_WORKERS_GROUPS = 4
 
 
 def plan(config: SweepConfig, indices) -> dict:
@@ -56,25 +63,40 @@ def plan(config: SweepConfig, indices) -> dict:
 
 
 def render_groups(config: SweepConfig, todo: np.ndarray) -> Iterator[tuple]:
-    """``(render params, point indices (n, ndim) array)`` of each render group with points to do.
+    """``(render params, count, point indices)`` of each render group with points to do.
 
     The groups are the combinations of the render-level axes' values (O(groups) work); a
-    group's points are the ``True`` entries of ``todo`` with those axes fixed.
+    group's points are the ``True`` entries of ``todo`` with those axes fixed, yielded lazily in
+    C order (an iterator of index tuples), so no array of every point's index is ever made.
     """
     names = list(config.axes)
     positions = [names.index(k) for k in config.render_axes]
+    free = [p for p in range(len(names)) if p not in positions]
     for combo in itertools.product(*(range(len(config.axes[k])) for k in config.render_axes)):
         where = [slice(None)] * len(names)
         for pos, i in zip(positions, combo, strict=True):
             where[pos] = i
-        sub = np.argwhere(todo[tuple(where)])
-        if not len(sub):
+        sub = todo[tuple(where)]
+        count = int(sub.sum())
+        if not count:
             continue
-        free = [p for p in range(len(names)) if p not in positions]
-        index = np.zeros((len(sub), len(names)), dtype=np.int64)
-        index[:, free] = sub
+        first = [0] * len(names)
+        for pos, i in zip(positions, combo, strict=True):
+            first[pos] = i
+        yield (render_params(config, config.point(tuple(first))), count,
+               _group_indices(sub, combo, positions, free, len(names)))
+
+
+def _group_indices(sub: np.ndarray, combo, positions, free, ndim: int,
+                   block: int = 2**16) -> Iterator[tuple]:
+    flat = sub.reshape(-1)
+    for start in range(0, flat.size, block):
+        hits = np.flatnonzero(flat[start:start + block]) + start
+        index = np.zeros((len(hits), ndim), dtype=np.int64)
+        if free:
+            index[:, free] = np.stack(np.unravel_index(hits, sub.shape), axis=-1)
         index[:, positions] = combo
-        yield render_params(config, config.point(tuple(int(i) for i in index[0]))), index
+        yield from (tuple(int(i) for i in row) for row in index)
 
 
 def run_points(config: SweepConfig, shared_setup, points: list) -> list:
@@ -108,8 +130,8 @@ def task_chunks(indices: Iterable, total: int, workers: int) -> Iterator[list]:
 
 
 def run_sweep(config: SweepConfig | str | Path, out, *, scheduler=None, workers: int | None = None,
-              resume: bool = False, overwrite: bool = False, progress: bool = True,
-              on_point: Callable | None = None):
+              render_workers: bool | None = None, resume: bool = False, overwrite: bool = False,
+              progress: bool = True, on_point: Callable | None = None):
     """Run (or resume) a sweep into the Zarr store ``out``; returns the opened Dataset (lazily
     loaded, not Dask-backed).
 
@@ -122,6 +144,10 @@ def run_sweep(config: SweepConfig | str | Path, out, *, scheduler=None, workers:
         Dask scheduler address (``tcp://host:8786``) or client; default: local processes.
     workers : int, optional
         Local worker processes (default: one per core; 0 runs in this process).
+    render_workers : bool, optional
+        Local runs: render the groups in the worker processes (each with ``cores / workers``
+        Dr.Jit threads) instead of in this process. Default: when there are at least
+        :data:`RENDER_WORKERS_GROUPS` groups per worker (docs/sweep.md: when it pays).
     resume, overwrite : bool
         Complete an existing store made by the same config (points whose data are missing are
         computed again) / replace an existing vlcsim store.
@@ -138,69 +164,93 @@ def run_sweep(config: SweepConfig | str | Path, out, *, scheduler=None, workers:
         config = load_config(config)
     # The executor first: local workers start (and import the point pipeline) while the store
     # is created and the basis images are rendered.
-    executor = make_executor(scheduler=scheduler, workers=workers)
-    lock = None
+    if render_workers is None:
+        count = workers if workers is not None else os.cpu_count() or 1
+        render_workers = count > 1 and config.group_count >= RENDER_WORKERS_GROUPS * count
+    executor = make_executor(scheduler=scheduler, workers=workers, render_workers=render_workers)
+    lock = writer = None
     try:
         existed = Path(out).exists()
         group, lock = open_store(out, config, resume=resume, overwrite=overwrite)
-        done = done_mask(group, config.shape, config.metrics) if existed and resume \
-            else np.zeros(config.shape, dtype=bool)
-        stored = int(done.sum())
+        writer = PointWriter(group, config, resume=existed and resume)
+        stored = int(writer.done.sum())
         with tqdm(total=config.size, initial=stored, unit="point", desc=config.name,
                   disable=not progress, smoothing=0.1) as bar:
             if stored < config.size:
-                _execute(executor, config, ~done, group, bar, on_point)
+                _execute(executor, config, ~writer.done, writer, bar, on_point)
     finally:
         executor.close()
+        if writer is not None:
+            writer.close()
         if lock is not None:
             lock.release()
-    # Lazily loaded without Dask: with one value per chunk a Dask graph has a task per point
-    # and variable (loading 400 points took 2.2 s through Dask, 0.65 s without).
     return xr.open_zarr(str(out), chunks=None)
 
 
-def _execute(executor, config, todo, group, bar, on_point) -> None:
+@dataclasses.dataclass
+class _Group:
+    """A rendered group being fed: its shared basis handle, its tasks to make, tasks running."""
+
+    handle: object
+    tasks: Iterator
+    running: int = 0
+    exhausted: bool = False
+
+
+def _execute(executor, config, todo, writer, bar, on_point) -> None:
     groups = render_groups(config, todo)
     task_config = dataclasses.replace(config, axes={})  # points travel as dicts
-    renders, feeds, pending = {}, deque(), set()
+    renders, feeds, pending = {}, deque(), {}
     limit = TASKS_PER_WORKER * executor.workers
+    # Groups rendered or rendering but not yet fed out: bounded, so basis images (memory on a
+    # cluster, temporary files locally) do not pile up ahead of the points.
+    ahead = max(RENDERS_AHEAD, executor.render_slots)
 
     def start_renders():
-        # In this process one group at a time (the workers compute the previous group's points
-        # meanwhile); on a cluster every group at once.
-        for params, index in groups:
-            future = executor.render(prepare_group, config, params)
-            renders[future] = index
-            pending.add(future)
-            if executor.renders_here:
+        while len(renders) + len(feeds) < ahead:
+            nxt = next(groups, None)
+            if nxt is None:
                 return
+            params, count, indices = nxt
+            renders[executor.render(prepare_group, config, params)] = (count, indices)
+            if executor.renders_here:
+                return  # one at a time here: the workers compute the previous group meanwhile
 
     def feed():
-        while feeds and len(pending) - len(renders) < limit:
-            handle, chunks = feeds[0]
-            chunk = next(chunks, None)
+        while feeds and len(pending) < limit:
+            group = feeds[0]
+            chunk = next(group.tasks, None)
             if chunk is None:
+                group.exhausted = True
                 feeds.popleft()
+                release(group)
                 continue
             points = [(i, config.point(i)) for i in chunk]
-            pending.add(executor.submit(run_points, task_config, handle, points))
+            group.running += 1
+            pending[executor.submit(run_points, task_config, group.handle, points)] = group
+
+    def release(group):
+        if group.exhausted and not group.running:
+            executor.release(group.handle)
 
     start_renders()
-    while pending:
-        for future in executor.wait_first(pending):
-            pending.discard(future)
+    while renders or pending:
+        for future in executor.wait_first(set(renders) | set(pending)):
             if future in renders:
-                index = renders.pop(future)
-                rows = (tuple(int(i) for i in r) for r in index)
-                feeds.append((executor.share(future),
-                              task_chunks(rows, len(index), executor.workers)))
+                count, indices = renders.pop(future)
+                feeds.append(_Group(executor.share(future),
+                                    task_chunks(indices, count, executor.workers)))
                 feed()
                 start_renders()
                 continue
+            group = pending.pop(future)
             results = future.result()
-            write_points(group, results, config.metrics)
+            group.running -= 1
+            release(group)
+            writer.add(results)
             bar.update(len(results))
             if on_point is not None:
                 for index, metrics, _ in results:
                     on_point(index, metrics)
             feed()
+            start_renders()

@@ -25,8 +25,8 @@ A config has four tables::
     roi = "frame"
 
 Every parameter lives in :data:`vlcsim.sweep.parameters.PARAMETERS` with its unit, range and the
-stage it affects. Sizes are bounded before any work: the number of points by the store's files
-(one per point and variable, :data:`MAX_STORE_FILES`), each range axis before it is allocated,
+stage it affects. Sizes are bounded before any work: the number of points by :data:`MAX_POINTS`,
+each range axis before it is allocated,
 and the frame by the basis images' memory (:data:`MAX_BASIS_BYTES`).
 """
 
@@ -51,15 +51,19 @@ from vlcsim.sweep.parameters import (
 )
 from vlcsim.waveforms import tag_frequencies
 
-SWEEP_KEYS = {"name", "scene", "camera", "width", "height", "led", "seed", "metrics", "max_depth"}
+SWEEP_KEYS = {"name", "scene", "camera", "width", "height", "led", "seed", "metrics", "max_depth",
+              "chunk_points"}
 DETECT_KEYS = {"roi": ("blobs", "frame"), "window": ("rect", "hann", "hamming", "blackman"),
                "snr_threshold_db": None, "background_method": ("none", "highpass"),
                "detrend_degree": None, "threshold_fraction": None, "min_area_px": None,
                "max_aspect": None}
 TABLES = {"sweep", "fixed", "axes", "detect"}
 RANGE_KEYS = {"start", "stop", "num", "step", "log"}
-#: Files a store may hold (one per point and variable: metrics, noise seed, done flag).
-MAX_STORE_FILES = 2_000_000
+#: Most points a sweep may have (the store keeps ≈ 64 bytes per point and metric in memory-sized
+#: chunks; the engine's per-point state is a few bytes).
+MAX_POINTS = 10_000_000
+#: Points per store chunk, by default (one file per chunk and variable).
+CHUNK_POINTS = 2**16
 #: Memory the basis images of one render group may take (float32, each LED + ambient).
 MAX_BASIS_BYTES = 2 * 2**30
 
@@ -80,6 +84,7 @@ class SweepConfig:
     axes: dict
     detect: dict = field(default_factory=dict)
     max_depth: int = 4
+    chunk_points: int = CHUNK_POINTS
 
     @property
     def shape(self) -> tuple:
@@ -114,7 +119,9 @@ class SweepConfig:
                           **({"width": self.width} if self.width is not None else {}),
                           **({"height": self.height} if self.height is not None else {}),
                           "led": self.led, "seed": self.seed, "metrics": list(self.metrics),
-                          "max_depth": self.max_depth},
+                          "max_depth": self.max_depth,
+                          **({"chunk_points": self.chunk_points}
+                             if self.chunk_points != CHUNK_POINTS else {})},
                 "fixed": dict(self.fixed), "axes": {k: list(v) for k, v in self.axes.items()},
                 "detect": dict(self.detect)}
 
@@ -183,6 +190,8 @@ def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
     preset = camera_preset(camera, width, height)
     seed = strict_int("sweep.seed", sweep.get("seed", 0), 0, 2**31 - 1)
     max_depth = strict_int("sweep.max_depth", sweep.get("max_depth", 4), 1, 64)
+    chunk_points = strict_int("sweep.chunk_points", sweep.get("chunk_points", CHUNK_POINTS), 1,
+                              2**24)
 
     led = sweep.get("led", leds_per_scene[0][0].led_id if leds_per_scene[0] else None)
     for s, leds in zip(resolved, leds_per_scene, strict=True):
@@ -228,10 +237,24 @@ def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
         raise ParameterError("sweep.name", name, "a non-empty name without '/' or a leading '.'")
     cfg = SweepConfig(name=name, scene=scene, camera=camera,
                       width=width, height=height, led=led, seed=seed, metrics=tuple(metrics),
-                      fixed=fixed, axes=axes, detect=detect, max_depth=max_depth)
+                      fixed=fixed, axes=axes, detect=detect, max_depth=max_depth,
+                      chunk_points=chunk_points)
     _check_size(cfg, preset, max(len(x) for x in leds_per_scene))
     _check_timing(cfg, preset, leds_per_scene)
+    if "iso" in axes or "iso" in fixed:
+        check_iso_values(preset, axes.get("iso", [fixed.get("iso")]),
+                         "axes.iso" if "iso" in axes else "fixed.iso")
     return cfg
+
+
+def check_iso_values(camera: CameraPreset, values, name: str) -> None:
+    """Every ISO in ``values`` within the camera's ``[base_iso, max_iso]``
+    (:meth:`CameraPreset.check_iso`), else a one-line error naming ``name``."""
+    for v in values:
+        try:
+            camera.check_iso(v)
+        except ParameterError as err:
+            raise ParameterError(name, v, f"{err.expected} (camera '{camera.name}')") from None
 
 
 def camera_preset(camera: str, width: int | None, height: int | None) -> CameraPreset:
@@ -246,17 +269,10 @@ def sweep_camera(config: SweepConfig) -> CameraPreset:
     return camera_preset(config.camera, config.width, config.height)
 
 
-def max_points(config: SweepConfig) -> int:
-    """Most points a store of this config's variables may hold (:data:`MAX_STORE_FILES`)."""
-    return MAX_STORE_FILES // (len(config.metrics) + 2)
-
-
 def _check_size(cfg: SweepConfig, camera: CameraPreset, leds: int) -> None:
-    limit = max_points(cfg)
-    if cfg.size > limit:
-        raise ParameterError("axes", f"{cfg.size} points", f"at most {limit} points with "
-                             f"{len(cfg.metrics)} metric(s) (one store file per point and "
-                             "variable; split the sweep)")
+    if cfg.size > MAX_POINTS:
+        raise ParameterError("axes", f"{cfg.size} points", f"at most {MAX_POINTS} points "
+                             "(split the sweep)")
     basis = (leds + 1) * camera.width * camera.height * 3 * 4
     if basis > MAX_BASIS_BYTES:
         raise ParameterError("sweep.width", camera.width, f"a frame whose basis images fit in "
@@ -298,7 +314,7 @@ def _axis(name: str, spec) -> list:
             raise ParameterError(f"{label}.stop", spec["stop"], f"a finite number in {param.unit}")
         log = strict_bool(f"{label}.log", spec.get("log", False))
         if "num" in spec:
-            num = strict_int(f"{label}.num", spec["num"], 1, MAX_STORE_FILES)
+            num = strict_int(f"{label}.num", spec["num"], 1, MAX_POINTS)
             if log:
                 if start <= 0 or stop <= 0:
                     raise ParameterError(f"{label}.start", start, "> 0 with log = true")
@@ -313,9 +329,9 @@ def _axis(name: str, spec) -> list:
             if log:
                 raise ParameterError(f"{label}.log", True, "log = true only with num")
             count = math.ceil((stop - start) / step) if stop > start else 0
-            if count > MAX_STORE_FILES:
+            if count > MAX_POINTS:
                 raise ParameterError(f"{label}.step", step, f"a step giving at most "
-                                     f"{MAX_STORE_FILES} values ({count} from start to stop)")
+                                     f"{MAX_POINTS} values ({count} from start to stop)")
             values = np.arange(start, stop, step)
         values = [v.item() for v in values]
     elif isinstance(spec, list):

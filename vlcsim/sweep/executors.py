@@ -108,12 +108,34 @@ def _finished(fn, *args) -> concurrent.futures.Future:
     return future
 
 
+def _render_to_file(path: str, threads: int, fn, *args) -> SharedFile:
+    """Worker task: set Dr.Jit's thread count, run the render ``fn(*args)``, pickle its result to
+    ``path`` (the parent never holds the basis images) and return the handle."""
+    from vlcsim.variant import mitsuba
+
+    mitsuba()
+    import drjit as dr
+
+    if dr.thread_count() != threads:
+        dr.set_thread_count(threads)
+    obj = fn(*args)
+    partial = path + ".partial"
+    with open(partial, "wb") as f:
+        pickle.dump(obj, f, protocol=pickle.HIGHEST_PROTOCOL)
+    os.replace(partial, path)
+    return SharedFile(path)
+
+
 class SerialExecutor:
     """Runs each task at submission, in this process."""
 
     workers = 1
     name = "serial"
     renders_here = True
+    render_slots = 1
+
+    def release(self, handle):
+        pass
 
     def submit(self, fn, *args):
         return _finished(fn, *args)
@@ -131,14 +153,22 @@ class SerialExecutor:
 
 
 class LocalExecutor:
-    """A pool of ``workers`` spawned processes (default: one per core), started at once; basis
-    renders run in this process."""
+    """A pool of ``workers`` spawned processes (default: one per core), started at once.
+
+    Basis renders run in this process (``render_workers=False``, the default: Mitsuba's LLVM
+    backend uses every core, and the workers never import it), or with ``render_workers=True``
+    in the pool, each worker's Dr.Jit limited to ``cores / workers`` threads, so many render
+    groups (pose-heavy sweeps, datasets) render side by side. A worker that rendered keeps one
+    scene and one basis at a time (bounded memory); the basis goes to a temporary file.
+    """
 
     name = "local"
-    renders_here = True
 
-    def __init__(self, workers: int | None = None):
+    def __init__(self, workers: int | None = None, render_workers: bool = False):
         self.workers = check_int("workers", workers or os.cpu_count() or 1, 1, 1024)
+        self.renders_here = not render_workers
+        self.render_slots = 1 if self.renders_here else self.workers
+        self.render_threads = max(1, (os.cpu_count() or 1) // self.workers)
         clean_stale_temp()
         self._pool = concurrent.futures.ProcessPoolExecutor(
             max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
@@ -151,17 +181,29 @@ class LocalExecutor:
     def submit(self, fn, *args):
         return self._pool.submit(fn, *args)
 
+    def _next_path(self) -> str:
+        self._count += 1
+        return str(Path(self._tmp.name) / f"shared{self._count}.pickle")
+
     def render(self, fn, *args):
-        """Run a render task here: Mitsuba uses every core, and the workers never import it."""
-        return _finished(fn, *args)
+        """A render task: here (Mitsuba uses every core) or, with ``render_workers``, in a worker
+        that writes the basis to a temporary file."""
+        if self.renders_here:
+            return _finished(fn, *args)
+        return self._pool.submit(_render_to_file, self._next_path(), self.render_threads, fn, *args)
 
     def share(self, future):
         obj = future.result()
-        self._count += 1
-        path = Path(self._tmp.name) / f"shared{self._count}.pickle"
+        if isinstance(obj, SharedFile):
+            return obj
+        path = self._next_path()
         with open(path, "wb") as f:
             pickle.dump(obj, f, protocol=pickle.HIGHEST_PROTOCOL)
-        return SharedFile(str(path))
+        return SharedFile(path)
+
+    def release(self, handle):
+        """Delete a shared file once no task needs it (disk stays bounded on long sweeps)."""
+        Path(handle.path).unlink(missing_ok=True)
 
     def wait_first(self, pending):
         done, _ = concurrent.futures.wait(pending, return_when=concurrent.futures.FIRST_COMPLETED)
@@ -173,7 +215,11 @@ class LocalExecutor:
 
 
 class DaskExecutor:
-    """Tasks on a Dask distributed cluster (``address`` string, Client, or cluster object)."""
+    """Tasks on a Dask distributed cluster (``address`` string, Client, or cluster object).
+
+    Render tasks go only to the workers that can import Mitsuba (found once at start); point
+    tasks go to any worker. A cluster without Mitsuba on any worker is a one-line error.
+    """
 
     name = "dask"
     renders_here = False
@@ -188,11 +234,24 @@ class DaskExecutor:
             raise ParameterError("scheduler", str(scheduler),
                                  f"the address of a running Dask scheduler ({err})") from None
         self.workers = max(1, sum(self.client.nthreads().values()))
+        found = self.client.run(_has_mitsuba)
+        self.render_workers = sorted(w for w, ok in found.items() if ok)
+        if not self.render_workers:
+            if self._own:
+                self.client.close()
+            raise ParameterError("scheduler", str(scheduler), "a cluster with Mitsuba installed "
+                                 "on at least one worker (none of its workers can import it)")
+        self.render_slots = len(self.render_workers)
 
     def submit(self, fn, *args):
         return self.client.submit(fn, *args, pure=False)
 
-    render = submit
+    def render(self, fn, *args):
+        return self.client.submit(fn, *args, pure=False, workers=self.render_workers,
+                                  allow_other_workers=False)
+
+    def release(self, handle):
+        pass  # the future is dropped with its group; Dask frees the result then
 
     def share(self, future):
         future.result()  # raise a failed render here
@@ -209,10 +268,18 @@ class DaskExecutor:
             self.client.close()
 
 
-def make_executor(*, scheduler=None, workers: int | None = None):
-    """The Dask executor when ``scheduler`` is given, else local processes (serial if 0)."""
+def _has_mitsuba() -> bool:
+    """Whether this (Dask worker) process can import Mitsuba (not imported here)."""
+    import importlib.util
+
+    return importlib.util.find_spec("mitsuba") is not None
+
+
+def make_executor(*, scheduler=None, workers: int | None = None, render_workers: bool = False):
+    """The Dask executor when ``scheduler`` is given, else local processes (serial if 0), which
+    render in this process or (``render_workers``) in the pool."""
     if scheduler is not None:
         return DaskExecutor(scheduler)
     if workers == 0:
         return SerialExecutor()
-    return LocalExecutor(workers)
+    return LocalExecutor(workers, render_workers=render_workers)

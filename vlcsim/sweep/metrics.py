@@ -16,7 +16,8 @@ import numpy as np
 
 from vlcsim.sweep.geometry import project_leds
 from vlcsim.sweep.parameters import POSE_PARAMETERS
-from vlcsim.sweep.tone_model import sampled_row_means
+from vlcsim.render.binning import binned_means, sub_rows
+from vlcsim.sweep.tone_model import HarmonicSeries
 from vlcsim.waveforms import Sine, Square
 
 
@@ -150,12 +151,13 @@ def contrast_model(ctx) -> float:
         if k != ctx.led:
             other += ctx.waveforms[k].average * float(np.mean(img[region]))
     timing = ctx.timing
-    rows = timing.row_start_s()[region[0]]
     if not b > 0:
         return float("nan")
     # Tone depth is scale-free: ā/b̄ + M(r), so b̄'s last bits (they depend on how the basis
-    # arrived, e.g. through Dask) cancel exactly when there is no other light.
-    profile = other / b + sampled_row_means(w, rows, timing.exposure_s)
+    # arrived, e.g. through Dask) cancel exactly when there is no other light. M(r) is binned
+    # over the native sub-rows of a reduced-size preset, as the composed frame is.
+    means = binned_means(HarmonicSeries(w), timing, sub_rows(ctx.camera))
+    profile = other / b + means[region[0]]
     return tone_depth(profile[:, None], frequency_hz=w.frequency_hz,
                       row_time_s=timing.row_time_s)
 

@@ -143,17 +143,23 @@ def point_camera(setup: GroupSetup, point: dict) -> CameraPreset:
 
 
 def compose_point(config, setup: GroupSetup, point: dict):
-    """(camera, timing, waveforms, radiance) of a point: the composed frame, float32 (H, W, 3)."""
+    """(camera, timing, waveforms, radiance) of a point: the composed frame, float32 (H, W, 3).
+
+    The LED weights are :func:`vlcsim.render.binning.binned_means`, as in ``vlcsim.render``:
+    each row's window mean, or for a reduced-size preset the mean over its native sub-rows'
+    staggered windows, so a point equals the render of the same frame.
+    """
     from vlcsim.render import compose
+    from vlcsim.render.binning import binned_means, sub_rows
 
     camera = point_camera(setup, point)
     timing = camera.rolling_shutter(exposure_s=point.get("exposure_s"),
                                     t0_s=float(point.get("t0_s") or 0.0))
     waveforms = point_waveforms(config, setup, point)
-    windows = timing.row_windows()
     for led_id, f in tag_frequencies(waveforms).items():
         timing.check_frequency(f, name=f"{led_id}.frequency_hz")
-    means = {k: w.mean(windows[:, 0], windows[:, 1]) for k, w in waveforms.items()}
+    bins = sub_rows(camera)
+    means = {k: binned_means(w, timing, bins) for k, w in waveforms.items()}
     radiance = compose(setup.basis, means)
     scale = point.get("ambient_scale")
     if scale is not None and scale != 1.0:

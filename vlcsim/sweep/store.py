@@ -1,11 +1,16 @@
-"""The sweep result store: one ``xarray.Dataset`` in Zarr, one point per chunk.
+"""The sweep result store: one ``xarray.Dataset`` in Zarr, chunked along the swept axes.
 
-Created up front with every coordinate, unit and provenance attribute and with empty (NaN)
-metric arrays, under a temporary name renamed into place once complete (a kill during creation
-leaves no half-made store); each finished point writes its own chunks, and ``done`` last, so a
-killed sweep keeps every point it finished. A resumed one recomputes every point whose ``done``
-is not set *or* whose data chunks are missing or unreadable. Attributes hold no timestamps: a
-resumed store equals an uninterrupted one.
+Created up front with every coordinate, unit and provenance attribute and the fixed inputs as
+scalar coordinates (``ds.iso``), metadata only, under a temporary name renamed into place once
+complete (a kill during creation leaves no half-made store). Each variable is chunked in blocks of
+about ``[sweep] chunk_points`` points (default
+:data:`~vlcsim.sweep.config.CHUNK_POINTS`) in the order the engine finishes them (:func:`chunk_shape`), so a
+store holds O(points / 10⁴) files. Finished points go at once to a per-chunk journal
+(:class:`PointWriter`) and a chunk is written as a whole when its last point arrives, by the one
+process that holds the lock, so no two writers ever touch a chunk. A killed sweep keeps every
+point whose journal record is whole; a resumed one recomputes every other point, and every point
+of a chunk whose data are missing or unreadable. Attributes hold no timestamps and values are
+stored bit for bit: a resumed store equals an uninterrupted one.
 
 One writer at a time: the writer holds an exclusive ``flock`` on ``.vlcsim.lock`` inside the
 store (taken before the store appears under its name), so a second sweep into the same store —
@@ -18,26 +23,32 @@ from __future__ import annotations
 import fcntl
 import importlib.metadata
 import json
+import math
 import os
+import re
 import shutil
 import subprocess
 import tempfile
 import warnings
+import zlib
 from pathlib import Path
 
 import numpy as np
 
 from vlcsim import __version__
 from vlcsim.errors import ParameterError
-from vlcsim.sweep.config import SweepConfig, sweep_camera
+from vlcsim.io import atomic_path
+from vlcsim.sweep.config import CHUNK_POINTS, SweepConfig, sweep_camera
 from vlcsim.sweep.metrics import METRICS
 from vlcsim.sweep.parameters import PARAMETERS
 
 FORMAT = "vlcsim-sweep"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 DONE = "done"
 SEED = "noise_seed"
 LOCK = ".vlcsim.lock"
+JOURNAL = ".vlcsim-journal"
+_JOURNAL_NAME = re.compile(r"^(c|\d+(-\d+)*)\.bin$")
 
 
 def git_revision() -> str:
@@ -76,18 +87,18 @@ def provenance(config: SweepConfig) -> dict:
         "noise_seed_rule": "the 'seed' parameter if swept/fixed, else SeedSequence([seed, "
                            "crc32(point parameters)])",
         "scene": config.scene, "led": config.led, "camera": sweep_camera(config).to_dict(),
-        "fixed": json.dumps(config.fixed), "detect": json.dumps(config.detect),
-        "config": json.dumps(config.to_dict(), sort_keys=True),
+        "fixed": dict(config.fixed), "detect": dict(config.detect), "config": config.to_dict(),
         "metrics": list(config.metrics),
     }
 
 
 def create_store(path, config: SweepConfig) -> None:
-    """Write the empty store (coordinates, units, provenance; no metric chunks yet) at ``path``.
+    """Write the empty store (coordinates, units, provenance; no data chunks yet) at ``path``.
 
-    The data variables are lazy (Dask) and not computed: only their metadata is written, and an
-    unwritten chunk reads as the fill value (NaN for metrics, 0 for ``done`` and the seed), so
-    creating a large store costs no per-chunk work.
+    The data variables are lazy (Dask, one Dask chunk per Zarr chunk) and not computed: only
+    their metadata is written, and an unwritten chunk reads as the fill value (NaN for metrics,
+    0 for ``done`` and the seed), so creating a large store costs no per-chunk work. The fixed
+    parameters are scalar coordinates with their units (``ds.iso``, ``ds.spp``).
     """
     import dask.array as da
     import xarray as xr
@@ -100,18 +111,23 @@ def create_store(path, config: SweepConfig) -> None:
         arr = np.array(values, dtype=object if p.kind == "str" else None)
         coords[name] = (name, arr, {"units": p.unit, "long_name": p.description,
                                     "level": p.level})
+    for name, value in config.fixed.items():
+        p = PARAMETERS[name]
+        coords[name] = ((), np.array(value, dtype=object if p.kind == "str" else None),
+                        {"units": p.unit, "long_name": p.description, "level": p.level,
+                         "fixed": 1})
+    positions = [dims.index(k) for k in config.render_axes]
+    chunks = chunk_shape(shape, positions, config.chunk_points)
     data = {}
     for m in config.metrics:
-        data[m] = (dims, da.full(shape, np.nan), {"units": METRICS[m].unit,
-                                                   "long_name": METRICS[m].description})
-    data[SEED] = (dims, da.zeros(shape, dtype=np.int64), {"units": "1",
-                                                    "long_name": "sensor-noise seed of the point"})
-    data[DONE] = (dims, da.zeros(shape, dtype=np.uint8), {"units": "1",
-                                                    "long_name": "1 once the point is stored"})
+        data[m] = (dims, da.full(shape, np.nan, chunks=chunks),
+                   {"units": METRICS[m].unit, "long_name": METRICS[m].description})
+    data[SEED] = (dims, da.zeros(shape, dtype=np.int64, chunks=chunks),
+                  {"units": "1", "long_name": "sensor-noise seed of the point"})
+    data[DONE] = (dims, da.zeros(shape, dtype=np.uint8, chunks=chunks),
+                  {"units": "1", "long_name": "1 once the point is stored"})
     ds = xr.Dataset(data, coords=coords, attrs=provenance(config))
-    chunks = (1,) * len(dims)
-    # One value per chunk: compressing 8 bytes only costs time.
-    encoding = {v: {"chunks": chunks, "compressors": None} for v in data}
+    encoding = {v: {"chunks": chunks} for v in data}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # zarr 3: string dtypes / consolidated metadata notes
         ds.to_zarr(str(path), mode="w", encoding=encoding, compute=False)
@@ -236,12 +252,13 @@ def open_store(path, config: SweepConfig, *, resume: bool, overwrite: bool) -> t
             lock = StoreLock(path, path)
             try:
                 group = _open(path)
-                stored = group.attrs.get("config")
+                stored = json.dumps(group.attrs.get("config"), sort_keys=True)
             except Exception as err:  # noqa: BLE001 - any decoding failure of a damaged store
                 lock.release()
                 raise ParameterError("out", str(path), f"an intact vlcsim sweep store "
                                      f"({type(err).__name__})") from None
-            if stored != json.dumps(config.to_dict(), sort_keys=True):
+            if stored != json.dumps(config.to_dict(), sort_keys=True) \
+                    or group.attrs.get("format_version") != FORMAT_VERSION:
                 lock.release()
                 raise ParameterError("out", str(path), "a store made by the same config to "
                                      "--resume (or --overwrite it)")
@@ -265,83 +282,182 @@ def open_store(path, config: SweepConfig, *, resume: bool, overwrite: bool) -> t
                              f"({err.strerror or type(err).__name__})") from None
 
 
-def _chunk_indices(path: Path, name: str, ndim: int) -> set:
-    """Indices of the chunks of variable ``name`` present on disk (one point per chunk)."""
-    root = path / name / "c"
-    if ndim == 0:
-        return {()} if root.is_file() else set()
-    found = set()
-    for folder, _, files in os.walk(root):
-        rel = Path(folder).relative_to(root).parts
-        if len(rel) == ndim - 1:
-            for f in files:
-                if f.isdigit():
-                    found.add(tuple(int(x) for x in rel) + (int(f),))
-    return found
+def chunk_shape(shape: tuple, render_positions, target: int | None = None) -> tuple:
+    """Chunk shape of the store's variables: about ``target`` (:data:`CHUNK_POINTS`) points, in
+    the order the engine finishes them.
 
-
-def _read(array, shape: tuple) -> tuple:
-    """``(values, readable)``: the array's values and which chunks decoded; a damaged chunk
-    (garbage bytes) reads as unreadable instead of failing the whole array."""
-    try:
-        return np.asarray(array[...]).reshape(shape), np.ones(shape, dtype=bool)
-    except Exception:  # noqa: BLE001 - a damaged chunk; find which, one point at a time
-        values = np.zeros(shape, dtype=array.dtype)
-        ok = np.zeros(shape, dtype=bool)
-        for index in np.ndindex(*shape):
-            try:
-                values[index] = array[index]
-                ok[index] = True
-            except Exception:  # noqa: BLE001
-                pass
-        return values, ok
-
-
-def done_mask(group, shape: tuple, metrics=()) -> np.ndarray:
-    """Boolean array of the points stored intact: ``done`` set, and every metric's and the
-    seed's chunk present and readable. The chunks of every other point are deleted, so a point
-    whose data went missing or were damaged is computed and written again from scratch."""
-    path = Path(str(group.store.root))
-    names = (*metrics, SEED, DONE)
-    chunks = {name: {i for i in _chunk_indices(path, name, len(shape))
-                     if all(j < n for j, n in zip(i, shape, strict=True))} for name in names}
-    done, ok = _read(group[DONE], shape)
-    mask = done.astype(bool) & ok
-    for name in names[:-1]:
-        _, readable = _read(group[name], shape)
-        present = np.zeros(shape, dtype=bool)
-        for index in chunks[name]:
-            present[index] = True
-        mask &= present & readable
-    for name in names:
-        for index in chunks[name]:
-            if not mask[index]:
-                (path / name / "c").joinpath(*map(str, index)).unlink(missing_ok=True)
-    return mask
-
-
-def write_points(group, results: list, metrics) -> None:
-    """Write finished points ``[(index, {metric: value}, noise_seed), …]``: metrics, then done.
-
-    Every chunk is written, NaN included (``write_empty_chunks``), so a stored point's chunks
-    are all on disk and :func:`done_mask` can check them.
+    The non-render axes come first, innermost first, at full length while they fit (a render
+    group's points run in C order over them); only when a whole group fits in ``target`` do the
+    render axes, innermost first, extend the chunk over consecutive groups. So the chunks fill
+    one or two at a time and few are ever open.
     """
-    import zarr
-
-    if not results:
-        return
-    index = tuple(np.array(axis) for axis in zip(*[r[0] for r in results], strict=True))
-    scalar = len(results[0][0]) == 0
-    with zarr.config.set({"array.write_empty_chunks": True}):
-        for m in metrics:
-            values = np.array([r[1][m] for r in results], dtype=np.float64)
-            _set(group[m], index, values, scalar)
-        _set(group[SEED], index, np.array([r[2] for r in results], dtype=np.int64), scalar)
-        _set(group[DONE], index, np.ones(len(results), dtype=np.uint8), scalar)
+    target = CHUNK_POINTS if target is None else target
+    chunk, size = [1] * len(shape), 1
+    order = [p for p in reversed(range(len(shape))) if p not in render_positions] + \
+        [p for p in reversed(range(len(shape))) if p in render_positions]
+    for p in order:
+        chunk[p] = min(shape[p], max(1, target // size))
+        size *= chunk[p]
+        if chunk[p] < shape[p]:
+            break
+    return tuple(chunk)
 
 
-def _set(array, index, values, scalar):
-    if scalar:
-        array[...] = values[0]
-    else:
-        array.vindex[index] = values
+def _journal_dtype(metrics: int) -> np.dtype:
+    return np.dtype([("index", "<i8"), ("seed", "<i8"), ("values", "<f8", (metrics,)),
+                     ("crc", "<u4")])
+
+
+class PointWriter:
+    """Stores finished points: a journal record at once, the chunks when they are complete.
+
+    ``add(results)`` appends each point (flat index, noise seed, metric values, CRC-32) to the
+    journal of its chunk (``.vlcsim-journal/<chunk>.bin``) and to an in-memory buffer; when every
+    point of a chunk is in, the chunk is written (metrics, seed, then ``done``) and its journal
+    deleted. With ``resume=True`` the store is scanned first: a chunk is *stored* when every
+    variable's chunk file is present, decodes and ``done`` is all 1 (else all its files are
+    deleted), and the intact journal records of the other chunks (a record cut short or garbled
+    by a kill is dropped) are loaded back. :attr:`done` marks the points stored either way.
+    """
+
+    def __init__(self, group, config: SweepConfig, *, resume: bool):
+        self.group, self.metrics = group, tuple(config.metrics)
+        self.shape = tuple(config.shape)
+        self.path = Path(str(group.store.root))
+        self.chunks = tuple(group[DONE].chunks)
+        self.grid = tuple(-(-n // c) for n, c in zip(self.shape, self.chunks, strict=True))
+        self.dtype = _journal_dtype(len(self.metrics))
+        self.journal = self.path / JOURNAL
+        self.buffers: dict = {}
+        self._files: dict = {}
+        self.done = np.zeros(self.shape, dtype=bool)
+        if resume:
+            self._scan()
+        else:
+            self.journal.mkdir(exist_ok=True)
+
+    def _region(self, coords: tuple) -> tuple:
+        return tuple(slice(i * c, min((i + 1) * c, n))
+                     for i, c, n in zip(coords, self.chunks, self.shape, strict=True))
+
+    def _chunk_file(self, name: str, coords: tuple) -> Path:
+        return (self.path / name / "c").joinpath(*map(str, coords))
+
+    def _intact(self, coords: tuple) -> bool:
+        region = self._region(coords)
+        try:
+            for name in (*self.metrics, SEED, DONE):
+                if not self._chunk_file(name, coords).is_file():
+                    return False
+                values = np.asarray(self.group[name][region])
+            return bool((values == 1).all())
+        except Exception:  # noqa: BLE001 - any decoding failure of a damaged chunk
+            return False
+
+    def _scan(self) -> None:
+        for coords in np.ndindex(*self.grid):
+            if self._intact(coords):
+                self.done[self._region(coords)] = True
+            else:
+                for name in (*self.metrics, SEED, DONE):
+                    self._chunk_file(name, coords).unlink(missing_ok=True)
+        self.journal.mkdir(exist_ok=True)
+        for file in sorted(self.journal.iterdir()):
+            coords = tuple(int(x) for x in file.stem.split("-")) \
+                if _JOURNAL_NAME.match(file.name) and file.stem != "c" else ()
+            if not _JOURNAL_NAME.match(file.name) or len(coords) != len(self.grid) \
+                    or any(c >= g for c, g in zip(coords, self.grid, strict=True)) \
+                    or self.done[self._region(coords)].all():
+                file.unlink()
+                continue
+            records = self._read_journal(file)
+            if coords:
+                records = records[self._chunk_of(records) == np.ravel_multi_index(coords, self.grid)]
+            with atomic_path(file) as tmp:  # only the intact records, so appends stay aligned
+                records.tofile(tmp)
+            self._buffer(coords, records)
+
+    def _read_journal(self, file: Path) -> np.ndarray:
+        raw = file.read_bytes()
+        whole = len(raw) // self.dtype.itemsize * self.dtype.itemsize  # a cut record: dropped
+        records = np.frombuffer(raw[:whole], dtype=self.dtype)
+        body = self.dtype.itemsize - 4
+        ok = [zlib.crc32(raw[i * self.dtype.itemsize:i * self.dtype.itemsize + body]) == r
+              for i, r in enumerate(records["crc"])]
+        records = records[np.array(ok, dtype=bool)] if records.size else records
+        inside = (records["index"] >= 0) & (records["index"] < math.prod(self.shape))
+        return records[inside].copy()
+
+    def _chunk_of(self, records: np.ndarray) -> np.ndarray:
+        """Flat chunk number of each record (0 for a store without axes)."""
+        if not self.shape:
+            return np.zeros(len(records), dtype=np.int64)
+        points = np.unravel_index(records["index"], self.shape)
+        return np.ravel_multi_index(tuple(p // c for p, c in zip(points, self.chunks, strict=True)),
+                                    self.grid)
+
+    def _buffer(self, coords: tuple, records: np.ndarray) -> None:
+        region = self._region(coords)
+        buf = self.buffers.get(coords)
+        if buf is None:
+            block = tuple(s.stop - s.start for s in region)
+            buf = self.buffers[coords] = {
+                "values": np.full((len(self.metrics), *block), np.nan),
+                "seed": np.zeros(block, dtype=np.int64), "filled": np.zeros(block, dtype=bool)}
+        points = np.unravel_index(records["index"], self.shape)
+        local = tuple(p - s.start for p, s in zip(points, region, strict=True))
+        buf["values"][(slice(None), *local)] = records["values"].T
+        buf["seed"][local] = records["seed"]
+        buf["filled"][local] = True
+        self.done[points] = True
+        if buf["filled"].all():
+            self._write_chunk(coords)
+
+    def _write_chunk(self, coords: tuple) -> None:
+        import zarr
+
+        buf, region = self.buffers.pop(coords), self._region(coords)
+        with zarr.config.set({"array.write_empty_chunks": True}):
+            for m, values in zip(self.metrics, buf["values"], strict=True):
+                self.group[m][region] = values
+            self.group[SEED][region] = buf["seed"]
+            self.group[DONE][region] = np.ones(buf["filled"].shape, dtype=np.uint8)
+        f = self._files.pop(coords, None)
+        if f is not None:
+            f.close()
+        self._journal_file(coords).unlink(missing_ok=True)
+
+    def _journal_file(self, coords: tuple) -> Path:
+        return self.journal / (("-".join(map(str, coords)) or "c") + ".bin")
+
+    def add(self, results: list) -> None:
+        """Store finished points ``[(index, {metric: value}, noise_seed), …]``."""
+        if not results:
+            return
+        records = np.zeros(len(results), dtype=self.dtype)
+        records["index"] = [np.ravel_multi_index(r[0], self.shape) if self.shape else 0
+                            for r in results]
+        records["seed"] = [r[2] for r in results]
+        records["values"] = [[r[1][m] for m in self.metrics] for r in results]
+        body = self.dtype.itemsize - 4
+        raw = records.tobytes()
+        records["crc"] = [zlib.crc32(raw[i * self.dtype.itemsize:i * self.dtype.itemsize + body])
+                          for i in range(len(records))]
+        chunk_of = self._chunk_of(records)
+        for flat in sorted(set(chunk_of.tolist())):
+            mine = records[chunk_of == flat]
+            coords = tuple(int(x) for x in np.unravel_index(flat, self.grid)) if self.shape else ()
+            f = self._files.get(coords)
+            if f is None:
+                f = self._files[coords] = open(self._journal_file(coords), "ab")  # noqa: SIM115
+            f.write(mine.tobytes())
+            f.flush()
+            self._buffer(coords, mine)
+
+    def close(self) -> None:
+        """Close the journal files (a finished sweep leaves no journal behind)."""
+        for f in self._files.values():
+            f.close()
+        self._files.clear()
+        if not self.buffers and self.journal.is_dir() and not any(self.journal.iterdir()):
+            self.journal.rmdir()

@@ -99,3 +99,18 @@ def sampled_row_means(waveform, row_start_s, exposure_s: float, *,
         # machine and thread count (stores from different executors are identical).
         out += 2 * np.real((phases * amplitude).sum(axis=-1))
     return out
+
+
+class HarmonicSeries:
+    """A waveform whose window means come from :func:`sampled_row_means` (the model), with the
+    ``mean(start, end)`` interface of :mod:`vlcsim.waveforms`, so the sub-row binning of
+    :func:`vlcsim.render.binning.binned_means` applies to the model as to the render."""
+
+    def __init__(self, waveform, harmonics: int | None = None):
+        self.waveform, self.harmonics = waveform, harmonics
+
+    def mean(self, start_s, end_s) -> np.ndarray:
+        start = np.asarray(start_s, dtype=np.float64)
+        exposure = np.unique(np.asarray(end_s, dtype=np.float64) - start)
+        return sampled_row_means(self.waveform, start, float(np.median(exposure)),
+                                 harmonics=self.harmonics)
