@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vlcsim.render.binning import binned_means, sub_rows
 from vlcsim.sweep.geometry import project_leds
 from vlcsim.sweep.parameters import POSE_PARAMETERS
-from vlcsim.render.binning import binned_means, sub_rows
 from vlcsim.sweep.tone_model import HarmonicSeries
 from vlcsim.waveforms import Sine, Square
 
