@@ -1,5 +1,10 @@
 """``vlcsim position``: Monte Carlo of the LED + IMU EKF (thesis §4.6.3 setting by default).
 
+``--source projected`` (default) projects the LEDs and adds Gaussian pixel noise;
+``--source rendered`` renders ``--trials`` office videos of ``--duration-s`` at 10 fps
+(160×120, ``--spp``; :mod:`vlcsim.video`) and filters the detector's centroids (pixel σ: the
+measured centroid RMS unless ``--pixel-sigma-px`` is given). ``--filter thesis|improved``.
+
 Every size and σ is checked before any work (the run's memory is bounded, see
 :data:`vlcsim.positioning.montecarlo.MEMORY_LIMIT_BYTES`), and so is the ``--plots`` folder. With
 ``--json`` the report goes to stderr and stdout is one JSON object.
@@ -49,7 +54,11 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--leds", default="0,0,2.8",
                    help="LED positions 'x,y,z;x,y,z' in m (the walk circles the first)")
-    p.add_argument("--pixel-sigma-px", type=float, default=4.0)
+    p.add_argument("--pixel-sigma-px", type=float, default=None,
+                   help="pixel σ (projected: default 4; rendered: default the measured RMS)")
+    p.add_argument("--source", choices=("projected", "rendered"), default="projected")
+    p.add_argument("--filter", default="thesis", help="thesis or improved")
+    p.add_argument("--spp", type=int, default=2, help="samples per pixel (--source rendered)")
     p.add_argument("--camera", default="generic640")
     p.add_argument("--sigma-position0-m", type=float, default=0.1)
     p.add_argument("--sigma-angle0-rad", type=float, default=1e-3)
@@ -73,18 +82,41 @@ def run(args) -> int:
         run_monte_carlo,
     )
 
+    sigma = 4.0 if args.pixel_sigma_px is None else args.pixel_sigma_px
     cfg = MonteCarloConfig(trials=args.trials, duration_s=args.duration_s, seed=args.seed,
-                           led_positions_m=_leds(args.leds), pixel_sigma_px=args.pixel_sigma_px,
+                           led_positions_m=_leds(args.leds), pixel_sigma_px=sigma,
                            camera=args.camera, sigma_position0_m=args.sigma_position0_m,
-                           sigma_angle0_rad=args.sigma_angle0_rad)
+                           sigma_angle0_rad=args.sigma_angle0_rad, filter=args.filter)
     plots = _writable_folder(args.plots) if args.plots else None
     say = functools.partial(print, file=sys.stderr if args.json else sys.stdout)
-    result = run_monte_carlo(cfg)
+    extra = {}
+    if args.source == "rendered":
+        result, extra = _rendered(args, cfg)
+    else:
+        result = run_monte_carlo(cfg)
     say(format_report(result))
-    summary = dict(result.summary)
+    summary = dict(result.summary) | {"source": args.source} | extra
     if plots is not None:
         summary["plots"] = [str(p) for p in plot_errors(result, plots)]
         say("plots: " + ", ".join(summary["plots"]))
     if args.json:
-        print_json(summary | {"config": cfg.to_dict()})
+        print_json(summary | {"config": result.config.to_dict()})
     return 0
+
+
+def _rendered(args, cfg):
+    """Render ``cfg.trials`` office videos and filter their detections."""
+    from vlcsim.errors import check_int
+    from vlcsim.video import VideoConfig, centroid_errors, evaluate_sequences, render_sequence
+
+    spp = check_int("spp", args.spp, 1, 4096)
+    frames = max(1, int(round(cfg.duration_s * 10)))
+    seqs = [render_sequence(VideoConfig(frames=frames, spp=spp, seed=cfg.seed + 1000 * r),
+                            keep_images=False) for r in range(cfg.trials)]
+    stats = centroid_errors(seqs)
+    sigma = (args.pixel_sigma_px if args.pixel_sigma_px is not None
+             else max(stats.get("rms_px", 0.5), 0.05))
+    result = evaluate_sequences(seqs, pixel_sigma_px=sigma, filter=cfg.filter, seed=cfg.seed,
+                                sigma_position0_m=cfg.sigma_position0_m,
+                                sigma_angle0_rad=cfg.sigma_angle0_rad)
+    return result, {"centroid_errors": stats, "filter_pixel_sigma_px": sigma}

@@ -423,7 +423,8 @@ def format_report(result: MonteCarloResult) -> str:
         f" m/s²/√Hz → σ_d {sa:.3e} m/s²; gyro {cfg.noise.gyro_density_rad_s_rt_hz:.3e}"
         f" rad/s/√Hz → σ_d {sg:.3e} rad/s (σ_d = σ_c·√rate)",
         f"  biases (σ)            accel {cfg.noise.accel_bias_sigma_m_s2:g} m/s², gyro "
-        f"{cfg.noise.gyro_bias_sigma_rad_s:g} rad/s (not estimated)",
+        f"{cfg.noise.gyro_bias_sigma_rad_s:g} rad/s ("
+        + ("estimated" if cfg.options.estimate_biases else "not estimated") + f"); filter {cfg.filter}",
         f"  camera                {cfg.camera}, {cfg.camera_rate_hz:g} fps, pixel σ "
         f"{cfg.pixel_sigma_px:g} px, LEDs {len(cfg.led_positions_m)}",
         f"  blocked intervals     {list(cfg.blocked_s)} s; frames with an LED "

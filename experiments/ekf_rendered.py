@@ -1,0 +1,117 @@
+"""Positioning from rendered video (issue 12): office scene, moving phone, detector → EKF.
+
+1. Rendered consistency: ``--runs`` sequences of ``--duration-s`` at 10 fps (office, 160×120,
+   ``--spp``), the hand-held loop around the room centre; each run its own render/sensor seeds and
+   IMU noise. The detector's centroid error (bias, σ across/along the readout axis, per band
+   count) is measured on these renders and its RMS is the filter's pixel σ. The improved filter
+   on the detections, side by side with the projected-point model (labelled projections +
+   N(0, σ²) on the same detections) and with the thesis filter.
+2. Rolling shutter at 1 m/s: the line walk through the office, rolling vs frame timing (rendered).
+3. Thesis setting (projected Monte Carlo, one LED, 50 × 120 s, σ 4 px): thesis vs improved
+   filter, max position error against 0.1941 m; and the RS-aware vs frame-time models at 1 m/s
+   (4 LEDs, σ 0.5 px, generic640 τ_row).
+
+    .venv/bin/python experiments/ekf_rendered.py [--runs 20] [--duration-s 30] [--spp 2] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+
+from vlcsim.camera import get_preset
+from vlcsim.io import print_json
+from vlcsim.positioning.montecarlo import MonteCarloConfig, plot_errors, run_monte_carlo
+from vlcsim.video import VideoConfig, centroid_errors, evaluate_sequences, render_sequence
+
+KEYS = ("max_position_error_m", "rmse_position_m", "nees_position_mean",
+        "nees_position_in_band_fraction", "nees_orientation_in_band_fraction",
+        "position_within_3sigma_fraction", "gated_fraction")
+
+
+def _row(name: str, s: dict) -> str:
+    return (f"  {name:34s} max {s['max_position_error_m']:.4f} m  RMSE {s['rmse_position_m']:.4f} m"
+            f"  NEES pos {s['nees_position_mean']:.2f} (in band "
+            f"{100 * s['nees_position_in_band_fraction']:.1f}%)  ori in band "
+            f"{100 * s['nees_orientation_in_band_fraction']:.1f}%")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=20)
+    parser.add_argument("--duration-s", type=float, default=30.0)
+    parser.add_argument("--line-runs", type=int, default=8)
+    parser.add_argument("--line-duration-s", type=float, default=10.0)
+    parser.add_argument("--spp", type=int, default=2)
+    parser.add_argument("--thesis-trials", type=int, default=50)
+    parser.add_argument("--out-dir", default="renders")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    out: dict = {}
+    frames = int(round(args.duration_s * 10))
+    t0 = time.perf_counter()
+    seqs = [render_sequence(VideoConfig(frames=frames, spp=args.spp, seed=1000 * r),
+                            keep_images=False) for r in range(args.runs)]
+    render_s = time.perf_counter() - t0
+    stats = centroid_errors(seqs)
+    sigma = max(stats["rms_px"], 0.05)
+    print(f"=== rendered office loop: {args.runs} runs x {frames} frames (160x120, {args.spp} spp), "
+          f"{render_s:.0f} s ({render_s / (args.runs * frames):.3f} s/frame) ===")
+    print(f"centroid error ({stats['detections']} detections): bias across {stats['bias_across_px']:+.3f}"
+          f" along {stats['bias_along_px']:+.3f} px; sigma across {stats['sigma_across_px']:.3f} along "
+          f"{stats['sigma_along_px']:.3f} px; RMS {stats['rms_px']:.3f} px (the filter's sigma)")
+    for b, s in stats["by_band_count"].items():
+        print(f"  {b:>3s} bands  n {s['n']:4d}  bias across {s['bias_across_px']:+.3f} along "
+              f"{s['bias_along_px']:+.3f}  sigma across {s['sigma_across_px']:.3f} along "
+              f"{s['sigma_along_px']:.3f} px")
+    out["render"] = {"runs": args.runs, "frames": frames, "spp": args.spp, "seconds": render_s}
+    out["centroid_errors"] = stats
+    results = {}
+    for name, kw in (("improved, rendered", {"source": "rendered"}),
+                     ("improved, projected (same dets)", {"source": "projected"}),
+                     ("thesis filter, rendered", {"source": "rendered", "filter": "thesis"}),
+                     ("improved, rendered, frame time", {"source": "rendered", "timing": "frame"})):
+        res = evaluate_sequences(seqs, pixel_sigma_px=sigma, **kw)
+        results[name] = res
+        print(_row(name, res.summary))
+        out[name] = {k: res.summary.get(k) for k in KEYS} | {
+            k: v for k, v in res.summary.items() if k.startswith("bias")}
+    plot_errors(results["improved, rendered"], args.out_dir)
+
+    lf = int(round(args.line_duration_s * 10))
+    line = [render_sequence(VideoConfig(frames=lf, spp=args.spp, seed=1000 * r + 1, walk="line",
+                                        walk_speed_m_s=1.0), keep_images=False)
+            for r in range(args.line_runs)]
+    lstats = centroid_errors(line)
+    print(f"=== rendered line walk 1 m/s: {args.line_runs} runs x {lf} frames; centroid RMS "
+          f"{lstats['rms_px']:.3f} px ===")
+    for timing in ("rolling", "frame"):
+        res = evaluate_sequences(line, pixel_sigma_px=max(lstats["rms_px"], 0.05), timing=timing)
+        print(_row(f"improved, {timing} timing", res.summary))
+        out[f"line 1 m/s rendered, {timing}"] = {k: res.summary.get(k) for k in KEYS}
+
+    print(f"=== thesis setting (projected, one LED, {args.thesis_trials} x 120 s, 4 px) ===")
+    thesis = MonteCarloConfig(trials=args.thesis_trials)
+    for name, cfg in (("thesis filter", thesis), ("improved filter", replace(thesis, filter="improved"))):
+        t1 = time.perf_counter()
+        s = run_monte_carlo(cfg).summary
+        print(_row(name, s) + f"  ({time.perf_counter() - t1:.0f} s; thesis 0.1941 m)")
+        out[f"thesis setting, {name}"] = {k: s.get(k) for k in KEYS} | {
+            "max_position_error_after_10s_m": s["max_position_error_after_10s_m"]}
+    cam = get_preset("generic640")
+    grid = ((0.0, 0.0, 2.8), (1.2, 0.0, 2.8), (0.0, 1.2, 2.8), (1.2, 1.2, 2.8))
+    rs = replace(thesis, trials=20, duration_s=60.0, led_positions_m=grid, walk="line",
+                 pixel_sigma_px=0.5, blocked_s=(), row_time_s=cam.row_time_s, exposure_s=1e-3,
+                 filter="improved")
+    print("=== projected, 1 m/s line walk, 4 LEDs, 0.5 px, generic640 rolling shutter ===")
+    for timing in ("rolling", "frame"):
+        s = run_monte_carlo(replace(rs, timing=timing)).summary
+        print(_row(f"improved, {timing} timing", s))
+        out[f"line 1 m/s projected, {timing}"] = {k: s.get(k) for k in KEYS}
+    if args.json:
+        print_json(out)
+
+
+if __name__ == "__main__":
+    main()

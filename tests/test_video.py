@@ -1,0 +1,129 @@
+"""Rendered video: trajectories (TUM/EuRoC) with exact derivatives, per-row poses and rolling-
+shutter labels the detector agrees with, the manifest and its validation, detections → EKF."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from vlcsim.errors import ParameterError
+from vlcsim.positioning.imu import handheld_walk, ideal_imu
+from vlcsim.video import (
+    VideoConfig,
+    camera_pose,
+    evaluate_sequences,
+    read_trajectory,
+    render_sequence,
+    validate,
+    write_tum,
+    write_video,
+)
+
+WALK = handheld_walk(centre_m=(2.0, 2.0))
+
+
+def _tum(tmp_path, rate_hz=100.0, duration_s=12.0):
+    t = np.arange(int(duration_s * rate_hz) + 1) / rate_hz
+    s = WALK.sample(t)
+    path = tmp_path / "walk.tum"
+    write_tum(path, t, s.position_m, s.world_from_body)
+    return path, s
+
+
+def test_tum_trajectory_reproduces_poses_and_imu(tmp_path):
+    path, _ = _tum(tmp_path)
+    traj = read_trajectory(path)
+    t = np.linspace(5.0, 10.0, 37) + 0.003        # between the stored poses
+    ref, got = WALK.sample(t), traj.sample(t)
+    assert np.abs(got.position_m - ref.position_m).max() < 1e-7
+    rot_err = (Rotation.from_matrix(got.world_from_body).inv()
+               * Rotation.from_matrix(ref.world_from_body)).magnitude()
+    assert rot_err.max() < 1e-7
+    # Ideal IMU from the spline's derivatives: the cubic spline's second derivative errs by
+    # ~h²·x⁗/12 = 1e-4·(2π·1.8 Hz)⁴·0.02 m/12 = 2.7e-3 m/s² on the 1.8 Hz bob (a sixth of the
+    # BMI160's 0.018 m/s² per-sample σ); the rate is closer.
+    g0, a0, _ = ideal_imu(ref)
+    g1, a1, _ = ideal_imu(got)
+    assert np.abs(a1 - a0).max() < 3e-3 and np.abs(g1 - g0).max() < 1e-4
+
+
+def test_euroc_and_tum_agree(tmp_path):
+    path, s = _tum(tmp_path, duration_s=2.0)
+    rows = np.loadtxt(path)
+    euroc = tmp_path / "gt.csv"
+    with euroc.open("w") as f:
+        f.write("#timestamp [ns],p_x,p_y,p_z,q_w,q_x,q_y,q_z\n")
+        for r in rows:
+            values = [float(r[i]) for i in (1, 2, 3, 7, 4, 5, 6)]
+            f.write(f"{int(round((r[0] + 1400.0) * 1e9))}," + ",".join(map(repr, values)) + "\n")
+    a, b = read_trajectory(path).sample([0.5, 1.5]), read_trajectory(euroc).sample([0.5, 1.5])
+    assert np.allclose(a.position_m, b.position_m, rtol=0, atol=1e-6)
+    assert np.allclose(a.world_from_body, b.world_from_body, rtol=0, atol=1e-6)
+
+
+def test_bad_trajectory_is_one_line_error(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("1 2 3\n")
+    with pytest.raises(ParameterError, match="trajectory"):
+        read_trajectory(bad)
+
+
+@pytest.fixture(scope="module")
+def line_video():
+    """Office, 160×120, 2 spp, 10 frames of the 1 m/s line walk through the room, from 3 s (after
+    the 2 s start from rest); the LEDs image near row 92."""
+    return render_sequence(VideoConfig(frames=10, spp=2, walk="line", walk_speed_m_s=1.0, seed=3,
+                                       walk_centre_m=(2.0, 1.7), start_s=3.0))
+
+
+def test_frames_start_at_k_tau_frame_and_rows_see_their_own_pose(line_video):
+    seq = line_video
+    assert np.allclose(seq.t_s, 3.0 + np.arange(10) / 10.0, rtol=0, atol=1e-12)
+    pose = camera_pose(seq.config.motion())
+    lab = seq.labels[3]
+    first, last = (np.array(m) for m in lab["world_from_camera_first_last_row"])
+    # 119 rows × 0.258 ms = 30.7 ms of readout at up to 1 m/s: the rows' poses differ by cm.
+    assert 0.005 < np.linalg.norm(last[:3, 3] - first[:3, 3]) < 0.04
+    assert np.allclose(first, pose(3.3 + seq.exposure_s / 2), rtol=0, atol=1e-12)
+
+
+def test_detections_match_the_rolling_shutter_labels(line_video):
+    """The detector's centroids lie on the LED projected at its own row time (0.05–0.09 px off,
+    blobs cut by the border aside), not on its projection at the frame start (row 92 is read
+    24 ms later: 0.8–1.8 px at 0.7–1 m/s)."""
+    from vlcsim.positioning.imu import rolling_pixels
+
+    seq = line_video
+    frame_px, _, _ = rolling_pixels(seq.config.motion(), seq.t_s, seq.led_positions_m,
+                                    camera=seq.camera, row_time_s=0.0,
+                                    exposure_s=seq.exposure_s)
+    found = np.isfinite(seq.detected[..., 0]) & seq.visible
+    assert found.sum() >= 4
+    rs = np.linalg.norm(seq.detected - seq.true_pixels, axis=-1)[found]
+    gs = np.linalg.norm(seq.detected - frame_px, axis=-1)[found]
+    assert np.median(rs) < 0.3 < 0.7 < np.median(gs)
+
+
+def test_written_video_validates_and_corruption_is_found(tmp_path):
+    cfg = VideoConfig(frames=2, spp=2, seed=1)
+    manifest = write_video(cfg, tmp_path / "v")
+    assert manifest["format"] == "vlcsim-video" and manifest["version"] == 1
+    assert validate(tmp_path / "v") == []
+    imu = np.loadtxt(tmp_path / "v" / "imu.csv", delimiter=",", skiprows=1)
+    assert imu.shape[1] == 10 and np.allclose(np.diff(imu[:, 0]), 0.01)
+    # Resting phone at t = 0: the accelerometer reads +g along the screen normal (to the noise).
+    assert abs(imu[0, 6] - 9.80665) < 0.1
+    lab = json.loads((tmp_path / "v" / "labels" / "000001.json").read_text())
+    assert lab["frame_start_s"] == pytest.approx(0.1)
+    (tmp_path / "v" / "frames" / "000001.png").write_bytes(b"broken")
+    problems = validate(tmp_path / "v")
+    assert len(problems) == 1 and "000001.png" in problems[0]
+
+
+def test_rendered_detections_drive_the_filter(line_video):
+    result = evaluate_sequences([line_video], pixel_sigma_px=0.5, filter="improved")
+    s = result.summary
+    # One to three LEDs at 0.5 px: the 0.1 m initial error is corrected within the 1 s.
+    assert s["final_position_error_rmse_m"] < 0.05
+    assert s["detected_fraction_of_visible"] > 0.3

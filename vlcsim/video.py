@@ -1,0 +1,552 @@
+"""Rendered video of a moving phone: rolling-shutter frames, labels, IMU and ground truth.
+
+A sequence renders frame ``k`` at its own frame start ``t_k = k·τ_frame`` (``τ_frame = 1/fps``, the
+blanking ``τ_frame − rows·τ_row`` included) with the camera moving during readout: each row
+gets the pose at its mid-exposure time (``render(camera_pose=…)``). Motion blur within a row's
+exposure (``blur_samples`` S > 1) renders S sub-exposures ``[t + sτ/S, t + (s+1)τ/S]`` with
+``spp/S`` samples each and averages them: the mean over the exposure of both the LED modulation
+and the pose, exact in the limit of S (the plugin holds one pose per row, so one pass cannot).
+The IMU stream comes from the same trajectory (:mod:`vlcsim.positioning.imu`).
+
+Trajectories are the body (IMU, Android axes) pose in the world (z up), timestamped:
+
+* TUM: ``timestamp tx ty tz qx qy qz qw`` (s, m, Hamilton quaternion, world_from_body), spaces,
+  ``#`` comments;
+* EuRoC ground truth: ``#timestamp [ns], p_x, p_y, p_z, q_w, q_x, q_y, q_z[, …]``, commas.
+
+They are interpolated by a C² cubic spline in position and :class:`scipy.spatial.transform.
+RotationSpline` in orientation, so velocity, acceleration and the body rate (hence ideal IMU
+samples) are exact derivatives of the poses the renderer uses. The analytic walks of
+:mod:`vlcsim.positioning.imu` serve as well.
+
+Output folder (format ``vlcsim-video`` v1, validated by :func:`validate`)::
+
+    DIR/manifest.json        format, version, config, provenance, timing, LEDs, biases, files + SHA-256
+    DIR/frames/000000.png    camera image (the sensor's 8-bit output)
+    DIR/exr/000000.exr       optional linear radiance
+    DIR/labels/000000.json   frame start, per LED: id, centre_m, projected centroid_px at its own
+                             row time, row time, visible; the detections; world_from_camera at rows 0
+                             and last
+    DIR/imu.csv              t_s, gyro (rad/s), accel (m/s²), mag (µT): the simulated IMU
+    DIR/groundtruth.tum      body poses at the IMU times (TUM)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation, RotationSpline
+
+from vlcsim.errors import ParameterError, check_int, check_positive, check_range
+from vlcsim.positioning import quaternion as jpl
+from vlcsim.positioning.geometry import FRONT_CAMERA, Extrinsics, world_from_camera
+from vlcsim.positioning.imu import (
+    EARTH_FIELD_UT,
+    ImuNoise,
+    TrajectorySamples,
+    handheld_walk,
+    line_walk,
+    rolling_pixels,
+    simulate_imu,
+)
+
+FORMAT = "vlcsim-video"
+VERSION = 1
+WALKS = {"loop": handheld_walk, "line": line_walk}
+
+
+# ----------------------------------------------------------------------------- trajectories
+@dataclass(frozen=True)
+class SplineTrajectory:
+    """Timestamped body poses interpolated with exact derivatives (see the module docstring)."""
+
+    t_s: np.ndarray
+    position_m: np.ndarray
+    world_from_body: Rotation
+
+    def __post_init__(self):
+        t = np.asarray(self.t_s, float)
+        if t.ndim != 1 or t.size < 4 or not np.all(np.diff(t) > 0):
+            raise ParameterError("trajectory", f"{t.size} poses", "at least 4 poses with strictly "
+                                 "increasing timestamps")
+        object.__setattr__(self, "_pos", CubicSpline(t, np.asarray(self.position_m, float)))
+        object.__setattr__(self, "_rot", RotationSpline(t, self.world_from_body))
+
+    @property
+    def span_s(self) -> tuple[float, float]:
+        return float(self.t_s[0]), float(self.t_s[-1])
+
+    def sample(self, t_s) -> TrajectorySamples:
+        """States at ``t_s`` (inside the span), as :meth:`Trajectory.sample`."""
+        t = np.atleast_1d(np.asarray(t_s, float))
+        lo, hi = self.span_s
+        if t.size and (t.min() < lo - 1e-9 or t.max() > hi + 1e-9):
+            raise ParameterError("t_s", f"[{t.min():g}, {t.max():g}]",
+                                 f"times inside the trajectory's [{lo:g}, {hi:g}] s")
+        rot = self._rot(t).as_matrix()
+        return TrajectorySamples(t, self._pos(t), self._pos(t, 1), self._pos(t, 2), rot,
+                                 jpl.from_matrix(np.swapaxes(rot, -1, -2)), self._rot(t, 1))
+
+
+def read_trajectory(path) -> SplineTrajectory:
+    """A TUM (spaces) or EuRoC (commas, ns, w first) trajectory file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ParameterError("trajectory", str(path),
+                             f"a readable CSV file ({err.strerror})") from None
+    rows = [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+    euroc = bool(rows) and "," in rows[0]
+    try:
+        data = np.array([[float(v) for v in (r.split(",") if euroc else r.split())] for r in rows])
+    except ValueError:
+        data = np.empty((0, 0))
+    if data.ndim != 2 or data.shape[0] < 4 or data.shape[1] < 8 or not np.all(np.isfinite(data)):
+        raise ParameterError("trajectory", str(path), "TUM 'timestamp tx ty tz qx qy qz qw' or "
+                             "EuRoC 'timestamp[ns],px,py,pz,qw,qx,qy,qz' rows (at least 4)")
+    if euroc:
+        t, pos, quat = data[:, 0] * 1e-9, data[:, 1:4], data[:, [5, 6, 7, 4]]
+    else:
+        t, pos, quat = data[:, 0], data[:, 1:4], data[:, 4:8]
+    return SplineTrajectory(t - t[0], pos, Rotation.from_quat(quat))
+
+
+def write_tum(path, t_s: np.ndarray, position_m: np.ndarray, world_from_body: np.ndarray) -> None:
+    """Body poses in TUM format (atomically)."""
+    from vlcsim.io import atomic_path
+
+    quat = Rotation.from_matrix(world_from_body).as_quat()
+    rows = np.column_stack([t_s, position_m, quat])
+    with atomic_path(path) as tmp:
+        np.savetxt(tmp, rows, fmt="%.9f", header="timestamp tx ty tz qx qy qz qw", comments="# ")
+
+
+def camera_pose(trajectory, extrinsics: Extrinsics = FRONT_CAMERA):
+    """``t_s → world_from_camera`` (4×4, OpenCV camera) of a body trajectory."""
+    def pose(t_s: float) -> np.ndarray:
+        s = trajectory.sample([t_s])
+        return world_from_camera(s.world_from_body[0], s.position_m[0], extrinsics)
+    return pose
+
+
+# ----------------------------------------------------------------------------- sequences
+@dataclass(frozen=True)
+class VideoConfig:
+    """A rendered sequence (units in the names; ``walk`` or ``trajectory`` sets the motion).
+
+    ``walk`` is ``"loop"`` (:func:`handheld_walk` around ``walk_centre_m``) or ``"line"``
+    (:func:`line_walk` at ``walk_speed_m_s``); ``trajectory`` a TUM/EuRoC file replaces it.
+    ``radiance_scale`` dims the radiance before the sensor (the office panels saturate the default
+    ISO). Frame k starts at ``start_s + k/fps`` (a later start skips the walk's start from
+    rest; the IMU starts at ``start_s`` too). ``seed`` seeds the render (frame k: seed + k),
+    the sensor and the IMU noise.
+    """
+
+    scene: str = "office"
+    camera: str | None = None
+    width: int = 160
+    height: int = 120
+    spp: int = 4
+    fps: float = 10.0
+    frames: int = 30
+    start_s: float = 0.0
+    exposure_s: float | None = None
+    iso: float | None = None
+    radiance_scale: float = 0.1
+    blur_samples: int = 1
+    walk: str = "loop"
+    walk_centre_m: tuple = (2.0, 2.0)
+    walk_speed_m_s: float = 1.0
+    trajectory: str | None = None
+    imu_rate_hz: float = 100.0
+    noise: ImuNoise = field(default_factory=ImuNoise)
+    seed: int = 0
+    exr: bool = False
+
+    def __post_init__(self):
+        check_int("width", self.width, 8, 4096)
+        check_int("height", self.height, 8, 4096)
+        check_int("spp", self.spp, 1, 4096)
+        check_range("fps", self.fps, 0.1, 1000.0, unit="Hz")
+        check_int("frames", self.frames, 1, 100_000)
+        check_range("start_s", self.start_s, 0.0, 1e5, unit="s")
+        check_positive("radiance_scale", self.radiance_scale)
+        check_int("blur_samples", self.blur_samples, 1, 64)
+        check_int("seed", self.seed, 0, 2**31 - 1)
+        check_range("imu_rate_hz", self.imu_rate_hz, 1.0, 10_000.0, unit="Hz")
+        if self.trajectory is None and self.walk not in WALKS:
+            raise ParameterError("walk", self.walk, "one of " + ", ".join(WALKS))
+
+    @classmethod
+    def from_dict(cls, raw: dict) -> VideoConfig:
+        """From a ``[video]`` table (TOML), unknown keys refused."""
+        known = {f for f in cls.__dataclass_fields__ if f != "noise"}
+        unknown = sorted(set(raw) - known - {"noise"})
+        if unknown:
+            raise ParameterError(f"video.{unknown[0]}", raw[unknown[0]], "one of " + ", ".join(
+                sorted(known | {"noise"})))
+        kw = {k: (tuple(v) if k == "walk_centre_m" else v) for k, v in raw.items() if k != "noise"}
+        if "noise" in raw:
+            kw["noise"] = ImuNoise(**raw["noise"])
+        return cls(**kw)
+
+    def motion(self):
+        """The body trajectory."""
+        if self.trajectory is not None:
+            return read_trajectory(self.trajectory)
+        if self.walk == "line":
+            return line_walk(centre_m=self.walk_centre_m, speed_m_s=self.walk_speed_m_s)
+        return handheld_walk(centre_m=self.walk_centre_m)
+
+
+def load_config(path) -> VideoConfig:
+    """A TOML file with a ``[video]`` table."""
+    from vlcsim.sweep.config import read_config
+
+    raw = read_config(path)
+    if not isinstance(raw.get("video"), dict):
+        raise ParameterError("video", raw.get("video"), "a [video] table")
+    return VideoConfig.from_dict(raw["video"])
+
+
+@dataclass(frozen=True)
+class Sequence:
+    """A rendered sequence in memory: frame starts ``t_s`` (F,), LED ids and positions,
+    ``detected`` centroids (F, L, 2) (NaN: not detected), labelled ``true_pixels`` (F, L, 2),
+    ``led_time_s`` (F, L), ``visible`` (F, L), ``border`` (F, L) (the detected blob touches the
+    image border, so the frame cuts it), the per-frame ``labels`` and ``images``, the IMU,
+    the IMU's truth at its times and the camera timing."""
+
+    config: VideoConfig
+    t_s: np.ndarray
+    led_ids: list
+    led_positions_m: np.ndarray
+    detected: np.ndarray
+    true_pixels: np.ndarray
+    led_time_s: np.ndarray
+    visible: np.ndarray
+    border: np.ndarray
+    labels: list
+    images: list
+    radiance: list
+    imu: object
+    truth: TrajectorySamples
+    camera: object
+    row_time_s: float
+    exposure_s: float
+
+
+def _timing(cam, cfg: VideoConfig):
+    frame_s = 1.0 / cfg.fps
+    readout = cam.height * cam.row_time_s
+    if readout > frame_s:
+        raise ParameterError("fps", cfg.fps, f"at most {1 / readout:.4g} Hz (the readout of "
+                             f"{cam.height} rows takes {readout * 1e3:.3g} ms)")
+    return cam.rolling_shutter(exposure_s=cfg.exposure_s, blanking_s=frame_s - readout)
+
+
+def render_sequence(config: VideoConfig, *, keep_images: bool = True,
+                    progress: bool = False) -> Sequence:
+    """Render, expose and detect every frame; simulate the IMU (see the module docstring)."""
+    from tqdm import tqdm
+
+    from vlcsim.chain import process_frame
+    from vlcsim.render import render, resolve_camera
+    from vlcsim.scene import load_scene
+
+    cfg = config
+    cam = resolve_camera(cfg.camera, cfg.width, cfg.height)
+    timing = _timing(cam, cfg)
+    motion = cfg.motion()
+    duration = cfg.frames / cfg.fps
+    if isinstance(motion, SplineTrajectory) and motion.span_s[1] < cfg.start_s + duration:
+        raise ParameterError("frames", cfg.frames, f"at most {int(motion.span_s[1] * cfg.fps)} "
+                             f"at {cfg.fps:g} fps (the trajectory lasts {motion.span_s[1]:g} s)")
+    start = cfg.start_s
+    spp_each = max(1, cfg.spp // cfg.blur_samples)
+    scene = load_scene(cfg.scene, camera=cam, spp=spp_each)
+    leds = [led for led in scene.leds if led.centre_m is not None]
+    positions = np.array([led.centre_m for led in leds])
+    waveforms = {led.led_id: led.waveform for led in scene.leds}
+    pose = camera_pose(motion)
+    t_f = start + np.arange(cfg.frames) * timing.frame_period_s
+    px, times, pts = rolling_pixels(motion, t_f, positions, camera=cam,
+                                    row_time_s=timing.row_time_s, exposure_s=timing.exposure_s)
+    from vlcsim.positioning.geometry import in_view
+
+    visible = in_view(px, pts, cam)
+    detected = np.full((cfg.frames, len(leds), 2), np.nan)
+    border = np.zeros((cfg.frames, len(leds)), bool)
+    labels, images, radiance = [], [], []
+    index = {led.led_id: i for i, led in enumerate(leds)}
+    sub = timing.exposure_s / cfg.blur_samples
+    for k in tqdm(range(cfg.frames), disable=not progress, desc="video", unit="frame"):
+        acc = None
+        for s in range(cfg.blur_samples):
+            frame = render(scene, exposure_s=sub, blanking_s=timing.blanking_s,
+                           t0_s=start + s * sub, frame_index=k,
+                           seed=(cfg.seed + k * cfg.blur_samples + s) % 2**31, camera_pose=pose)
+            acc = frame.radiance if acc is None else acc + frame.radiance
+        rad = acc / np.float32(cfg.blur_samples)
+        result = process_frame(rad * np.float32(cfg.radiance_scale), camera=cam,
+                               exposure_s=timing.exposure_s, waveforms=waveforms, iso=cfg.iso,
+                               seed=(cfg.seed + 7919 * (k + 1)) % 2**31, solve_pose=False)
+        for d in result.detections:
+            if d.led_id in index:
+                detected[k, index[d.led_id]] = d.centroid_px
+                x0, y0, x1, y1 = d.bbox_px
+                border[k, index[d.led_id]] = x0 <= 0 or y0 <= 0 or x1 >= cam.width \
+                    or y1 >= cam.height
+        labels.append({
+            "frame": k, "frame_start_s": float(t_f[k]),
+            "world_from_camera_first_last_row": [pose(float(t_f[k] + timing.exposure_s / 2)).tolist(),
+                                                 pose(float(t_f[k] + (cam.height - 1)
+                                                            * timing.row_time_s
+                                                            + timing.exposure_s / 2)).tolist()],
+            "leds": [{"led_id": led.led_id, "centre_m": led.centre_m.tolist(),
+                      "centroid_px": px[k, i].tolist() if visible[k, i] else None,
+                      "time_s": float(times[k, i]), "visible": bool(visible[k, i])}
+                     for i, led in enumerate(leds)],
+            "detections": [{"led_id": d.led_id, "centroid_px": list(d.centroid_px),
+                            "bbox_px": list(d.bbox_px), "snr_db": float(d.snr_db),
+                            "frequency_hz": float(d.frequency_hz)} for d in result.detections],
+        })
+        if keep_images:
+            images.append(result.image)
+            radiance.append(rad)
+    # IMU over the whole sequence (and the last frame's readout) at imu_rate_hz.
+    n_imu = int(np.ceil((duration + 2 * timing.frame_period_s) * cfg.imu_rate_hz))
+    if isinstance(motion, SplineTrajectory):
+        n_imu = min(n_imu, int(np.floor((motion.span_s[1] - start) * cfg.imu_rate_hz)) + 1)
+    t_imu = start + np.arange(n_imu) / cfg.imu_rate_hz
+    truth = motion.sample(t_imu)
+    imu = simulate_imu(truth, rate_hz=cfg.imu_rate_hz, noise=cfg.noise,
+                       rng=np.random.default_rng(cfg.seed))
+    return Sequence(cfg, t_f, [led.led_id for led in leds], positions, detected,
+                    np.where(visible[..., None], px, np.nan), times, visible, border, labels, images,
+                    radiance, imu, truth, cam, timing.row_time_s, timing.exposure_s)
+
+
+def _sha256(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def write_video(config: VideoConfig, out, *, progress: bool = False) -> dict:
+    """Render the sequence into ``out`` (see the module docstring); returns the manifest."""
+    from vlcsim.dataset import _provenance, check_output_folder
+    from vlcsim.io import atomic_path, write_exr, write_png
+
+    out = Path(out)
+    check_output_folder(out)
+    seq = render_sequence(config, progress=progress)
+    files = {}
+    for k, lab in enumerate(seq.labels):
+        name = f"{k:06d}"
+        image_path = out / "frames" / f"{name}.png"
+        write_png(image_path, seq.images[k])
+        lab["image"] = f"frames/{name}.png"
+        lab["image_sha256"] = _sha256(image_path)
+        if config.exr:
+            write_exr(out / "exr" / f"{name}.exr", seq.radiance[k],
+                      {"frame": k, "radiance_unit": "W sr^-1 m^-2"})
+            lab["exr"] = f"exr/{name}.exr"
+            lab["exr_sha256"] = _sha256(out / lab["exr"])
+        lab_path = out / "labels" / f"{name}.json"
+        _write_json(lab_path, lab)
+        files[f"labels/{name}.json"] = _sha256(lab_path)
+    imu = seq.imu
+    with atomic_path(out / "imu.csv") as tmp:
+        np.savetxt(tmp, np.column_stack([imu.t_s, imu.gyro_rad_s[0], imu.accel_m_s2[0],
+                                         imu.mag_ut[0]]), fmt="%.9g", delimiter=",",
+                   header="t_s,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s,accel_x_m_s2,accel_y_m_s2,"
+                          "accel_z_m_s2,mag_x_ut,mag_y_ut,mag_z_ut", comments="")
+    write_tum(out / "groundtruth.tum", seq.truth.t_s, seq.truth.position_m,
+              seq.truth.world_from_body)
+    for f in ("imu.csv", "groundtruth.tum"):
+        files[f] = _sha256(out / f)
+    cfg = asdict(config)
+    manifest = {
+        "format": FORMAT, "version": VERSION, "config": cfg, "provenance": _provenance(None),
+        "camera": seq.camera.to_dict(), "row_time_s": seq.row_time_s,
+        "exposure_s": seq.exposure_s, "frame_period_s": 1.0 / config.fps,
+        "extrinsics": {"camera_from_imu": FRONT_CAMERA.camera_from_imu.tolist(),
+                       "imu_in_camera_m": FRONT_CAMERA.imu_in_camera_m.tolist()},
+        "earth_field_ut": EARTH_FIELD_UT.tolist(),
+        "leds": [{"led_id": i, "centre_m": p.tolist()}
+                 for i, p in zip(seq.led_ids, seq.led_positions_m, strict=True)],
+        "imu_bias": {"gyro_rad_s": imu.gyro_bias_rad_s[0].tolist(),
+                     "accel_m_s2": imu.accel_bias_m_s2[0].tolist()},
+        "frames": len(seq.labels), "files": files,
+    }
+    _write_json(out / "manifest.json", manifest)
+    return manifest
+
+
+def _write_json(path, obj) -> None:
+    from vlcsim.io import atomic_path
+
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(obj, indent=1, sort_keys=True) + "\n")
+
+
+def validate(path) -> list[str]:
+    """Problems found in a video folder (empty: intact): manifest format/version, every listed
+    file present with its SHA-256, every frame image present with its checksum and size."""
+    out = Path(path)
+    try:
+        manifest = json.loads((out / "manifest.json").read_text())
+    except (OSError, ValueError) as err:
+        return [f"manifest.json: unreadable ({err})"]
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT \
+            or manifest.get("version") != VERSION:
+        return [f"manifest.json: not a {FORMAT} v{VERSION} manifest"]
+    files = manifest.get("files")
+    if not isinstance(files, dict) or len([f for f in files if f.startswith("labels/")]) \
+            != manifest.get("frames"):
+        return ["manifest.json: malformed ('files' must list every frame's labels)"]
+    problems = []
+    for rel, sha in files.items():
+        f = out / rel
+        if not f.is_file():
+            problems.append(f"{rel}: missing")
+        elif _sha256(f) != sha:
+            problems.append(f"{rel}: checksum mismatch (corrupted or modified)")
+        elif rel.startswith("labels/"):
+            problems += _validate_frame(out, json.loads(f.read_text()), manifest)
+    return problems
+
+
+def _validate_frame(out: Path, lab: dict, manifest: dict) -> list[str]:
+    from vlcsim.io import read_image
+
+    problems = []
+    for key in ("image", "exr"):
+        if not lab.get(key):
+            continue
+        f = out / lab[key]
+        if not f.is_file():
+            problems.append(f"{lab[key]}: missing")
+        elif _sha256(f) != lab[key + "_sha256"]:
+            problems.append(f"{lab[key]}: checksum mismatch (corrupted or truncated)")
+        elif key == "image":
+            try:
+                shape = read_image(f).shape[:2]
+            except (ParameterError, OSError) as err:
+                problems.append(f"{lab[key]}: unreadable ({err})")
+                continue
+            cam = manifest["camera"]
+            if shape != (cam["height"], cam["width"]):
+                problems.append(f"{lab[key]}: size {shape[::-1]} != {cam['width']}x{cam['height']}")
+    return problems
+
+
+# ----------------------------------------------------------------------------- evaluation
+def centroid_errors(sequences) -> dict:
+    """The detector's centroid error (detected − labelled projection, px) on rendered frames:
+    bias and σ across (x) and along (y) the readout axis, overall and per band count (the
+    blob's height in LED periods: ``rows·τ_row·f``, rounded)."""
+    rows = []
+    for seq in sequences:
+        freq = {}
+        for lab in seq.labels:
+            for d in lab["detections"]:
+                freq[d["led_id"]] = d["frequency_hz"]
+        for k, lab in enumerate(seq.labels):
+            for d in lab["detections"]:
+                if d["led_id"] not in seq.led_ids:
+                    continue
+                i = seq.led_ids.index(d["led_id"])
+                if not seq.visible[k, i]:
+                    continue
+                e = np.asarray(d["centroid_px"]) - seq.true_pixels[k, i]
+                bands = (d["bbox_px"][3] - d["bbox_px"][1]) * seq.row_time_s * d["frequency_hz"]
+                rows.append((e[0], e[1], bands))
+    if not rows:
+        return {"detections": 0}
+    arr = np.array(rows)
+
+    def stats(a):
+        return {"n": int(len(a)), "bias_across_px": float(a[:, 0].mean()),
+                "bias_along_px": float(a[:, 1].mean()), "sigma_across_px": float(a[:, 0].std()),
+                "sigma_along_px": float(a[:, 1].std()),
+                "rms_px": float(np.sqrt(np.mean(a[:, 0] ** 2 + a[:, 1] ** 2) / 2))}
+
+    per = {}
+    for b in np.unique(np.round(arr[:, 2])):
+        sel = np.round(arr[:, 2]) == b
+        if sel.sum() >= 3:
+            per[f"{int(b)}"] = stats(arr[sel])
+    return {"detections": int(len(arr)), **stats(arr), "by_band_count": per}
+
+
+def evaluate_sequences(sequences, *, filter: str = "improved", timing: str | None = None,
+                       pixel_sigma_px: float, source: str = "rendered", seed: int = 0,
+                       sigma_position0_m: float = 0.1, sigma_angle0_rad: float = 1e-3,
+                       drop_border: bool = True):
+    """The EKF over rendered sequences (one trial each, sharing one trajectory and config).
+
+    ``drop_border``: detections whose blob touches the image border are not used (the cut blob's
+    centroid is off by up to half its size: 1.5–4.6 px measured, 10σ at 0.5 px, too many for the
+    gate when the LED is new and its innovation covariance still large).
+
+    ``source="rendered"``: the detector's centroids; ``"projected"``: the labelled projections
+    plus N(0, σ²) on the same detections (the Monte Carlo's measurement model, side by side).
+    Returns a :class:`vlcsim.positioning.montecarlo.MonteCarloResult`.
+    """
+    from vlcsim.positioning import filter as fl
+    from vlcsim.positioning.montecarlo import (
+        MonteCarloConfig,
+        evaluate,
+        extra_summary,
+        initial_filter_state,
+        run_errors,
+    )
+
+    seq0 = sequences[0]
+    cfg = seq0.config
+    rng = np.random.default_rng(seed)
+    detected = raw = np.stack([s.detected for s in sequences])
+    if drop_border:
+        detected = np.where(np.stack([s.border for s in sequences])[..., None], np.nan, detected)
+    if source == "projected":
+        truth_px = np.stack([s.true_pixels for s in sequences])
+        pixels = np.where(np.isfinite(detected), truth_px + rng.normal(0, pixel_sigma_px,
+                                                                       truth_px.shape), np.nan)
+    elif source == "rendered":
+        pixels = detected
+    else:
+        raise ParameterError("source", source, "rendered or projected")
+    n = len(sequences)
+    mc = MonteCarloConfig(trials=n, duration_s=max(cfg.frames / cfg.fps, 0.1), seed=seed,
+                          imu_rate_hz=cfg.imu_rate_hz, camera_rate_hz=cfg.fps,
+                          pixel_sigma_px=pixel_sigma_px, camera="iphone6",
+                          led_positions_m=tuple(map(tuple, seq0.led_positions_m)), noise=cfg.noise,
+                          sigma_position0_m=sigma_position0_m, sigma_angle0_rad=sigma_angle0_rad,
+                          blocked_s=(), filter=filter, timing=timing)
+    initial = initial_filter_state(mc, seq0.truth, rng, t_s=cfg.start_s)
+    imu = fl.Imu(np.concatenate([s.imu.gyro_rad_s for s in sequences]),
+                 np.concatenate([s.imu.accel_m_s2 for s in sequences]), cfg.imu_rate_hz,
+                 cfg.noise.accel_density_m_s2_rt_hz, cfg.noise.gyro_density_rad_s_rt_hz,
+                 mag_ut=np.concatenate([s.imu.mag_ut for s in sequences]), t0_s=cfg.start_s)
+    frames = fl.Frames(seq0.t_s, pixels, seq0.led_positions_m, seq0.camera, seq0.row_time_s,
+                       seq0.exposure_s, pixel_sigma_px)
+    run = fl.run(initial, imu, frames, options=mc.options)
+    err, extra = run_errors(cfg.motion(), run,
+                            gyro_bias=np.concatenate([s.imu.gyro_bias_rad_s for s in sequences]),
+                            accel_bias=np.concatenate([s.imu.accel_bias_m_s2 for s in sequences]))
+    result = evaluate(mc, seq0.t_s, np.isfinite(pixels[..., 0]).sum(-1).max(0), err,
+                      run.cov[..., :9, :9])
+    result.summary["gated_fraction"] = float(run.gated.sum() / max(1, (run.used + run.gated).sum()))
+    result.summary["detected_fraction_of_visible"] = float(
+        np.isfinite(raw[..., 0]).sum() / max(1, sum(s.visible.sum() for s in sequences)))
+    result.summary["border_dropped_fraction"] = float(
+        1 - np.isfinite(detected[..., 0]).sum() / max(1, np.isfinite(raw[..., 0]).sum()))
+    if extra is not None:
+        result.summary.update(extra_summary(extra, run.cov))
+    return result
