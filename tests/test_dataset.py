@@ -43,6 +43,13 @@ def test_same_config_and_seed_give_identical_bytes(config, written, tmp_path):
     assert all(a[k] == b[k] for k in a)
 
 
+def test_worker_processes_rendering_give_identical_bytes(config, written, tmp_path):
+    """The same engine as sweeps: both poses rendered in two worker processes (Dr.Jit at one
+    thread each) and the images written there; the files equal the in-process run's."""
+    write_dataset(config, tmp_path / "w", workers=2, render_workers=True)
+    assert _files(tmp_path / "w") == _files(written)
+
+
 def test_rerun_fills_gaps_only(config, written, tmp_path):
     import shutil
 

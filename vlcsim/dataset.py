@@ -41,7 +41,7 @@ from vlcsim.sweep.config import (
 )
 from vlcsim.sweep.geometry import project_leds
 from vlcsim.sweep.parameters import PARAMETERS, strict_bool, strict_int
-from vlcsim.sweep.pipeline import compose_point, prepare_group, render_params
+from vlcsim.sweep.pipeline import compose_point, render_params
 
 FORMAT = "vlcsim-dataset"
 VERSION = 1
@@ -205,9 +205,20 @@ def check_output_folder(out: Path) -> None:
         raise ParameterError("out", str(out), f"a writable folder ({existing} is not writable)")
 
 
-def write_dataset(config: DatasetConfig, out, *, progress: bool = False) -> dict:
-    """Write (or complete) the dataset in ``out``; returns the manifest."""
+def write_dataset(config: DatasetConfig, out, *, progress: bool = False, workers: int | None = 0,
+                  scheduler=None, render_workers: bool | None = None) -> dict:
+    """Write (or complete) the dataset in ``out``; returns the manifest.
+
+    Runs on the sweep engine (:func:`vlcsim.sweep.run_groups`): one render group per pose, its
+    images written by tasks in worker processes (``workers``, default 0: this process; ``None``:
+    one per core) or on a Dask cluster (``scheduler``); the poses render in the workers when
+    there are many (``render_workers``, as :func:`vlcsim.sweep.run_sweep`). Every image's
+    parameters are drawn up front, so the bytes do not depend on where or in what order it ran.
+    """
     from tqdm import tqdm
+
+    from vlcsim.sweep import RENDER_WORKERS_GROUPS, run_groups
+    from vlcsim.sweep.executors import make_executor
 
     out = Path(out)
     check_output_folder(out)
@@ -225,20 +236,28 @@ def write_dataset(config: DatasetConfig, out, *, progress: bool = False) -> dict
     by_pose: dict = {}
     for im in todo:
         by_pose.setdefault(im["pose"], []).append(im)
-    bar = tqdm(total=len(images), initial=len(images) - len(todo), unit="image",
-               desc=config.name, disable=not progress)
-    variant = None
-    for pose_images in by_pose.values():
-        point0 = pose_images[0]["point"]
-        setup = prepare_group(config.sweep, render_params(config.sweep, point0))
-        variant = setup.variant
-        for im in pose_images:
-            _write_image(out, config, setup, im)
-            bar.update(1)
-    bar.close()
+    groups = ((render_params(config.sweep, ims[0]["point"]), len(ims), iter(ims))
+              for ims in by_pose.values())
+    if render_workers is None:
+        count = workers if workers is not None else os.cpu_count() or 1
+        render_workers = count > 1 and len(by_pose) >= RENDER_WORKERS_GROUPS * count
+    variants = set()
+    with tqdm(total=len(images), initial=len(images) - len(todo), unit="image",
+              desc=config.name, disable=not progress) as bar:
+        executor = make_executor(scheduler=scheduler, workers=workers,
+                                 render_workers=render_workers)
+        try:
+            def finished(result):
+                variants.update(result)
+                bar.update(len(result))
+
+            run_groups(executor, config.sweep, groups,
+                       lambda handle, chunk: (write_images, (out, config, handle, chunk)), finished)
+        finally:
+            executor.close()
     manifest = {
         "format": FORMAT, "version": VERSION, "name": config.name, "config": config.raw,
-        "seed": config.seed, "provenance": _provenance(variant),
+        "seed": config.seed, "provenance": _provenance(min(variants) if variants else None),
         "images": [{"id": im["id"], "split": im["split"], "pose": im["pose"],
                     "labels": f"labels/{im['id']}.json",
                     "labels_sha256": _sha256(out / "labels" / f"{im['id']}.json")}
@@ -248,6 +267,17 @@ def write_dataset(config: DatasetConfig, out, *, progress: bool = False) -> dict
     }
     _write_json(manifest_path, manifest)
     return manifest
+
+
+def write_images(out: Path, config: DatasetConfig, handle, images: list) -> list:
+    """Worker task: write ``images`` of one pose (its basis behind ``handle``); returns the
+    render variant once per image."""
+    from vlcsim.sweep.executors import resolve_shared
+
+    setup = resolve_shared(handle)
+    for im in images:
+        _write_image(out, config, setup, im)
+    return [setup.variant] * len(images)
 
 
 def _provenance(variant) -> dict:

@@ -3,9 +3,11 @@ local workers never import Mitsuba; stale temporary folders of dead sweeps are r
 
 from __future__ import annotations
 
+import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from vlcsim.sweep import plan, run_points, run_sweep
@@ -16,6 +18,33 @@ from vlcsim.sweep.pipeline import prepare_group
 def test_local_processes_match_serial(serial, config, tmp_path, assert_same):
     local = run_sweep(config, tmp_path / "local.zarr", workers=2, progress=False).load()
     assert_same(local, serial)
+
+
+def test_render_groups_in_worker_processes_match_serial(raw_config, tmp_path):
+    """Three render groups (camera_dx_m axis) rendered in two worker processes, each Dr.Jit limited to
+    cores/2 threads: the store equals the in-process run's, point for point."""
+    from vlcsim.sweep import config_from_dict
+
+    cfg = config_from_dict(raw_config(axes={"camera_dx_m": [0.0, 0.02, 0.04], "exposure_s": [1e-4]},
+                                      fixed={"spp": 4, "iso": 100, "frequency_hz": 300.0}))
+    a = run_sweep(cfg, tmp_path / "a.zarr", workers=0, progress=False).load()
+    b = run_sweep(cfg, tmp_path / "b.zarr", workers=2, render_workers=True, progress=False).load()
+    for name in (*cfg.metrics, "noise_seed"):
+        assert np.array_equal(a[name].values, b[name].values, equal_nan=True), name
+    assert not any(Path(tempfile.gettempdir()).glob(f"{TEMP_PREFIX}{os.getpid()}-*"))
+
+
+def test_dask_cluster_without_mitsuba_is_refused(monkeypatch):
+    """Render tasks need a worker that can import Mitsuba: none is a one-line error."""
+    distributed = pytest.importorskip("distributed")
+    from vlcsim.errors import ParameterError
+    from vlcsim.sweep import executors
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        monkeypatch.setattr(executors, "_has_mitsuba", lambda: False)
+        with pytest.raises(ParameterError, match="Mitsuba installed"):
+            executors.DaskExecutor(cluster.scheduler_address)
 
 
 def test_local_workers_never_import_mitsuba(serial, config):

@@ -17,6 +17,10 @@ def register(sub) -> None:
                    "experiments/dataset_office.toml")
     p.add_argument("--out", help="dataset folder (default: datasets/<config name>)")
     p.add_argument("--validate", metavar="DIR", help="validate the dataset in DIR and exit")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: "
+                   "one per core; 0 runs in this process)")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786): images on the "
+                   "cluster (shared storage for --out)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true",
                    help="print a JSON summary as the only stdout (the rest goes to stderr)")
@@ -45,7 +49,10 @@ def run(args) -> int:
         raise ParameterError("config", None, "a dataset config (TOML) or --validate DIR")
     config = load_dataset_config(args.config)
     out = Path(args.out) if args.out else Path("datasets") / config.name
-    manifest = write_dataset(config, out, progress=not args.no_progress)
+    if args.workers is not None and not 0 <= args.workers <= 1024:
+        raise ParameterError("--workers", args.workers, "an integer in [0, 1024]")
+    manifest = write_dataset(config, out, progress=not args.no_progress, workers=args.workers,
+                             scheduler=args.scheduler)
     counts = {k: len(v) for k, v in manifest["splits"].items()}
     say(f"{out}: {len(manifest['images'])} images, splits " +
           ", ".join(f"{k} {n}" for k, n in counts.items()))

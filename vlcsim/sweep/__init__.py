@@ -40,7 +40,7 @@ from vlcsim.sweep.pipeline import (
 from vlcsim.sweep.store import PointWriter, open_store
 
 __all__ = ["METRICS", "PARAMETERS", "Metric", "SweepConfig", "compute_point", "config_from_dict",
-           "load_config", "plan", "run_sweep"]
+           "load_config", "plan", "run_groups", "run_sweep"]
 
 MAX_POINTS_PER_TASK = 32
 #: Point tasks in flight per worker (the rest are made as tasks finish).
@@ -198,12 +198,34 @@ class _Group:
 
 
 def _execute(executor, config, todo, writer, bar, on_point) -> None:
-    groups = render_groups(config, todo)
     task_config = dataclasses.replace(config, axes={})  # points travel as dicts
+
+    def make_task(handle, chunk):
+        return run_points, (task_config, handle, [(i, config.point(i)) for i in chunk])
+
+    def finished(results):
+        writer.add(results)
+        bar.update(len(results))
+        if on_point is not None:
+            for index, metrics, _ in results:
+                on_point(index, metrics)
+
+    run_groups(executor, config, render_groups(config, todo), make_task, finished)
+
+
+def run_groups(executor, config, groups: Iterator, make_task: Callable, finished: Callable) -> None:
+    """Render each group's basis (``prepare_group``) and run its items in tasks on ``executor``.
+
+    ``groups`` yields ``(render params, item count, items)``; ``make_task(handle, chunk)`` gives
+    ``(fn, args)`` of a task over a chunk of items (guided sizes, :func:`task_chunks`);
+    ``finished(result)`` is called here, in completion order. At most
+    :data:`TASKS_PER_WORKER` tasks per worker are in flight and at most ``max(RENDERS_AHEAD,
+    render slots)`` groups are rendered ahead of their tasks; a group's basis is released when
+    its last task ends, so memory and temporary files stay bounded whatever the group count.
+    Used by sweeps and by :func:`vlcsim.dataset.write_dataset`.
+    """
     renders, feeds, pending = {}, deque(), {}
     limit = TASKS_PER_WORKER * executor.workers
-    # Groups rendered or rendering but not yet fed out: bounded, so basis images (memory on a
-    # cluster, temporary files locally) do not pile up ahead of the points.
     ahead = max(RENDERS_AHEAD, executor.render_slots)
 
     def start_renders():
@@ -211,8 +233,8 @@ def _execute(executor, config, todo, writer, bar, on_point) -> None:
             nxt = next(groups, None)
             if nxt is None:
                 return
-            params, count, indices = nxt
-            renders[executor.render(prepare_group, config, params)] = (count, indices)
+            params, count, items = nxt
+            renders[executor.render(prepare_group, config, params)] = (count, items)
             if executor.renders_here:
                 return  # one at a time here: the workers compute the previous group meanwhile
 
@@ -225,9 +247,9 @@ def _execute(executor, config, todo, writer, bar, on_point) -> None:
                 feeds.popleft()
                 release(group)
                 continue
-            points = [(i, config.point(i)) for i in chunk]
+            fn, args = make_task(group.handle, chunk)
             group.running += 1
-            pending[executor.submit(run_points, task_config, group.handle, points)] = group
+            pending[executor.submit(fn, *args)] = group
 
     def release(group):
         if group.exhausted and not group.running:
@@ -237,20 +259,14 @@ def _execute(executor, config, todo, writer, bar, on_point) -> None:
     while renders or pending:
         for future in executor.wait_first(set(renders) | set(pending)):
             if future in renders:
-                count, indices = renders.pop(future)
+                count, items = renders.pop(future)
                 feeds.append(_Group(executor.share(future),
-                                    task_chunks(indices, count, executor.workers)))
-                feed()
-                start_renders()
-                continue
-            group = pending.pop(future)
-            results = future.result()
-            group.running -= 1
-            release(group)
-            writer.add(results)
-            bar.update(len(results))
-            if on_point is not None:
-                for index, metrics, _ in results:
-                    on_point(index, metrics)
+                                    task_chunks(items, count, executor.workers)))
+            else:
+                group = pending.pop(future)
+                result = future.result()
+                group.running -= 1
+                release(group)
+                finished(result)
             feed()
             start_renders()
