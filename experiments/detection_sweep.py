@@ -79,6 +79,16 @@ def nearest(centroid, centres: dict, max_px: float = MATCH_PX):
     return led if dist <= max_px else None
 
 
+def match(dets, centres: dict, max_px: float = MATCH_PX) -> dict:
+    """``{led_id: detection}`` for blobs within ``max_px`` of a projected LED centre."""
+    out = {}
+    for d in dets:
+        k = nearest(d.centroid_px, centres, max_px)
+        if k is not None:
+            out[k] = d
+    return out
+
+
 def sweep(plan: list, exposures: list, trials: int, cam, centres: dict, frame, seed: int) -> dict:
     """Every LED observation of one plan: arrays ``f, exposure, snr, ok, err`` and false ids."""
     ids = sorted(centres)
