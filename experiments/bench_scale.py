@@ -122,10 +122,11 @@ def stored_points(path: Path, metrics: int) -> int:
         return 0
 
 
-def killed_and_resumed(points: int, reference: Path, tmp: Path) -> dict:
+def killed_and_resumed(points: int, reference: Path, tmp: Path, *extra) -> dict:
     """SIGKILL a sweep once half of its points are stored, resume it, compare with ``reference``."""
     out = tmp / f"killed{points}.zarr"
-    cmd = [sys.executable, str(HERE), "--child", "sweep", "--points", str(points), "--out", str(out)]
+    cmd = [sys.executable, str(HERE), "--child", "sweep", "--points", str(points), "--out", str(out),
+           *map(str, extra)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     stored = 0
     while proc.poll() is None:
@@ -135,7 +136,7 @@ def killed_and_resumed(points: int, reference: Path, tmp: Path) -> dict:
             os.kill(proc.pid, signal.SIGKILL)
             break
     proc.wait()
-    run_child("sweep", points, out, "--resume")
+    run_child("sweep", points, out, "--resume", *extra)
     a, b = data_files(out), data_files(reference)
     return {"killed_at": stored, "points": points, "identical": a == b and len(a) > 0,
             "chunk_files": len(a)}
