@@ -233,3 +233,70 @@ def test_a_harmonic_plan_in_frame_mode_gives_no_false_id():
                               exposure_s=5e-5)
     dets = detect(wall2, camera=CAM, candidates_hz=plan + [3100.0], roi="frame")
     assert sorted(d.frequency_hz for d in dets) == [1400.0, 3100.0]
+
+
+@pytest.mark.parametrize("rows", [36, 60, 100, 200])
+def test_every_ripple_of_an_edge_lies_under_the_shape_skirt(rows):
+    # A light switching once during the blob's readout (a step), detrended: its spectrum above
+    # the 3-cycle floor is ripples on a skirt falling as 1/ν² from its peaks below the floor, at
+    # every edge position; a tone of a quarter of the step rises above that skirt.
+    from vlcsim.detect import shape_leakage
+    from vlcsim.detect.background import detrend
+    from vlcsim.detect.spectrum import prepare, spectral_peaks
+    floor = 3.0 / rows
+    count = 0
+    for position in np.linspace(0.05, 0.95, 19):
+        step = (np.arange(rows) >= position * rows).astype(np.float64)
+        xw = prepare(detrend(step, degree=3), window="hann")
+        shape = spectral_peaks(xw, band_cycles=(0.0, floor))
+        ripples = spectral_peaks(xw, band_cycles=(floor, 0.5))
+        assert all(shape_leakage(nu, p, *shape) for nu, p in zip(*ripples, strict=True))
+        count += ripples[0].size
+        tone = step + 0.25 * np.sin(2 * np.pi * 0.2 * np.arange(rows))
+        xw = prepare(detrend(tone, degree=3), window="hann")
+        nu, p = spectral_peaks(xw, band_cycles=(floor, 0.5))
+        i = int(np.argmin(np.abs(nu - 0.2)))
+        assert abs(nu[i] - 0.2) <= 2.0 / rows  # within the Hann resolution
+        assert not shape_leakage(nu[i], p[i], *spectral_peaks(xw, band_cycles=(0.0, floor)))
+    assert count >= 19  # ripples there were
+
+
+def _strip(waveform, rows):
+    # A flat rectangular light (a fluorescent strip, a panel) 210 px wide, `rows` rows tall,
+    # with a soft outline (optics' blur).
+    import cv2
+
+    from vlcsim.detect.synthetic import row_means
+    m = row_means(waveform, CAM, exposure_s=1e-4)
+    frame = np.full((CAM.height, CAM.width), 0.05)
+    frame[200:200 + rows, 200:410] += 0.8 * m[200:200 + rows, None]
+    frame = cv2.GaussianBlur(frame, (0, 0), 1.5) + np.random.default_rng(1).normal(
+        0.0, 0.005, frame.shape)
+    return to_uint8(frame, white=1.0)
+
+
+SAFE_PLAN = [1050.0, 1750.0, 2450.0, 3850.0]  # experiments/false_ids.py's safe plan
+
+
+def test_a_short_flat_strip_light_gets_no_id():
+    # The safe plan's false ids in experiments/false_ids.py (the fluorescent strip, a downlight
+    # switching once during its readout): the strip's 46-row profile has a peak within the
+    # resolution of 1050 Hz (3 cycles) at > 14 dB — a ripple of its outline, which the rule
+    # without the shape test named 1050 Hz.
+    from vlcsim.detect.background import detrend, profile
+    from vlcsim.detect.spectrum import analyze
+    from vlcsim.waveforms import Fluorescent
+    for light in (Constant(), Fluorescent(50.0)):
+        img = _strip(light, 40)
+        prof = detrend(profile(img[197:243, 200:410].astype(np.float64)), degree=3)
+        assert analyze(prof, row_time_s=CAM.row_time_s, candidates_hz=SAFE_PLAN).snr_db[0] >= 14
+        assert detect(img, camera=CAM, candidates_hz=SAFE_PLAN) == []
+
+
+@pytest.mark.parametrize("rows", [40, 60])
+@pytest.mark.parametrize("f", SAFE_PLAN)
+def test_tags_on_short_flat_strips_keep_their_ids(f, rows):
+    # The same strips as tags: each keeps its id, except 1050 Hz over 40 rows (2.7 cycles, below
+    # the 3-cycle floor), which gets none (the old rule named it 2450 Hz).
+    dets = detect(_strip(Square(f, phase_rad=0.5), rows), camera=CAM, candidates_hz=SAFE_PLAN)
+    assert [d.frequency_hz for d in dets] == ([] if (f, rows) == (1050.0, 40) else [f])

@@ -374,8 +374,9 @@ def _decide(prof, *, ids, freqs, timing, window, method, threshold_db, single):
     significant spectral peak of the profile lies within the DTFT's resolution of it (half a
     main lobe of this profile's length, :func:`resolution_cycles`); in ``blobs`` mode that peak
     must be the profile's strongest. A candidate within a main lobe of a stronger chosen one,
-    or that is a harmonic (2nd–7th, folded by the row sampling) of a stronger significant peak,
-    is not that candidate.
+    that is a harmonic (2nd–7th, folded by the row sampling) of a stronger significant peak, or
+    whose peak does not rise above the 1/ν² skirt of the profile's shape below the floor
+    (:func:`shape_leakage`), is not that candidate.
     """
     tau = timing.row_time_s
     n = prof.size
@@ -404,6 +405,7 @@ def _decide(prof, *, ids, freqs, timing, window, method, threshold_db, single):
     lo = max(1.5 * half_lobe, tau / timing.frame_period_s)
     decidable = nu >= lo
     peak_nu, peak_power = spectral_peaks(xw, band_cycles=(lo, 0.5))
+    shape_nu, shape_power = spectral_peaks(xw, band_cycles=(0.0, lo))
     significant = peak_power >= spec.noise_power * 10 ** (threshold_db / 10)
     peak_nu, peak_power = peak_nu[significant], peak_power[significant]
     in_band = peak_nu >= lo
@@ -423,6 +425,9 @@ def _decide(prof, *, ids, freqs, timing, window, method, threshold_db, single):
         own = np.abs(peak_nu - nu[i]) <= half_lobe
         if not (own & in_band).any():
             continue  # no spectral peak here: leakage of a line elsewhere
+        j = np.flatnonzero(own & in_band)[0]  # the strongest peak within the resolution
+        if shape_leakage(peak_nu[j], peak_power[j], shape_nu, shape_power):
+            continue  # a ripple on the skirt of the blob's outline, not a tag
         if any(abs(nu[i] - nu[j]) < 2 * half_lobe for j in chosen):
             continue  # inside a stronger tag's main lobe: its leakage, not a tag
         if harmonic_source(nu[i], peak_nu[~own], peak_power[~own], power[i],
@@ -438,6 +443,17 @@ def resolution_cycles(window: str, samples: int) -> float:
     """The DTFT's resolution on a ``samples``-row profile: half the window's main lobe,
     ``main_lobe_bins/(2N)`` cycles/row (Hann: 2/N)."""
     return WINDOWS[window].main_lobe_bins / (2 * samples)
+
+
+def shape_leakage(nu: float, power: float, shape_nu, shape_power) -> bool:
+    """Whether a spectral peak at ``nu`` (cycles/row) of ``power`` (``|X|²``) lies under the
+    leakage of the profile's shape: the peaks ``shape_nu``/``shape_power`` below the decision
+    floor (3/4 of a main lobe: the blob's outline, the ends of a flat panel, a light switching
+    once during the readout). The shape is made of edges, and the spectrum of an edge (a step)
+    falls as 1/ν² in power, so a shape peak ``(ν_s, P_s)`` leaks ``P_s·(ν_s/ν)²`` into the band;
+    a peak not above that, for every shape peak, is one of its ripples."""
+    shape_nu, shape_power = np.atleast_1d(shape_nu), np.atleast_1d(shape_power)
+    return bool(np.any(shape_power * (shape_nu / nu) ** 2 >= power))
 
 
 def harmonic_source(nu: float, peak_nu, peak_power, power: float, tolerance: float):
