@@ -16,7 +16,7 @@ sweep's ``[fixed]`` table: one colour per pixel through the camera's CFA, then O
 demosaicing — a phone camera's raw, and a third of the noise draws) or ``both``.
 
     .venv/bin/python experiments/bench_sweep.py [--quick] [--json] [--spp N [N …]]
-        [--sensor rgb|bayer|both] [--naive-points N] [--workers N]
+        [--sensor rgb|bayer|both] [--naive-points N] [--workers N] [--camera NAME [--native]]
 """
 
 from __future__ import annotations
@@ -36,11 +36,12 @@ import numpy as np
 SENSORS = {"rgb": "RGB at every pixel", "bayer": "Bayer mosaic, demosaiced (bayer = true)"}
 
 
-def config(n: int, spp: int, width: int, height: int, *, bayer: bool = False):
+def config(n: int, spp: int, width: int, height: int, *, bayer: bool = False,
+           camera: str = "generic640"):
     from vlcsim.sweep import config_from_dict
 
     return config_from_dict({
-        "sweep": {"name": "bench_sweep", "scene": "wall", "camera": "generic640", "width": width,
+        "sweep": {"name": "bench_sweep", "scene": "wall", "camera": camera, "width": width,
                   "height": height, "led": "tag", "seed": 0,
                   "metrics": ["detected", "snr_db", "contrast"]},
         "fixed": {"spp": spp, "iso": 100, **({"bayer": True} if bayer else {})},
@@ -90,13 +91,14 @@ def _cpu_s() -> float:
 
 
 def measure(*, n: int, width: int, height: int, spp: int, sensor: str, naive_points: int,
+            camera: str = "generic640",
             workers: int | None) -> dict:
     """Run the sweep end to end, then time the naive path on ``naive_points`` points."""
     from vlcsim.sweep import run_sweep
     from vlcsim.sweep.config import sweep_camera
     from vlcsim.sweep.pipeline import load_cached_scene
 
-    cfg = config(n, spp, width, height, bayer=sensor == "bayer")
+    cfg = config(n, spp, width, height, bayer=sensor == "bayer", camera=camera)
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         stamps = []
@@ -165,13 +167,20 @@ def main(argv=None) -> int:
                     help="sensor model of both paths (default rgb: apply_sensor's default)")
     ap.add_argument("--naive-points", type=int, default=3)
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--camera", default="generic640", help="camera preset (default generic640)")
+    ap.add_argument("--native", action="store_true",
+                    help="the camera's full resolution instead of 640×480 (GPU check)")
     args = ap.parse_args(argv)
     n, (w, h) = (8, (320, 240)) if args.quick else (20, (640, 480))
+    if args.native:
+        from vlcsim.camera import get_preset
+
+        w, h = get_preset(args.camera).width, get_preset(args.camera).height
     sensors = list(SENSORS) if args.sensor == "both" else [args.sensor]
     combos = [(spp, sensor) for spp in args.spp for sensor in sensors]
     if len(combos) == 1:
         runs = [measure(n=n, width=w, height=h, spp=args.spp[0], sensor=sensors[0],
-                        naive_points=args.naive_points, workers=args.workers)]
+                        naive_points=args.naive_points, workers=args.workers, camera=args.camera)]
     else:  # each in a fresh process, so every row pays the same cold start (imports, scene)
         runs = [_measure_in_subprocess(argv, spp, sensor) for spp, sensor in combos]
 

@@ -217,7 +217,7 @@ def write_dataset(config: DatasetConfig, out, *, progress: bool = False, workers
     """
     from tqdm import tqdm
 
-    from vlcsim.sweep import RENDER_WORKERS_GROUPS, run_groups
+    from vlcsim.sweep import auto_render_workers, run_groups
     from vlcsim.sweep.executors import make_executor
 
     out = Path(out)
@@ -239,8 +239,7 @@ def write_dataset(config: DatasetConfig, out, *, progress: bool = False, workers
     groups = ((render_params(config.sweep, ims[0]["point"]), len(ims), iter(ims))
               for ims in by_pose.values())
     if render_workers is None:
-        count = workers if workers is not None else os.cpu_count() or 1
-        render_workers = count > 1 and len(by_pose) >= RENDER_WORKERS_GROUPS * count
+        render_workers = auto_render_workers(len(by_pose), workers)
     variants = set()
     with tqdm(total=len(images), initial=len(images) - len(todo), unit="image",
               desc=config.name, disable=not progress) as bar:

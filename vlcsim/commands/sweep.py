@@ -22,6 +22,9 @@ def register(sub) -> None:
                    "local processes")
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core; "
                    "0 = in this process)")
+    p.add_argument("--render-workers", choices=("auto", "yes", "no"), default="auto",
+                   help="render the groups in the local workers (default auto: with many groups "
+                   "on a CPU variant)")
     p.add_argument("--resume", action="store_true", help="complete an interrupted store")
     p.add_argument("--overwrite", action="store_true", help="replace an existing vlcsim store")
     p.add_argument("--check", action="store_true", help="validate the config and exit")
@@ -54,6 +57,7 @@ def run(args) -> int:
         return 0
     start = time.perf_counter()
     ds = run_sweep(config, out, scheduler=args.scheduler, workers=args.workers,
+                   render_workers={"auto": None, "yes": True, "no": False}[args.render_workers],
                    resume=args.resume, overwrite=args.overwrite, progress=not args.no_progress)
     elapsed = time.perf_counter() - start
     done = int(ds["done"].sum())

@@ -52,6 +52,17 @@ RENDERS_AHEAD = 2
 RENDER_WORKERS_GROUPS = 4
 
 
+def auto_render_workers(groups: int, workers: int | None) -> bool:
+    """Whether local renders go to the worker processes by default: several workers, at least
+    :data:`RENDER_WORKERS_GROUPS` groups per worker, and a CPU (LLVM) variant — on a GPU one
+    process renders (the device is shared, and each process would hold its own context)."""
+    from vlcsim.variant import choose_variant
+
+    count = workers if workers is not None else os.cpu_count() or 1
+    return count > 1 and groups >= RENDER_WORKERS_GROUPS * count \
+        and not choose_variant().startswith("cuda")
+
+
 def plan(config: SweepConfig, indices) -> dict:
     """``{group key: (render params, [point index, …])}`` for the given point indices."""
     groups: dict = {}
@@ -165,8 +176,7 @@ def run_sweep(config: SweepConfig | str | Path, out, *, scheduler=None, workers:
     # The executor first: local workers start (and import the point pipeline) while the store
     # is created and the basis images are rendered.
     if render_workers is None:
-        count = workers if workers is not None else os.cpu_count() or 1
-        render_workers = count > 1 and config.group_count >= RENDER_WORKERS_GROUPS * count
+        render_workers = auto_render_workers(config.group_count, workers)
     executor = make_executor(scheduler=scheduler, workers=workers, render_workers=render_workers)
     lock = writer = None
     try:
