@@ -14,7 +14,7 @@ Plans (the panels' blobs are 89–92 rows at 640×480, τ_row 64.5 µs, row Nyqu
 
 - ``safe`` 1050/2550/4650/5800/6850 Hz: ``suggest_plan(cam, 5, f_min_hz=600, exposure_s=5e-5,
   samples=88, step_hz=50)``, which :func:`vlcsim.detect.plans.check_plan` also finds safe at
-  every exposure swept (channels a Hann main lobe, 703 Hz, apart; no 2nd–7th harmonic above
+  every exposure swept (channels a Hann main lobe, 705 Hz, apart; no 2nd–7th harmonic above
   −40 dB, folded by the row sampling, within half a lobe of another channel). Claims checked on
   it: ≥ 99% correct ids among LEDs with SNR ≥ 14 dB, no false id, and no detection on frames whose
   LEDs are off or unmodulated.
