@@ -120,3 +120,69 @@ def test_band_split_disc_is_one_blob_centred_across_the_readout_axis():
         assert np.abs(np.subtract(b.centroid_px, led.centre_px)).max() < 0.3
         x0, y0, x1, y1 = b.bbox_px
         assert 2 * led.radius_px - 1 <= x1 - x0 <= 2 * led.radius_px + 1  # widest rows may be dark
+
+
+def _square_frame(cam, centre, half, waveform, *, exposure_s, t0_s, seed, gamma=2.2):
+    """A flat square LED (side 2·half px, exact pixel coverage) on a dark background."""
+    from vlcsim.detect.synthetic import row_means
+
+    def coverage(n, lo, hi):
+        i = np.arange(n)
+        return np.clip(np.minimum(i + 0.5, hi) - np.maximum(i - 0.5, lo), 0.0, 1.0)
+
+    m = row_means(waveform, cam, exposure_s=exposure_s, t0_s=t0_s)
+    cy = coverage(cam.height, centre[1] - half, centre[1] + half)
+    cx = coverage(cam.width, centre[0] - half, centre[0] + half)
+    f = 0.05 + (cy * m)[:, None] * cx[None, :]
+    f = f + np.random.default_rng(seed).normal(0.0, 0.01, f.shape)
+    return to_uint8(f, white=1.0, gamma=gamma)
+
+
+def test_banded_square_edges_lie_in_their_intervals_and_its_size_fixes_the_centroid():
+    from vlcsim.detect import detect
+    from vlcsim.detect.blobs import fit_extent
+
+    cam = get_preset("iphone6").scaled(160, 120)
+    rng = np.random.default_rng(0)
+    one_hidden, detector, both_hidden = [], [], 0
+    for period_rows in (5.0, 7.0, 9.0):
+        f = 1 / (period_rows * cam.row_time_s)
+        for k in range(8):
+            centre = (80.3, 60.0 + rng.uniform(-0.5, 0.5))
+            half = 25.0 + rng.uniform(0.0, 1.0)
+            img = _square_frame(cam, centre, half, Square(f), exposure_s=0.3 / f,
+                                t0_s=k / 8 / f, seed=k, gamma=1.0)
+            (d,) = detect(img, camera=cam, candidates_hz=[f])
+            assert d.centroid_method == "mask"
+            (lo0, hi0), (lo1, hi1) = d.readout_edges_px
+            e0, e1 = centre[1] - half, centre[1] + half
+            # Every edge lies in its interval, to within the partly covered row the threshold reads.
+            assert lo0 - 1 <= e0 <= hi0 + 1 and lo1 - 1 <= e1 <= hi1 + 1
+            for (lo, hi), hidden in zip(d.readout_edges_px, d.readout_edges_hidden, strict=True):
+                assert (hi - lo > 0.5) == hidden  # a hard edge is one position, a hidden a band
+            t0, t1 = fit_extent(d.readout_edges_px, 2 * half)
+            assert t1 - t0 == pytest.approx(2 * half)
+            if all(d.readout_edges_hidden):
+                both_hidden += 1  # only t0 + t1 is fixed within the two bands: not asserted
+                continue
+            one_hidden.append((t0 + t1) / 2 - centre[1])
+            detector.append(d.centroid_px[1] - centre[1])
+    assert both_hidden < 16 and len(one_hidden) >= 8
+    # With one hard edge the true size places the hidden one: 0.26 px mean (0.67 max) here, where
+    # the mask centroid is off by 0.59 mean (2.0 max); what remains is the hard edge's sub-row
+    # position.
+    assert np.mean(np.abs(one_hidden)) < 0.35 and np.max(np.abs(one_hidden)) < 0.8
+    assert np.mean(np.abs(one_hidden)) < 0.5 * np.mean(np.abs(detector))
+
+
+def test_fit_extent_takes_the_middle_of_the_feasible_edges():
+    from vlcsim.detect.blobs import fit_extent
+
+    bounds = ((10.0, 16.0), (60.0, 60.0))  # first edge hidden in a dark band, last edge hard
+    assert fit_extent(bounds, 47.0, slack_px=0.0) == pytest.approx((13.0, 60.0))
+    assert fit_extent(bounds, 52.0, slack_px=0.0) is None  # longer than the edges allow
+    both = ((10.0, 14.0), (58.0, 62.0))
+    assert fit_extent(both, 50.0, slack_px=0.0) == pytest.approx((11.0, 61.0))  # t0 in [10, 12]
+    assert fit_extent(both, 46.0, slack_px=0.0) == pytest.approx((13.0, 59.0))  # t0 in [12, 14]
+    assert fit_extent(both, 53.0, slack_px=0.0) is None  # [10, 14] ∩ [5, 9] is empty …
+    assert fit_extent(both, 53.0, slack_px=1.0) == pytest.approx((9.5, 62.5))  # … within a row

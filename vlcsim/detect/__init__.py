@@ -35,7 +35,7 @@ from vlcsim.detect.background import (
     remove_background,
     to_gray,
 )
-from vlcsim.detect.blobs import Blob, find_blobs, readout_extent
+from vlcsim.detect.blobs import Blob, find_blobs, readout_edges, readout_extent
 from vlcsim.detect.limits import FLICKER_HZ
 from vlcsim.detect.spectrum import (
     HARMONIC_ORDERS,
@@ -78,6 +78,15 @@ class Detection:
     ``centroid_px`` is ``(x, y)`` and ``bbox_px`` ``(x0, y0, x1, y1)`` (end exclusive), image
     pixels; ``samples`` is the profile length (rows); ``readout_axis`` the image axis of the rows;
     ``background_method`` the background removal applied.
+
+    ``readout_edges_px = ((lo0, hi0), (lo1, hi1))`` (image px along the readout axis, ``None`` with
+    ``roi="frame"``): the intervals that hold the LED's first and last edge along that axis, from
+    its tag's band pattern (:func:`vlcsim.detect.blobs.readout_edges`); ``readout_edges_hidden``
+    says which of them fall in a dark band (a hard edge has ``lo == hi``; both to within a row,
+    the partly covered rows at the ends). ``centroid_method``: ``ellipse`` (fitted to the lit
+    rows' edges), ``mask`` (the filled mask's centroid, which a hidden edge biases by up to half
+    a dark band along the readout axis; :func:`vlcsim.chain.process_frame` corrects it from the
+    LED's size and the pose) or ``frame``.
     """
 
     led_id: object
@@ -90,11 +99,17 @@ class Detection:
     samples: int
     readout_axis: int
     background_method: str = "none"
+    readout_edges_px: tuple | None = None
+    readout_edges_hidden: tuple = (False, False)
+    centroid_method: str = "mask"
 
     def to_dict(self) -> dict:
         """Plain-dict form (for ``--json``)."""
         d = asdict(self)
         d["centroid_px"], d["bbox_px"] = list(self.centroid_px), list(self.bbox_px)
+        d["readout_edges_hidden"] = list(self.readout_edges_hidden)
+        if self.readout_edges_px is not None:
+            d["readout_edges_px"] = [list(e) for e in self.readout_edges_px]
         return d
 
 
@@ -279,7 +294,7 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
     rows = gray.shape[axis]
     if roi == "frame":
         h, w = gray.shape
-        regions = [((0, 0, w, h), ((w - 1) / 2, (h - 1) / 2), h * w)]
+        regions = [((0, 0, w, h), ((w - 1) / 2, (h - 1) / 2), h * w, None)]
     else:
         f_low = float(freqs.min()) if freqs is not None else FLICKER_HZ
         period = min(1.0 / (f_low * tau), 0.1 * rows)
@@ -294,10 +309,10 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
             start, stop = readout_extent(gray, b, readout_axis=axis, period_rows=gap, base=base)
             x0, y0, x1, y1 = b.bbox_px
             box = (x0, start, x1, stop) if axis == 0 else (start, y0, stop, y1)
-            regions.append((box, b.centroid_px, b.area_px))
+            regions.append((box, b.centroid_px, b.area_px, b))
 
     out = []
-    for (x0, y0, x1, y1), centroid, area in regions:
+    for (x0, y0, x1, y1), centroid, area, blob in regions:
         bg_region = None if bg is None else bg[y0:y1, x0:x1]
         if removal == "division":
             prof = division_profile(gray[y0:y1, x0:x1], bg_region, readout_axis=axis)
@@ -315,12 +330,25 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
                                           dict(zip(ids, snr, strict=True))))
         hits = _decide(prof, ids=ids, freqs=freqs, timing=timing, window=window, method=method,
                        threshold_db=threshold_db, single=roi == "blobs")
-        out += [Detection(led_id=led_id, frequency_hz=f, peak_frequency_hz=peak, snr_db=snr,
-                          centroid_px=tuple(float(c) for c in centroid),
-                          bbox_px=(int(x0), int(y0), int(x1), int(y1)), area_px=int(area),
-                          samples=int(prof.size), readout_axis=axis, background_method=removal)
-                for led_id, f, peak, snr in hits]
+        for led_id, f, peak, snr in hits:
+            position = _position(blob, centroid, period_rows=1 / (f * tau), axis=axis)
+            out.append(Detection(led_id=led_id, frequency_hz=f, peak_frequency_hz=peak, snr_db=snr,
+                                 bbox_px=(int(x0), int(y0), int(x1), int(y1)), area_px=int(area),
+                                 samples=int(prof.size), readout_axis=axis,
+                                 background_method=removal, **position))
     return out
+
+
+def _position(blob: Blob | None, centroid, *, period_rows: float, axis: int) -> dict:
+    """Detection fields of a region's position: the centroid, the intervals of its readout edges
+    (from the band pattern of period ``period_rows``) and the centroid method."""
+    centroid = tuple(float(c) for c in centroid)
+    if blob is None:
+        return {"centroid_px": centroid, "centroid_method": "frame"}
+    edges = readout_edges(blob, period_rows=period_rows, readout_axis=axis)
+    return {"centroid_px": centroid, "centroid_method": blob.centroid_method,
+            "readout_edges_px": tuple(tuple(float(v) for v in e) for e in edges.bounds_px),
+            "readout_edges_hidden": tuple(bool(h) for h in edges.hidden)}
 
 
 def background_method_for(background_method: str | None, has_background: bool) -> str:

@@ -27,6 +27,12 @@ ending, at each end along the readout axis, between the lit extent and one dark 
 (the longest interior gap, or ``merge_gap_px``). Otherwise (a rectangular LED, a blob cut by the
 frame's border) the centroid is the geometric centroid of the filled mask (the thesis uses the
 contour's centroid), which can then be off by up to half a dark band along the readout axis.
+
+Where the edges along the readout axis can be (:func:`readout_edges`): once the tag frequency is
+known, so is the band period ``P = 1/(f·τ_row)`` rows; the blob's own interior dark bands give the
+bands' phase (where lit bands start and end) and their dark length. An end of the blob whose
+outermost lit row begins (or ends) a lit band is *hidden*: the LED's edge lies somewhere in the dark
+band beyond it. Any other end is *hard*: the row beyond it would be lit, so the LED ends there.
 """
 
 from __future__ import annotations
@@ -54,21 +60,76 @@ MIN_INLIER_FRACTION = 0.8
 MAX_FIT_RMS_PX = 1.0
 
 
+#: A blob's row (along the readout axis) counts as lit for the band pattern when at least this
+#: fraction of its filled pixels, and of the widest row's lit pixels, are lit.
+LIT_ROW_FRACTION = 0.5
+
+#: An end of a blob is hidden when its outermost lit row's boundary lies within this many rows
+#: (or 15% of a band period, if more) of a predicted lit-band boundary.
+BAND_EDGE_TOLERANCE_ROWS = 1.5
+
+
 @dataclass(frozen=True)
 class Blob:
     """A bright region: bounding box ``(x0, y0, x1, y1)`` (end exclusive), centroid ``(x, y)``
-    (pixels, image coordinates), ``area_px`` of its filled mask, and that mask (bbox-sized)."""
+    (pixels, image coordinates), ``area_px`` of its filled mask, and that mask (bbox-sized).
+
+    ``lit_rows`` says, for each row of the bbox along the readout axis, whether the row is lit
+    (:data:`LIT_ROW_FRACTION`); ``ellipse_extent_px`` is ``(start, stop)`` of the fitted ellipse
+    along the readout axis (image px) when the centroid is an ellipse's, else ``None``;
+    ``at_border`` whether the blob touches the frame's border; ``end_fill`` the estimated
+    fractions of its first and last lit rows (along the readout axis) that the LED covers.
+    """
 
     bbox_px: tuple
     centroid_px: tuple
     area_px: int
     mask: np.ndarray = field(repr=False, compare=False)
+    lit_rows: np.ndarray | None = field(default=None, repr=False, compare=False)
+    ellipse_extent_px: tuple | None = None
+    at_border: bool = False
+    end_fill: tuple = (1.0, 1.0)
+
+    @property
+    def centroid_method(self) -> str:
+        """``"ellipse"`` (an ellipse fitted to the lit rows' edges) or ``"mask"`` (filled mask)."""
+        return "mask" if self.ellipse_extent_px is None else "ellipse"
 
     def transposed(self) -> Blob:
         """The same blob in the transposed image (x and y swapped)."""
         x0, y0, x1, y1 = self.bbox_px
         return Blob(bbox_px=(y0, x0, y1, x1), centroid_px=self.centroid_px[::-1],
-                    area_px=self.area_px, mask=self.mask.T)
+                    area_px=self.area_px, mask=self.mask.T, lit_rows=self.lit_rows,
+                    ellipse_extent_px=self.ellipse_extent_px, at_border=self.at_border,
+                    end_fill=self.end_fill)
+
+
+@dataclass(frozen=True)
+class ReadoutEdges:
+    """Where a blob's two ends along the readout axis can lie, image px (pixel centres at integers).
+
+    ``bounds_px = ((lo0, hi0), (lo1, hi1))``: the first (top) edge lies in ``[lo0, hi0]`` and the
+    last in ``[lo1, hi1]``; ``hidden`` says which ends fall in a dark band (a hard end has
+    ``lo == hi``, to within a fraction of a row).
+    """
+
+    bounds_px: tuple
+    hidden: tuple
+
+
+def fit_extent(bounds_px, length_px: float, *, slack_px: float = 1.0) -> tuple | None:
+    """Edge positions ``(t0, t1)`` with ``t1 − t0 = length_px`` inside the intervals ``bounds_px
+    = ((lo0, hi0), (lo1, hi1))``, each widened by ``slack_px`` (the rows the threshold reads
+    partly covered): ``t0`` is the midpoint of ``[lo0, hi0] ∩ [lo1 − L, hi1 − L]``; ``None``
+    when that is empty (a length the edges cannot have).
+    """
+    (lo0, hi0), (lo1, hi1) = bounds_px
+    low = max(lo0, lo1 - length_px) - slack_px
+    high = min(hi0, hi1 - length_px) + slack_px
+    if low > high:
+        return None
+    t0 = (low + high) / 2
+    return t0, t0 + length_px
 
 
 def auto_downsample(shape) -> int:
@@ -136,8 +197,8 @@ def _find(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows, max_
     sh, sw = h // ds, w // ds
     small = gray if ds == 1 else cv2.resize(gray[:sh * ds, :sw * ds], (sw, sh),
                                             interpolation=cv2.INTER_AREA)
+    median = float(np.median(small[::2, ::2]))  # the background level
     if threshold is None:
-        median = float(np.median(small[::2, ::2]))
         peak = float(small.max())
         if not peak > median:
             return []
@@ -171,15 +232,41 @@ def _find(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows, max_
         bh, bw = filled.shape
         if area < min_area or bh < min_rows or max(bh, bw) > max_aspect * min(bh, bw):
             continue
-        at_border = oy == 0 or ox == 0 or oy + bh == h or ox + bw == w
-        centre = None if at_border else ellipse_centre(lit, hidden_rows=gap)
-        if centre is None:
+        at_border = bool(oy == 0 or ox == 0 or oy + bh == h or ox + bw == w)
+        fit = None if at_border else _ellipse_fit(lit, hidden_rows=gap)
+        extent = None
+        if fit is None:
             ys, xs = np.nonzero(filled)
             centre = (float(xs.mean()), float(ys.mean()))
+        else:
+            centre, half = fit
+            extent = (float(oy + centre[1] - half), float(oy + centre[1] + half))
+        lit_count = lit.sum(axis=1)
+        lit_rows = ((lit_count >= LIT_ROW_FRACTION * filled.sum(axis=1))
+                    & (lit_count >= LIT_ROW_FRACTION * lit_count.max()))
+        fill = _end_fill(gray[oy:oy + bh, ox:ox + bw], lit, lit_rows, median)
         blobs.append(Blob(bbox_px=(int(ox), int(oy), int(ox + bw), int(oy + bh)),
                           centroid_px=(float(ox + centre[0]), float(oy + centre[1])),
-                          area_px=area, mask=filled))
+                          area_px=area, mask=filled, lit_rows=lit_rows, ellipse_extent_px=extent,
+                          at_border=at_border, end_fill=fill))
     return sorted(blobs, key=lambda b: -b.area_px)
+
+
+def _end_fill(gray, lit, lit_rows, base) -> tuple:
+    """How much of the first and the last lit row the LED covers, from their level over the lit
+    level of the next two rows inwards (above ``base``, the background), each clipped to [0, 1]
+    (1 for a blob of fewer than three lit rows). Linear in the pixel values, so on a
+    gamma-encoded frame it overestimates a small coverage (0.15 reads as 0.42 at γ = 2.2)."""
+    rows = np.flatnonzero(lit_rows)
+    if rows.size < 3:
+        return 1.0, 1.0
+    level = np.array([gray[r, lit[r]].mean() if lit[r].any() else base for r in range(len(gray))],
+                     dtype=np.float64) - base
+    out = []
+    for end, inner in ((rows[0], rows[1:3]), (rows[-1], rows[-3:-1])):
+        ref = level[inner].max()
+        out.append(float(np.clip(level[end] / ref, 0.0, 1.0)) if ref > 0 else 1.0)
+    return tuple(out)
 
 
 def _full_span(start, stop, ds, small_size, full_size):
@@ -210,6 +297,12 @@ def ellipse_centre(lit, *, hidden_rows: float) -> tuple[float, float] | None:
     reach past the first and last lit rows (a dark band), in addition to the longest interior
     run of unlit rows.
     """
+    fit = _ellipse_fit(lit, hidden_rows=hidden_rows)
+    return None if fit is None else fit[0]
+
+
+def _ellipse_fit(lit, *, hidden_rows):
+    """:func:`ellipse_centre` and the ellipse's half-extent along axis 0 (px), or ``None``."""
     lit = np.asarray(lit, dtype=bool)
     rows = np.flatnonzero(lit.any(axis=1))
     if rows.size < 3:
@@ -240,7 +333,66 @@ def ellipse_centre(lit, *, hidden_rows: float) -> tuple[float, float] | None:
     top, bottom = rows[0] - 0.5, rows[-1] + 0.5
     if not (top - reach <= cy - half <= top + 1 and bottom - 1 <= cy + half <= bottom + reach):
         return None
-    return float(cx), float(cy)
+    return (float(cx), float(cy)), float(half)
+
+
+def readout_edges(blob: Blob, *, period_rows: float, readout_axis: int = 0) -> ReadoutEdges:
+    """Intervals (image px along the readout axis) that hold ``blob``'s two ends, given the band
+    period ``period_rows = 1/(f·τ_row)`` of its tag.
+
+    The runs of lit rows (``blob.lit_rows``) inside the blob give the bands: each interior
+    dark→lit boundary is a lit band's start and each lit→dark one its end, so their circular means
+    modulo the period are the bands' phase and their difference the dark bands' length ``d``. An
+    end whose boundary lies within :data:`BAND_EDGE_TOLERANCE_ROWS` of a predicted band boundary
+    is hidden: the first edge then lies in the dark band before the first lit row, from its
+    predicted start (the band boundary minus ``d``) to the lit extent, and likewise the last.
+    Other ends are hard (the row beyond would be lit): the edge lies inside the outermost lit row,
+    by the fraction of it the LED covers (``blob.end_fill``).
+    Without interior dark bands (long exposure, a blob shorter than one period) there is nothing
+    to fit and both ends count as hard; a fitted ellipse's ends, and those of a blob touching the
+    frame's border, are reported as they are (hard).
+    """
+    axis = check_int("readout_axis", readout_axis, 0, 1)
+    period = check_positive("period_rows", period_rows, "rows")
+    origin = blob.bbox_px[1] if axis == 0 else blob.bbox_px[0]
+    if blob.ellipse_extent_px is not None:
+        start, stop = blob.ellipse_extent_px
+        return ReadoutEdges(((start, start), (stop, stop)), (False, False))
+    lit = np.asarray(blob.lit_rows, dtype=bool)
+    rows = np.flatnonzero(lit)
+    start, stop = rows[0] - 0.5, rows[-1] + 0.5  # the lit extent (bbox-relative px)
+    step = np.diff(lit[rows[0]:rows[-1] + 1].astype(np.int8))
+    ons = np.flatnonzero(step == 1) + rows[0] + 0.5  # boundaries between a dark and a lit row
+    offs = np.flatnonzero(step == -1) + rows[0] + 0.5
+    hidden = [False, False]
+    bounds = [[start, start], [stop, stop]]
+    if ons.size and offs.size and not blob.at_border:
+        on, off = _phase(ons, period), _phase(offs, period)
+        dark = (on - off) % period
+        tol = max(BAND_EDGE_TOLERANCE_ROWS, 0.15 * period)
+        # Bounded by the predicted boundary of the dark band beyond each hidden end.
+        lead, trail = _wrap(start - on, period), _wrap(stop - off, period)
+        if abs(lead) <= tol:
+            hidden[0], bounds[0][0] = True, start - lead - dark
+        if abs(trail) <= tol:
+            hidden[1], bounds[1][1] = True, stop - trail + dark
+    # A hard end's row may be partly covered: the edge lies inside it.
+    if not hidden[0]:
+        bounds[0] = [start + 1 - blob.end_fill[0]] * 2
+    if not hidden[1]:
+        bounds[1] = [stop - 1 + blob.end_fill[1]] * 2
+    return ReadoutEdges(tuple((origin + lo, origin + hi) for lo, hi in bounds), tuple(hidden))
+
+
+def _phase(positions, period):
+    """Circular mean of ``positions`` modulo ``period``, in [0, period)."""
+    angle = np.angle(np.mean(np.exp(2j * np.pi * np.asarray(positions) / period)))
+    return float(angle / (2 * np.pi) * period % period)
+
+
+def _wrap(x, period):
+    """``x`` wrapped into [−period/2, period/2)."""
+    return float((x + period / 2) % period - period / 2)
 
 
 def _fit_ellipse(pts):
