@@ -51,9 +51,16 @@ def test_short_exposure_chain_fixes_the_camera():
     res = run_chain("office", camera=camera, exposure_s=1 / 8000, spp=4, seed=3)
     assert len(res.detections) == 4
     # Square panels: at 1/8000 s and 240 rows the 600 Hz panel's first ~5 rows fall in a dark band
-    # and read at the ceiling's level, so no detector can see that edge; its centroid is 2.5 px
-    # (half the hidden rows) low, which costs a few centimetres at 1.8 m (disc LEDs: < 0.2 px).
-    assert res.position_error_m < 0.06 and res.orientation_error_rad < 0.03
+    # and read at the ceiling's level, so no detector can see that edge: its mask centroid is
+    # 2.5 px (half the hidden rows) low, 51 mm and 25 mrad of PnP error. The detector says which
+    # edges are hidden and where they can be; the panels' size at the first pose places them
+    # (0.07 px), and PnP solved again gives 11 mm and 5.5 mrad.
+    (panel,) = [d for d in res.detections if d.frequency_hz == 600.0]
+    assert panel.readout_edges_hidden[0] and np.hypot(*np.subtract(
+        panel.centroid_px, projected_centres(res, camera)[panel.led_id])) > 2.0
+    refined = res.refined_centroids_px[panel.led_id]
+    assert np.hypot(*(np.array(refined) - projected_centres(res, camera)[panel.led_id])) < 0.3
+    assert res.position_error_m < 0.02 and res.orientation_error_rad < 0.01
 
 
 def test_ids_follow_the_frequencies_not_the_names(office_chain):

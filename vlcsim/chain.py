@@ -4,16 +4,25 @@
 is the one implementation used by the demo, the experiments and every sweep point.
 :func:`run_chain` renders a scene first. Gravity for PnP comes from the true pose, as an
 accelerometer would give it.
+
+A square LED's edge along the readout axis can fall in a dark band, where no detector sees it; the
+detector says where each edge can be (``Detection.readout_edges_px``). With a map that knows the
+LEDs' sizes, the first pose predicts each LED's projected extent L along the readout axis, which
+picks the edges inside their intervals (:func:`vlcsim.detect.blobs.fit_extent`); the centroids of
+the LEDs with a hidden edge move to the middle of those edges and PnP is solved again
+(:data:`REFINE_ITERATIONS` times).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
+import cv2
 import numpy as np
 
 from vlcsim.camera import CameraPreset
 from vlcsim.detect import Detection, detect
+from vlcsim.detect.blobs import fit_extent
 from vlcsim.detect.spectrum import SNR_THRESHOLD_DB
 from vlcsim.positioning.static import PoseSolution, solve_pose_from_detections
 from vlcsim.render import Frame, render
@@ -24,6 +33,9 @@ from vlcsim.waveforms import tag_frequencies
 #: Detected LEDs PnP needs without a known orientation.
 MIN_LEDS_FOR_PNP = 3
 
+#: Pose → hidden-edge centroids → pose rounds with a sized LED map.
+REFINE_ITERATIONS = 3
+
 
 @dataclass(frozen=True)
 class ChainResult:
@@ -31,6 +43,8 @@ class ChainResult:
 
     ``position_error_m`` and ``orientation_error_rad`` compare the pose with the true
     ``world_from_camera`` (4×4, OpenCV camera frame); they are ``None`` without a pose or truth.
+    ``refined_centroids_px`` ``{led_id: (x, y)}``: the centroids PnP used instead of the
+    detector's, for the LEDs whose hidden readout edges were placed from their projected size.
     """
 
     sensor: SensorOutput
@@ -40,6 +54,7 @@ class ChainResult:
     position_error_m: float | None = None
     orientation_error_rad: float | None = None
     frame: Frame | None = None
+    refined_centroids_px: dict = field(default_factory=dict)
 
     @property
     def image(self) -> np.ndarray:
@@ -84,18 +99,67 @@ def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: flo
                         **(detect_options or {})) if candidates else []
     truth = None if world_from_camera is None else np.asarray(world_from_camera, np.float64)
     result = ChainResult(sensor=sensed, detections=detections, true_world_from_camera=truth)
-    positions = {led.led_id: led.centre_m for led in (leds or []) if led.centre_m is not None}
-    found = [(d.led_id, d.centroid_px) for d in detections if d.led_id in positions]
+    mapped = {led.led_id: led for led in (leds or []) if led.centre_m is not None}
+    positions = {k: led.centre_m for k, led in mapped.items()}
+    found = [d for d in detections if d.led_id in positions]
     if not solve_pose or len(found) < MIN_LEDS_FOR_PNP:
         return result
     gravity = None if truth is None else truth[:3, :3].T @ np.array([0.0, 0.0, 1.0])
-    pose = solve_pose_from_detections(found, positions, camera, gravity=gravity)
+    pose = solve_pose_from_detections([(d.led_id, d.centroid_px) for d in found], positions,
+                                      camera, gravity=gravity)
+    refined = {}
+    for _ in range(REFINE_ITERATIONS):
+        refined = refine_hidden_edges(found, mapped, pose.world_from_camera, camera)
+        if not refined:
+            break
+        pose = solve_pose_from_detections(
+            [(d.led_id, refined.get(d.led_id, d.centroid_px)) for d in found], positions, camera,
+            gravity=gravity)
     errors = {}
     if truth is not None:
         errors = {"position_error_m": float(np.linalg.norm(pose.position_m - truth[:3, 3])),
                   "orientation_error_rad": rotation_angle_rad(truth, pose.world_from_camera)}
     return ChainResult(sensor=sensed, detections=detections, pose=pose,
-                       true_world_from_camera=truth, **errors)
+                       true_world_from_camera=truth, refined_centroids_px=refined, **errors)
+
+
+def projected_extent_px(led, world_from_camera: np.ndarray, camera: CameraPreset, *,
+                        axis: int) -> tuple[float, float]:
+    """``(length, offset)`` (px) along image axis ``axis`` (0: y, 1: x) of ``led``'s box
+    (``centre_m ± size_m/2``, world axes) projected by the camera at ``world_from_camera`` (4×4):
+    its extent, and where its centre's image lies from the middle of that extent (perspective)."""
+    corners = led.centre_m + led.size_m / 2 * (2 * np.array(list(np.ndindex(2, 2, 2))) - 1)
+    cam_from_world = np.linalg.inv(world_from_camera)
+    rvec, _ = cv2.Rodrigues(cam_from_world[:3, :3])
+    uv, _ = cv2.projectPoints(np.vstack([corners, led.centre_m]), rvec, cam_from_world[:3, 3],
+                              camera.camera_matrix, np.asarray(camera.distortion, dtype=np.float64))
+    coord = uv.reshape(-1, 2)[:, 1 - axis]
+    low, high = coord[:-1].min(), coord[:-1].max()
+    return float(high - low), float(coord[-1] - (low + high) / 2)
+
+
+def refine_hidden_edges(detections, leds: dict, world_from_camera: np.ndarray,
+                        camera: CameraPreset) -> dict:
+    """``{led_id: (x, y)}``: the centroids of the mask-centred detections with a hidden readout
+    edge, placed along the readout axis from the edges that fit the LED's projected extent at
+    ``world_from_camera`` (:func:`projected_extent_px`, :func:`fit_extent`): their middle plus
+    the projected centre's offset from it. LEDs without a size, or whose extent does not fit
+    their edges' intervals, keep the detector's."""
+    out = {}
+    for d in detections:
+        led = leds.get(d.led_id)
+        if (led is None or led.size_m is None or d.centroid_method != "mask"
+                or d.readout_edges_px is None or not any(d.readout_edges_hidden)):
+            continue
+        axis = d.readout_axis
+        length, offset = projected_extent_px(led, world_from_camera, camera, axis=axis)
+        edges = fit_extent(d.readout_edges_px, length)
+        if edges is None:
+            continue
+        centroid = list(d.centroid_px)
+        centroid[1 - axis] = (edges[0] + edges[1]) / 2 + offset
+        out[d.led_id] = tuple(centroid)
+    return out
 
 
 def run_chain(scene, *, camera: CameraPreset, exposure_s: float, iso: float | None = None,
