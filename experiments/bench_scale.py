@@ -1,4 +1,4 @@
-"""Scale benchmark: sweeps of 10³ … 10⁶ points and a 10⁴-image dataset on a tiny frame.
+"""Scale benchmark: sweeps of 10³ … 10⁶ points and a 10⁴-image dataset (80×60 images).
 
 Each run is a fresh subprocess (its peak RSS, and its workers', from ``getrusage``): a 32×24
 wall_plain sweep at 1 spp, two render groups (camera_dx_m), 10 exposures and N/20 noise seeds, so it
@@ -58,7 +58,7 @@ def child(args) -> None:
 
         cfg = dataset_config_from_dict({
             "dataset": {"name": "scale", "scene": "wall_plain", "camera": "generic640",
-                        "width": 32, "height": 24, "spp": 1, "seed": 1,
+                        "width": 80, "height": 60, "spp": 1, "seed": 1,
                         "poses": max(1, args.points // 100), "images_per_pose": 100,
                         "splits": {"train": 0.8, "test": 0.2}},
             "randomize": {"exposure_s": [1e-4, 1e-3], "iso": [100, 400]}})
