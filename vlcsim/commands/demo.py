@@ -47,18 +47,24 @@ def run(args) -> int:
     png = write_png(out / f"{args.scene}_camera.png", res.image)
     say(f"      wrote {exr}, {png}")
     say(f"[2/4] detect: {len(res.detections)} LED(s)")
-    say(f"      {'id':>4s} {'f (Hz)':>8s} {'SNR dB':>7s} {'centroid (px)':>18s}")
+    say(f"      {'id':>4s} {'f (Hz)':>8s} {'SNR dB':>7s} {'centroid (px)':>18s}  "
+        "refined by the LED's size (px)")
+    refined = res.refined_centroids_px or {}
     for d in res.detections:
+        r = refined.get(d.led_id)
         say(f"      {d.led_id!s:>4s} {d.frequency_hz:8.1f} {d.snr_db:7.1f} "
-              f"({d.centroid_px[0]:7.1f}, {d.centroid_px[1]:7.1f})")
+            f"({d.centroid_px[0]:7.1f}, {d.centroid_px[1]:7.1f})"
+            + (f"  ({r[0]:7.1f}, {r[1]:7.1f})" if r is not None else ""))
     summary = {"scene": args.scene, "exr": str(exr), "camera_png": str(png),
                "detections": [{"led_id": d.led_id, "frequency_hz": d.frequency_hz,
-                               "snr_db": d.snr_db, "centroid_px": list(d.centroid_px)}
+                               "snr_db": d.snr_db, "centroid_px": list(d.centroid_px),
+                               "refined_centroid_px": (list(refined[d.led_id])
+                                                       if d.led_id in refined else None)}
                               for d in res.detections]}
     if res.pose is not None:
         say(f"[3/4] position ({res.pose.method}): error {res.position_error_m * 1e3:.1f} mm,"
-              f" orientation error {res.orientation_error_rad * 1e3:.2f} mrad "
-              f"(true camera at {res.true_world_from_camera[:3, 3].round(3).tolist()} m)")
+            f" orientation error {res.orientation_error_rad * 1e3:.2f} mrad "
+            f"(true camera at {res.true_world_from_camera[:3, 3].round(3).tolist()} m)")
         summary.update(position_error_m=res.position_error_m,
                        orientation_error_rad=res.orientation_error_rad)
     else:
