@@ -3,7 +3,8 @@
 1. Rendered consistency: ``--runs`` sequences of ``--duration-s`` at 10 fps (office, 160×120,
    ``--spp``), the hand-held loop around the room centre; each run its own render/sensor seeds and
    IMU noise. The detector's centroid error (bias, σ across/along the readout axis, per band
-   count) is measured on these renders and its RMS is the filter's pixel σ. The improved filter
+   count) is measured on these renders; the filter's pixel σ is its robust σ (1.4826·MAD; the RMS
+   is dominated by a heavy tail) and, for comparison, its RMS. The improved filter
    on the detections, side by side with the projected-point model (labelled projections +
    N(0, σ²) on the same detections) and with the thesis filter.
 2. Rolling shutter at 1 m/s: the line walk through the office, rolling vs frame timing (rendered).
@@ -17,8 +18,10 @@
 from __future__ import annotations
 
 import argparse
+import pickle
 import time
 from dataclasses import replace
+from pathlib import Path
 
 from vlcsim.camera import get_preset
 from vlcsim.io import print_json
@@ -50,17 +53,24 @@ def main() -> None:
     args = parser.parse_args()
     out: dict = {}
     frames = int(round(args.duration_s * 10))
+    cache = Path(args.out_dir) / f"ekf_rendered_{args.runs}x{frames}_{args.spp}spp.pkl"
     t0 = time.perf_counter()
-    seqs = [render_sequence(VideoConfig(frames=frames, spp=args.spp, seed=1000 * r),
-                            keep_images=False) for r in range(args.runs)]
-    render_s = time.perf_counter() - t0
+    if cache.is_file():
+        seqs, render_s = pickle.loads(cache.read_bytes())
+    else:
+        seqs = [render_sequence(VideoConfig(frames=frames, spp=args.spp, seed=1000 * r),
+                                keep_images=False) for r in range(args.runs)]
+        render_s = time.perf_counter() - t0
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        cache.write_bytes(pickle.dumps((seqs, render_s)))
     stats = centroid_errors(seqs)
-    sigma = max(stats["rms_px"], 0.05)
+    sigma = max(stats["robust_sigma_px"], 0.05)
     print(f"=== rendered office loop: {args.runs} runs x {frames} frames (160x120, {args.spp} spp), "
           f"{render_s:.0f} s ({render_s / (args.runs * frames):.3f} s/frame) ===")
     print(f"centroid error ({stats['detections']} detections): bias across {stats['bias_across_px']:+.3f}"
           f" along {stats['bias_along_px']:+.3f} px; sigma across {stats['sigma_across_px']:.3f} along "
-          f"{stats['sigma_along_px']:.3f} px; RMS {stats['rms_px']:.3f} px (the filter's sigma)")
+          f"{stats['sigma_along_px']:.3f} px; RMS {stats['rms_px']:.3f} px; robust sigma "
+          f"{stats['robust_sigma_px']:.3f} px (the filter's)")
     for b, s in stats["by_band_count"].items():
         print(f"  {b:>3s} bands  n {s['n']:4d}  bias across {s['bias_across_px']:+.3f} along "
               f"{s['bias_along_px']:+.3f}  sigma across {s['sigma_across_px']:.3f} along "
@@ -69,10 +79,12 @@ def main() -> None:
     out["centroid_errors"] = stats
     results = {}
     for name, kw in (("improved, rendered", {"source": "rendered"}),
+                     ("improved, rendered, sigma = RMS", {"source": "rendered",
+                                                          "pixel_sigma_px": stats["rms_px"]}),
                      ("improved, projected (same dets)", {"source": "projected"}),
                      ("thesis filter, rendered", {"source": "rendered", "filter": "thesis"}),
                      ("improved, rendered, frame time", {"source": "rendered", "timing": "frame"})):
-        res = evaluate_sequences(seqs, pixel_sigma_px=sigma, **kw)
+        res = evaluate_sequences(seqs, **({"pixel_sigma_px": sigma} | kw))
         results[name] = res
         print(_row(name, res.summary))
         out[name] = {k: res.summary.get(k) for k in KEYS} | {
@@ -85,9 +97,10 @@ def main() -> None:
             for r in range(args.line_runs)]
     lstats = centroid_errors(line)
     print(f"=== rendered line walk 1 m/s: {args.line_runs} runs x {lf} frames; centroid RMS "
-          f"{lstats['rms_px']:.3f} px ===")
+          f"{lstats['rms_px']:.3f} px, robust sigma {lstats['robust_sigma_px']:.3f} px ===")
     for timing in ("rolling", "frame"):
-        res = evaluate_sequences(line, pixel_sigma_px=max(lstats["rms_px"], 0.05), timing=timing)
+        res = evaluate_sequences(line, pixel_sigma_px=max(lstats["robust_sigma_px"], 0.05),
+                                 timing=timing)
         print(_row(f"improved, {timing} timing", res.summary))
         out[f"line 1 m/s rendered, {timing}"] = {k: res.summary.get(k) for k in KEYS}
 

@@ -449,8 +449,10 @@ def _validate_frame(out: Path, lab: dict, manifest: dict) -> list[str]:
 # ----------------------------------------------------------------------------- evaluation
 def centroid_errors(sequences) -> dict:
     """The detector's centroid error (detected − labelled projection, px) on rendered frames:
-    bias and σ across (x) and along (y) the readout axis, overall and per band count (the
-    blob's height in LED periods: ``rows·τ_row·f``, rounded)."""
+    bias and σ across (x) and along (y) the readout axis, the RMS and a robust σ (1.4826 × the
+    median absolute deviation, both axes pooled: the core of a heavy-tailed error), overall and
+    per band count (the blob's height in LED periods: ``rows·τ_row·f``, rounded). Blobs cut by
+    the image border are left out (the evaluator drops them too)."""
     rows = []
     for seq in sequences:
         freq = {}
@@ -462,7 +464,7 @@ def centroid_errors(sequences) -> dict:
                 if d["led_id"] not in seq.led_ids:
                     continue
                 i = seq.led_ids.index(d["led_id"])
-                if not seq.visible[k, i]:
+                if not seq.visible[k, i] or seq.border[k, i]:
                     continue
                 e = np.asarray(d["centroid_px"]) - seq.true_pixels[k, i]
                 bands = (d["bbox_px"][3] - d["bbox_px"][1]) * seq.row_time_s * d["frequency_hz"]
@@ -472,7 +474,9 @@ def centroid_errors(sequences) -> dict:
     arr = np.array(rows)
 
     def stats(a):
-        return {"n": int(len(a)), "bias_across_px": float(a[:, 0].mean()),
+        dev = np.concatenate([a[:, 0] - np.median(a[:, 0]), a[:, 1] - np.median(a[:, 1])])
+        return {"n": int(len(a)), "robust_sigma_px": float(1.4826 * np.median(np.abs(dev))),
+                "bias_across_px": float(a[:, 0].mean()),
                 "bias_along_px": float(a[:, 1].mean()), "sigma_across_px": float(a[:, 0].std()),
                 "sigma_along_px": float(a[:, 1].std()),
                 "rms_px": float(np.sqrt(np.mean(a[:, 0] ** 2 + a[:, 1] ** 2) / 2))}

@@ -132,10 +132,16 @@ LINE = replace(BASE, led_positions_m=GRID, walk="line", pixel_sigma_px=0.5, bloc
 
 
 def test_rolling_shutter_timing_beats_the_frame_time_at_1_m_s():
+    """generic640 (33 ms readout), 4 LEDs at 0.5 px, 1 m/s: the frame-time model misplaces an LED
+    by up to 33 mm of travel; after 10 s its max error is 3× the RS model's (68 vs 21 mm), its
+    NEES 489 (RS: 4.1) and it gates 3% of the LEDs (RS: none)."""
     rolling = run_monte_carlo(LINE).summary
     frame = run_monte_carlo(replace(LINE, timing="frame")).summary
-    assert rolling["rmse_position_m"] < 0.3 * frame["rmse_position_m"]
-    assert rolling["nees_position_mean"] < 6 < frame["nees_position_mean"]
+    assert rolling["rmse_position_m"] < 0.8 * frame["rmse_position_m"]
+    assert (rolling["max_position_error_after_10s_m"]
+            < 0.5 * frame["max_position_error_after_10s_m"])
+    assert rolling["nees_position_mean"] < 6 < 50 < frame["nees_position_mean"]
+    assert rolling["gated_fraction"] < 0.005 < frame["gated_fraction"]
 
 
 def test_time_offset_is_recovered():

@@ -28,7 +28,9 @@ with 9 (thesis: no biases), 15 (biases) or 16 (biases and the time offset) dimen
   ``χ²₂(gate_probability)`` is rejected (for that trial). The default 1 − 1e-9 (41.4, a 6.4σ
   innovation) rejects wrong ids and gross centroid errors; 0.999 or 1 − 1e-6 also rejected good
   LEDs entering the view after a one-LED stretch (linearization, not outliers), and the filter
-  then diverged on the 1 m/s line walk.
+  then diverged on the 1 m/s line walk. An LED gated in ``max_gated_frames`` consecutive frames
+  is accepted again: a wrong id is sporadic, a persistent disagreement means the filter drifted
+  (without this, 1 of 20 trials of a 60 s line walk at 1 m/s diverged to metres).
 * **Magnetometer** (optional, at each frame stamp): ``m = I_R_G m_G + n``, ``H_θ = I_R̂_G ⌊m_G×⌋``.
 
 Everything is batched over trials; each trial has its own LED times, so the state carries its own
@@ -43,7 +45,7 @@ import numpy as np
 from scipy.stats import chi2
 
 from vlcsim.camera import CameraPreset
-from vlcsim.errors import ParameterError, check_choice, check_non_negative, check_range
+from vlcsim.errors import ParameterError, check_choice, check_int, check_non_negative, check_range
 from vlcsim.positioning import quaternion as jpl
 from vlcsim.positioning.ekf import FilterState, measurement_model
 from vlcsim.positioning.geometry import FRONT_CAMERA, Extrinsics, distort, undistort
@@ -57,7 +59,8 @@ TIMINGS = ("frame", "rolling")
 class FilterOptions:
     """What the filter estimates and how it models the camera (see the module docstring).
 
-    ``gate_probability`` None: no gating. ``bias_walk_*``: random-walk densities of the biases
+    ``gate_probability`` None: no gating; ``max_gated_frames``: consecutive gated frames after
+    which an LED is accepted again. ``bias_walk_*``: random-walk densities of the biases
     (per √s·√Hz units: m/s²/√s, rad/s/√s). ``magnetometer_sigma_ut`` None: no magnetometer.
     """
 
@@ -68,6 +71,7 @@ class FilterOptions:
     bias_walk_accel: float = 1e-6
     bias_walk_gyro: float = 1e-7
     magnetometer_sigma_ut: float | None = None
+    max_gated_frames: int = 3
 
     def __post_init__(self):
         check_choice("timing", self.timing, TIMINGS)
@@ -78,6 +82,7 @@ class FilterOptions:
             check_range("gate_probability", self.gate_probability, 0.5, 1 - 1e-12)
         check_non_negative("bias_walk_accel", self.bias_walk_accel)
         check_non_negative("bias_walk_gyro", self.bias_walk_gyro)
+        check_int("max_gated_frames", self.max_gated_frames, 1)
         if self.magnetometer_sigma_ut is not None:
             check_range("magnetometer_sigma_ut", self.magnetometer_sigma_ut, 1e-6, 1e3, unit="µT")
 
@@ -268,15 +273,16 @@ def _correct(state: State, dx: np.ndarray, cov: np.ndarray) -> State:
 
 
 def kalman(state: State, innov: np.ndarray, h: np.ndarray, r: np.ndarray, mask: np.ndarray,
-           gate: float | None):
-    """Joseph-form update where ``mask`` (N,) and the gate allow; returns ``(state, nis,
-    accepted)``."""
+           gate: float | None, force: np.ndarray | None = None):
+    """Joseph-form update where ``mask`` (N,) and the gate (or ``force`` (N,)) allow; returns
+    ``(state, nis, accepted)``."""
     dim = state.cov.shape[-1]
     ph = state.cov @ np.swapaxes(h, -1, -2)
     s = h @ ph + r
     innov = np.where(mask[:, None], innov, 0.0)
     nis = np.einsum("ni,ni->n", innov, np.linalg.solve(s, innov[..., None])[..., 0])
-    accepted = mask & (nis <= gate if gate is not None else True)
+    passed = nis <= gate if gate is not None else np.ones_like(mask)
+    accepted = mask & (passed | (False if force is None else force))
     gain = np.swapaxes(np.linalg.solve(s, np.swapaxes(ph, -1, -2)), -1, -2)
     gain = np.where(accepted[:, None, None], gain, 0.0)
     dx = np.einsum("nij,nj->ni", gain, innov)
@@ -287,8 +293,9 @@ def kalman(state: State, innov: np.ndarray, h: np.ndarray, r: np.ndarray, mask: 
 
 def led_update(state: State, led_m: np.ndarray, pixels: np.ndarray, mask: np.ndarray, *,
                frames: Frames, imu: Imu, options: FilterOptions,
-               extrinsics: Extrinsics = FRONT_CAMERA):
-    """Update with one LED's centroids ``pixels`` (N, 2) where ``mask`` (N,)."""
+               extrinsics: Extrinsics = FRONT_CAMERA, force: np.ndarray | None = None):
+    """Update with one LED's centroids ``pixels`` (N, 2) where ``mask`` (N,); ``force`` (N,)
+    accepts it whatever the gate says."""
     n, dim = state.q.shape[0], state.cov.shape[-1]
     px = np.where(mask[:, None], pixels, frames.camera.cx_px)
     z = undistort(px, frames.camera)
@@ -312,7 +319,7 @@ def led_update(state: State, led_m: np.ndarray, pixels: np.ndarray, mask: np.nda
         h[:, 0, 15] = d_cam[:, 0] / zz - x * d_cam[:, 2] / zz**2
         h[:, 1, 15] = d_cam[:, 1] / zz - yy * d_cam[:, 2] / zz**2
     gate = None if options.gate_probability is None else chi2.ppf(options.gate_probability, 2)
-    return kalman(state, z - z_hat[:, 0], h, r, mask, gate)
+    return kalman(state, z - z_hat[:, 0], h, r, mask, gate, force)
 
 
 def mag_update(state: State, mag_ut: np.ndarray, sigma_ut: float, *,
@@ -344,6 +351,7 @@ def run(initial: State, imu: Imu, frames: Frames, *, options: FilterOptions | st
     out = {k: [] for k in ("t_s", "q", "p_m", "v_m_s", "bg", "ba", "td_s", "cov")}
     used, gated = np.zeros((n, nf), int), np.zeros((n, nf), int)
     nis = np.full((n, nf, nl), np.nan)
+    streak = np.zeros((n, nl), int)              # consecutive frames each LED was gated
     state = initial
     use_mag = options.magnetometer_sigma_ut is not None
     if use_mag and imu.mag_ut is None:
@@ -365,11 +373,14 @@ def run(initial: State, imu: Imu, frames: Frames, *, options: FilterOptions | st
             mask = seen[:, led]
             target = np.where(mask, times[:, led], state.t_s)
             state = propagate_to(state, target, imu, options)
-            state, nis[:, f, led], ok = led_update(state, frames.led_positions_m[led], px[:, led],
-                                                   mask, frames=frames, imu=imu, options=options,
-                                                   extrinsics=extrinsics)
+            state, nis[:, f, led], ok = led_update(
+                state, frames.led_positions_m[led], px[:, led], mask, frames=frames, imu=imu,
+                options=options, extrinsics=extrinsics,
+                force=streak[:, led] >= options.max_gated_frames)
             used[:, f] += ok
             gated[:, f] += mask & ~ok
+            streak[:, led] = np.where(mask & ~ok, streak[:, led] + 1,
+                                      np.where(mask, 0, streak[:, led]))
         state = propagate_to(state, np.full(n, t_f + delay), imu, options)
         for key in out:
             out[key].append(getattr(state, key))
