@@ -79,3 +79,28 @@ def test_rendered_sweep_metrics(serial):
     null = serial.sel(frequency_hz=500.0, exposure_s=2e-3)
     assert null["detected"] == 0 and null["contrast_radiance"] < 0.05
     assert (serial["snr_db"].values[:, 0] > 20).all()
+
+
+def test_position_error_is_the_chain_pose():
+    """Office ceiling at 160×120: two LEDs' hidden readout edges are placed from their projected
+    size, and the stored metric is process_frame's own position error (the refined pose), not
+    the PnP fix from the detector's raw centroids."""
+    from vlcsim.chain import process_frame
+    from vlcsim.sweep import config_from_dict
+    from vlcsim.sweep.pipeline import evaluate_point, noise_seed, prepare_group, render_params
+
+    cfg = config_from_dict({
+        "sweep": {"scene": "office", "camera": "generic640", "width": 160, "height": 120,
+                  "led": "A", "seed": 2},
+        "fixed": {"spp": 4, "exposure_s": 1e-4},
+        "axes": {"camera_dx_m": [0.0]},
+    })
+    point = cfg.point((0,))
+    setup = prepare_group(cfg, render_params(cfg, point))
+    camera, timing, waveforms, radiance = compose_point(cfg, setup, point)
+    chain = process_frame(radiance, camera=camera, exposure_s=timing.exposure_s,
+                          waveforms=waveforms, seed=noise_seed(cfg, point),
+                          detect_options={"readout_axis": 0}, leds=setup.leds,
+                          world_from_camera=setup.world_from_camera)
+    assert chain.refined_centroids_px  # the refinement moves centroids at this point
+    assert evaluate_point(cfg, setup, point)["position_error_m"] == chain.position_error_m

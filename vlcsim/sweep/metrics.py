@@ -169,27 +169,38 @@ def saturated_fraction(ctx) -> float:
 
 
 def position_error_m(ctx) -> float:
-    """Camera position error (m) of a PnP fix from the detected LED centroids.
+    """Camera position error (m) of the chain's PnP fix from the detected LEDs.
 
     The strongest detection of each LED id at ≥ the threshold is matched to that LED's world
-    centre and :func:`vlcsim.positioning.static.solve_pose_from_detections` gives the pose
-    (gravity from the true pose, as in :func:`vlcsim.chain.process_frame`). NaN with fewer than
-    :data:`vlcsim.chain.MIN_LEDS_FOR_PNP` LEDs.
+    centre and solved as :func:`vlcsim.chain.process_frame` does: PnP with gravity from the true
+    pose, then up to :data:`vlcsim.chain.REFINE_ITERATIONS` re-solves with the centroids
+    :func:`vlcsim.chain.refine_hidden_edges` places from each LED's projected size. NaN with
+    fewer than :data:`vlcsim.chain.MIN_LEDS_FOR_PNP` LEDs.
     """
-    from vlcsim.chain import MIN_LEDS_FOR_PNP
+    from vlcsim.chain import MIN_LEDS_FOR_PNP, REFINE_ITERATIONS, refine_hidden_edges
     from vlcsim.positioning.static import solve_pose_from_detections
 
+    mapped = {led.led_id: led for led in ctx.setup.leds if led.centre_m is not None}
     best = {}
     for d in ctx.detections:
-        if d.snr_db >= ctx.threshold_db and (d.led_id not in best or d.snr_db > best[d.led_id].snr_db):
+        if d.snr_db >= ctx.threshold_db and d.led_id in mapped and (
+                d.led_id not in best or d.snr_db > best[d.led_id].snr_db):
             best[d.led_id] = d
-    centres = {led.led_id: led.centre_m for led in ctx.setup.leds}
-    found = [(k, d.centroid_px) for k, d in best.items() if k in centres]
+    found = list(best.values())
     if len(found) < MIN_LEDS_FOR_PNP:
         return float("nan")
+    positions = {k: led.centre_m for k, led in mapped.items()}
     truth = ctx.setup.world_from_camera
     gravity = truth[:3, :3].T @ np.array([0.0, 0.0, 1.0])
-    pose = solve_pose_from_detections(found, centres, ctx.camera, gravity=gravity)
+    centroids = {d.led_id: d.centroid_px for d in found}
+    pose = solve_pose_from_detections(list(centroids.items()), positions, ctx.camera,
+                                      gravity=gravity)
+    for _ in range(REFINE_ITERATIONS):
+        refined = refine_hidden_edges(found, mapped, pose.world_from_camera, ctx.camera)
+        if not refined:
+            break
+        pose = solve_pose_from_detections(list({**centroids, **refined}.items()), positions,
+                                          ctx.camera, gravity=gravity)
     return float(np.linalg.norm(pose.position_m - truth[:3, 3]))
 
 
