@@ -71,3 +71,38 @@ def test_box_muller_normals_match_scipy():
     n_tail = np.count_nonzero(np.abs(z) > 4)
     expected = 2 * stats.norm.sf(4) * z.size
     assert abs(n_tail - expected) < 5 * np.sqrt(expected)
+
+
+class _Words:
+    """A stand-in Generator whose ``bit_generator.random_raw`` returns given words in turn."""
+
+    def __init__(self, *calls):
+        self.bit_generator, self._calls = self, list(calls)
+
+    def random_raw(self, size):
+        words = np.asarray(self._calls.pop(0), np.uint64)
+        assert words.size == size
+        return words
+
+
+def test_poisson_alias_ties_compare_all_53_bits():
+    """A 32-bit word whose 21 acceptance bits equal the cell's prob_hi (P = 2⁻²¹) is decided by
+    32 fresh bits against prob's low bits: u = prob − 1 keeps the column, u = prob gives the
+    alias, as the 53-bit comparison u < prob of the table does."""
+    from vlcsim.sensor.samplers import _alias_tables32
+
+    table = poisson_alias_table().reshape(-1, 128)
+    m = 80  # λ = 5
+    cells = [j for j in range(128) if (table[m, j] >> np.uint64(11)) % (1 << 32) != 0
+             and table[m, j] & np.uint64(127) != j][:2]
+    assert len(cells) == 2
+    prob = [int(table[m, j]) >> 11 for j in cells]
+    high, low = _alias_tables32()
+    assert all(int(high[m * 128 + j]) >> 11 == p >> 32 and int(low[m * 128 + j]) == p % (1 << 32)
+               for j, p in zip(cells, prob, strict=True))
+    # both draws: column j, sieve bits 0 (no remainder draw: r = 0), acceptance bits prob_hi
+    halves = [((p >> 32) << 11) | j for j, p in zip(cells, prob, strict=True)]
+    main = [halves[0] | (halves[1] << 32)]
+    fresh = [(prob[0] - 1) % (1 << 32), prob[1] % (1 << 32)]
+    x = poisson_small(np.full(2, m / 16, np.float32), _Words(main, fresh))
+    assert x.tolist() == [cells[0], int(table[m, cells[1]]) & 127]

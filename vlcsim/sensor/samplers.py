@@ -25,6 +25,7 @@ _ALIAS_BITS = 7
 _ALIAS_COLUMNS = 1 << _ALIAS_BITS  # k = 0…127: P(X ≥ 128 | λ ≤ 25) < 10⁻⁴⁰
 _ACCEPT_BITS = 53  # the alias acceptance uniform: bits 11…63 of the word
 _SIEVE_MASK = 0b1111 << _ALIAS_BITS  # bits 7…10: first 4 bits of the remainder's uniform
+_HIGH_SHIFT_MASK = 2 ** (64 - _ACCEPT_BITS) - 1  # bits 0…10 of a packed cell: the alias field
 
 
 def standard_normal(rng: np.random.Generator, *, out: np.ndarray) -> None:
@@ -58,37 +59,46 @@ def poisson_small(lam: np.ndarray, rng: np.random.Generator, *,
                   out: np.ndarray | None = None) -> np.ndarray:
     """Exact Poisson draws (float32 counts) for 0 ≤ λ < :data:`GAUSSIAN_SHOT_MIN_E`.
 
-    ~10 ns and one 64-bit word per draw, exact by construction:
+    Half a 64-bit word per draw (plus rare extra words), exact by construction:
     ``Poisson(λ) = Poisson(m·δ) + Poisson(r)`` (independent sum) with ``m = ⌊λ/δ⌋``, δ = 1/16.
 
     - ``Poisson(m·δ)``: Walker's alias method on the table of :func:`poisson_alias_table`
-      (scipy's pmf quantized to multiples of 2⁻⁶⁰): column ``j`` from bits 0–6 of the word,
-      acceptance uniform from bits 11–63.
+      (scipy's pmf quantized to multiples of 2⁻⁶⁰): column ``j`` from bits 0–6 of a 32-bit
+      word, accepted if a 53-bit uniform ``u < prob``. ``u``'s first 21 bits are bits 11–31
+      of the word and decide unless they equal ``prob``'s (P = 2⁻²¹); those ties draw the
+      other 32 bits of ``u`` fresh and compare them with ``prob``'s low 32 bits, so the
+      comparison is the exact 53-bit one (:func:`_alias_tables32`).
     - ``Poisson(r)``, r < δ: inversion of a uniform ``V`` whose first 4 bits are bits 7–10 of
       the same word. ``V < 15/16 ≤ e^{−δ} ≤ P(0)`` gives 0 at once; the other 1/16 get 53 more
       bits and the exact inversion ``X = min{k : 1 − V > P(X > k)}`` with the tail from
       :func:`_poisson_tail`.
     """
+    n = lam.size
     if out is None:
-        out = np.empty(lam.size, np.float32)
-    table = poisson_alias_table()
-    w = rng.bit_generator.random_raw(lam.size)
-    wi = w.view(np.int64)
-    m = np.multiply(lam, np.float32(1 / _POISSON_STEP)).astype(np.int32)  # ⌊λ/δ⌋ (exact)
-    pending = np.flatnonzero(np.bitwise_and(wi, _SIEVE_MASK) == _SIEVE_MASK)
-    column = wi & (_ALIAS_COLUMNS - 1)
-    index = m.astype(np.int64)
+        out = np.empty(n, np.float32)
+    high, low = _alias_tables32()
+    w = rng.bit_generator.random_raw((n + 1) // 2).view(np.uint32)[:n]
+    index = np.multiply(lam, np.float32(1 / _POISSON_STEP)).astype(np.int32)  # m = ⌊λ/δ⌋ (exact)
     index <<= _ALIAS_BITS
+    column = np.bitwise_and(w, np.uint32(_ALIAS_COLUMNS - 1)).view(np.int32)
     index |= column
-    packed = table.take(index)
-    # accept ⇔ u < prob with u = w >> 11 and packed = prob·2¹¹ + alias (alias < 2¹¹)
-    w |= np.uint64(2 ** (64 - _ACCEPT_BITS) - 1)
+    pending = np.flatnonzero(np.bitwise_and(w, np.uint32(_SIEVE_MASK)) == _SIEVE_MASK)
+    packed = high.take(index)
+    # u_hi < prob_hi ⇔ (w | 2¹¹−1) < packed, packed = prob_hi·2¹¹ + alias (alias < 2¹¹)
+    w |= np.uint32(_HIGH_SHIFT_MASK)
     accept = w < packed
-    packed &= np.uint64(_ALIAS_COLUMNS - 1)
+    w -= packed  # u_hi = prob_hi ⇔ 0 ≤ w − packed < 2¹¹ (wraps to ≥ 2¹¹ where w < packed)
+    ties = np.flatnonzero(w <= np.uint32(_HIGH_SHIFT_MASK))
+    packed &= np.uint32(_ALIAS_COLUMNS - 1)
     np.copyto(packed, column, casting="unsafe", where=accept)
+    if ties.size:
+        u_low = rng.bit_generator.random_raw(ties.size) & np.uint64(0xFFFFFFFF)
+        exact = u_low < low.take(index[ties])
+        packed[ties[exact]] = column[ties[exact]]
     out[...] = packed
     if pending.size:
-        r = lam[pending].astype(np.float64) - m[pending] * _POISSON_STEP  # exact, in [0, δ)
+        m = index[pending] >> _ALIAS_BITS
+        r = lam[pending].astype(np.float64) - m * _POISSON_STEP  # exact, in [0, δ)
         more_bits = rng.bit_generator.random_raw(pending.size) >> np.uint64(64 - _ACCEPT_BITS)
         survival = (2.0 ** _ACCEPT_BITS - more_bits) * 2.0 ** -(_ACCEPT_BITS + 4)  # 1 − V
         more = survival <= -np.expm1(-r)  # P(Poisson(r) > 0)
@@ -149,3 +159,19 @@ def poisson_alias_table() -> np.ndarray:
     table = table.reshape(-1)
     table.setflags(write=False)
     return table
+
+
+@functools.cache
+def _alias_tables32() -> tuple[np.ndarray, np.ndarray]:
+    """:func:`poisson_alias_table` split losslessly into two uint32 tables for 32-bit words:
+    ``high = prob_hi·2¹¹ + alias`` (``prob_hi = prob >> 32``, 21 bits) and ``low = prob mod 2³²``.
+    """
+    table = poisson_alias_table()
+    prob = table >> np.uint64(64 - _ACCEPT_BITS)
+    alias = table & np.uint64(_HIGH_SHIFT_MASK)
+    high = ((prob >> np.uint64(32)) << np.uint64(64 - _ACCEPT_BITS)) | alias
+    low = prob & np.uint64(0xFFFFFFFF)
+    high, low = high.astype(np.uint32), low.astype(np.uint32)
+    high.setflags(write=False)
+    low.setflags(write=False)
+    return high, low
