@@ -89,7 +89,9 @@ def main() -> None:
         print(_row(name, res.summary))
         out[name] = {k: res.summary.get(k) for k in KEYS} | {
             k: v for k, v in res.summary.items() if k.startswith("bias")}
-    plot_errors(results["improved, rendered"], args.out_dir)
+    plots = Path(args.out_dir) / "rendered"
+    plots.mkdir(parents=True, exist_ok=True)
+    plot_errors(results["improved, rendered"], plots)     # ±3σ and NEES of the rendered runs
 
     lf = int(round(args.line_duration_s * 10))
     line = [render_sequence(VideoConfig(frames=lf, spp=args.spp, seed=1000 * r + 1, walk="line",
