@@ -138,6 +138,8 @@ JSON_COMMANDS = {
                         "--no-progress"],
     "dataset": lambda w: ["dataset", w / "dataset.toml", "--out", w / "ds", "--no-progress"],
     "plot": lambda w: ["plot", _store(w), "--out-dir", w / "figs"],
+    "video": lambda w: ["video", "office", "--frames", 2, "--spp", 1, "--out", w / "video",
+                        "--no-progress"],
     "demo": lambda w: ["demo", "--out-dir", w / "demo", "--scene", "wall_plain", "--camera",
                        "generic640", "--width", 160, "--spp", 1, "--no-sweep"],
 }

@@ -100,27 +100,37 @@ def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: flo
     truth = None if world_from_camera is None else np.asarray(world_from_camera, np.float64)
     result = ChainResult(sensor=sensed, detections=detections, true_world_from_camera=truth)
     mapped = {led.led_id: led for led in (leds or []) if led.centre_m is not None}
-    positions = {k: led.centre_m for k, led in mapped.items()}
-    found = [d for d in detections if d.led_id in positions]
+    found = [d for d in detections if d.led_id in mapped]
     if not solve_pose or len(found) < MIN_LEDS_FOR_PNP:
         return result
     gravity = None if truth is None else truth[:3, :3].T @ np.array([0.0, 0.0, 1.0])
-    pose = solve_pose_from_detections([(d.led_id, d.centroid_px) for d in found], positions,
-                                      camera, gravity=gravity)
-    refined = {}
-    for _ in range(REFINE_ITERATIONS):
-        refined = refine_hidden_edges(found, mapped, pose.world_from_camera, camera)
-        if not refined:
-            break
-        pose = solve_pose_from_detections(
-            [(d.led_id, refined.get(d.led_id, d.centroid_px)) for d in found], positions, camera,
-            gravity=gravity)
+    pose, refined = solve_refined_pose(found, mapped, camera, gravity=gravity)
     errors = {}
     if truth is not None:
         errors = {"position_error_m": float(np.linalg.norm(pose.position_m - truth[:3, 3])),
                   "orientation_error_rad": rotation_angle_rad(truth, pose.world_from_camera)}
     return ChainResult(sensor=sensed, detections=detections, pose=pose,
                        true_world_from_camera=truth, refined_centroids_px=refined, **errors)
+
+
+def solve_refined_pose(detections, leds: dict, camera: CameraPreset, *, gravity=None
+                       ) -> tuple[PoseSolution, dict]:
+    """PnP on ``detections`` against ``leds`` (``{led_id: LedInfo}``), then up to
+    :data:`REFINE_ITERATIONS` re-solves with the centroids :func:`refine_hidden_edges` places
+    from each LED's projected size; returns the pose and ``{led_id: (x, y)}`` of the refined
+    centroids. ``gravity`` is world up in the camera frame (any scale), as an accelerometer gives.
+    """
+    positions = {k: led.centre_m for k, led in leds.items()}
+    centroids = [(d.led_id, d.centroid_px) for d in detections]
+    pose = solve_pose_from_detections(centroids, positions, camera, gravity=gravity)
+    refined = {}
+    for _ in range(REFINE_ITERATIONS):
+        refined = refine_hidden_edges(detections, leds, pose.world_from_camera, camera)
+        if not refined:
+            break
+        pose = solve_pose_from_detections([(i, refined.get(i, c)) for i, c in centroids],
+                                          positions, camera, gravity=gravity)
+    return pose, refined
 
 
 def projected_extent_px(led, world_from_camera: np.ndarray, camera: CameraPreset, *,

@@ -173,12 +173,11 @@ def position_error_m(ctx) -> float:
 
     The strongest detection of each LED id at ≥ the threshold is matched to that LED's world
     centre and solved as :func:`vlcsim.chain.process_frame` does: PnP with gravity from the true
-    pose, then up to :data:`vlcsim.chain.REFINE_ITERATIONS` re-solves with the centroids
-    :func:`vlcsim.chain.refine_hidden_edges` places from each LED's projected size. NaN with
+    pose, then re-solves with the centroids placed from each LED's projected size
+    (:func:`vlcsim.chain.solve_refined_pose`). NaN with
     fewer than :data:`vlcsim.chain.MIN_LEDS_FOR_PNP` LEDs.
     """
-    from vlcsim.chain import MIN_LEDS_FOR_PNP, REFINE_ITERATIONS, refine_hidden_edges
-    from vlcsim.positioning.static import solve_pose_from_detections
+    from vlcsim.chain import MIN_LEDS_FOR_PNP, solve_refined_pose
 
     mapped = {led.led_id: led for led in ctx.setup.leds if led.centre_m is not None}
     best = {}
@@ -186,21 +185,11 @@ def position_error_m(ctx) -> float:
         if d.snr_db >= ctx.threshold_db and d.led_id in mapped and (
                 d.led_id not in best or d.snr_db > best[d.led_id].snr_db):
             best[d.led_id] = d
-    found = list(best.values())
-    if len(found) < MIN_LEDS_FOR_PNP:
+    if len(best) < MIN_LEDS_FOR_PNP:
         return float("nan")
-    positions = {k: led.centre_m for k, led in mapped.items()}
     truth = ctx.setup.world_from_camera
     gravity = truth[:3, :3].T @ np.array([0.0, 0.0, 1.0])
-    centroids = {d.led_id: d.centroid_px for d in found}
-    pose = solve_pose_from_detections(list(centroids.items()), positions, ctx.camera,
-                                      gravity=gravity)
-    for _ in range(REFINE_ITERATIONS):
-        refined = refine_hidden_edges(found, mapped, pose.world_from_camera, ctx.camera)
-        if not refined:
-            break
-        pose = solve_pose_from_detections(list({**centroids, **refined}.items()), positions,
-                                          ctx.camera, gravity=gravity)
+    pose, _ = solve_refined_pose(list(best.values()), mapped, ctx.camera, gravity=gravity)
     return float(np.linalg.norm(pose.position_m - truth[:3, 3]))
 
 
