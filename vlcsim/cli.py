@@ -84,7 +84,17 @@ def main(argv=None) -> int:
         return 2
     except KeyboardInterrupt:
         print(f"{command}: interrupted", file=sys.stderr)
+        _quiet_shutdown()
         return 130
+
+
+def _quiet_shutdown() -> None:
+    """After an interrupt has been reported in one line, keep libraries' exit-time cleanup (zarr's
+    event-loop thread, interrupted mid-write) from printing tracebacks or warnings after it."""
+    import logging
+
+    sys.unraisablehook = lambda unraisable: None
+    logging.disable(logging.CRITICAL)
 
 
 if __name__ == "__main__":

@@ -34,8 +34,8 @@ def run(args) -> int:
     for p in paths:
         say(p)
     if not paths:
-        say("nothing to plot: a heatmap needs two numeric swept axes, a response plot a "
-            "frequency_hz axis and a contrast metric")
+        print("nothing to plot: a heatmap needs two numeric swept axes, a response plot a "
+            "frequency_hz axis and a contrast metric", file=sys.stderr)
     if args.json:
         print_json({"result": args.result, "plots": [str(p) for p in paths]})
     return 0

@@ -76,7 +76,8 @@ class Parameter:
             hb = ")" if self.high_open else "]"
             lo = "-inf" if self.low is None else f"{self.low:g}"
             hi = "inf" if self.high is None else f"{self.high:g}"
-            raise ParameterError(name, value, f"a value in {lb}{lo}, {hi}{hb} {self.unit}".rstrip())
+            unit = self.unit if self.unit not in ("", "1") else ""
+            raise ParameterError(name, value, f"a value in {lb}{lo}, {hi}{hb} {unit}".rstrip())
         return v
 
 
