@@ -340,19 +340,28 @@ def _write_image(out: Path, config: DatasetConfig, setup, im: dict):
     _write_json(out / "labels" / f"{i}.json", labels)
 
 
+def read_manifest(folder: Path, fmt: str, version: int) -> tuple[dict | None, list[str]]:
+    """``(manifest, [])`` from ``folder/manifest.json``, or ``(None, [problem])`` when it is
+    unreadable or not a ``fmt`` manifest of ``version`` (shared by datasets and videos)."""
+    try:
+        manifest = json.loads((Path(folder) / "manifest.json").read_text())
+    except (OSError, ValueError) as err:
+        return None, [f"manifest.json: unreadable ({err})"]
+    if not isinstance(manifest, dict) or manifest.get("format") != fmt \
+            or manifest.get("version") != version:
+        return None, [f"manifest.json: not a {fmt} v{version} manifest"]
+    return manifest, []
+
+
 def validate(path) -> list[str]:
     """Problems found in a dataset folder (empty list: intact). Checks the manifest, every
     file's presence and SHA-256, that images decode at their labelled size, and the splits. A
     manifest or label file with a missing key or a value of the wrong type is a problem, not a
     crash."""
     out = Path(path)
-    try:
-        manifest = json.loads((out / "manifest.json").read_text())
-    except (OSError, ValueError) as err:
-        return [f"manifest.json: unreadable ({err})"]
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT \
-            or manifest.get("version") != VERSION:
-        return [f"manifest.json: not a {FORMAT} v{VERSION} manifest"]
+    manifest, problems = read_manifest(out, FORMAT, VERSION)
+    if problems:
+        return problems
     entries, splits = manifest.get("images"), manifest.get("splits")
     if not isinstance(entries, list) or not isinstance(splits, dict) \
             or not all(isinstance(m, list) for m in splits.values()):

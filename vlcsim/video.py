@@ -398,14 +398,12 @@ def _write_json(path, obj) -> None:
 def validate(path) -> list[str]:
     """Problems found in a video folder (empty: intact): manifest format/version, every listed
     file present with its SHA-256, every frame image present with its checksum and size."""
+    from vlcsim.dataset import read_manifest
+
     out = Path(path)
-    try:
-        manifest = json.loads((out / "manifest.json").read_text())
-    except (OSError, ValueError) as err:
-        return [f"manifest.json: unreadable ({err})"]
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT \
-            or manifest.get("version") != VERSION:
-        return [f"manifest.json: not a {FORMAT} v{VERSION} manifest"]
+    manifest, problems = read_manifest(out, FORMAT, VERSION)
+    if problems:
+        return problems
     files = manifest.get("files")
     if not isinstance(files, dict) or len([f for f in files if f.startswith("labels/")]) \
             != manifest.get("frames"):
