@@ -1,21 +1,8 @@
 """False ids and tag detection rate among foreign lights (scene ``office_interference``, real photos).
 
-Each pose of the interference scene is rendered once per emitter and once for the ambient light
-(``render_basis``); every frame is composed for its exposure, frame start (which sets every
-light's phase) and tag phases, exposed by the sensor model at its ISO (``apply_sensor``) and
-detected (:func:`vlcsim.detect.detect`) with each candidate plan. The foreign lights are a
-fluorescent strip, two PWM downlights, a screen and a triac-dimmed sconce; the 0.24 m downlight's
-PWM rate is drawn per frame, log-uniform in 200 Hz – 20 kHz (the 0.16 m one's in 5–20 kHz, which
-row sampling aliases into the band), away from every candidate (its
-row-folded fundamental more than one main lobe of its blob from each, its 2nd–7th harmonics above
-−20 dB more than half a lobe: ``check_plan(foreign_hz=…)``; a light on a channel *is* that tag to
-any detector; the draws refused are counted). The safe plan is also kept off the 100 Hz mains
-ripple's harmonics. A detection is correct when its id is
-the tag whose projected centre is within ``MATCH_PX``; any other id is a false id. A visible tag's
-SNR is the detector's at its own candidate over its blob, before the decision
-(``detect(spectra=…)``). The same counts on the real Luxapose photos, with the rig's plan and with
-the plan of the issue's photos (2/3/4/5 kHz: there the 2500 and 3500 Hz LEDs are foreign lights).
-Intervals: Wilson 95% (``scipy.stats.binomtest``).
+The counting is :mod:`vlcsim.report.false_ids` (its docstring describes the scene, the PWM draws,
+the matching and the intervals); this script runs it at a chosen size and on the real Luxapose
+photos, and prints the table (``--json``: one JSON object last).
 
     .venv/bin/python experiments/false_ids.py [--quick] [--json]
 """
@@ -26,206 +13,12 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-from scipy.stats import binomtest
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from vlcsim.camera import get_preset  # noqa: E402
-from vlcsim.detect import detect  # noqa: E402
-from vlcsim.detect.plans import check_plan, suggest_plan  # noqa: E402
-from vlcsim.detect.spectrum import SNR_THRESHOLD_DB  # noqa: E402
 from vlcsim.io import print_json  # noqa: E402
-from vlcsim.waveforms import PWM, Square, is_tag  # noqa: E402
+from vlcsim.report.false_ids import real, synthetic  # noqa: E402
 
-SCENE = "office_interference"
-TAGS = ("A", "B", "C", "D")
-MATCH_PX = 45.0  # about half a panel's image (90 px): a tag cut by the frame's border still matches
-MAINS_HZ = (100.0,)  # the 50 Hz lights' ripple
-TAG_ROWS = 90  # a 0.3 m panel at 640×480
-DOWNLIGHT_ROWS = 48  # the 0.16 m downlight P2 (P1, 0.24 m: 72 rows)
 REAL = Path(__file__).resolve().parents[2] / "shared" / "real" / "luxapose"
-REAL_EXPECTED = {"small_blob.jpg": {2000, 2500, 3000, 3500, 4000},
-                 "2014-02-27--18-15-03-62.jpg": {3000, 3500, 4000}}
-# The second plan makes the 2500 and 3500 Hz LEDs foreign lights ~500 Hz from a channel.
-REAL_PLANS = {"rig 2/2.5/3/3.5/4 kHz": [2000.0, 2500.0, 3000.0, 3500.0, 4000.0],
-              "issue 2/3/4/5 kHz": [2000.0, 3000.0, 4000.0, 5000.0]}
-
-
-def plans(cam) -> dict:
-    """Candidate plans: one the checker finds safe for the panels, and the unsafe harmonic one."""
-    safe = suggest_plan(cam, 4, f_min_hz=600.0, exposure_s=1e-4, samples=TAG_ROWS,
-                        min_level_db=-20.0, step_hz=50.0, foreign_hz=MAINS_HZ)
-    return {"safe " + "/".join(f"{f:g}" for f in safe): dict(zip(TAGS, safe, strict=True)),
-            "harmonic 1.4/2.8/4.2/5.6 kHz": dict(zip(TAGS, (1400.0, 2800.0, 4200.0, 5600.0),
-                                                     strict=True))}
-
-
-def poses(scene) -> list:
-    """The scene's camera (looking up), tilted 12° about its x axis, and moved and tilted about y."""
-    def turn(axis, deg):
-        c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
-        r = {"x": [[1, 0, 0], [0, c, -s], [0, s, c]], "y": [[c, 0, s], [0, 1, 0], [-s, 0, c]]}[axis]
-        m = np.eye(4)
-        m[:3, :3] = r
-        return m
-    base = scene.world_from_camera
-    moved = base.copy()
-    moved[:3, 3] += [0.25, -0.15, 0.1]
-    return [base, base @ turn("x", 12.0), moved @ turn("y", -10.0)]
-
-
-def wilson(k: int, n: int) -> list:
-    """Wilson 95% interval of a proportion k/n (``[nan, nan]`` for n = 0)."""
-    if n == 0:
-        return [float("nan"), float("nan")]
-    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
-    return [float(ci.low), float(ci.high)]
-
-
-def foreign_clear(cam, plan: dict, line_hz: float, exposure_s: float) -> bool:
-    """Whether a foreign line and its harmonics (down to −20 dB) keep off every channel of
-    ``plan`` for the downlight's blob (:func:`vlcsim.detect.plans.check_plan`)."""
-    check = check_plan(cam, plan, exposure_s=exposure_s, samples=DOWNLIGHT_ROWS,
-                       foreign_hz=[line_hz], min_level_db=-20.0)
-    return not any(str(c.a).startswith("foreign") for c in check.conflicts)
-
-
-def interference_source(width: int = 640, spp: int = 4, seed: int = 0, pose_count: int = 3):
-    """``(camera, scene, [(basis, tag centres {id: (x, y)})] per pose)`` of the interference scene."""
-    from vlcsim.render import render_basis
-    from vlcsim.scene import load_scene
-
-    cam = get_preset("iphone6").scaled(width)
-    scene = load_scene(SCENE, camera=cam, spp=spp)
-    out = []
-    for pose in poses(scene)[:pose_count]:
-        basis = render_basis(scene, spp=spp, seed=seed, world_from_camera=pose)
-        camera_from_world = np.linalg.inv(pose)
-        centres = {}
-        for led in scene.leds:
-            if not is_tag(led.waveform):
-                continue
-            p = camera_from_world @ np.r_[led.centre_m, 1.0]
-            uv = cam.camera_matrix @ p[:3]
-            u, v = uv[0] / uv[2], uv[1] / uv[2]
-            if p[2] > 0:  # every tag in front: one cut by the border is matched too
-                centres[led.led_id] = (float(u), float(v))
-        out.append((basis, centres))
-    return cam, scene, out
-
-
-def compose_frame(scene, basis, waveforms: dict, *, exposure_s: float, t0_s: float, iso,
-                  seed: int) -> np.ndarray:
-    """The sensor's 8-bit frame of one pose for ``waveforms`` (the scene's, overridden)."""
-    from vlcsim.render import compose, row_means, timing_for
-    from vlcsim.sensor import apply_sensor
-
-    cam = scene.camera
-    means = row_means(scene, timing_for(cam, exposure_s=exposure_s, t0_s=t0_s), waveforms)
-    return apply_sensor(compose(basis, means), camera=cam, exposure_s=exposure_s, iso=iso,
-                        seed=seed).image
-
-
-def score(dets, spectra, centres: dict, width: int, height: int) -> dict:
-    """Correct and false ids of one frame, and each visible tag's (SNR, found)."""
-    def nearest(c):
-        if not centres:
-            return None
-        k, d = min(((k, np.hypot(c[0] - x, c[1] - y)) for k, (x, y) in centres.items()),
-                   key=lambda t: t[1])
-        return k if d <= MATCH_PX else None
-    correct = {d.led_id for d in dets if nearest(d.centroid_px) == d.led_id}
-    false = [d for d in dets if nearest(d.centroid_px) != d.led_id]
-    tags = {}
-    for k, (x, y) in centres.items():
-        if not (MATCH_PX <= x < width - MATCH_PX and MATCH_PX <= y < height - MATCH_PX):
-            continue  # counted for the detection rate only when wholly in view
-        snr = [s.snr_db[k] for s in spectra if nearest(s.centroid_px) == k]
-        tags[k] = (max(snr) if snr else -np.inf, k in correct)
-    return {"false": false, "tags": tags}
-
-
-def synthetic(args) -> dict:
-    exposures = [1e-4] if args.quick else [5e-5, 1e-4, 2e-4]
-    phases = 4 if args.quick else args.phases  # 3 poses × 3 exposures × 2 ISO × phases per plan
-    cam, scene, views = interference_source(spp=2 if args.quick else 4,
-                                            pose_count=1 if args.quick else 3)
-    isos = [cam.base_iso] if args.quick else [cam.base_iso, 4 * cam.base_iso]
-    base_waves = {led.led_id: led.waveform for led in scene.leds}
-    rng = np.random.default_rng(11)
-    results = {}
-    for name, plan in plans(cam).items():
-        check = check_plan(cam, plan, exposure_s=1e-4, samples=TAG_ROWS, min_level_db=-20.0)
-        frames = false_ids = false_frames = refused = 0
-        tag_n = tag_found = strong_n = strong_found = 0
-        examples = []
-        for v, (basis, centres) in enumerate(views):
-            for exposure in exposures:
-                for iso in isos:
-                    for _ in range(phases):
-                        rates = []
-                        for lo, hi in ((200.0, 20000.0), (5000.0, 20000.0)):  # P1, P2
-                            while True:  # a PWM rate whose lines keep off every channel
-                                pwm = float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
-                                if foreign_clear(cam, plan, pwm, exposure):
-                                    break
-                                refused += 1
-                            rates.append(pwm)
-                        waves = dict(base_waves)
-                        waves.update({k: Square(f, phase_rad=float(rng.uniform(0, 2 * np.pi)))
-                                      for k, f in plan.items()})
-                        waves["P1"] = PWM(rates[0], duty=float(rng.uniform(0.2, 0.8)))
-                        waves["P2"] = PWM(rates[1], duty=float(rng.uniform(0.1, 0.5)))
-                        img = compose_frame(scene, basis, waves, exposure_s=exposure,
-                                            t0_s=float(rng.uniform(0, 1.0)), iso=iso,
-                                            seed=int(rng.integers(2**31)))
-                        spectra = []
-                        dets = detect(img, camera=cam, candidates_hz=plan, spectra=spectra)
-                        s = score(dets, spectra, centres, cam.width, cam.height)
-                        frames += 1
-                        false_ids += len(s["false"])
-                        false_frames += bool(s["false"])
-                        if s["false"] and len(examples) < 5:
-                            examples.append({"pose": v, "exposure_s": exposure, "iso": iso,
-                                             "pwm_hz": rates, "ids": [
-                                                 [d.led_id, d.peak_frequency_hz, d.snr_db,
-                                                  list(d.centroid_px)] for d in s["false"]]})
-                        for snr, found in s["tags"].values():
-                            tag_n += 1
-                            tag_found += found
-                            if snr >= SNR_THRESHOLD_DB:
-                                strong_n += 1
-                                strong_found += found
-        results[name] = {
-            "plan_hz": plan, "checker_safe": check.safe, "conflicts": len(check.conflicts),
-            "frames": frames, "false_ids": false_ids, "frames_with_false_id": false_frames,
-            "false_id_frame_rate_ci95": wilson(false_frames, frames),
-            "tags_visible": tag_n, "tags_found": tag_found,
-            "tags_snr_ge_14db": strong_n, "tags_found_snr_ge_14db": strong_found,
-            "detection_rate_snr_ge_14db": strong_found / strong_n if strong_n else float("nan"),
-            "detection_rate_ci95": wilson(strong_found, strong_n),
-            "pwm_draws_refused": refused, "false_id_examples": examples}
-    return results
-
-
-def real() -> dict:
-    from vlcsim.io import read_image
-    out = {}
-    if not REAL.is_dir():
-        return out
-    for name, expected in REAL_EXPECTED.items():
-        img = read_image(REAL / name)
-        for plan_name, plan in REAL_PLANS.items():
-            dets = detect(img, camera="lumia1020", candidates_hz=plan)
-            found = [round(d.frequency_hz) for d in dets]
-            wanted = expected & {round(f) for f in plan}
-            false = [f for f in found if f not in wanted] + [
-                f for f in set(found) if found.count(f) > 1]
-            out[f"{name} | {plan_name}"] = {
-                "expected_hz": sorted(wanted), "found_hz": sorted(found), "false_ids": len(false),
-                "tags_found": len(wanted & set(found)), "tags_expected": len(wanted)}
-    return out
 
 
 def main(argv=None) -> int:
@@ -235,8 +28,11 @@ def main(argv=None) -> int:
     ap.add_argument("--phases", type=int, default=56,
                     help="frames per pose, exposure and ISO (default 56: 1008 frames per plan)")
     args = ap.parse_args(argv)
-    syn = synthetic(args)
-    rl = real()
+    syn = synthetic(exposures=[1e-4] if args.quick else [5e-5, 1e-4, 2e-4],
+                    iso_factors=[1.0] if args.quick else [1.0, 4.0],
+                    phases=4 if args.quick else args.phases, spp=2 if args.quick else 4,
+                    pose_count=1 if args.quick else 3)
+    rl = real(REAL)
     print(f"{'plan':>30} {'safe':>5} {'frames':>6} {'false ids':>9} {'false-id frames 95%':>22} "
           f"{'tags ≥14 dB found':>18} {'rate 95%':>16}")
     for name, r in syn.items():

@@ -89,6 +89,34 @@ def test_exposure_null_and_contrast_cases(report):
     assert step["vlcsim"] == pytest.approx(12.65, rel=0.01)
 
 
+def test_rolling_shutter_timing_is_consistent_and_frame_time_is_not(report):
+    rows = report[2]
+    nees = {t: value(rows, "ekf_improved", f"mean position NEES at 1 m/s, {t} timing (projected)")
+            for t in ("rolling", "frame")}
+    # At 1 m/s a 480-row readout moves the phone by ~1 cm: ignoring it (frame time) makes the
+    # filter overconfident; stamping each LED at its row keeps the NEES near its dof, 3.
+    assert nees["frame"]["vlcsim"] > 20 * nees["rolling"]["vlcsim"]
+    band = {t: value(rows, "ekf_improved", f"steps with the position NEES in its 95% band at 1 m/s, "
+                     f"{t} timing (projected)")["vlcsim"] for t in ("rolling", "frame")}
+    assert band["rolling"] >= 0.5 > 0.1 >= band["frame"]
+    assert value(rows, "ekf_improved", "RMSE ratio rolling / frame timing at 1 m/s (projected)")[
+        "vlcsim"] < 1.0
+
+
+def test_false_id_upper_bound_is_wilsons(report):
+    rows = report[2]
+    z2 = 1.959963984540054 ** 2
+    for plan in ("safe", "harmonic"):
+        n = value(rows, "false_ids", f"{plan} plan: frames")["vlcsim"]
+        upper = value(rows, "false_ids", f"{plan} plan: frames with a false id, Wilson 95% upper bound")
+        assert n >= 2
+        if value(rows, "false_ids", f"{plan} plan: false ids")["vlcsim"] == 0:
+            assert upper["vlcsim"] == pytest.approx(z2 / (n + z2), rel=1e-9)  # Wilson, k = 0
+        assert 0.0 < upper["vlcsim"] <= 1.0
+    # The checker's safe plan finds every tag the detector sees at ≥ 14 dB.
+    assert value(rows, "false_ids", "safe plan: detection rate of tags at SNR ≥ 14 dB")["vlcsim"] == 1.0
+
+
 def test_index_links_every_figure_and_each_exists(report):
     out, summary, _ = report
     index = (out / "index.md").read_text(encoding="utf-8")
