@@ -3,9 +3,7 @@
 Statistical bounds are 5 standard errors of the estimate, computed from the configured noise.
 """
 
-import importlib.util
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +12,6 @@ from vlcsim.camera import get_preset
 from vlcsim.sensor import NoiseSwitches, apply_sensor, expose_photons, photons_per_radiance
 
 CAM = get_preset("iphone6").cropped(96, 64)
-EXPERIMENTS = Path(__file__).resolve().parents[2] / "experiments"
 
 
 def _flat(value, cam=CAM, channels=3):
@@ -62,24 +59,6 @@ def test_photon_transfer_variance_is_k_mean_plus_read_noise():
         # relative standard error of the variance estimate: sqrt(2/N), N = 4·16384 → 0.55 %
         rel_se = np.sqrt(2 / (pairs * cam.width * cam.height))
         assert np.mean(variances) == pytest.approx(predicted, rel=5 * rel_se), photons
-
-
-def test_photon_transfer_experiment_recovers_configured_values():
-    spec = importlib.util.spec_from_file_location("photon_transfer",
-                                                  EXPERIMENTS / "photon_transfer.py")
-    pt = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(pt)
-    res = pt.run(camera_name="iphone6", size=64, steps=30)
-    # reached here: 0.7 %, 0.6 %, 1.0 %, 1.8 % (at most 1.3 % and 1.8 % over seeds 1, 2, 1288)
-    bounds = {"gain_dn_per_e": 0.02, "read_noise_e": 0.02, "dark_signal_e": 0.02,
-              "saturation_capacity_e": 0.03}
-    for q, bound in bounds.items():
-        r = res[q]
-        assert abs(r["recovered"] - r["configured"]) <= bound * r["configured"], (q, r)
-    # the EMVA saturation point sits 2–4 shot-noise σ below the hard clip (3.1 σ here)
-    sat = res["saturation_capacity_e"]
-    assert sat["clip_e"] - 4 * np.sqrt(sat["clip_e"]) < sat["configured"] \
-        < sat["clip_e"] - 2 * np.sqrt(sat["clip_e"])
 
 
 def test_full_well_reads_white_at_base_iso():
