@@ -4,7 +4,6 @@ real band period within 2 %."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -14,6 +13,7 @@ import cv2
 import numpy as np
 import pytest
 
+from vlcsim.report import twin
 from vlcsim.scene import list_leds, parse_leds
 
 INCH = 0.0254
@@ -21,7 +21,7 @@ W, L = 28 * INCH, 29 * INCH
 EXPECTED = {"2000": (W / 2, L / 2), "2500": (-W / 2, L / 2), "3000": (-W / 2, -L / 2),
             "3500": (W / 2, -L / 2), "4000": (0.0, 0.0)}
 ROOT = Path(__file__).resolve().parent.parent
-REAL = ROOT.parent / "shared" / "real" / "luxapose"
+REAL = twin.REAL
 
 # Camera 1.26 m below the rig, looking straight up: OpenCV z forward = world +z, x right =
 # world +x, hence y down = world +y (a right-handed frame): the rotation is the identity.
@@ -90,9 +90,6 @@ def test_bad_pose_is_one_line(value, tmp_path):
 def test_twin_window_has_the_real_band_period():
     """At the PnP pose of small_blob.jpg, the 4000 Hz LED's native-timing window: the band
     period of the twin's JPEG is the photo's within 2 %."""
-    spec = importlib.util.spec_from_file_location("twin", ROOT / "experiments" / "twin_luxapose.py")
-    twin = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(twin)
     from vlcsim.camera import get_preset
     from vlcsim.io import read_image
 

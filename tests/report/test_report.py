@@ -14,7 +14,7 @@ import pytest
 
 from vlcsim.camera import get_preset
 from vlcsim.cli import main
-from vlcsim.report import ENTRIES
+from vlcsim.report import ENTRIES, twin
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +40,9 @@ def test_schema_every_value_computed_and_finite(report):
     assert rows and {r["entry"] for r in rows} == set(ENTRIES)
     for r in rows:
         assert {"quantity", "thesis", "vlcsim", "unit", "difference"} <= set(r)
+        if r["entry"] == "twin" and not twin.REAL.is_dir():  # the absent-photos note
+            assert r["vlcsim"] is None and r["thesis"] is None and "absent" in r["note"]
+            continue
         assert isinstance(r["vlcsim"], float) and math.isfinite(r["vlcsim"]), r
         if r["thesis"] is None:
             assert r["difference"] is None
@@ -115,6 +118,23 @@ def test_false_id_upper_bound_is_wilsons(report):
         assert 0.0 < upper["vlcsim"] <= 1.0
     # The checker's safe plan finds every tag the detector sees at ≥ 14 dB.
     assert value(rows, "false_ids", "safe plan: detection rate of tags at SNR ≥ 14 dB")["vlcsim"] == 1.0
+
+
+@pytest.mark.skipif(not twin.REAL.is_dir(), reason="real photos absent")
+def test_twin_4000_hz_window_has_the_real_band_period(report):
+    """The twin's native-timing window of small_blob.jpg's 4000 Hz LED: its band period is the
+    photo's within 2 %, and the criteria count agrees with the rows."""
+    rows = report[2]
+    key = "small_blob.jpg LED 4000 Hz"
+    real, sim = (value(rows, "twin", f"{key}: period_px, {w}")["vlcsim"] for w in ("real photo", "twin"))
+    assert sim == pytest.approx(real, rel=0.02)
+    # 4000 Hz at τ_row 1/(4000·period): the photo's period is the rig's frequency over the row rate.
+    assert real * 4000.0 * get_preset("lumia1020").row_time_s == pytest.approx(1.0, rel=0.02)
+    met = value(rows, "twin", f"{key}: criteria met")["vlcsim"]
+    passed = {r["quantity"].split(": ")[1].split(",")[0] for r in rows if r["entry"] == "twin"
+              and r["quantity"].startswith(key) and r["note"].endswith("pass")}
+    assert met == len(passed) and "period_px" in passed
+    assert value(rows, "twin", "small_blob.jpg: PnP camera height")["vlcsim"] == pytest.approx(1.77, abs=0.05)
 
 
 def test_index_links_every_figure_and_each_exists(report):

@@ -25,6 +25,7 @@ from vlcsim.report import (
     imu_propagation,
     snr_detection,
     table3_1,
+    twin,
 )
 from vlcsim.report.entry import ROW_FIELDS, SCALES, Entry, check_scale, finite
 
@@ -32,7 +33,7 @@ __all__ = ["ENTRIES", "SCALES", "Entry", "run_report", "select", "write_report"]
 
 #: Entry name → module (thesis order).
 ENTRIES = {m.NAME: m for m in (fig3_2, fig3_3, fig3_4, fig3_5, table3_1, snr_detection,
-                               imu_propagation, ekf, ekf_improved, false_ids)}
+                               imu_propagation, ekf, ekf_improved, false_ids, twin)}
 
 
 def select(only=None) -> list[str]:
@@ -71,9 +72,16 @@ def run_report(out_dir, *, scale: str = "quick", only=None, seed: int = 0,
     return entries
 
 
+def is_note(entry: Entry) -> bool:
+    """Whether ``entry`` is a "not run" note: one row, no number at all, no figure (an entry whose
+    inputs, e.g. the real photos, are absent)."""
+    return (len(entry.rows) == 1 and not entry.figures
+            and all(entry.rows[0][k] is None for k in ("thesis", "vlcsim", "difference")))
+
+
 def _check_rows(entry: Entry) -> None:
     for r in entry.rows:
-        if tuple(r) != ROW_FIELDS or not finite(r["vlcsim"]):
+        if tuple(r) != ROW_FIELDS or not (finite(r["vlcsim"]) or is_note(entry)):
             raise ValueError(f"{entry.name}: row {r!r} is not a computed, finite row")
 
 

@@ -1,0 +1,217 @@
+"""The ``luxapose_rig`` twin against the real Luxapose photos, per LED (issue 10 "What it must show").
+
+For each photo in :data:`REAL` (``../shared/real/luxapose/`` beside the repository), in the
+sensor's orientation (the portrait photo is rotated by 90°: a rotation, so PnP and the render stay
+consistent; only the readout direction's sign, hence the band phase, is lost):
+
+1. detect the LEDs (:func:`vlcsim.detect.detect`, candidates 2000…4000 Hz) and solve PnP against
+   the twin's LED map (:mod:`vlcsim.positioning.static`): the camera's world_from_camera;
+2. render, at that pose, a window of the native 7712×4352 sensor around each detected LED: a
+   cropped preset (native pixels, focal length and τ_row, principal point moved) whose row 0 is
+   sensor row ``y0``, so its exposure starts at ``t0 = y0·τ_row`` — the native timing without
+   rendering the 33 MP frame;
+3. sensor (lumia1020, 60 µs, ISO 100, Bayer raw) → the lumia1020 ISP → JPEG (q 95, 4:2:0);
+4. measure the same window of the real photo and of the twin with :func:`vlcsim.compare.measure`
+   and judge each LED by :data:`CRITERIA`.
+
+The LED phases of the real photo are unknown (the twin's are arbitrary): only phase-free numbers
+are compared. The report entry (:func:`run`) tabulates, per LED, the real and the twin's value of
+each criterion and how many criteria hold; without the photos it returns one note row.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from vlcsim.report.entry import Entry, command, pick, row
+
+NAME = "twin"
+TITLE = "Beyond the thesis — the luxapose_rig twin against the real Luxapose photos, per LED"
+
+REAL = Path(__file__).resolve().parents[3] / "shared" / "real" / "luxapose"
+PHOTOS = ("small_blob.jpg", "2014-02-27--18-15-03-62.jpg")
+FREQS = {"2000": 2000.0, "2500": 2500.0, "3000": 3000.0, "3500": 3500.0, "4000": 4000.0}
+EXPOSURE_S = 60e-6
+ISO = 100.0
+
+#: (metric, kind, tolerance): "rel" |sim/real − 1| ≤ tol, "abs" |sim − real| ≤ tol, "db" the same
+#: in dB, "code" 15 % or, below 20 codes, 3 codes (issue 10).
+CRITERIA = (("period_px", "rel", 0.02), ("diameter_10_px", "rel", 0.10), ("contrast", "abs", 0.05),
+            ("bright_code", "code", 0.15), ("dark_code", "code", 0.15),
+            ("dark_std_code", "rel", 0.25), ("snr_db", "db", 3.0))
+#: Measured and shown, without a criterion.
+EXTRA_METRICS = ("diameter_50_px", "skirt_ratio", "peak_code")
+UNITS = {"period_px": "px", "diameter_10_px": "px", "contrast": "", "bright_code": "code",
+         "dark_code": "code", "dark_std_code": "code", "snr_db": "dB"}
+RULES = {"rel": "within {:.0%}", "abs": "within {:g}", "db": "within {:g} dB",
+         "code": "within {:.0%} or 3 codes"}
+
+
+def passes(kind: str, tol: float, real: float, sim: float) -> bool:
+    """Whether ``sim`` meets the criterion ``(kind, tol)`` against ``real`` (see :data:`CRITERIA`)."""
+    if not (np.isfinite(real) and np.isfinite(sim)):
+        return False
+    if kind == "rel":
+        return abs(sim / real - 1) <= tol if real else sim == 0
+    if kind == "code":
+        return abs(sim - real) <= (3.0 if real < 20 else tol * real)
+    return abs(sim - real) <= tol
+
+
+def sensor_view(image: np.ndarray) -> np.ndarray:
+    """The photo with the sensor's rows along image y (a portrait photo rotated by 90°)."""
+    return image if image.shape[1] >= image.shape[0] else np.ascontiguousarray(np.rot90(image))
+
+
+def solve_pose(image, camera, leds) -> tuple[np.ndarray, list]:
+    """(world_from_camera, detections) of a full-resolution photo against ``leds``' centres (m)."""
+    from vlcsim.detect import detect
+    from vlcsim.positioning.static import solve_pose_from_detections
+
+    found = detect(image, camera=camera, candidates_hz=FREQS)
+    led_map = {led.led_id: led.centre_m for led in leds}
+    sol = solve_pose_from_detections([(d.led_id, d.centroid_px) for d in found], led_map, camera,
+                                     gravity=None)
+    return sol.world_from_camera, found
+
+
+def window(detection, camera, *, margin: float = 4.0, multiple: int = 16) -> tuple[int, int, int, int]:
+    """(x0, y0, w, h) in px: a window around a detected blob, on the JPEG's 16 px grid, wider than tall."""
+    x0, y0, x1, y1 = detection.bbox_px
+    cx, cy = detection.centroid_px
+    half = margin * max(x1 - x0, y1 - y0, 64) / 2
+    h = int(np.ceil(2 * half / multiple) * multiple)
+    w = h + 4 * multiple
+    wx = int(np.clip(np.floor((cx - w / 2) / multiple) * multiple, 0, camera.width - w))
+    wy = int(np.clip(np.floor((cy - h / 2) / multiple) * multiple, 0, camera.height - h))
+    return wx, wy, min(w, camera.width), min(h, camera.height)
+
+
+def render_window(scene_params, pose, camera, win, *, spp: int, seed: int):
+    """``(rgb, crop, seconds)``: the twin's phone JPEG (decoded RGB) of one native-timing window
+    ``win`` at ``pose``, the cropped preset, and the render time (s)."""
+    from vlcsim.isp import get_isp, phone_jpeg
+    from vlcsim.render import render
+    from vlcsim.scene import load_scene
+    from vlcsim.sensor import apply_sensor, lens_falloff
+
+    x0, y0, w, h = win
+    crop = replace(camera, width=w, height=h, cx_px=camera.cx_px - x0, cy_px=camera.cy_px - y0)
+    t = time.perf_counter()
+    scene = load_scene("luxapose_rig", camera=crop, spp=spp, max_depth=1, params=scene_params)
+    frame = render(scene, exposure_s=EXPOSURE_S, t0_s=y0 * camera.row_time_s, seed=seed,
+                   camera_pose=lambda _t: pose)
+    seconds = time.perf_counter() - t
+    # Lens fall-off of the full sensor, cut to the window: the sensor's own fall-off normalizes
+    # the vignetting by the image's corner, which for a cropped preset is the crop's corner.
+    falloff = lens_falloff(camera)[y0:y0 + h, x0:x0 + w, None]
+    out = apply_sensor(frame.radiance * falloff, camera=crop, exposure_s=EXPOSURE_S, iso=ISO,
+                       seed=seed, bayer=True, output="raw", falloff=False)
+    _, rgb = phone_jpeg(out.raw_dn, settings=get_isp("lumia1020"), black_level_dn=out.black_level_dn,
+                        white_level_dn=out.white_level_dn, bayer_pattern=crop.bayer_pattern)
+    return rgb, crop, seconds
+
+
+def compare_led(real_rgb, sim_rgb, crop, led_id) -> list:
+    """``[real, sim]`` BlobStats of LED ``led_id`` in the two windows (``None`` where not found;
+    a failed measurement is a warning)."""
+    from vlcsim.compare import measure
+
+    cand = {led_id: FREQS[led_id]}
+    out = []
+    for img in (real_rgb, sim_rgb):
+        try:
+            stats = measure(img, camera=crop, candidates_hz=cand)
+        except Exception as err:  # noqa: BLE001 — a failed measurement is a table entry
+            warnings.warn(f"measure failed on LED {led_id}: {err}", stacklevel=2)
+            out.append(None)
+            continue
+        blobs = [b for b in stats.blobs if b.led_id == led_id]
+        out.append(max(blobs, key=lambda b: b.snr_db) if blobs else None)
+    return out
+
+
+def led_table(real_blob, sim_blob) -> dict:
+    """Metric → ``{"real", "sim", "pass"}`` (``pass`` ``None`` for :data:`EXTRA_METRICS`)."""
+    table = {}
+    for metric in EXTRA_METRICS + tuple(c[0] for c in CRITERIA):
+        r = float(getattr(real_blob, metric)) if real_blob else float("nan")
+        s = float(getattr(sim_blob, metric)) if sim_blob else float("nan")
+        crit = next((c for c in CRITERIA if c[0] == metric), None)
+        table[metric] = {"real": r, "sim": s,
+                         "pass": None if crit is None else passes(crit[1], crit[2], r, s)}
+    return table
+
+
+def twin_photo(name: str, *, folder=REAL, params=None, spp: int = 4, seed: int = 1, leds=None,
+               progress=None) -> dict:
+    """``{"pose", "detected", "leds": {id: {"window", "render_s", metric: {real, sim, pass}}}}``
+    for photo ``name`` in ``folder``; ``leds`` limits the LEDs compared (ids; ``None``: all found)."""
+    from vlcsim.camera import get_preset
+    from vlcsim.io import read_image
+    from vlcsim.scene import list_leds
+
+    camera = get_preset("lumia1020")
+    real = sensor_view(read_image(Path(folder) / name))
+    pose, found = solve_pose(real, camera, list_leds("luxapose_rig"))
+    rows = {}
+    for det in sorted(found, key=lambda d: d.frequency_hz):
+        if leds is not None and det.led_id not in leds:
+            continue
+        win = window(det, camera)
+        x0, y0, w, h = win
+        sim_rgb, crop, seconds = render_window(params or {}, pose, camera, win, spp=spp, seed=seed)
+        real_blob, sim_blob = compare_led(real[y0:y0 + h, x0:x0 + w], sim_rgb, crop, det.led_id)
+        rows[det.led_id] = {"window": list(win), "render_s": seconds, **led_table(real_blob, sim_blob)}
+        if progress:
+            progress(f"{name}: LED {det.led_id} Hz, window {w}×{h} at ({x0}, {y0}), {seconds:.1f} s")
+    return {"pose": pose, "detected": sorted(d.led_id for d in found), "leds": rows}
+
+
+def rows_of(name: str, res: dict, spp: int) -> list:
+    """Report rows of one photo's :func:`twin_photo` result."""
+    x, y, z = (float(v) for v in res["pose"][:3, 3])
+    out = [row(f"{name}: LEDs detected", None, len(res["detected"]), "LEDs",
+               "candidates 2000…4000 Hz; detected ids " + ", ".join(res["detected"])),
+           row(f"{name}: PnP camera height", None, z, "m",
+               f"world_from_camera from the detections and the rig map; x {x:.3f} m, y {y:.3f} m")]
+    for led_id, t in res["leds"].items():
+        met = [m for m, *_ in CRITERIA if t[m]["pass"]]
+        missed = [m for m, *_ in CRITERIA if not t[m]["pass"]]
+        out.append(row(f"{name} LED {led_id} Hz: criteria met", None, len(met), f"of {len(CRITERIA)}",
+                       f"native-timing window {t['window'][2]}×{t['window'][3]} at "
+                       f"({t['window'][0]}, {t['window'][1]}), {spp} spp; missed: "
+                       + (", ".join(missed) or "none")))
+        for metric, kind, tol in CRITERIA:
+            e = t[metric]
+            if not (np.isfinite(e["real"]) and np.isfinite(e["sim"])):
+                continue  # not measured: counted as missed above
+            rule = RULES[kind].format(tol)
+            for side in ("real", "sim"):
+                who = "real photo" if side == "real" else "twin"
+                out.append(row(f"{name} LED {led_id} Hz: {metric}, {who}", None, e[side],
+                               UNITS[metric], f"vlcsim.compare.measure; twin {rule} of the photo: "
+                               + ("pass" if e["pass"] else "MISS")))
+    return out
+
+
+def run(scale: str, out_dir, seed: int = 0) -> Entry:
+    """Per LED, real vs twin: ``tiny`` the 4000 Hz LED of small_blob.jpg at 2 spp, ``quick`` every
+    LED of small_blob.jpg (4 spp), ``full`` both photos (4 spp); one note row without the photos."""
+    photos, leds, spp = pick(scale, (PHOTOS[:1], {"4000"}, 2), (PHOTOS[:1], None, 4), (PHOTOS, None, 4))
+    cmd = command(NAME, scale, seed)
+    if not REAL.is_dir():
+        note = {"quantity": "real Luxapose photos", "thesis": None, "vlcsim": None, "unit": "",
+                "difference": None, "note": f"not run: the photos folder {REAL} is absent"}
+        return Entry(NAME, TITLE, [], [note], cmd, summary="the real photos are absent")
+    rows = []
+    for name in photos:
+        rows += rows_of(name, twin_photo(name, spp=spp, seed=1 + seed, leds=leds), spp)
+    return Entry(NAME, TITLE, [], rows, cmd,
+                 summary=f"{', '.join(photos)}; LEDs {'4000 Hz' if leds else 'all detected'}, {spp} spp, "
+                         "lumia1020 at 60 µs, ISO 100, Bayer raw → ISP → JPEG q 95")
