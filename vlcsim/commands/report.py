@@ -53,7 +53,6 @@ def run(args) -> int:
     else:
         for e in entries:
             for r in e.rows:
-                t = "—" if r["thesis"] is None else f"{r['thesis']:.4g}"
-                print(f"{e.name:16s} {r['quantity'][:44]:44s} {t:>10s} {r['vlcsim']:>10.4g} "
-                      f"{r['unit']}")
+                t, v = ("—" if r[k] is None else f"{r[k]:.4g}" for k in ("thesis", "vlcsim"))
+                print(f"{e.name:16s} {r['quantity'][:44]:44s} {t:>10s} {v:>10s} {r['unit']}")
     return 0
