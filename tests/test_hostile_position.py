@@ -108,10 +108,10 @@ def _main(argv) -> int:
 
 def test_read_only_plots_folder_is_refused_before_the_run(tmp_path, monkeypatch, capsys):
     """As root every folder is writable, so the permission answer is the one os.access gives."""
-    from vlcsim.commands import position
+    from vlcsim import io
 
     monkeypatch.setattr(mc, "run_monte_carlo", _must_not_run)
-    monkeypatch.setattr(position.os, "access", lambda path, mode: path != tmp_path)
+    monkeypatch.setattr(io.os, "access", lambda path, mode: path != tmp_path)
     assert cli.main(["position", "--trials", "1", "--duration-s", "1",
                      "--plots", str(tmp_path / "new" / "plots")]) == 2
     line, = capsys.readouterr().err.splitlines()

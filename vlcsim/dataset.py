@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +31,7 @@ import numpy as np
 
 from vlcsim import __version__
 from vlcsim.errors import ParameterError
+from vlcsim.io import check_writable_folder
 from vlcsim.sweep.config import (
     check_iso_values,
     config_from_dict,
@@ -194,17 +194,6 @@ def _complete(out: Path, image: dict) -> bool:
         return False
 
 
-def check_output_folder(out: Path) -> None:
-    """A one-line error unless ``out`` is (or can be made as) a writable folder; creates nothing."""
-    existing = out
-    while not existing.exists():
-        existing = existing.parent
-    if not existing.is_dir():
-        raise ParameterError("out", str(out), f"a folder path ({existing} is a file)")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise ParameterError("out", str(out), f"a writable folder ({existing} is not writable)")
-
-
 def write_dataset(config: DatasetConfig, out, *, progress: bool = False, workers: int | None = 0,
                   scheduler=None, render_workers: bool | None = None) -> dict:
     """Write (or complete) the dataset in ``out``; returns the manifest.
@@ -221,7 +210,7 @@ def write_dataset(config: DatasetConfig, out, *, progress: bool = False, workers
     from vlcsim.sweep.executors import make_executor
 
     out = Path(out)
-    check_output_folder(out)
+    check_writable_folder(out, name="out")
     manifest_path = out / "manifest.json"
     if manifest_path.is_file():
         try:

@@ -201,6 +201,18 @@ def _existing(path) -> Path:
     return path
 
 
+def check_writable_folder(path, *, name: str) -> Path:
+    """``Path(path)`` if it is, or can be made as, a writable folder (its nearest existing
+    ancestor must be a writable folder); else a one-line error naming ``name``. Creates nothing."""
+    path = Path(path)
+    existing = next((p for p in (path, *path.parents) if p.exists()), Path("."))
+    if not existing.is_dir():
+        raise ParameterError(name, str(path), f"a folder ({existing} is a file)")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ParameterError(name, str(path), f"a writable folder ({existing} is read-only)")
+    return path
+
+
 def print_json(obj) -> None:
     """Print ``obj`` as one JSON document on stdout (a ``--json`` command's only stdout)."""
     print(json.dumps(obj, default=_json_default), flush=True)

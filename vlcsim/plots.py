@@ -15,13 +15,13 @@ skipped.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
 from vlcsim.detect.spectrum import SNR_THRESHOLD_DB
 from vlcsim.errors import ParameterError
+from vlcsim.io import check_writable_folder
 from vlcsim.sweep.store import FORMAT, store_format
 
 #: Level of the contour drawn on the heatmaps: the detector's decision threshold (dB).
@@ -170,24 +170,12 @@ def open_result(path):
                              f"{str(err).splitlines()[0] if str(err) else ''})") from None
 
 
-def check_out_dir(out_dir: Path) -> None:
-    """A one-line error unless ``out_dir`` is (or can be made as) a writable folder."""
-    existing = out_dir
-    while not existing.exists():
-        existing = existing.parent
-    if not existing.is_dir():
-        raise ParameterError("out_dir", str(out_dir), f"a folder path ({existing} is a file)")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise ParameterError("out_dir", str(out_dir), f"a writable folder ({existing} is not "
-                             "writable)")
-
-
 def plot_result(ds, out_dir="renders", *, prefix: str | None = None) -> list[Path]:
     """Every plot for a sweep Dataset (or a path to its Zarr store); returns the PNG paths."""
     import xarray as xr
 
     out_dir = Path(out_dir)
-    check_out_dir(out_dir)
+    check_writable_folder(out_dir, name="out_dir")
     ds = open_result(ds) if not isinstance(ds, xr.Dataset) else ds.load()
     checked_metrics(ds)
     prefix = prefix or str(ds.attrs.get("title", "sweep"))

@@ -339,11 +339,11 @@ def _sha256(path) -> str:
 
 def write_video(config: VideoConfig, out, *, progress: bool = False) -> dict:
     """Render the sequence into ``out`` (see the module docstring); returns the manifest."""
-    from vlcsim.dataset import _provenance, check_output_folder
-    from vlcsim.io import atomic_path, write_exr, write_png
+    from vlcsim.dataset import _provenance
+    from vlcsim.io import atomic_path, check_writable_folder, write_exr, write_png
 
     out = Path(out)
-    check_output_folder(out)
+    check_writable_folder(out, name="out")
     seq = render_sequence(config, progress=progress)
     files = {}
     for k, lab in enumerate(seq.labels):

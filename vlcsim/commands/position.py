@@ -12,10 +12,8 @@ Every size and σ is checked before any work (the run's memory is bounded, see
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 from vlcsim.errors import ParameterError
+from vlcsim.io import check_writable_folder
 
 
 def _leds(text: str) -> tuple:
@@ -32,17 +30,6 @@ def integer(text: str) -> float:
     """An integer option that may be written in scientific notation (``1e3``); range checked by
     the config."""
     return float(text)
-
-
-def _writable_folder(text: str) -> Path:
-    """``--plots DIR``: DIR, or its nearest existing ancestor, must be a writable folder."""
-    path = Path(text)
-    existing = next((p for p in (path, *path.parents) if p.exists()), Path("."))
-    if not existing.is_dir():
-        raise ParameterError("plots", text, f"a folder ({existing} is a file)")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise ParameterError("plots", text, f"a writable folder ({existing} is read-only)")
-    return path
 
 
 def register(subparsers) -> None:
@@ -87,7 +74,7 @@ def run(args) -> int:
                            led_positions_m=_leds(args.leds), pixel_sigma_px=sigma,
                            camera=args.camera, sigma_position0_m=args.sigma_position0_m,
                            sigma_angle0_rad=args.sigma_angle0_rad, filter=args.filter)
-    plots = _writable_folder(args.plots) if args.plots else None
+    plots = check_writable_folder(args.plots, name="plots") if args.plots else None
     say = functools.partial(print, file=sys.stderr if args.json else sys.stdout)
     extra = {}
     if args.source == "rendered":
