@@ -183,3 +183,48 @@ def test_one_led_yaw_sigma_grows_and_a_second_led_or_the_magnetometer_bounds_it(
     mag = run_monte_carlo(replace(short, magnetometer=True))
     for other in (two, mag):
         assert other.angle_sigma_rad[:, -1, 2].mean() < 0.25 * yaw[-1]
+
+
+def test_a_trial_does_not_depend_on_what_the_other_trials_detect():
+    """Trials are independent: each takes its own LEDs in its own row order. Trial 1 misses
+    one LED; trial 0, identical otherwise, must end exactly where it ends alone (the old order,
+    by the trials' mean time, put an LED that some trial missed last, so trial 0 updated it up
+    to a readout late: NIS in the hundreds at 0.01 px on the office loop)."""
+    from vlcsim.positioning.imu import line_walk, simulate_rolling_camera
+
+    rng = np.random.default_rng(3)
+    walk = line_walk(speed_m_s=1.0)
+    t = np.arange(301) / 100.0
+    imu = simulate_imu(walk.sample(t), rate_hz=100.0, rng=rng)
+    stamps = t[:-10:10]
+    frames = simulate_rolling_camera(walk, stamps, GRID, camera=CAMERA,
+                                     row_time_s=CAMERA.row_time_s, exposure_s=1e-3,
+                                     pixel_sigma_px=0.1, rng=rng)
+    seen = frames.visible.sum(0) > 0
+    rows = np.nanmean(frames.pixels[0][:, seen, 1], 0)
+    early = int(np.flatnonzero(seen)[np.argmin(rows)])          # the LED read first
+    assert frames.visible[:, seen].all(-1).sum() >= 5           # frames with ≥ 2 LEDs in view
+    truth = walk.sample(t[:1])
+    cov = np.diag(np.repeat([1e-6, 1e-4, 1e-4], 3) ** 2)
+
+    def run(pixels):
+        n = pixels.shape[0]
+        initial = fl.initial_state(np.repeat(truth.quaternion, n, 0),
+                                   np.repeat(truth.position_m, n, 0),
+                                   np.repeat(truth.velocity_m_s, n, 0),
+                                   np.broadcast_to(cov, (n, 9, 9)))
+        noise = ImuNoise()
+        return fl.run(initial, fl.Imu(np.repeat(imu.gyro_rad_s, n, 0),
+                                      np.repeat(imu.accel_m_s2, n, 0), 100.0,
+                                      noise.accel_density_m_s2_rt_hz,
+                                      noise.gyro_density_rad_s_rt_hz),
+                      fl.Frames(stamps, pixels, np.asarray(GRID), CAMERA, CAMERA.row_time_s,
+                                1e-3, 0.1),
+                      options=fl.FilterOptions(estimate_biases=False))
+
+    alone = run(frames.pixels)
+    pair = np.repeat(frames.pixels, 2, 0)
+    pair[1, :, early] = np.nan
+    both = run(pair)
+    assert np.abs(both.p_m[0] - alone.p_m[0]).max() < 1e-9     # rounding only (old: mm)
+    assert np.nanmax(both.nis[0]) < 30                          # exact measurements at 0.1 px

@@ -40,10 +40,12 @@ class FilterState:
 
 def measurement_model(state: FilterState, led_positions_m: np.ndarray,
                       extrinsics: Extrinsics = FRONT_CAMERA):
-    """Predicted normalized coordinates (N, L, 2) and Jacobians H (N, L, 2, 9) of LEDs (L, 3)."""
+    """Predicted normalized coordinates (N, L, 2) and Jacobians H (N, L, 2, 9) of LEDs (L, 3),
+    or of each trial's own LEDs (N, L, 3)."""
     imu_from_world = jpl.to_matrix(state.q)                              # I_R_G  (N, 3, 3)
     cam_from_world = extrinsics.camera_from_imu @ imu_from_world         # C_R_G  (N, 3, 3)
-    rel = led_positions_m[None] - state.p_m[:, None]                     # p_L − p̂ (N, L, 3)
+    leds = np.asarray(led_positions_m, dtype=float)
+    rel = (leds if leds.ndim == 3 else leds[None]) - state.p_m[:, None]  # p_L − p̂ (N, L, 3)
     pc = np.einsum("nij,nlj->nli", cam_from_world, rel) + extrinsics.imu_in_camera_m
     x, y, z = pc[..., 0], pc[..., 1], pc[..., 2]
     zeros = np.zeros_like(z)

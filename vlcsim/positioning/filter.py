@@ -294,21 +294,23 @@ def kalman(state: State, innov: np.ndarray, h: np.ndarray, r: np.ndarray, mask: 
 def led_update(state: State, led_m: np.ndarray, pixels: np.ndarray, mask: np.ndarray, *,
                frames: Frames, imu: Imu, options: FilterOptions,
                extrinsics: Extrinsics = FRONT_CAMERA, force: np.ndarray | None = None):
-    """Update with one LED's centroids ``pixels`` (N, 2) where ``mask`` (N,); ``force`` (N,)
-    accepts it whatever the gate says."""
+    """Update with one LED per trial, at ``led_m`` (3,) or each trial's own (N, 3), with its
+    centroids ``pixels`` (N, 2) where ``mask`` (N,); ``force`` (N,) accepts it whatever the gate
+    says."""
     n, dim = state.q.shape[0], state.cov.shape[-1]
+    led_m = np.broadcast_to(np.asarray(led_m, dtype=float), (n, 3))
     px = np.where(mask[:, None], pixels, frames.camera.cx_px)
     z = undistort(px, frames.camera)
     _, jac = distort(z, frames.camera, jacobian=True)
     jinv = np.linalg.inv(jac)
     r = frames.pixel_sigma_px**2 * jinv @ np.swapaxes(jinv, -1, -2)
     nine = FilterState(state.q, state.p_m, state.v_m_s, state.cov[:, :9, :9])
-    z_hat, h9 = measurement_model(nine, led_m[None], extrinsics)
+    z_hat, h9 = measurement_model(nine, led_m[:, None], extrinsics)
     h = np.zeros((n, 2, dim))
     h[..., :9] = h9[:, 0]
     if dim == 16:
         imu_from_world = jpl.to_matrix(state.q)
-        rel = led_m[None] - state.p_m
+        rel = led_m - state.p_m
         omega = _rate_at(state, imu)
         d_imu = (-np.cross(omega, np.einsum("nij,nj->ni", imu_from_world, rel))
                  - np.einsum("nij,nj->ni", imu_from_world, state.v_m_s))
@@ -352,6 +354,7 @@ def run(initial: State, imu: Imu, frames: Frames, *, options: FilterOptions | st
     used, gated = np.zeros((n, nf), int), np.zeros((n, nf), int)
     nis = np.full((n, nf, nl), np.nan)
     streak = np.zeros((n, nl), int)              # consecutive frames each LED was gated
+    trials = np.arange(n)
     state = initial
     use_mag = options.magnetometer_sigma_ut is not None
     if use_mag and imu.mag_ut is None:
@@ -362,25 +365,28 @@ def run(initial: State, imu: Imu, frames: Frames, *, options: FilterOptions | st
         offset = (px[..., 1] * frames.row_time_s + frames.exposure_s / 2
                   if options.timing == "rolling" else np.zeros((n, nl)))
         times = t_f + np.nan_to_num(offset) + state.td_s[:, None]
-        order = [int(i) for i in np.argsort(np.where(seen, times, np.inf).mean(0))
-                 if seen[:, i].any()] if seen.any() else []
         if use_mag:
             state = propagate_to(state, np.full(n, t_f) + state.td_s, imu, options)
             k = np.clip(np.round((state.t_s - imu.t0_s) * imu.rate_hz).astype(int), 0,
                         imu.mag_ut.shape[1] - 1)
             state = mag_update(state, imu.mag_ut[np.arange(n), k], options.magnetometer_sigma_ut)
-        for led in order:
-            mask = seen[:, led]
-            target = np.where(mask, times[:, led], state.t_s)
+        # Each trial takes its own LEDs in its own time order (trials see different LEDs when
+        # detections differ): update j uses every trial's j-th earliest LED.
+        ranked = np.argsort(np.where(seen, times, np.inf), axis=1, kind="stable")
+        for j in range(int(seen.sum(1).max(initial=0))):
+            led = ranked[:, j]
+            mask = seen[trials, led]
+            target = np.where(mask, times[trials, led], state.t_s)
             state = propagate_to(state, target, imu, options)
-            state, nis[:, f, led], ok = led_update(
-                state, frames.led_positions_m[led], px[:, led], mask, frames=frames, imu=imu,
+            state, nis_j, ok = led_update(
+                state, frames.led_positions_m[led], px[trials, led], mask, frames=frames, imu=imu,
                 options=options, extrinsics=extrinsics,
-                force=streak[:, led] >= options.max_gated_frames)
+                force=streak[trials, led] >= options.max_gated_frames)
+            hit = (trials[mask], led[mask])
+            nis[hit[0], f, hit[1]] = nis_j[mask]
             used[:, f] += ok
             gated[:, f] += mask & ~ok
-            streak[:, led] = np.where(mask & ~ok, streak[:, led] + 1,
-                                      np.where(mask, 0, streak[:, led]))
+            streak[hit] = np.where(ok[mask], 0, streak[hit] + 1)
         state = propagate_to(state, np.full(n, t_f + delay), imu, options)
         for key in out:
             out[key].append(getattr(state, key))
