@@ -1,8 +1,10 @@
 """Positioning from rendered video (issue 12): office scene, moving phone, detector → EKF.
 
 1. Rendered consistency: ``--runs`` sequences of ``--duration-s`` at 10 fps (office, 160×120,
-   ``--spp``), the hand-held loop around the room centre; each run its own render/sensor seeds and
-   IMU noise. The detector's centroid error (bias, σ across/along the readout axis, per band
+   ``--spp``), the hand-held loop, each run around its own centre (uniform in a disc of
+   ``--centre-spread-m`` about the room centre: independent runs, since the detector's centroid
+   error depends on the pose and runs on one trajectory share it) with its own render/sensor
+   seeds and IMU noise. The detector's centroid error (bias, σ across/along the readout axis, per band
    count) is measured on these renders; the filter's pixel σ is its robust σ (1.4826·MAD; the RMS
    is dominated by a heavy tail) and, for comparison, its RMS. The improved filter
    on the detections, side by side with the projected-point model (labelled projections +
@@ -26,7 +28,13 @@ from pathlib import Path
 from vlcsim.camera import get_preset
 from vlcsim.io import print_json
 from vlcsim.positioning.montecarlo import MonteCarloConfig, plot_errors, run_monte_carlo
-from vlcsim.video import VideoConfig, centroid_errors, evaluate_sequences, render_sequence
+from vlcsim.video import (
+    VideoConfig,
+    centroid_errors,
+    evaluate_sequences,
+    loop_centres,
+    render_sequence,
+)
 
 KEYS = ("max_position_error_m", "rmse_position_m", "nees_position_mean",
         "nees_position_in_band_fraction", "nees_orientation_in_band_fraction",
@@ -47,19 +55,22 @@ def main() -> None:
     parser.add_argument("--line-runs", type=int, default=8)
     parser.add_argument("--line-duration-s", type=float, default=10.0)
     parser.add_argument("--spp", type=int, default=2)
+    parser.add_argument("--centre-spread-m", type=float, default=0.3)
     parser.add_argument("--thesis-trials", type=int, default=50)
     parser.add_argument("--out-dir", default="renders")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     out: dict = {}
     frames = int(round(args.duration_s * 10))
-    cache = Path(args.out_dir) / f"ekf_rendered_{args.runs}x{frames}_{args.spp}spp.pkl"
+    cache = Path(args.out_dir) / (f"ekf_rendered_{args.runs}x{frames}_{args.spp}spp_"
+                                  f"{args.centre_spread_m:g}m.pkl")
     t0 = time.perf_counter()
     if cache.is_file():
         seqs, render_s = pickle.loads(cache.read_bytes())
     else:
-        seqs = [render_sequence(VideoConfig(frames=frames, spp=args.spp, seed=1000 * r),
-                                keep_images=False) for r in range(args.runs)]
+        seqs = [render_sequence(VideoConfig(frames=frames, spp=args.spp, seed=1000 * r,
+                                            walk_centre_m=centre), keep_images=False)
+                for r, centre in enumerate(loop_centres(args.runs, args.centre_spread_m))]
         render_s = time.perf_counter() - t0
         cache.parent.mkdir(parents=True, exist_ok=True)
         cache.write_bytes(pickle.dumps((seqs, render_s)))

@@ -205,6 +205,18 @@ class VideoConfig:
         return handheld_walk(centre_m=self.walk_centre_m)
 
 
+def loop_centres(runs: int, spread_m: float, *, centre_m=(2.0, 2.0), seed: int = 2026) -> list:
+    """``runs`` loop centres ``(x, y)`` in m, uniform in a disc of radius ``spread_m`` about
+    ``centre_m`` (seeded): independent runs for a Monte Carlo over rendered sequences, whose
+    centroid errors depend on the pose, so runs on one trajectory would share them."""
+    check_int("runs", runs, 1)
+    check_range("spread_m", spread_m, 0.0, 100.0, unit="m")
+    rng = np.random.default_rng(seed)
+    radius, angle = spread_m * np.sqrt(rng.uniform(size=runs)), rng.uniform(0, 2 * np.pi, runs)
+    return [(float(centre_m[0] + r * np.cos(a)), float(centre_m[1] + r * np.sin(a)))
+            for r, a in zip(radius, angle, strict=True)]
+
+
 def load_config(path) -> VideoConfig:
     """A TOML file with a ``[video]`` table."""
     from vlcsim.sweep.config import read_config
@@ -488,10 +500,11 @@ def centroid_errors(sequences) -> dict:
 
 
 def evaluate_sequences(sequences, *, filter: str = "improved", timing: str | None = None,
-                       pixel_sigma_px: float, source: str = "rendered", seed: int = 0,
+                       pixel_sigma_px: float | tuple, source: str = "rendered", seed: int = 0,
                        sigma_position0_m: float = 0.1, sigma_angle0_rad: float = 1e-3,
                        drop_border: bool = True):
-    """The EKF over rendered sequences (one trial each, sharing one trajectory and config).
+    """The EKF over rendered sequences (one trial each, each on its own trajectory; they share
+    the camera, the frame times and the IMU rate).
 
     ``drop_border``: detections whose blob touches the image border are not used (the cut blob's
     centroid is off by up to half its size: 1.5–4.6 px measured, 10σ at 0.5 px, too many for the
@@ -499,6 +512,8 @@ def evaluate_sequences(sequences, *, filter: str = "improved", timing: str | Non
 
     ``source="rendered"``: the detector's centroids; ``"projected"``: the labelled projections
     plus N(0, σ²) on the same detections (the Monte Carlo's measurement model, side by side).
+    ``pixel_sigma_px``: the filter's σ (and the projected noise's), one value or
+    ``(σ_x, σ_y)`` across and along the readout axis.
     Returns a :class:`vlcsim.positioning.montecarlo.MonteCarloResult`.
     """
     from vlcsim.positioning import filter as fl
@@ -512,14 +527,21 @@ def evaluate_sequences(sequences, *, filter: str = "improved", timing: str | Non
 
     seq0 = sequences[0]
     cfg = seq0.config
+    for s in sequences[1:]:
+        if (s.camera != seq0.camera or not np.array_equal(s.t_s, seq0.t_s)
+                or s.config.imu_rate_hz != cfg.imu_rate_hz or s.config.noise != cfg.noise
+                or not np.array_equal(s.led_positions_m, seq0.led_positions_m)):
+            raise ParameterError("sequences", f"{len(sequences)} sequences", "sequences sharing "
+                                 "the camera, frame times, IMU rate and noise, and the LEDs")
     rng = np.random.default_rng(seed)
+    sigma = np.broadcast_to(np.asarray(pixel_sigma_px, dtype=float), (2,))
     detected = raw = np.stack([s.detected for s in sequences])
     if drop_border:
         detected = np.where(np.stack([s.border for s in sequences])[..., None], np.nan, detected)
     if source == "projected":
         truth_px = np.stack([s.true_pixels for s in sequences])
-        pixels = np.where(np.isfinite(detected), truth_px + rng.normal(0, pixel_sigma_px,
-                                                                       truth_px.shape), np.nan)
+        pixels = np.where(np.isfinite(detected), truth_px + rng.normal(0, 1, truth_px.shape)
+                          * sigma, np.nan)
     elif source == "rendered":
         pixels = detected
     else:
@@ -527,19 +549,19 @@ def evaluate_sequences(sequences, *, filter: str = "improved", timing: str | Non
     n = len(sequences)
     mc = MonteCarloConfig(trials=n, duration_s=max(cfg.frames / cfg.fps, 0.1), seed=seed,
                           imu_rate_hz=cfg.imu_rate_hz, camera_rate_hz=cfg.fps,
-                          pixel_sigma_px=pixel_sigma_px, camera="iphone6",
+                          pixel_sigma_px=float(sigma.max()), camera="iphone6",
                           led_positions_m=tuple(map(tuple, seq0.led_positions_m)), noise=cfg.noise,
                           sigma_position0_m=sigma_position0_m, sigma_angle0_rad=sigma_angle0_rad,
                           blocked_s=(), filter=filter, timing=timing)
-    initial = initial_filter_state(mc, seq0.truth, rng, t_s=cfg.start_s)
+    initial = initial_filter_state(mc, [s.truth for s in sequences], rng, t_s=cfg.start_s)
     imu = fl.Imu(np.concatenate([s.imu.gyro_rad_s for s in sequences]),
                  np.concatenate([s.imu.accel_m_s2 for s in sequences]), cfg.imu_rate_hz,
                  cfg.noise.accel_density_m_s2_rt_hz, cfg.noise.gyro_density_rad_s_rt_hz,
                  mag_ut=np.concatenate([s.imu.mag_ut for s in sequences]), t0_s=cfg.start_s)
     frames = fl.Frames(seq0.t_s, pixels, seq0.led_positions_m, seq0.camera, seq0.row_time_s,
-                       seq0.exposure_s, pixel_sigma_px)
+                       seq0.exposure_s, tuple(sigma.tolist()))
     run = fl.run(initial, imu, frames, options=mc.options)
-    err, extra = run_errors(cfg.motion(), run,
+    err, extra = run_errors([s.config.motion() for s in sequences], run,
                             gyro_bias=np.concatenate([s.imu.gyro_bias_rad_s for s in sequences]),
                             accel_bias=np.concatenate([s.imu.accel_bias_m_s2 for s in sequences]))
     result = evaluate(mc, seq0.t_s, np.isfinite(pixels[..., 0]).sum(-1).max(0), err,

@@ -228,3 +228,62 @@ def test_a_trial_does_not_depend_on_what_the_other_trials_detect():
     both = run(pair)
     assert np.abs(both.p_m[0] - alone.p_m[0]).max() < 1e-9     # rounding only (old: mm)
     assert np.nanmax(both.nis[0]) < 30                          # exact measurements at 0.1 px
+
+
+def _one_led_update(iterations: int, sigma_px=0.1):
+    """One update, 0.1 m position prior, 0.1 px: the state, its prior and the pieces of the MAP
+    cost ``J(δ) = δᵀP⁻¹δ + (z − h(x̂ ⊕ δ))ᵀR⁻¹(…)``."""
+    rng = np.random.default_rng(5)
+    truth = handheld_walk().sample(np.array([3.0]))
+    led = np.array([0.0, 0.0, 2.8])
+    sig0 = np.repeat([1e-3, 0.1, 0.02], 3)
+    cov = np.diag(sig0**2)[None]
+    e0 = rng.normal(size=9) * sig0
+    prior = fl.initial_state(jpl.multiply(truth.quaternion, jpl.small_angle(e0[None, :3])),
+                             truth.position_m + e0[3:6], truth.velocity_m_s + e0[6:9], cov,
+                             t_s=3.0)
+    frames = fl.Frames(np.zeros(1), np.zeros((1, 1, 1, 2)), led[None], CAMERA, 0.0, 0.0, sigma_px)
+    z_true = fl._led_model(fl.initial_state(truth.quaternion, truth.position_m, truth.velocity_m_s,
+                                            cov), led[None], None, fl.FRONT_CAMERA)[0]
+    pixels = np.array([[CAMERA.fx_px * z_true[0, 0] + CAMERA.cx_px,
+                        CAMERA.fy_px * z_true[0, 1] + CAMERA.cy_px]])
+    opts = fl.FilterOptions(estimate_biases=False, gate_probability=None,
+                            update_iterations=iterations)
+    post, _, _ = fl.led_update(prior, led, pixels, np.ones(1, bool), frames=frames, imu=None,
+                               options=opts)
+    z, r = fl.measurement_noise(pixels, frames)
+
+    def cost(delta):
+        x = fl._correct(prior, delta[None], prior.cov)
+        res = z - fl._led_model(x, led[None], None, fl.FRONT_CAMERA)[0]
+        return float(delta @ np.linalg.solve(cov[0], delta) + res[0] @ np.linalg.solve(r[0], res[0]))
+
+    return prior, post, cost
+
+
+def test_iterated_update_reaches_the_maximum_a_posteriori_estimate():
+    """Iterated (Gauss–Newton) LED update: converged, its result is a stationary point of the MAP
+    cost (gradient ≈ 0); the default 3 passes are there to 1e-9 of the cost, while the single
+    linearisation of a 0.1 m prior against a 0.1 px centroid stops far from it (cost 95.8 against
+    1.41 here)."""
+    results = {}
+    for iterations in (1, 3, 10):
+        prior, post, cost = _one_led_update(iterations)
+        delta = fl._difference(post, prior)[0]
+        eps = 1e-7
+        grad = np.array([(cost(delta + eps * e) - cost(delta - eps * e)) / (2 * eps)
+                         for e in np.eye(9)])
+        results[iterations] = (cost(delta), np.abs(grad * np.sqrt(np.diag(prior.cov[0]))).max())
+    assert results[10][1] < 1e-6                # scaled gradient (per prior σ)
+    assert abs(results[3][0] - results[10][0]) < 1e-9
+    assert results[1][0] > 10 * results[10][0]
+    assert fl.FILTERS["improved"].update_iterations == 3
+
+
+def test_measurement_noise_is_sigma_across_and_along_the_readout_axis():
+    """Without distortion R = diag(σ_x²/f_x², σ_y²/f_y²) in normalized coordinates."""
+    frames = fl.Frames(np.zeros(1), np.zeros((1, 1, 1, 2)), np.zeros((1, 3)), CAMERA, 0.0, 0.0,
+                       (0.1, 0.25))
+    _, r = fl.measurement_noise(np.array([[100.0, 200.0]]), frames)
+    assert np.allclose(r[0], np.diag([(0.1 / CAMERA.fx_px) ** 2, (0.25 / CAMERA.fy_px) ** 2]),
+                       rtol=1e-12, atol=0)

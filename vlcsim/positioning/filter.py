@@ -31,6 +31,11 @@ with 9 (thesis: no biases), 15 (biases) or 16 (biases and the time offset) dimen
   then diverged on the 1 m/s line walk. An LED gated in ``max_gated_frames`` consecutive frames
   is accepted again: a wrong id is sporadic, a persistent disagreement means the filter drifted
   (without this, 1 of 20 trials of a 60 s line walk at 1 m/s diverged to metres).
+* **Iterated update** (``update_iterations``, Bell & Cathey 1993): the LED update is
+  relinearised at its own result, ``x_{i+1} = x̂ ⊕ K_i (z − h(x_i) + H_i (x_i ⊖ x̂))``, K_i and H_i
+  at ``x_i``; the covariance uses the last H. With a 0.1 m position prior and 0.1 px centroids
+  the first update is far from linear (0.1 m at 1.8 m moves the LED by 0.055 rad, whose
+  curvature is ~0.4 px): one pass left the position NEES at ~10 for the first 3 s.
 * **Magnetometer** (optional, at each frame stamp): ``m = I_R_G m_G + n``, ``H_θ = I_R̂_G ⌊m_G×⌋``.
 
 Everything is batched over trials; each trial has its own LED times, so the state carries its own
@@ -72,6 +77,7 @@ class FilterOptions:
     bias_walk_gyro: float = 1e-7
     magnetometer_sigma_ut: float | None = None
     max_gated_frames: int = 3
+    update_iterations: int = 3
 
     def __post_init__(self):
         check_choice("timing", self.timing, TIMINGS)
@@ -83,6 +89,7 @@ class FilterOptions:
         check_non_negative("bias_walk_accel", self.bias_walk_accel)
         check_non_negative("bias_walk_gyro", self.bias_walk_gyro)
         check_int("max_gated_frames", self.max_gated_frames, 1)
+        check_int("update_iterations", self.update_iterations, 1, 20)
         if self.magnetometer_sigma_ut is not None:
             check_range("magnetometer_sigma_ut", self.magnetometer_sigma_ut, 1e-6, 1e3, unit="µT")
 
@@ -94,7 +101,8 @@ class FilterOptions:
 
 #: The two named configurations: the thesis's (9 states, frame time, no gating) and the improved.
 FILTERS = {
-    "thesis": FilterOptions(estimate_biases=False, timing="frame", gate_probability=None),
+    "thesis": FilterOptions(estimate_biases=False, timing="frame", gate_probability=None,
+                            update_iterations=1),
     "improved": FilterOptions(),
 }
 
@@ -138,7 +146,8 @@ class Imu:
 class Frames:
     """Camera measurements: frame stamps ``t_s`` (F,) (exposure start of row 0), centroids
     ``pixels`` (N, F, L, 2) with NaN where an LED was not measured, the LEDs' world positions
-    (L, 3), the camera, its row time and exposure (s) and the pixel σ the filter assumes."""
+    (L, 3), the camera, its row time and exposure (s) and the pixel σ the filter assumes: one
+    value, or ``(σ_x, σ_y)`` across and along the readout axis (columns, rows)."""
 
     t_s: np.ndarray
     pixels: np.ndarray
@@ -146,7 +155,7 @@ class Frames:
     camera: CameraPreset
     row_time_s: float
     exposure_s: float
-    pixel_sigma_px: float
+    pixel_sigma_px: float | tuple
 
 
 @dataclass(frozen=True)
@@ -291,19 +300,10 @@ def kalman(state: State, innov: np.ndarray, h: np.ndarray, r: np.ndarray, mask: 
     return _correct(state, dx, cov), np.where(mask, nis, np.nan), accepted
 
 
-def led_update(state: State, led_m: np.ndarray, pixels: np.ndarray, mask: np.ndarray, *,
-               frames: Frames, imu: Imu, options: FilterOptions,
-               extrinsics: Extrinsics = FRONT_CAMERA, force: np.ndarray | None = None):
-    """Update with one LED per trial, at ``led_m`` (3,) or each trial's own (N, 3), with its
-    centroids ``pixels`` (N, 2) where ``mask`` (N,); ``force`` (N,) accepts it whatever the gate
-    says."""
+def _led_model(state: State, led_m: np.ndarray, imu: Imu, extrinsics: Extrinsics):
+    """Each trial's predicted normalized coordinates (N, 2) of its LED ``led_m`` (N, 3) and the
+    Jacobian H (N, 2, D) at ``state``."""
     n, dim = state.q.shape[0], state.cov.shape[-1]
-    led_m = np.broadcast_to(np.asarray(led_m, dtype=float), (n, 3))
-    px = np.where(mask[:, None], pixels, frames.camera.cx_px)
-    z = undistort(px, frames.camera)
-    _, jac = distort(z, frames.camera, jacobian=True)
-    jinv = np.linalg.inv(jac)
-    r = frames.pixel_sigma_px**2 * jinv @ np.swapaxes(jinv, -1, -2)
     nine = FilterState(state.q, state.p_m, state.v_m_s, state.cov[:, :9, :9])
     z_hat, h9 = measurement_model(nine, led_m[:, None], extrinsics)
     h = np.zeros((n, 2, dim))
@@ -320,8 +320,50 @@ def led_update(state: State, led_m: np.ndarray, pixels: np.ndarray, mask: np.nda
         x, yy, zz = pc[:, 0], pc[:, 1], pc[:, 2]
         h[:, 0, 15] = d_cam[:, 0] / zz - x * d_cam[:, 2] / zz**2
         h[:, 1, 15] = d_cam[:, 1] / zz - yy * d_cam[:, 2] / zz**2
+    return z_hat[:, 0], h
+
+
+def _difference(a: State, b: State) -> np.ndarray:
+    """The error-state vector ``a ⊖ b`` (N, D), the inverse of :func:`_correct`."""
+    dq = jpl.multiply(jpl.conjugate(b.q), a.q)
+    parts = [2 * dq[:, :3] / dq[:, 3:], a.p_m - b.p_m, a.v_m_s - b.v_m_s]
+    dim = b.cov.shape[-1]
+    if dim >= 15:
+        parts += [a.bg - b.bg, a.ba - b.ba]
+    if dim == 16:
+        parts.append((a.td_s - b.td_s)[:, None])
+    return np.concatenate(parts, -1)
+
+
+def measurement_noise(pixels: np.ndarray, frames: Frames) -> tuple[np.ndarray, np.ndarray]:
+    """Normalized coordinates (N, 2) of centroids ``pixels`` (N, 2) and their covariance
+    (N, 2, 2): ``J⁻¹ diag(σ_x², σ_y²) J⁻ᵀ`` with J the distortion's Jacobian (px per unit)."""
+    z = undistort(pixels, frames.camera)
+    _, jac = distort(z, frames.camera, jacobian=True)
+    jinv = np.linalg.inv(jac)
+    sigma = np.broadcast_to(np.asarray(frames.pixel_sigma_px, dtype=float), (2,))
+    return z, jinv @ np.diag(sigma**2) @ np.swapaxes(jinv, -1, -2)
+
+
+def led_update(state: State, led_m: np.ndarray, pixels: np.ndarray, mask: np.ndarray, *,
+               frames: Frames, imu: Imu, options: FilterOptions,
+               extrinsics: Extrinsics = FRONT_CAMERA, force: np.ndarray | None = None):
+    """Update with one LED per trial, at ``led_m`` (3,) or each trial's own (N, 3), with its
+    centroids ``pixels`` (N, 2) where ``mask`` (N,); ``force`` (N,) accepts it whatever the gate
+    says. The gate and the returned NIS use the first linearisation; with
+    ``options.update_iterations`` > 1 the update is iterated (see the module docstring)."""
+    n = state.q.shape[0]
+    led_m = np.broadcast_to(np.asarray(led_m, dtype=float), (n, 3))
+    z, r = measurement_noise(np.where(mask[:, None], pixels, frames.camera.cx_px), frames)
+    z_hat, h = _led_model(state, led_m, imu, extrinsics)
     gate = None if options.gate_probability is None else chi2.ppf(options.gate_probability, 2)
-    return kalman(state, z - z_hat[:, 0], h, r, mask, gate, force)
+    new, nis, accepted = kalman(state, z - z_hat, h, r, mask, gate, force)
+    for _ in range(options.update_iterations - 1):
+        dx = _difference(new, state)
+        z_i, h_i = _led_model(new, led_m, imu, extrinsics)
+        new = kalman(state, z - z_i + np.einsum("nij,nj->ni", h_i, dx), h_i, r, accepted,
+                     None)[0]
+    return new, nis, accepted
 
 
 def mag_update(state: State, mag_ut: np.ndarray, sigma_ut: float, *,

@@ -274,7 +274,8 @@ MIN_BIAS_SIGMA = (1e-4, 1e-6)
 def initial_filter_state(config: MonteCarloConfig, truth0, rng: np.random.Generator, *,
                          t_s: float = 0.0):
     """Initial :class:`~vlcsim.positioning.filter.State` = truth ⊕ N(0, P0) per trial, biases and
-    time offset estimated as 0 with their prior σ (the filter's noise model)."""
+    time offset estimated as 0 with their prior σ (the filter's noise model). ``truth0``: samples
+    whose first entry is the truth shared by all trials, or a list of each trial's samples."""
     from vlcsim.positioning.filter import initial_state
 
     opts = config.options
@@ -287,21 +288,29 @@ def initial_filter_state(config: MonteCarloConfig, truth0, rng: np.random.Genera
         sig.append(config.sigma_time_offset0_s)
     sig = np.asarray(sig)
     e0 = rng.normal(size=(config.trials, 9)) * sig[:9]
-    q0 = jpl.multiply(truth0.quaternion[0], jpl.conjugate(jpl.small_angle(e0[:, 0:3])))
+    first = (lambda name: np.stack([getattr(s, name)[0] for s in truth0])) \
+        if isinstance(truth0, list | tuple) else (lambda name: getattr(truth0, name)[0])
+    q0 = jpl.multiply(first("quaternion"), jpl.conjugate(jpl.small_angle(e0[:, 0:3])))
     cov = np.broadcast_to(np.diag(sig**2), (config.trials, sig.size, sig.size))
-    return initial_state(jpl.normalize(q0), truth0.position_m[0] - e0[:, 3:6],
-                         truth0.velocity_m_s[0] - e0[:, 6:9], cov, t_s=t_s)
+    return initial_state(jpl.normalize(q0), first("position_m") - e0[:, 3:6],
+                         first("velocity_m_s") - e0[:, 6:9], cov, t_s=t_s)
 
 
 def run_errors(trajectory, run, *, gyro_bias=None, accel_bias=None, time_offset_s=0.0):
     """Errors of a :class:`~vlcsim.positioning.filter.Run` against ``trajectory`` at each
     recorded time: ``(err (N, F, 9), extra (N, F, 6 or 7) or None)``, extra = bias (gyro, accel)
-    and time-offset errors when the run estimates them."""
+    and time-offset errors when the run estimates them. ``trajectory``: one for all trials or a
+    list of each trial's."""
     n, f = run.t_s.shape
-    truth = trajectory.sample(run.t_s.reshape(-1))
-    shape = (n, f)
-    err = error_state(truth.quaternion.reshape(shape + (4,)), truth.position_m.reshape(shape + (3,)),
-                      truth.velocity_m_s.reshape(shape + (3,)), run.q, run.p_m, run.v_m_s)
+    if isinstance(trajectory, list | tuple):
+        samples = [tr.sample(run.t_s[i]) for i, tr in enumerate(trajectory)]
+        q, p, v = (np.stack([getattr(s, k) for s in samples])
+                   for k in ("quaternion", "position_m", "velocity_m_s"))
+    else:
+        truth = trajectory.sample(run.t_s.reshape(-1))
+        q, p, v = (truth.quaternion.reshape(n, f, 4), truth.position_m.reshape(n, f, 3),
+                   truth.velocity_m_s.reshape(n, f, 3))
+    err = error_state(q, p, v, run.q, run.p_m, run.v_m_s)
     dim = run.cov.shape[-1]
     if dim < 15:
         return err, None
