@@ -19,12 +19,23 @@
     <default name="cx" value="79.5"/>
     <default name="cy" value="44.5"/>
     <default name="max_depth" value="1"/>
-    <default name="led_radius_m" value="0.022"/>
+    <default name="cam_x" value="0.72"/>
+    <default name="cam_y" value="0.72"/>
+    <default name="cam_z" value="1.77"/>
+    <default name="led_2000_radius_m" value="0.022"/>
+    <default name="led_2000_intensity_cd" value="7"/>
+    <default name="led_2500_radius_m" value="0.022"/>
+    <default name="led_2500_intensity_cd" value="7"/>
+    <default name="led_3000_radius_m" value="0.022"/>
+    <default name="led_3000_intensity_cd" value="7"/>
+    <default name="led_3500_radius_m" value="0.022"/>
+    <default name="led_3500_intensity_cd" value="7"/>
+    <default name="led_4000_radius_m" value="0.022"/>
+    <default name="led_4000_intensity_cd" value="7"/>
     <default name="led_edge" value="0.32"/>
     <default name="led_skirt_level" value="0.45"/>
     <default name="led_skirt_length" value="0.28"/>
     <default name="led_beam_n" value="2"/>
-    <default name="led_intensity_cd" value="7"/>
 
     <integrator type="path">
         <integer name="max_depth" value="$max_depth"/>
@@ -52,15 +63,15 @@
 
     <shape type="disk" id="led_2000">
         <transform name="to_world">
-            <scale value="$led_radius_m"/>
-            <rotate x="1" angle="180"/>
-            <translate x="0.3556" y="0.3683" z="2.46"/>
+            <scale value="$led_2000_radius_m"/>
+            <lookat origin="0.3556, 0.3683, 2.46" target="$cam_x, $cam_y, $cam_z" up="1, 0, 0"/>
         </transform>
         <emitter type="area">
             <texture type="vlc_led" name="radiance">
                 <string name="led_id" value="2000"/>
-                <float name="intensity_cd" value="$led_intensity_cd"/>
+                <float name="intensity_cd" value="$led_2000_intensity_cd"/>
                 <rgb name="colour" value="1, 1, 1"/>
+                <string name="luminaire_shape" value="sphere"/>
                 <string name="beam" value="cosn"/>
                 <float name="beam_n" value="$led_beam_n"/>
                 <float name="edge" value="$led_edge"/>
@@ -76,15 +87,15 @@
 
     <shape type="disk" id="led_2500">
         <transform name="to_world">
-            <scale value="$led_radius_m"/>
-            <rotate x="1" angle="180"/>
-            <translate x="-0.3556" y="0.3683" z="2.46"/>
+            <scale value="$led_2500_radius_m"/>
+            <lookat origin="-0.3556, 0.3683, 2.46" target="$cam_x, $cam_y, $cam_z" up="1, 0, 0"/>
         </transform>
         <emitter type="area">
             <texture type="vlc_led" name="radiance">
                 <string name="led_id" value="2500"/>
-                <float name="intensity_cd" value="$led_intensity_cd"/>
+                <float name="intensity_cd" value="$led_2500_intensity_cd"/>
                 <rgb name="colour" value="1, 1, 1"/>
+                <string name="luminaire_shape" value="sphere"/>
                 <string name="beam" value="cosn"/>
                 <float name="beam_n" value="$led_beam_n"/>
                 <float name="edge" value="$led_edge"/>
@@ -100,15 +111,15 @@
 
     <shape type="disk" id="led_3000">
         <transform name="to_world">
-            <scale value="$led_radius_m"/>
-            <rotate x="1" angle="180"/>
-            <translate x="-0.3556" y="-0.3683" z="2.46"/>
+            <scale value="$led_3000_radius_m"/>
+            <lookat origin="-0.3556, -0.3683, 2.46" target="$cam_x, $cam_y, $cam_z" up="1, 0, 0"/>
         </transform>
         <emitter type="area">
             <texture type="vlc_led" name="radiance">
                 <string name="led_id" value="3000"/>
-                <float name="intensity_cd" value="$led_intensity_cd"/>
+                <float name="intensity_cd" value="$led_3000_intensity_cd"/>
                 <rgb name="colour" value="1, 1, 1"/>
+                <string name="luminaire_shape" value="sphere"/>
                 <string name="beam" value="cosn"/>
                 <float name="beam_n" value="$led_beam_n"/>
                 <float name="edge" value="$led_edge"/>
@@ -124,15 +135,15 @@
 
     <shape type="disk" id="led_3500">
         <transform name="to_world">
-            <scale value="$led_radius_m"/>
-            <rotate x="1" angle="180"/>
-            <translate x="0.3556" y="-0.3683" z="2.46"/>
+            <scale value="$led_3500_radius_m"/>
+            <lookat origin="0.3556, -0.3683, 2.46" target="$cam_x, $cam_y, $cam_z" up="1, 0, 0"/>
         </transform>
         <emitter type="area">
             <texture type="vlc_led" name="radiance">
                 <string name="led_id" value="3500"/>
-                <float name="intensity_cd" value="$led_intensity_cd"/>
+                <float name="intensity_cd" value="$led_3500_intensity_cd"/>
                 <rgb name="colour" value="1, 1, 1"/>
+                <string name="luminaire_shape" value="sphere"/>
                 <string name="beam" value="cosn"/>
                 <float name="beam_n" value="$led_beam_n"/>
                 <float name="edge" value="$led_edge"/>
@@ -148,15 +159,15 @@
 
     <shape type="disk" id="led_4000">
         <transform name="to_world">
-            <scale value="$led_radius_m"/>
-            <rotate x="1" angle="180"/>
-            <translate x="0.0000" y="0.0000" z="2.46"/>
+            <scale value="$led_4000_radius_m"/>
+            <lookat origin="0.0000, 0.0000, 2.46" target="$cam_x, $cam_y, $cam_z" up="1, 0, 0"/>
         </transform>
         <emitter type="area">
             <texture type="vlc_led" name="radiance">
                 <string name="led_id" value="4000"/>
-                <float name="intensity_cd" value="$led_intensity_cd"/>
+                <float name="intensity_cd" value="$led_4000_intensity_cd"/>
                 <rgb name="colour" value="1, 1, 1"/>
+                <string name="luminaire_shape" value="sphere"/>
                 <string name="beam" value="cosn"/>
                 <float name="beam_n" value="$led_beam_n"/>
                 <float name="edge" value="$led_edge"/>

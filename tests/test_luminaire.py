@@ -232,6 +232,41 @@ def test_rendered_skirt_reaches_the_declared_extent(tmp_path):
                                rtol=0.08)
 
 
+def test_dome_factor_table_is_the_relative_intensity():
+    """A dome's projected area is the same from every side, so b(cos θ) = I(θ)/I(0) itself."""
+    beam = Beam("cosn", n=2.5)
+    c = np.linspace(0.0, 1.0, 97)
+    np.testing.assert_allclose(beam_factor(c, beam.factor_table(flat=False)), c**2.5, atol=2e-3)
+    with pytest.raises(ParameterError, match="hot_spots"):
+        Luminaire(shape="sphere", profile=Profile(hot_spots=((0.2, 0.0, 0.1, 1.0),)))
+    with pytest.raises(ParameterError, match="beam_axis"):
+        Luminaire(shape="sphere", beam_axis=(0.0, 0.0, 0.0))
+
+
+DOME = ('<string name="luminaire_shape" value="sphere"/> <string name="beam_axis" value="0, 0, 1"/>'
+        '<string name="beam" value="cosn"/> <float name="beam_n" value="2"/>')
+
+
+@pytest.mark.parametrize("theta_deg", [0.0, 60.0])
+def test_rendered_dome_faces_the_camera_and_gives_cos_n_about_its_axis(tmp_path, theta_deg):
+    """A dome (a disc turned towards the camera, its silhouette) with a cos² beam about +z: seen
+    at θ its image is the full disc and its intensity is 20·cos²θ cd (a flat cos² disc gives the
+    same intensity from an ellipse: the image shape differs, the photometry does not)."""
+    path = write_scene(tmp_path, theta_deg=theta_deg, luminaire=DOME)
+    t = math.radians(theta_deg)
+    target = f"{math.sin(t):.9g}, 0, {math.cos(t):.9g}"
+    text = path.read_text().replace(
+        f'<scale value="{RADIUS_M}"/>',
+        f'<scale value="{RADIUS_M}"/><lookat origin="0, 0, 0" target="{target}" up="0, 1, 0"/>')
+    path.write_text(text)
+    assert rendered_intensity_cd(path) == pytest.approx(20.0 * math.cos(t) ** 2, rel=0.02)
+    frame = render(path, camera=CAM, spp=16, max_depth=1, exposure_s=1e-3)
+    lit = (frame.radiance.mean(axis=2) > 0).astype(np.float64)
+    v, u = np.mgrid[0:CAM.height, 0:CAM.width]
+    var = [np.average((c - np.average(c, weights=lit)) ** 2, weights=lit) for c in (u, v)]
+    assert var[0] / var[1] == pytest.approx(1.0, abs=0.15)  # round; a flat disc: cos²θ = 0.25
+
+
 def test_loaded_led_reports_its_core_radiance(tmp_path):
     scene = load_scene(write_scene(tmp_path), camera=CAM, spp=1)
     (led,) = scene.leds

@@ -34,7 +34,9 @@ def test_twin_layout_and_frequencies():
     for led_id, (x, y) in EXPECTED.items():
         led = leds[led_id]
         np.testing.assert_allclose(led.centre_m, (x, y, 2.46), atol=1e-4)
-        np.testing.assert_allclose(led.normal, (0, 0, -1), atol=1e-9)
+        # Domes: each silhouette disc faces the scene's camera position (default 0.72, 0.72, 1.77).
+        towards = np.array([0.72, 0.72, 1.77]) - led.centre_m
+        np.testing.assert_allclose(led.normal, towards / np.linalg.norm(towards), atol=1e-6)
         assert led.waveform.frequency_hz == float(led_id)
         assert led.luminaire.photometric and led.luminaire.beam.kind == "cosn"
     assert {led.led_id for led in parse_leds("luxapose_rig")} == set(EXPECTED)

@@ -27,6 +27,16 @@ A flat emitter cannot give intensity at 90°: ``b`` is held at its value at
 The **flux** is ``Φ = L₀·A_eff·∫ b cos θ dω = L₀·A_eff·F`` with ``F = π`` (Lambertian: the
 textbook ``Φ = π·L·A``), ``2π/(n+1)`` (cosⁿ), ``3π/2`` (dome), or the table's numerical integral.
 
+A **dome** (``sphere``: a spherical or domed diffuser, as the Luxapose rig's LEDs, whose images
+are round from every side) is imaged as its silhouette: a disc of the dome's radius facing the
+viewer, whose radial coordinate is the apparent radius ``ρ = sin`` (angle between the surface
+normal and the view direction). The scene orients a ``disk`` shape towards the camera (a
+``lookat`` transform) and declares ``luminaire_shape="sphere"`` with the beam's world axis
+``beam_axis`` (default straight down). θ is then the angle between the view direction and that
+axis, the projected area ``A_eff`` is the same from every side, so ``I(θ) = L₀·b·A_eff`` and
+``b = I(θ)/I(0)`` itself (:meth:`Beam.factor_table` with ``flat=False``); hot spots must be
+centred (only ρ is defined).
+
 **Radiance profile** (:class:`Profile`): the core (``r ≤ edge``, r the radius on a disc or the
 Chebyshev distance ``max(|x|, |y|)`` on a panel, both as fractions of the shape's half-size) has
 ``p = 1`` plus optional Gaussian **hot spots**; the **glow skirt** beyond the physical edge is
@@ -65,7 +75,7 @@ from vlcsim.errors import ParameterError, check_choice, check_non_negative, chec
 
 BEAMS = ("lambertian", "cosn", "dome", "table")
 SKIRTS = ("exponential", "gaussian")
-SHAPES = ("disk", "rectangle")
+SHAPES = ("disk", "rectangle", "sphere")
 #: Beam radiance factors are held constant below this cos θ (a flat emitter at grazing angles).
 MIN_COS = 0.02
 #: Samples of the beam table uploaded to the texture (uniform in cos θ, linear interpolation).
@@ -73,7 +83,7 @@ TABLE_SIZE = 257
 #: Texture properties that describe the luminaire (everything else is the waveform).
 KEYS = frozenset({"beam", "beam_n", "beam_table", "beam_file", "edge", "skirt", "skirt_level",
                   "skirt_length", "hot_spots", "intensity_cd", "flux_lm", "spd",
-                  "luminaire_shape"})
+                  "luminaire_shape", "beam_axis"})
 #: Luminous efficacy constant K_m (lm/W).
 K_M = 683.0
 
@@ -122,8 +132,11 @@ class Beam:
             out = np.clip(c, 0, None) ** (1.0 if self.kind == "lambertian" else self.n)
         return np.where(c >= 0, out, 0.0)
 
-    def factor_table(self, size: int = TABLE_SIZE) -> np.ndarray:
-        """``b(cos θ) = I(θ)/(I(0)·cos θ)`` on ``cos θ = i/(size − 1)``, held below MIN_COS."""
+    def factor_table(self, size: int = TABLE_SIZE, *, flat: bool = True) -> np.ndarray:
+        """``b(cos θ) = I(θ)/(I(0)·cos θ)`` on ``cos θ = i/(size − 1)``, held below MIN_COS, for a
+        flat emitter; ``I(θ)/I(0)`` for a dome (``flat=False``: constant projected area)."""
+        if not flat:
+            return self.intensity(np.arccos(np.linspace(0, 1, size)))
         c = np.maximum(np.linspace(0, 1, size), MIN_COS)
         return self.intensity(np.arccos(c)) / c
 
@@ -195,9 +208,9 @@ class Profile:
     def mean(self, shape: str, samples: int = 2000) -> float:
         """``∫ p dA / A`` over the shape: midpoint rule with the edge on a cell boundary (the
         profile's jump there costs no accuracy), ``samples`` cells per axis (a disc in polar
-        coordinates, radius × angle)."""
+        coordinates, radius × angle; a dome: its silhouette disc)."""
         check_choice("luminaire_shape", shape, SHAPES)
-        if shape == "disk":
+        if shape in ("disk", "sphere"):
             r, wr = _midpoints((0.0, self.edge, 1.0), samples)
             phi, wp = _midpoints((0.0, 2 * np.pi), 1 if not self.hot_spots else samples // 4)
             x, y = r[:, None] * np.cos(phi), r[:, None] * np.sin(phi)
@@ -269,9 +282,17 @@ class Luminaire:
     intensity_cd: float | None = None
     flux_lm: float | None = None
     spd: str | None = None
+    beam_axis: tuple = (0.0, 0.0, -1.0)  # world direction of a dome's beam (unit vector)
 
     def __post_init__(self):
         check_choice("luminaire_shape", self.shape, SHAPES)
+        axis = np.asarray(self.beam_axis, np.float64)
+        if axis.shape != (3,) or not np.all(np.isfinite(axis)) or not np.linalg.norm(axis) > 0:
+            raise ParameterError("beam_axis", self.beam_axis, "'x, y, z': a non-zero world direction")
+        object.__setattr__(self, "beam_axis", tuple((axis / np.linalg.norm(axis)).tolist()))
+        if self.shape == "sphere" and any(s[0] or s[1] for s in self.profile.hot_spots):
+            raise ParameterError("hot_spots", self.profile.hot_spots,
+                                 "centred hot spots (x = y = 0) on a sphere: only ρ is defined")
         if self.intensity_cd is not None and self.flux_lm is not None:
             raise ParameterError("intensity_cd", self.intensity_cd, "either intensity_cd or flux_lm")
         for name in ("intensity_cd", "flux_lm"):
@@ -284,8 +305,8 @@ class Luminaire:
 
     @property
     def trivial(self) -> bool:
-        """A uniform Lambertian emitter (the texture needs no per-ray work)."""
-        return self.beam.kind == "lambertian" and self.profile.uniform
+        """A uniform Lambertian flat emitter (the texture needs no per-ray work)."""
+        return self.shape != "sphere" and self.beam.kind == "lambertian" and self.profile.uniform
 
     def effective_area_m2(self, area_m2: float) -> float:
         """``A_eff = ∫ p dA`` for a shape of ``area_m2``."""
@@ -312,8 +333,11 @@ class Luminaire:
         return core_luminance_cd_m2 * self.effective_area_m2(area_m2) * self.beam.intensity(theta_rad)
 
     def to_dict(self) -> dict:
-        return {"shape": self.shape, "beam": self.beam.to_dict(), "profile": self.profile.to_dict(),
-                "intensity_cd": self.intensity_cd, "flux_lm": self.flux_lm, "spd": self.spd}
+        d = {"shape": self.shape, "beam": self.beam.to_dict(), "profile": self.profile.to_dict(),
+             "intensity_cd": self.intensity_cd, "flux_lm": self.flux_lm, "spd": self.spd}
+        if self.shape == "sphere":
+            d["beam_axis"] = list(self.beam_axis)
+        return d
 
 
 def parse_pairs(text: str, name: str) -> tuple[tuple, tuple]:
@@ -349,8 +373,12 @@ def from_properties(props: dict) -> Luminaire:
                       skirt_length=float(props.get("skirt_length", 0.1)),
                       hot_spots=parse_hot_spots(props.get("hot_spots", "")))
     level = {k: float(props[k]) for k in ("intensity_cd", "flux_lm") if k in props}
+    try:
+        axis = tuple(float(v) for v in str(props.get("beam_axis", "0, 0, -1")).split(","))
+    except ValueError:
+        raise ParameterError("beam_axis", props["beam_axis"], "'x, y, z' numbers") from None
     return Luminaire(shape=props.get("luminaire_shape", "disk"), beam=beam, profile=profile,
-                     spd=props.get("spd"), **level)
+                     spd=props.get("spd"), beam_axis=axis, **level)
 
 
 def read_beam_file(path) -> Beam:

@@ -69,7 +69,13 @@ def sensor_view(image: np.ndarray) -> np.ndarray:
 
 
 def solve_pose(image, camera, leds) -> tuple[np.ndarray, list]:
-    """(world_from_camera, detections) of a full-resolution photo against ``leds``' centres (m)."""
+    """(world_from_camera, detections) of a full-resolution photo against ``leds``' centres (m).
+
+    With exactly three LEDs PnP has two exact solutions (P3P); the one kept is the one under
+    which the blobs' widths across the rows (not cut by the bands) times their distances agree
+    best: the rig's LEDs are alike, so each one's apparent size falls as 1/distance
+    (:func:`pick_p3p`). With more LEDs the solution is unique.
+    """
     from vlcsim.detect import detect
     from vlcsim.positioning.static import solve_pose_from_detections
 
@@ -77,7 +83,33 @@ def solve_pose(image, camera, leds) -> tuple[np.ndarray, list]:
     led_map = {led.led_id: led.centre_m for led in leds}
     sol = solve_pose_from_detections([(d.led_id, d.centroid_px) for d in found], led_map, camera,
                                      gravity=None)
-    return sol.world_from_camera, found
+    pose = sol.world_from_camera
+    if len({d.led_id for d in found}) == 3:
+        pose = pick_p3p(found, led_map, camera)
+    return pose, found
+
+
+def pick_p3p(found, led_map, camera) -> np.ndarray:
+    """world_from_camera of the exact P3P solution (``cv2.solveP3P``) that minimizes the spread
+    of log(blob width across the rows × distance) over the three detected LEDs."""
+    import cv2
+
+    obj = np.array([led_map[d.led_id] for d in found], np.float64)
+    img = np.array([d.centroid_px for d in found], np.float64)
+    width = np.array([d.bbox_px[2] - d.bbox_px[0] if d.readout_axis == 0 else
+                      d.bbox_px[3] - d.bbox_px[1] for d in found], np.float64)
+    _, rvecs, tvecs = cv2.solveP3P(obj, img, np.asarray(camera.camera_matrix, np.float64),
+                                   np.asarray(camera.distortion, np.float64), flags=cv2.SOLVEPNP_P3P)
+    best = None
+    for rvec, tvec in zip(rvecs, tvecs, strict=True):
+        rot, _ = cv2.Rodrigues(rvec)
+        centre = -rot.T @ tvec.ravel()
+        spread = float(np.std(np.log(width * np.linalg.norm(obj - centre, axis=1))))
+        if best is None or spread < best[0]:
+            pose = np.eye(4)
+            pose[:3, :3], pose[:3, 3] = rot.T, centre
+            best = (spread, pose)
+    return best[1]
 
 
 def window(detection, camera, *, margin: float = 4.0, multiple: int = 16) -> tuple[int, int, int, int]:
@@ -103,7 +135,10 @@ def render_window(scene_params, pose, camera, win, *, spp: int, seed: int):
     x0, y0, w, h = win
     crop = replace(camera, width=w, height=h, cx_px=camera.cx_px - x0, cy_px=camera.cy_px - y0)
     t = time.perf_counter()
-    scene = load_scene("luxapose_rig", camera=crop, spp=spp, max_depth=1, params=scene_params)
+    # The domes face the camera (their silhouette discs turned towards its centre).
+    at = dict(zip(("cam_x", "cam_y", "cam_z"), (f"{v:.6f}" for v in np.asarray(pose)[:3, 3]), strict=True))
+    scene = load_scene("luxapose_rig", camera=crop, spp=spp, max_depth=1,
+                       params={**at, **scene_params})
     frame = render(scene, exposure_s=EXPOSURE_S, t0_s=y0 * camera.row_time_s, seed=seed,
                    camera_pose=lambda _t: pose)
     seconds = time.perf_counter() - t
@@ -119,14 +154,14 @@ def render_window(scene_params, pose, camera, win, *, spp: int, seed: int):
 
 def compare_led(real_rgb, sim_rgb, crop, led_id) -> list:
     """``[real, sim]`` BlobStats of LED ``led_id`` in the two windows (``None`` where not found;
-    a failed measurement is a warning)."""
+    a failed measurement is a warning). Both are detected against all the rig's candidates, as
+    in the whole photo (the default merge gap is the lowest candidate's period)."""
     from vlcsim.compare import measure
 
-    cand = {led_id: FREQS[led_id]}
     out = []
     for img in (real_rgb, sim_rgb):
         try:
-            stats = measure(img, camera=crop, candidates_hz=cand)
+            stats = measure(img, camera=crop, candidates_hz=FREQS)
         except Exception as err:  # noqa: BLE001 — a failed measurement is a table entry
             warnings.warn(f"measure failed on LED {led_id}: {err}", stacklevel=2)
             out.append(None)

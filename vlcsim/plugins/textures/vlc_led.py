@@ -31,7 +31,9 @@ scene loader), the diffuser profile ``edge``, ``skirt``, ``skirt_level``, ``skir
 (the scene loader turns those into ``gain``, :meth:`set_gain`). The texture then returns
 ``V · gain · p(x) · b(cos θ)``: ``x`` from ``si.uv`` (disc: ``u`` is the radius, ``v`` the
 angle/2π; rectangle: ``(2u − 1, 2v − 1)``), ``cos θ = si.wi.z`` — the direction towards the
-viewer in the shape's frame for rays that hit the LED (camera rays, BSDF-sampled paths). For
+viewer in the shape's frame for rays that hit the LED (camera rays, BSDF-sampled paths). A dome
+(``luminaire_shape="sphere"``: a disc the scene turns towards the camera, its silhouette) has
+``cos θ = ⟨world wi, beam_axis⟩`` and ``b = I(θ)/I(0)`` (:mod:`vlcsim.luminaire`). For
 emitter sampling (next-event estimation) Mitsuba 3.9 passes ``si.wi = (0, 0, 1)`` whatever the
 receiver (measured), so light *reflected* off the room sees the on-axis radiance there; the
 direct view of an LED, what a camera images, is exact.
@@ -121,8 +123,11 @@ def _define(mi) -> type:
             values = {n: props.get(n) for n in names}
             self.waveform_spec = waveform_spec_from_properties(values)
             self.luminaire = lum.from_properties({n: v for n, v in values.items() if n in lum.KEYS})
-            self.beam_table = mi.Float(self.luminaire.beam.factor_table().astype(np.float32))
-            self.disk = self.luminaire.shape == "disk"
+            self.dome = self.luminaire.shape == "sphere"
+            self.beam_table = mi.Float(self.luminaire.beam.factor_table(flat=not self.dome)
+                                       .astype(np.float32))
+            self.beam_axis = mi.Vector3f(*self.luminaire.beam_axis)
+            self.disk = self.luminaire.shape in ("disk", "sphere")
             self.set_rows(table=np.ones(1), scale=1.0, row_time_s=1.0)
             self.set_gain(1.0)
 
@@ -146,7 +151,10 @@ def _define(mi) -> type:
             row = mi.UInt32(dr.clip(dr.floor(si.time / self.row_time_s), 0,
                                     dr.width(self.table) - 1))
             factor = self.scale * self.gain * dr.gather(mi.Float, self.table, row, active)
-            if self.luminaire.beam.kind != "lambertian":
+            if self.dome:
+                cos_theta = dr.dot(si.to_world(si.wi), self.beam_axis)
+                factor *= lum.beam_factor(cos_theta, self.beam_table, ops=ops)
+            elif self.luminaire.beam.kind != "lambertian":
                 factor *= lum.beam_factor(si.wi.z, self.beam_table, ops=ops)
             if not self.luminaire.profile.uniform:
                 if self.disk:
