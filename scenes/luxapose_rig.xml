@@ -4,12 +4,16 @@
      the corners and centre of a 28 x 29 inch rectangle (w = 0.7112 m along x, l = 0.7366 m along
      y) 2.46 m above the floor; world origin on the floor under the rig centre, z up. 2000 Hz at
      (+w/2, +l/2), 2500 (-w/2, +l/2), 3000 (-w/2, -l/2), 3500 (+w/2, -l/2), 4000 (0, 0).
-     Each LED is a downward disc luminaire (vlcsim.luminaire): a diffuser of radius
-     $led_radius_m * $led_edge (the shape is larger: it emits the glow skirt), an exponential
-     skirt, a cos^n beam and an on-axis intensity in cd; neutral raw colour (the lumia1020 ISP's
-     white balance gives the photos' cyan-white). Numbers fitted to the photos by
-     experiments/twin_luxapose.py (docs/optics_isp.md). No room: the photos' background is black
-     at 60 us. The camera pose here is a placeholder; render with world_from_camera. -->
+     Each LED is a dome (vlcsim.luminaire, luminaire_shape="sphere"): the photos image every LED
+     round from 10 to 66 degrees off its axis, so each is a disc of radius $led_<id>_radius_m
+     turned towards the camera ($cam_x/y/z: set them to the camera position, as
+     vlcsim.report.twin does), with the dome's apparent radial profile (a core of $led_edge of
+     the radius, an exponential skirt of length $led_skirt_length), a cos^n beam about the
+     downward axis and an on-axis intensity $led_<id>_intensity_cd; neutral raw colour (the
+     lumia1020 ISP's white balance gives the photos' cyan-white). Numbers fitted to both photos'
+     cross profiles by experiments/fit_luxapose_leds.py (docs/optics_isp.md). No room: the
+     photos' background is black at 60 us. The camera pose here is a placeholder; render with
+     world_from_camera. -->
 <scene version="3.0.0">
     <default name="width" value="160"/>
     <default name="height" value="90"/>
@@ -22,20 +26,21 @@
     <default name="cam_x" value="0.72"/>
     <default name="cam_y" value="0.72"/>
     <default name="cam_z" value="1.77"/>
-    <default name="led_2000_radius_m" value="0.022"/>
-    <default name="led_2000_intensity_cd" value="7"/>
-    <default name="led_2500_radius_m" value="0.022"/>
-    <default name="led_2500_intensity_cd" value="7"/>
-    <default name="led_3000_radius_m" value="0.022"/>
-    <default name="led_3000_intensity_cd" value="7"/>
-    <default name="led_3500_radius_m" value="0.022"/>
-    <default name="led_3500_intensity_cd" value="7"/>
-    <default name="led_4000_radius_m" value="0.022"/>
-    <default name="led_4000_intensity_cd" value="7"/>
-    <default name="led_edge" value="0.32"/>
-    <default name="led_skirt_level" value="0.45"/>
-    <default name="led_skirt_length" value="0.28"/>
-    <default name="led_beam_n" value="2"/>
+    <default name="led_2000_radius_m" value="0.02937"/>
+    <default name="led_2000_intensity_cd" value="6.97"/>
+    <default name="led_2500_radius_m" value="0.05196"/>
+    <default name="led_2500_intensity_cd" value="24.28"/>
+    <default name="led_3000_radius_m" value="0.03729"/>
+    <default name="led_3000_intensity_cd" value="10.09"/>
+    <default name="led_3500_radius_m" value="0.03415"/>
+    <default name="led_3500_intensity_cd" value="9.919"/>
+    <default name="led_4000_radius_m" value="0.03464"/>
+    <default name="led_4000_intensity_cd" value="8.052"/>
+    <default name="led_edge" value="0.0492"/>
+    <default name="led_skirt" value="exponential"/>
+    <default name="led_skirt_level" value="1"/>
+    <default name="led_skirt_length" value="0.1710"/>
+    <default name="led_beam_n" value="1.324"/>
 
     <integrator type="path">
         <integer name="max_depth" value="$max_depth"/>
@@ -75,6 +80,7 @@
                 <string name="beam" value="cosn"/>
                 <float name="beam_n" value="$led_beam_n"/>
                 <float name="edge" value="$led_edge"/>
+                <string name="skirt" value="$led_skirt"/>
                 <float name="skirt_level" value="$led_skirt_level"/>
                 <float name="skirt_length" value="$led_skirt_length"/>
                 <string name="waveform" value="square"/>
@@ -99,6 +105,7 @@
                 <string name="beam" value="cosn"/>
                 <float name="beam_n" value="$led_beam_n"/>
                 <float name="edge" value="$led_edge"/>
+                <string name="skirt" value="$led_skirt"/>
                 <float name="skirt_level" value="$led_skirt_level"/>
                 <float name="skirt_length" value="$led_skirt_length"/>
                 <string name="waveform" value="square"/>
@@ -123,6 +130,7 @@
                 <string name="beam" value="cosn"/>
                 <float name="beam_n" value="$led_beam_n"/>
                 <float name="edge" value="$led_edge"/>
+                <string name="skirt" value="$led_skirt"/>
                 <float name="skirt_level" value="$led_skirt_level"/>
                 <float name="skirt_length" value="$led_skirt_length"/>
                 <string name="waveform" value="square"/>
@@ -147,6 +155,7 @@
                 <string name="beam" value="cosn"/>
                 <float name="beam_n" value="$led_beam_n"/>
                 <float name="edge" value="$led_edge"/>
+                <string name="skirt" value="$led_skirt"/>
                 <float name="skirt_level" value="$led_skirt_level"/>
                 <float name="skirt_length" value="$led_skirt_length"/>
                 <string name="waveform" value="square"/>
@@ -171,6 +180,7 @@
                 <string name="beam" value="cosn"/>
                 <float name="beam_n" value="$led_beam_n"/>
                 <float name="edge" value="$led_edge"/>
+                <string name="skirt" value="$led_skirt"/>
                 <float name="skirt_level" value="$led_skirt_level"/>
                 <float name="skirt_length" value="$led_skirt_length"/>
                 <string name="waveform" value="square"/>
