@@ -40,6 +40,7 @@
     <default name="led_skirt" value="exponential"/>
     <default name="led_skirt_level" value="1"/>
     <default name="led_skirt_length" value="0.1710"/>
+    <default name="led_jitter_s" value="12e-6"/>
     <default name="led_beam_n" value="1.324"/>
 
     <integrator type="path">
@@ -85,6 +86,8 @@
                 <float name="skirt_length" value="$led_skirt_length"/>
                 <string name="waveform" value="square"/>
                 <float name="frequency_hz" value="2000"/>
+                <float name="jitter_s" value="$led_jitter_s"/>
+                <integer name="jitter_seed" value="1"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="0.0"/>
             </texture>
@@ -110,6 +113,8 @@
                 <float name="skirt_length" value="$led_skirt_length"/>
                 <string name="waveform" value="square"/>
                 <float name="frequency_hz" value="2500"/>
+                <float name="jitter_s" value="$led_jitter_s"/>
+                <integer name="jitter_seed" value="2"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="1.3"/>
             </texture>
@@ -135,6 +140,8 @@
                 <float name="skirt_length" value="$led_skirt_length"/>
                 <string name="waveform" value="square"/>
                 <float name="frequency_hz" value="3000"/>
+                <float name="jitter_s" value="$led_jitter_s"/>
+                <integer name="jitter_seed" value="3"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="2.6"/>
             </texture>
@@ -160,6 +167,8 @@
                 <float name="skirt_length" value="$led_skirt_length"/>
                 <string name="waveform" value="square"/>
                 <float name="frequency_hz" value="3500"/>
+                <float name="jitter_s" value="$led_jitter_s"/>
+                <integer name="jitter_seed" value="4"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="3.9"/>
             </texture>
@@ -185,6 +194,8 @@
                 <float name="skirt_length" value="$led_skirt_length"/>
                 <string name="waveform" value="square"/>
                 <float name="frequency_hz" value="4000"/>
+                <float name="jitter_s" value="$led_jitter_s"/>
+                <integer name="jitter_seed" value="5"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="5.2"/>
             </texture>

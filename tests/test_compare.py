@@ -119,3 +119,18 @@ def test_real_small_blob_has_five_leds_with_the_photo_statistics():
         assert b.contrast > 0.9 and b.snr_db > 20
     assert stats.dark_mean_code == pytest.approx(1.0, abs=0.2)
     assert stats.dark_std_code == pytest.approx(0.23, abs=0.1)
+
+
+def test_edge_jitter_recovers_the_rms_edge_displacement():
+    """A banded profile (exact window means of a jittered square wave over 2.85-row exposure
+    windows, the Lumia 1020's 60 µs) gives back the declared edge rms in rows; without jitter the
+    residual (the sub-row interpolation of the crossings) is ~0."""
+    from vlcsim.compare import edge_jitter_rows
+    from vlcsim.waveforms import Square
+
+    rows = np.arange(3000.0)
+    period_rows, sigma_rows = 13.7, 0.6
+    for sigma, expected, tol in ((sigma_rows, sigma_rows, 0.06), (0.0, 0.0, 0.03)):
+        w = Square(1 / period_rows, 0.5, jitter_s=sigma, jitter_seed=4)  # time unit: one row
+        profile = 20 + 200 * w.mean(rows, rows + 2.85)
+        assert edge_jitter_rows(profile, period_rows) == pytest.approx(expected, abs=tol)

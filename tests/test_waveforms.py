@@ -219,3 +219,37 @@ def test_bad_parameters_name_the_parameter(make, name):
     with pytest.raises(ParameterError) as err:
         make()
     assert err.value.name == name and "\n" not in str(err.value)
+
+
+def test_jittered_square_window_means_are_sums_over_its_edges():
+    """Edge jitter: the exact window mean equals the overlap of the window with the explicit on-
+    intervals [nominal on-edge + δ_on, nominal off-edge + δ_off] rebuilt from the same draws; the
+    edge displacements have the declared rms; jitter 0 is the plain square wave."""
+    from vlcsim.waveforms import JITTER_CYCLES
+
+    f, duty, sigma = 4000.0, 0.4, 8e-6
+    w = Square(f, duty, phase_rad=0.7, jitter_s=sigma, jitter_seed=5)
+    period = 1 / f
+    lim = 0.45 * min(duty, 1 - duty) * period
+    on, off = np.clip(np.random.default_rng(5).normal(0, sigma, (2, JITTER_CYCLES)), -lim, lim)
+    t_on0 = -0.7 / (2 * np.pi * f)  # nominal on-edge of cycle 0
+    k = np.arange(-2, 60)
+    starts = t_on0 + k * period + on[k % JITTER_CYCLES]
+    ends = t_on0 + k * period + duty * period + off[k % JITTER_CYCLES]
+    rng = np.random.default_rng(2)
+    a = rng.uniform(0, 0.012, 200)
+    b = a + rng.uniform(1e-6, 8e-4, 200)
+    overlap = np.clip(np.minimum(b[:, None], ends) - np.maximum(a[:, None], starts), 0, None).sum(1)
+    np.testing.assert_allclose(w.mean(a, b), overlap / (b - a), rtol=0, atol=1e-9)
+    assert np.std(np.concatenate([on, off])) == pytest.approx(sigma, rel=0.05)
+    # Far from zero (table repetitions counted as integers) and additivity hold as before.
+    t = 1e4 + 1.1e-4
+    assert w.mean(t, t + 7e-4) * 7e-4 == pytest.approx(
+        w.mean(t, t + 3e-4) * 3e-4 + w.mean(t + 3e-4, t + 7e-4) * 4e-4, abs=1e-12)
+    assert w.average == pytest.approx(duty + (off - on).mean() / period, abs=1e-12)
+    plain = Square(f, duty, phase_rad=0.7)
+    np.testing.assert_array_equal(Square(f, duty, phase_rad=0.7, jitter_s=0.0).mean(a, b),
+                                  plain.mean(a, b))
+    assert waveform_from_dict(w.to_dict()).mean(a, b).tolist() == w.mean(a, b).tolist()
+    with pytest.raises(ParameterError, match="jitter_s"):
+        Square(f, duty, rise_s=1e-5, jitter_s=1e-6)

@@ -20,6 +20,11 @@ orientation (rows along the readout axis, bands across it):
   ``(bright − dark)/(bright + dark)`` and ``duty`` the share of rows above the running mid-level.
 - **band period**: ``1/(f·τ_row)`` rows with the detector's refined peak frequency ``f`` and the
   camera's τ_row at the image's size.
+- **edge jitter** ``edge_jitter_s``: the rms residual (s) of the row profile's band edges (its
+  crossings of the running mid-level, where the band swing is at least 30 % of the largest)
+  about a regular grid (a line fitted to the on-edges and one to the off-edges, period free):
+  the LED driver's timing jitter, plus the measurement's own scatter (the twin, measured the same
+  way, carries that too).
 - **peak code**: the largest gray code in the detector's region; **dark patch**: mean ± std of
   the ring one to one and a half blob diameters from the centroid; **SNR**: the detector's.
 - **colour**: mean R, G, B codes of the pixels at or above half the peak (the bright cores).
@@ -39,7 +44,7 @@ from vlcsim.errors import ParameterError
 
 #: Fields of :class:`BlobStats` compared between real and sim (in table order).
 METRICS = ("diameter_50_px", "diameter_10_px", "skirt_ratio", "period_px", "period_hz", "duty",
-           "bright_code", "dark_code", "contrast", "peak_code", "dark_mean_code",
+           "bright_code", "dark_code", "contrast", "edge_jitter_s", "peak_code", "dark_mean_code",
            "dark_std_code", "snr_db")
 
 
@@ -64,6 +69,7 @@ class BlobStats:
     dark_std_code: float
     snr_db: float
     colour_rgb: tuple
+    edge_jitter_s: float = float("nan")
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -110,6 +116,28 @@ def _run_width(profile: np.ndarray, centre: int, level: float) -> float:
     left = i0 - (0.0 if i0 == 0 else (profile[i0] - level) / (profile[i0] - profile[i0 - 1]))
     right = i1 + (0.0 if i1 == n - 1 else (profile[i1] - level) / (profile[i1] - profile[i1 + 1]))
     return float(right - left)
+
+
+def edge_jitter_rows(profile, period_rows: float, *, min_swing: float = 0.3) -> float:
+    """RMS residual (rows) of a banded profile's edges about a regular grid (see the module
+    docstring); NaN with fewer than four on- or off-edges."""
+    p = np.asarray(profile, dtype=np.float64)
+    size = max(2, int(round(period_rows)) + 1)
+    mx = scipy.ndimage.maximum_filter1d(p, size, mode="nearest")
+    mn = scipy.ndimage.minimum_filter1d(p, size, mode="nearest")
+    s = p - 0.5 * (mx + mn)
+    ok = (mx - mn) >= min_swing * float((mx - mn).max())
+    var = []
+    for sign in (1.0, -1.0):
+        i = np.flatnonzero(ok[:-1] & (sign * s[:-1] < 0) & (sign * s[1:] >= 0))
+        if i.size < 4:
+            return float("nan")
+        edges = i + s[i] / (s[i] - s[i + 1])
+        k = np.round((edges - edges[0]) / period_rows)
+        design = np.column_stack([k, np.ones_like(k)])
+        coef, *_ = np.linalg.lstsq(design, edges, rcond=None)
+        var.append(np.mean((edges - design @ coef) ** 2) * k.size / (k.size - 2))
+    return float(np.sqrt(np.mean(var)))
 
 
 def _ring(shape, centre, r_in: float, r_out: float) -> tuple:
@@ -173,6 +201,7 @@ def blob_stats(image, detection: Detection, *, row_time_s: float) -> BlobStats:
     valid = slice(start, start + max(n_rows, 1))
     bright, dark = float(np.median(mx[valid])), float(np.median(mn[valid]))
     duty = float(np.mean(p[valid] > 0.5 * (mx[valid] + mn[valid])))
+    jitter = edge_jitter_rows(p, period) * row_time_s
     contrast = (bright - dark) / (bright + dark) if bright + dark > 0 else 0.0
 
     region = gray[y0:y1, x0:x1]
@@ -190,7 +219,7 @@ def blob_stats(image, detection: Detection, *, row_time_s: float) -> BlobStats:
                      period_hz=freq, duty=duty, bright_code=bright, dark_code=dark,
                      contrast=float(contrast), peak_code=peak, dark_mean_code=base,
                      dark_std_code=float(ring.std()) if ring.size else float("nan"),
-                     snr_db=float(detection.snr_db), colour_rgb=rgb_mean)
+                     snr_db=float(detection.snr_db), colour_rgb=rgb_mean, edge_jitter_s=jitter)
 
 
 def dark_floor(gray, detections, *, tile_px: int | None = None) -> tuple[float, float]:

@@ -28,6 +28,8 @@ from vlcsim.errors import (
 )
 
 TWO_PI = 2.0 * np.pi
+#: Cycles in a jittered square wave's table of edge displacements (:class:`Square`).
+JITTER_CYCLES = 4096
 
 
 class Waveform:
@@ -127,6 +129,13 @@ class Square(_PeriodicPiecewiseLinear):
     ``frequency_error`` is the tag oscillator's relative offset: the LED runs at
     ``frequency_hz·(1 + frequency_error)`` (|error| ≤ 0.1) while ``frequency_hz`` stays its
     channel, the candidate :func:`tag_frequencies` gives the detector.
+
+    ``jitter_s`` is the driver's edge timing jitter: every on- and off-edge is displaced by its
+    own draw from N(0, jitter_s²) (clipped at ±0.45·min(duty, 1 − duty) periods, so the edges
+    keep their order), from a table of :data:`JITTER_CYCLES` cycles per edge kind drawn with
+    ``numpy.random.default_rng(jitter_seed)`` and repeated. The window mean stays exact: the
+    on-time before cycle k is a prefix sum of the table (whole tables counted as integers).
+    Jitter excludes ``rise_s``/``fall_s``.
     """
 
     frequency_hz: float
@@ -135,6 +144,8 @@ class Square(_PeriodicPiecewiseLinear):
     rise_s: float = 0.0
     fall_s: float = 0.0
     frequency_error: float = 0.0
+    jitter_s: float = 0.0
+    jitter_seed: int = 0
     kind = "square"
 
     def __post_init__(self):
@@ -150,11 +161,57 @@ class Square(_PeriodicPiecewiseLinear):
                                  f"a value in [0, {(1 - d) / f:g}] s (the off-time)")
         self._setup(1.0 / f, float(self.phase_rad) / TWO_PI,
                     [0.0, rise, d, d + fall, 1.0], [0.0, 1.0, 1.0, 0.0, 0.0])
+        if check_non_negative("jitter_s", self.jitter_s, "s") > 0:
+            if rise or fall:
+                raise ParameterError("jitter_s", self.jitter_s, "0 with rise_s/fall_s (not modelled)")
+            rng = np.random.default_rng(int(self.jitter_seed))
+            lim = 0.45 * min(d, 1 - d)
+            on, off = np.clip(rng.normal(0.0, self.jitter_s * f, (2, JITTER_CYCLES)), -lim, lim)
+            # Cycles start half an off-time before the nominal on-edge, so each on-interval
+            # [start, end] (cycles) lies inside its own cycle.
+            start, end = (1 - d) / 2 + on, (1 + d) / 2 + off
+            object.__setattr__(self, "_jitter", (start, end, np.concatenate([[0.0], np.cumsum(end - start)])))
+
+    def _jitter_position(self, t_s):
+        """(table index, cycle quotient, fraction) of each time, in the jittered cycles."""
+        x = np.asarray(t_s, dtype=np.float64) / self._period_s + self._phase_cycles \
+            + (1 - self.duty) / 2
+        k = np.floor(x)
+        return (k % JITTER_CYCLES).astype(np.int64), np.floor(k / JITTER_CYCLES), x - k
+
+    def _integral_between(self, a, b):
+        if not self.jitter_s:
+            return super()._integral_between(a, b)
+        start, end, cum = self._jitter
+
+        def upto(t):  # on-time (cycles) from the start of table repetition 0, as (whole, part)
+            j, q, frac = self._jitter_position(t)
+            return q, cum[j] + np.clip(frac - start[j], 0.0, end[j] - start[j])
+
+        qa, pa = upto(a)
+        qb, pb = upto(b)
+        return self._period_s * ((qb - qa) * cum[-1] + pb - pa)
+
+    def integral(self, t_s):
+        return self._integral_between(np.zeros_like(np.asarray(t_s, dtype=np.float64)), t_s)
+
+    def value(self, t_s):
+        if not self.jitter_s:
+            return super().value(t_s)
+        start, end, _ = self._jitter
+        j, _, frac = self._jitter_position(t_s)
+        return ((frac >= start[j]) & (frac < end[j])).astype(np.float64)
+
+    @property
+    def average(self) -> float:
+        return float(self._jitter[2][-1] / JITTER_CYCLES) if self.jitter_s else float(self._cum[-1])
 
     def to_dict(self) -> dict:
         d = super().to_dict()
         if not self.frequency_error:
             del d["frequency_error"]  # the declarative form of an exact tag is unchanged
+        if not self.jitter_s:
+            del d["jitter_s"], d["jitter_seed"]
         return d
 
 

@@ -45,7 +45,7 @@ CRITERIA = (("period_px", "rel", 0.02), ("diameter_10_px", "rel", 0.10), ("contr
             ("bright_code", "code", 0.15), ("dark_code", "code", 0.15),
             ("dark_std_code", "rel", 0.25), ("snr_db", "db", 3.0))
 #: Measured and shown, without a criterion.
-EXTRA_METRICS = ("diameter_50_px", "skirt_ratio", "peak_code")
+EXTRA_METRICS = ("diameter_50_px", "skirt_ratio", "peak_code", "edge_jitter_s")
 UNITS = {"period_px": "px", "diameter_10_px": "px", "contrast": "", "bright_code": "code",
          "dark_code": "code", "dark_std_code": "code", "snr_db": "dB"}
 RULES = {"rel": "within {:.0%}", "abs": "within {:g}", "db": "within {:g} dB",
