@@ -88,16 +88,18 @@ def cross_profiles(camera) -> list:
     return views
 
 
-def fit(views, cmap) -> dict:
-    """Least squares in codes (see the module docstring); returns the scene parameters."""
+def fit(views, cmap, *, shared_scale: bool = False) -> dict:
+    """Least squares in codes (see the module docstring); returns the scene parameters.
+    ``shared_scale``: one scale for every LED (alike LEDs; only their intensities differ)."""
     ids = sorted({v[1] for v in views})
+    scale_of = (lambda led: 0) if shared_scale else ids.index
     log_u, codes = np.log(cmap[:, 0]), cmap[:, 1]
 
     def residuals(p):
         out = []
         for i, (_, led, r_mm, prof, _, _) in enumerate(views):
             profile = Profile(edge=p[0], skirt_level=1.0, skirt_length=p[1])
-            u = np.exp(p[2 + len(ids) + i]) * profile_value(r_mm / p[2 + ids.index(led)], 0 * r_mm,
+            u = np.exp(p[2 + len(ids) + i]) * profile_value(r_mm / p[2 + scale_of(led)], 0 * r_mm,
                                                             profile, disk=True)
             out.append(np.interp(np.log(np.maximum(u, 1e-4)), log_u, codes) - prof)
         return np.concatenate(out)
@@ -108,7 +110,7 @@ def fit(views, cmap) -> dict:
     hi = [1.0, 2.0] + [60.0] * n_ids + [8.0] * n_views
     best = scipy.optimize.least_squares(residuals, p0, bounds=(lo, hi))
     edge, length = best.x[:2]
-    scale = dict(zip(ids, best.x[2:2 + n_ids], strict=True))
+    scale = {led: best.x[2 + scale_of(led)] for led in ids}
     log_a = best.x[2 + n_ids:]
     design = np.zeros((n_views, n_ids + 1))
     for i, v in enumerate(views):
@@ -132,13 +134,15 @@ def fit(views, cmap) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="last line: one JSON object")
+    parser.add_argument("--shared-scale", action="store_true",
+                        help="one profile scale for all LEDs (default: one per LED)")
     args = parser.parse_args(argv)
     if not twin.REAL.is_dir():
         print(f"fit_luxapose_leds: error: photos={twin.REAL}: expected the Luxapose photos folder",
               file=sys.stderr)
         return 2
     camera = get_preset("lumia1020")
-    result = fit(cross_profiles(camera), code_map(camera))
+    result = fit(cross_profiles(camera), code_map(camera), shared_scale=args.shared_scale)
     for k, v in result["params"].items():
         print(f"    <default name=\"{k}\" value=\"{v}\"/>")
     print(f"rms {result['rms_codes']:.1f} codes; beam log residuals "

@@ -41,6 +41,8 @@
     <default name="led_skirt_level" value="1"/>
     <default name="led_skirt_length" value="0.1710"/>
     <default name="led_jitter_s" value="12e-6"/>
+    <default name="led_tau_s" value="0"/>
+    <default name="led_slow_fraction" value="1"/>
     <default name="led_beam_n" value="1.324"/>
 
     <integrator type="path">
@@ -87,6 +89,9 @@
                 <string name="waveform" value="square"/>
                 <float name="frequency_hz" value="2000"/>
                 <float name="jitter_s" value="$led_jitter_s"/>
+                <float name="rise_tau_s" value="$led_tau_s"/>
+                <float name="fall_tau_s" value="$led_tau_s"/>
+                <float name="slow_fraction" value="$led_slow_fraction"/>
                 <integer name="jitter_seed" value="1"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="0.0"/>
@@ -114,6 +119,9 @@
                 <string name="waveform" value="square"/>
                 <float name="frequency_hz" value="2500"/>
                 <float name="jitter_s" value="$led_jitter_s"/>
+                <float name="rise_tau_s" value="$led_tau_s"/>
+                <float name="fall_tau_s" value="$led_tau_s"/>
+                <float name="slow_fraction" value="$led_slow_fraction"/>
                 <integer name="jitter_seed" value="2"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="1.3"/>
@@ -141,6 +149,9 @@
                 <string name="waveform" value="square"/>
                 <float name="frequency_hz" value="3000"/>
                 <float name="jitter_s" value="$led_jitter_s"/>
+                <float name="rise_tau_s" value="$led_tau_s"/>
+                <float name="fall_tau_s" value="$led_tau_s"/>
+                <float name="slow_fraction" value="$led_slow_fraction"/>
                 <integer name="jitter_seed" value="3"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="2.6"/>
@@ -168,6 +179,9 @@
                 <string name="waveform" value="square"/>
                 <float name="frequency_hz" value="3500"/>
                 <float name="jitter_s" value="$led_jitter_s"/>
+                <float name="rise_tau_s" value="$led_tau_s"/>
+                <float name="fall_tau_s" value="$led_tau_s"/>
+                <float name="slow_fraction" value="$led_slow_fraction"/>
                 <integer name="jitter_seed" value="4"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="3.9"/>
@@ -195,6 +209,9 @@
                 <string name="waveform" value="square"/>
                 <float name="frequency_hz" value="4000"/>
                 <float name="jitter_s" value="$led_jitter_s"/>
+                <float name="rise_tau_s" value="$led_tau_s"/>
+                <float name="fall_tau_s" value="$led_tau_s"/>
+                <float name="slow_fraction" value="$led_slow_fraction"/>
                 <integer name="jitter_seed" value="5"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="5.2"/>

@@ -253,3 +253,46 @@ def test_jittered_square_window_means_are_sums_over_its_edges():
     assert waveform_from_dict(w.to_dict()).mean(a, b).tolist() == w.mean(a, b).tolist()
     with pytest.raises(ParameterError, match="jitter_s"):
         Square(f, duty, rise_s=1e-5, jitter_s=1e-6)
+
+
+def test_first_order_edges_follow_the_rc_equation_and_their_means_are_exact():
+    """rise_tau_s/fall_tau_s (with jitter): the level solves dm/dt = (drive − m)/τ (checked by
+    an independent Euler integration of the drive), and window means equal the trapezoid
+    integral of that level; without jitter the steady-state level at the off-edge has the
+    closed form b = (1 − e^{−T_on/τr})/(1 − e^{−T_on/τr}·e^{−T_off/τf})."""
+    f, duty, tau_r, tau_f = 3000.0, 0.5, 12e-6, 30e-6
+    w = Square(f, duty, jitter_s=6e-6, jitter_seed=2, rise_tau_s=tau_r, fall_tau_s=tau_f)
+    t = np.linspace(0.0, 0.01, 400_001)
+    dt = t[1] - t[0]
+    drive = Square(f, duty, jitter_s=6e-6, jitter_seed=2).value(t)  # the same edges, instantaneous
+    m = np.empty_like(t)
+    m[0] = w.value(t[:1])[0]
+    for i in range(1, t.size):  # implicit Euler: stable, first order in dt
+        tau = tau_r if drive[i] > 0.5 else tau_f
+        m[i] = (m[i - 1] + dt / tau * drive[i]) / (1 + dt / tau)
+    np.testing.assert_allclose(w.value(t), m, atol=3e-3)
+    a, b = 1.234e-3, 1.234e-3 + 60e-6
+    inside = (t >= a) & (t <= b)
+    fine = np.linspace(a, b, 20_001)
+    assert w.mean(a, b) == pytest.approx(np.trapezoid(w.value(fine), fine) / (b - a), abs=1e-8)
+    plain = Square(f, duty, rise_tau_s=tau_r, fall_tau_s=tau_f)
+    k_on, k_off = np.exp(-duty / f / tau_r), np.exp(-(1 - duty) / f / tau_f)
+    off_edge = 0.5 / f  # nominal off-edge of cycle 0 (phase 0: on-edge at t = 0)
+    assert plain.value(np.array([off_edge - 1e-12]))[0] == pytest.approx(
+        (1 - k_on) / (1 - k_on * k_off), abs=1e-9)
+    assert inside.any() and plain.to_dict()["fall_tau_s"] == tau_f
+    assert waveform_from_dict(plain.to_dict()).mean(a, b) == plain.mean(a, b)
+
+
+def test_slow_fraction_mixes_a_fast_edge_with_its_rc_tail():
+    """slow_fraction η: the level is (1 − η)·drive + η·(the first-order level), means likewise."""
+    f, eta = 4000.0, 0.2
+    kw = dict(duty=0.5, phase_rad=0.3, jitter_s=5e-6, jitter_seed=7)
+    mixed = Square(f, rise_tau_s=2e-5, fall_tau_s=4e-5, slow_fraction=eta, **kw)
+    rc = Square(f, rise_tau_s=2e-5, fall_tau_s=4e-5, **kw)
+    fast = Square(f, **kw)
+    t = np.random.default_rng(3).uniform(0, 0.02, 300)
+    np.testing.assert_allclose(mixed.value(t), (1 - eta) * fast.value(t) + eta * rc.value(t), atol=1e-12)
+    np.testing.assert_allclose(mixed.mean(t, t + 6e-5),
+                               (1 - eta) * fast.mean(t, t + 6e-5) + eta * rc.mean(t, t + 6e-5), atol=1e-12)
+    assert waveform_from_dict(mixed.to_dict()).mean(t, t + 6e-5).tolist() == mixed.mean(t, t + 6e-5).tolist()

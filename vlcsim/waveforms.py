@@ -133,9 +133,19 @@ class Square(_PeriodicPiecewiseLinear):
     ``jitter_s`` is the driver's edge timing jitter: every on- and off-edge is displaced by its
     own draw from N(0, jitter_s²) (clipped at ±0.45·min(duty, 1 − duty) periods, so the edges
     keep their order), from a table of :data:`JITTER_CYCLES` cycles per edge kind drawn with
-    ``numpy.random.default_rng(jitter_seed)`` and repeated. The window mean stays exact: the
-    on-time before cycle k is a prefix sum of the table (whole tables counted as integers).
-    Jitter excludes ``rise_s``/``fall_s``.
+    ``numpy.random.default_rng(jitter_seed)`` and repeated.
+
+    ``rise_tau_s``/``fall_tau_s`` are first-order (RC) edges: the LED's light follows its drive
+    ``d(t)`` as ``dm/dt = (d − m)/τ`` (τ_rise while driven on, τ_fall while off), so each edge
+    relaxes as ``1 − (1 − m₀)e^{−t/τ}`` / ``m₀e^{−t/τ}`` from the level the previous one left, in
+    periodic steady state. ``slow_fraction`` η of the light does so and the rest switches at the
+    edges (a fast edge with a slow tail, as a driver whose output capacitance discharges through
+    the LED): ``m = (1 − η)·d + η·m_RC``; 1 (default) is a plain first-order edge. Jitter and
+    first-order edges exclude the linear ``rise_s``/``fall_s``. The window mean stays exact with
+    either: per cycle of the table the edge levels follow a
+    linear recursion (solved once, two passes for the steady state), the on-time before cycle k is
+    a prefix sum (whole tables counted as integers) and within a cycle it is the closed-form
+    integral of the exponentials.
     """
 
     frequency_hz: float
@@ -146,6 +156,9 @@ class Square(_PeriodicPiecewiseLinear):
     frequency_error: float = 0.0
     jitter_s: float = 0.0
     jitter_seed: int = 0
+    rise_tau_s: float = 0.0
+    fall_tau_s: float = 0.0
+    slow_fraction: float = 1.0
     kind = "square"
 
     def __post_init__(self):
@@ -161,50 +174,51 @@ class Square(_PeriodicPiecewiseLinear):
                                  f"a value in [0, {(1 - d) / f:g}] s (the off-time)")
         self._setup(1.0 / f, float(self.phase_rad) / TWO_PI,
                     [0.0, rise, d, d + fall, 1.0], [0.0, 1.0, 1.0, 0.0, 0.0])
-        if check_non_negative("jitter_s", self.jitter_s, "s") > 0:
+        jitter = check_non_negative("jitter_s", self.jitter_s, "s")
+        taus = (check_non_negative("rise_tau_s", self.rise_tau_s, "s") * f,
+                check_non_negative("fall_tau_s", self.fall_tau_s, "s") * f)
+        if jitter or any(taus):
             if rise or fall:
-                raise ParameterError("jitter_s", self.jitter_s, "0 with rise_s/fall_s (not modelled)")
-            rng = np.random.default_rng(int(self.jitter_seed))
-            lim = 0.45 * min(d, 1 - d)
-            on, off = np.clip(rng.normal(0.0, self.jitter_s * f, (2, JITTER_CYCLES)), -lim, lim)
-            # Cycles start half an off-time before the nominal on-edge, so each on-interval
-            # [start, end] (cycles) lies inside its own cycle.
-            start, end = (1 - d) / 2 + on, (1 + d) / 2 + off
-            object.__setattr__(self, "_jitter", (start, end, np.concatenate([[0.0], np.cumsum(end - start)])))
+                raise ParameterError("jitter_s/rise_tau_s/fall_tau_s", (jitter, *taus),
+                                     "0 with the linear rise_s/fall_s")
+            eta = check_range("slow_fraction", self.slow_fraction, 0.0, 1.0)
+            object.__setattr__(self, "_cycles_table", _cycle_table(d, jitter * f, taus,
+                                                                   int(self.jitter_seed), eta))
 
-    def _jitter_position(self, t_s):
-        """(table index, cycle quotient, fraction) of each time, in the jittered cycles."""
+    def _table_position(self, t_s):
+        """(table index, table repetition, fraction of the cycle) of each time (cycles start
+        half an off-time before the nominal on-edge)."""
         x = np.asarray(t_s, dtype=np.float64) / self._period_s + self._phase_cycles \
             + (1 - self.duty) / 2
         k = np.floor(x)
         return (k % JITTER_CYCLES).astype(np.int64), np.floor(k / JITTER_CYCLES), x - k
 
     def _integral_between(self, a, b):
-        if not self.jitter_s:
+        table = getattr(self, "_cycles_table", None)
+        if table is None:
             return super()._integral_between(a, b)
-        start, end, cum = self._jitter
-
-        def upto(t):  # on-time (cycles) from the start of table repetition 0, as (whole, part)
-            j, q, frac = self._jitter_position(t)
-            return q, cum[j] + np.clip(frac - start[j], 0.0, end[j] - start[j])
-
-        qa, pa = upto(a)
-        qb, pb = upto(b)
-        return self._period_s * ((qb - qa) * cum[-1] + pb - pa)
+        ja, qa, ua = self._table_position(a)
+        jb, qb, ub = self._table_position(b)
+        cum = table["cum"]
+        whole = (qb - qa) * cum[-1] + cum[jb] - cum[ja]
+        out = self._period_s * (whole + _within_cycle(table, jb, ub) - _within_cycle(table, ja, ua))
+        # 0 ≤ m ≤ 1: clip the rounding of the differences of large prefix sums
+        return np.clip(out, 0.0, np.asarray(b, np.float64) - np.asarray(a, np.float64))
 
     def integral(self, t_s):
         return self._integral_between(np.zeros_like(np.asarray(t_s, dtype=np.float64)), t_s)
 
     def value(self, t_s):
-        if not self.jitter_s:
+        table = getattr(self, "_cycles_table", None)
+        if table is None:
             return super().value(t_s)
-        start, end, _ = self._jitter
-        j, _, frac = self._jitter_position(t_s)
-        return ((frac >= start[j]) & (frac < end[j])).astype(np.float64)
+        j, _, u = self._table_position(t_s)
+        return _level(table, j, u)
 
     @property
     def average(self) -> float:
-        return float(self._jitter[2][-1] / JITTER_CYCLES) if self.jitter_s else float(self._cum[-1])
+        table = getattr(self, "_cycles_table", None)
+        return float(self._cum[-1]) if table is None else float(table["cum"][-1] / JITTER_CYCLES)
 
     def to_dict(self) -> dict:
         d = super().to_dict()
@@ -212,7 +226,73 @@ class Square(_PeriodicPiecewiseLinear):
             del d["frequency_error"]  # the declarative form of an exact tag is unchanged
         if not self.jitter_s:
             del d["jitter_s"], d["jitter_seed"]
+        for name in ("rise_tau_s", "fall_tau_s"):
+            if not d[name]:
+                del d[name]
+        if d["slow_fraction"] == 1.0:
+            del d["slow_fraction"]
         return d
+
+
+def _decay(x, tau):
+    """``e^{−x/τ}`` (x ≥ 0, in cycles), with τ = 0 a step: 1 at x = 0, else 0."""
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        return np.exp(-x / tau) if tau > 0 else (np.asarray(x) <= 0).astype(np.float64)
+
+
+def _relax(x, tau):
+    """``∫_0^x e^{−x'/τ} dx' = τ(1 − e^{−x/τ})`` (cycles), 0 for τ = 0."""
+    return tau * (1 - _decay(x, tau)) if tau > 0 else np.zeros_like(np.asarray(x, np.float64))
+
+
+def _cycle_table(duty: float, jitter_cycles: float, taus: tuple, seed: int,
+                 slow_fraction: float = 1.0) -> dict:
+    """Per table cycle: on-interval ``[start, end]`` (cycles), the RC part's levels at the cycle
+    start ``c``, the on-edge ``a`` and the off-edge ``b``, the slow fraction ``eta``, and the
+    prefix sums ``cum`` of the cycles' integrals (see :class:`Square`)."""
+    n = JITTER_CYCLES
+    lim = 0.45 * min(duty, 1 - duty)
+    if jitter_cycles > 0:
+        on, off = np.clip(np.random.default_rng(seed).normal(0.0, jitter_cycles, (2, n)), -lim, lim)
+    else:
+        on = off = np.zeros(n)
+    start, end = (1 - duty) / 2 + on, (1 + duty) / 2 + off
+    tau_r, tau_f = taus
+    keep_off_head, keep_on, keep_off_tail = (_decay(start, tau_f), _decay(end - start, tau_r),
+                                             _decay(1 - end, tau_f))
+    c = np.empty(n)
+    level = 0.0
+    for _ in range(2):  # the recursion forgets its start within a cycle: two passes = steady state
+        for j in range(n):
+            c[j] = level
+            a = level * keep_off_head[j]
+            level = (1 - (1 - a) * keep_on[j]) * keep_off_tail[j]
+    a = c * keep_off_head
+    b = 1 - (1 - a) * keep_on
+    table = {"start": start, "end": end, "c": c, "a": a, "b": b, "tau_r": tau_r, "tau_f": tau_f,
+             "eta": slow_fraction}
+    total = _within_cycle(table, np.arange(n), np.ones(n))
+    table["cum"] = np.concatenate([[0.0], np.cumsum(total)])
+    return table
+
+
+def _within_cycle(t: dict, j, u):
+    """∫ of the level from the start of table cycle ``j`` to fraction ``u`` (cycles)."""
+    s, e = t["start"][j], t["end"][j]
+    head = t["c"][j] * _relax(np.clip(u, 0, s), t["tau_f"])
+    on = np.clip(u, s, e) - s
+    body = on - (1 - t["a"][j]) * _relax(on, t["tau_r"])
+    tail = t["b"][j] * _relax(np.clip(u, e, None) - e, t["tau_f"])
+    return (1 - t["eta"]) * on + t["eta"] * (head + body + tail)
+
+
+def _level(t: dict, j, u):
+    """The level at fraction ``u`` of table cycle ``j``."""
+    s, e = t["start"][j], t["end"][j]
+    rc = np.where(u < s, t["c"][j] * _decay(np.maximum(u, 0), t["tau_f"]),
+                  np.where(u < e, 1 - (1 - t["a"][j]) * _decay(np.maximum(u - s, 0), t["tau_r"]),
+                           t["b"][j] * _decay(np.maximum(u - e, 0), t["tau_f"])))
+    return (1 - t["eta"]) * ((u >= s) & (u < e)) + t["eta"] * rc
 
 
 @dataclass(frozen=True)
