@@ -4,11 +4,11 @@
    ``--spp``), the hand-held loop, each run around its own centre (uniform in a disc of
    ``--centre-spread-m`` about the room centre: independent runs, since the detector's centroid
    error depends on the pose and runs on one trajectory share it) with its own render/sensor
-   seeds and IMU noise. The detector's centroid error (bias, σ across/along the readout axis, per band
-   count) is measured on these renders; the filter's pixel σ is its robust σ (1.4826·MAD; the RMS
-   is dominated by a heavy tail) and, for comparison, its RMS. The improved filter
-   on the detections, side by side with the projected-point model (labelled projections +
-   N(0, σ²) on the same detections) and with the thesis filter.
+   seeds and IMU noise. The detector's centroid error (bias, σ across/along the readout axis, per
+   band count) is measured on these renders; the filter's pixel σ is its RMS across and along the
+   readout axis (and, for comparison, one pooled RMS). The improved filter on the detections, side
+   by side with the projected-point model (labelled projections + N(0, σ²) on the same
+   detections) and with the thesis filter.
 2. Rolling shutter at 1 m/s: the line walk through the office, rolling vs frame timing (rendered).
 3. Thesis setting (projected Monte Carlo, one LED, 50 × 120 s, σ 4 px): thesis vs improved
    filter, max position error against 0.1941 m; and the RS-aware vs frame-time models at 1 m/s
@@ -75,13 +75,14 @@ def main() -> None:
         cache.parent.mkdir(parents=True, exist_ok=True)
         cache.write_bytes(pickle.dumps((seqs, render_s)))
     stats = centroid_errors(seqs)
-    sigma = max(stats["robust_sigma_px"], 0.05)
+    sigma = tuple(stats["filter_sigma_px"])
     print(f"=== rendered office loop: {args.runs} runs x {frames} frames (160x120, {args.spp} spp), "
           f"{render_s:.0f} s ({render_s / (args.runs * frames):.3f} s/frame) ===")
     print(f"centroid error ({stats['detections']} detections): bias across {stats['bias_across_px']:+.3f}"
           f" along {stats['bias_along_px']:+.3f} px; sigma across {stats['sigma_across_px']:.3f} along "
           f"{stats['sigma_along_px']:.3f} px; RMS {stats['rms_px']:.3f} px; robust sigma "
-          f"{stats['robust_sigma_px']:.3f} px (the filter's)")
+          f"{stats['robust_sigma_px']:.3f} px; the filter's sigma (RMS across, along) "
+          f"{sigma[0]:.3f}, {sigma[1]:.3f} px")
     for b, s in stats["by_band_count"].items():
         print(f"  {b:>3s} bands  n {s['n']:4d}  bias across {s['bias_across_px']:+.3f} along "
               f"{s['bias_along_px']:+.3f}  sigma across {s['sigma_across_px']:.3f} along "
@@ -90,8 +91,8 @@ def main() -> None:
     out["centroid_errors"] = stats
     results = {}
     for name, kw in (("improved, rendered", {"source": "rendered"}),
-                     ("improved, rendered, sigma = RMS", {"source": "rendered",
-                                                          "pixel_sigma_px": stats["rms_px"]}),
+                     ("improved, rendered, one sigma (pooled RMS)",
+                      {"source": "rendered", "pixel_sigma_px": stats["rms_px"]}),
                      ("improved, projected (same dets)", {"source": "projected"}),
                      ("thesis filter, rendered", {"source": "rendered", "filter": "thesis"}),
                      ("improved, rendered, frame time", {"source": "rendered", "timing": "frame"})):
@@ -110,9 +111,9 @@ def main() -> None:
             for r in range(args.line_runs)]
     lstats = centroid_errors(line)
     print(f"=== rendered line walk 1 m/s: {args.line_runs} runs x {lf} frames; centroid RMS "
-          f"{lstats['rms_px']:.3f} px, robust sigma {lstats['robust_sigma_px']:.3f} px ===")
+          f"across {lstats['rms_across_px']:.3f}, along {lstats['rms_along_px']:.3f} px ===")
     for timing in ("rolling", "frame"):
-        res = evaluate_sequences(line, pixel_sigma_px=max(lstats["robust_sigma_px"], 0.05),
+        res = evaluate_sequences(line, pixel_sigma_px=tuple(lstats["filter_sigma_px"]),
                                  timing=timing)
         print(_row(f"improved, {timing} timing", res.summary))
         out[f"line 1 m/s rendered, {timing}"] = {k: res.summary.get(k) for k in KEYS}

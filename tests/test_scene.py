@@ -139,3 +139,26 @@ def test_missing_texture_is_generated(tmp_path):
     decoded = colour.cctf_decoding(image / 65535.0, function="sRGB")
     assert decoded.shape == wallpaper_albedo().shape
     assert abs(float(decoded.mean()) - float(wallpaper_albedo().mean())) < 1e-3
+
+
+def test_led_outlines_are_the_emitting_shapes():
+    """Office panels: four corners around the centre enclosing the shape's area; the rig's
+    discs: a polygon of area πr² (to the 64-gon's 0.16%) around the centre."""
+    import numpy as np
+
+    from vlcsim.camera import get_preset
+    from vlcsim.scene import load_scene
+
+    def area(poly):
+        n = np.cross(poly[1] - poly[0], poly[2] - poly[0])
+        n = n / np.linalg.norm(n)
+        return abs(sum(np.dot(n, np.cross(poly[i], poly[(i + 1) % len(poly)]))
+                       for i in range(len(poly)))) / 2
+
+    for name, camera, k in (("office", get_preset("iphone6").scaled(160, 120), 4),
+                            ("luxapose_rig", get_preset("lumia1020").scaled(160, 90), 64)):
+        scene = load_scene(name, camera=camera, spp=1)
+        for led in scene.leds:
+            assert led.outline_m.shape == (k, 3)
+            assert np.allclose(led.outline_m.mean(0), led.centre_m, atol=1e-6)
+            assert area(led.outline_m) == pytest.approx(led.area_m2, rel=2e-3 if k > 4 else 1e-6)

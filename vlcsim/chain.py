@@ -85,7 +85,8 @@ def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: flo
     detect_options, snr_threshold_db
         Extra keyword arguments for :func:`vlcsim.detect.detect`, and its decision level (dB).
     leds : list of LedInfo, optional
-        LEDs with their world positions (the map PnP solves against).
+        LEDs with their world positions (the map PnP solves against); their luminaires' outlines
+        tell the detector which LEDs are rectangles (``detect(outlines=…)``).
     world_from_camera : array (4, 4), optional
         The true camera pose: gives gravity to PnP and the errors of the result.
     solve_pose : bool
@@ -94,9 +95,10 @@ def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: flo
     sensed = apply_sensor(radiance, camera=camera, exposure_s=exposure_s, iso=iso, seed=seed,
                           bayer=bayer)
     candidates = tag_frequencies(waveforms)
+    options = {"outlines": {led.led_id: led.luminaire.shape for led in leds or []
+                            if led.luminaire is not None}} | (detect_options or {})
     detections = detect(sensed.image, camera=camera, candidates_hz=candidates,
-                        snr_threshold_db=snr_threshold_db,
-                        **(detect_options or {})) if candidates else []
+                        snr_threshold_db=snr_threshold_db, **options) if candidates else []
     truth = None if world_from_camera is None else np.asarray(world_from_camera, np.float64)
     result = ChainResult(sensor=sensed, detections=detections, true_world_from_camera=truth)
     mapped = {led.led_id: led for led in (leds or []) if led.centre_m is not None}

@@ -190,6 +190,7 @@ class LedInfo:
     area_m2: float | None = None
     luminaire: Luminaire | None = None
     core_radiance: float | None = None  # L₀ of a photometric LED (W·sr⁻¹·m⁻², mean channel)
+    outline_m: np.ndarray | None = None  # (K, 3) world vertices of its outline, in order
 
     def to_dict(self) -> dict:
         d = {"id": self.led_id, "shape_id": self.shape_id, "waveform": self.waveform.to_dict()}
@@ -371,10 +372,31 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
             centre_m=np.array(ps.p, dtype=np.float64).ravel(),
             normal=np.array(ps.n, dtype=np.float64).ravel(),
             size_m=np.array(bbox.max, dtype=np.float64) - np.array(bbox.min, dtype=np.float64),
-            area_m2=area, luminaire=led.luminaire, core_radiance=core))
+            area_m2=area, luminaire=led.luminaire, core_radiance=core,
+            outline_m=_outline_m(mi, shape, led.luminaire.shape)))
     return Scene(name=path.stem, path=path, camera=camera, spp=spp, mi_scene=mi_scene,
                  leds=with_geometry, textures=textures, sensor=sensor, max_depth=max_depth,
                  spectral=spectral)
+
+
+#: Vertices of the polygon that stands for a disc's outline (the centroid of its image is then
+#: exact to ~1e-3 of the perspective shift between that centroid and the centre's image).
+DISC_OUTLINE_VERTICES = 64
+
+
+def _outline_m(mi, shape, kind: str) -> np.ndarray | None:
+    """World vertices (K, 3) of an emitting shape's outline, in order around it: a rectangle's
+    four corners, a disc as a :data:`DISC_OUTLINE_VERTICES`-gon (its ``to_world`` applied to the
+    unit square / circle); ``None`` for a sphere (its silhouette depends on the view)."""
+    if kind == "sphere":
+        return None
+    if kind == "rectangle":
+        local = np.array([(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)])
+    else:
+        a = 2 * np.pi * np.arange(DISC_OUTLINE_VERTICES) / DISC_OUTLINE_VERTICES
+        local = np.c_[np.cos(a), np.sin(a)]
+    to_world = np.array(mi.traverse(shape)["to_world"].matrix, dtype=np.float64).reshape(4, 4)
+    return (np.c_[local, np.zeros(len(local)), np.ones(len(local))] @ to_world.T)[:, :3]
 
 
 def _mitsuba_load(mi, path: Path, root: ET.Element):

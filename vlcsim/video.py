@@ -44,7 +44,7 @@ from scipy.spatial.transform import Rotation, RotationSpline
 
 from vlcsim.errors import ParameterError, check_int, check_positive, check_range
 from vlcsim.positioning import quaternion as jpl
-from vlcsim.positioning.geometry import FRONT_CAMERA, Extrinsics, world_from_camera
+from vlcsim.positioning.geometry import FRONT_CAMERA, Extrinsics, distort, world_from_camera
 from vlcsim.positioning.imu import (
     EARTH_FIELD_UT,
     ImuNoise,
@@ -233,7 +233,10 @@ class Sequence:
     ``detected`` centroids (F, L, 2) (NaN: not detected), labelled ``true_pixels`` (F, L, 2),
     ``led_time_s`` (F, L), ``visible`` (F, L), ``border`` (F, L) (the detected blob touches the
     image border, so the frame cuts it), the per-frame ``labels`` and ``images``, the IMU,
-    the IMU's truth at its times and the camera timing."""
+    the IMU's truth at its times and the camera timing; ``led_outlines_m`` (L, K, 3) the LEDs'
+    outlines (:func:`outline_array`) and ``true_centroids_px`` (F, L, 2) the centroids of their
+    images at the LED's own time (what a detector measures; perspective moves it off
+    ``true_pixels``, the image of the centre; NaN where not visible or without outline)."""
 
     config: VideoConfig
     t_s: np.ndarray
@@ -252,6 +255,42 @@ class Sequence:
     camera: object
     row_time_s: float
     exposure_s: float
+    led_outlines_m: np.ndarray | None = None
+    true_centroids_px: np.ndarray | None = None
+
+
+def image_centroids_px(motion, times_s: np.ndarray, outlines_m: np.ndarray | None,
+                       camera) -> np.ndarray | None:
+    """Pixels (F, L, 2) of the centroids of the LEDs' outline images (:func:`outline_array`),
+    each at its own time ``times_s`` (F, L), the camera on ``motion``'s pose."""
+    if outlines_m is None:
+        return None
+    from vlcsim.positioning.filter import initial_state, outline_centroid
+
+    out = np.full(times_s.shape + (2,), np.nan)
+    for i in range(times_s.shape[1]):
+        s = motion.sample(times_s[:, i])
+        state = initial_state(s.quaternion, s.position_m, s.velocity_m_s,
+                              np.zeros((times_s.shape[0], 9, 9)))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z = outline_centroid(state, np.repeat(outlines_m[i][None], times_s.shape[0], 0))
+        out[:, i] = distort(z, camera)
+    return out
+
+
+def outline_array(leds) -> np.ndarray | None:
+    """The outlines of ``leds`` (:class:`vlcsim.scene.LedInfo`) as one array (L, K, 3): shorter
+    ones padded with their last vertex (a zero-area edge), NaN for an LED without one; ``None``
+    when none has one."""
+    outlines = [led.outline_m for led in leds]
+    k = max((len(o) for o in outlines if o is not None), default=0)
+    if not k:
+        return None
+    out = np.full((len(outlines), k, 3), np.nan)
+    for i, o in enumerate(outlines):
+        if o is not None:
+            out[i] = np.concatenate([o, np.repeat(o[-1:], k - len(o), 0)])
+    return out
 
 
 def _timing(cam, cfg: VideoConfig):
@@ -293,6 +332,10 @@ def render_sequence(config: VideoConfig, *, keep_images: bool = True,
     from vlcsim.positioning.geometry import in_view
 
     visible = in_view(px, pts, cam)
+    outlines = outline_array(leds)
+    centroids = image_centroids_px(motion, times, outlines, cam)
+    if centroids is not None:
+        centroids = np.where(visible[..., None], centroids, np.nan)
     detected = np.full((cfg.frames, len(leds), 2), np.nan)
     border = np.zeros((cfg.frames, len(leds)), bool)
     labels, images, radiance = [], [], []
@@ -308,7 +351,8 @@ def render_sequence(config: VideoConfig, *, keep_images: bool = True,
         rad = acc / np.float32(cfg.blur_samples)
         result = process_frame(rad * np.float32(cfg.radiance_scale), camera=cam,
                                exposure_s=timing.exposure_s, waveforms=waveforms, iso=cfg.iso,
-                               seed=(cfg.seed + 7919 * (k + 1)) % 2**31, solve_pose=False)
+                               seed=(cfg.seed + 7919 * (k + 1)) % 2**31, leds=scene.leds,
+                               solve_pose=False)
         for d in result.detections:
             if d.led_id in index:
                 detected[k, index[d.led_id]] = d.centroid_px
@@ -323,6 +367,8 @@ def render_sequence(config: VideoConfig, *, keep_images: bool = True,
                                                             + timing.exposure_s / 2)).tolist()],
             "leds": [{"led_id": led.led_id, "centre_m": led.centre_m.tolist(),
                       "centroid_px": px[k, i].tolist() if visible[k, i] else None,
+                      "image_centroid_px": (centroids[k, i].tolist() if centroids is not None
+                                            and visible[k, i] else None),
                       "time_s": float(times[k, i]), "visible": bool(visible[k, i])}
                      for i, led in enumerate(leds)],
             "detections": [{"led_id": d.led_id, "centroid_px": list(d.centroid_px),
@@ -342,7 +388,8 @@ def render_sequence(config: VideoConfig, *, keep_images: bool = True,
                        rng=np.random.default_rng(cfg.seed))
     return Sequence(cfg, t_f, [led.led_id for led in leds], positions, detected,
                     np.where(visible[..., None], px, np.nan), times, visible, border, labels, images,
-                    radiance, imu, truth, cam, timing.row_time_s, timing.exposure_s)
+                    radiance, imu, truth, cam, timing.row_time_s, timing.exposure_s,
+                    outlines, centroids)
 
 
 def _sha256(path) -> str:
@@ -458,17 +505,19 @@ def _validate_frame(out: Path, lab: dict, manifest: dict) -> list[str]:
 
 # ----------------------------------------------------------------------------- evaluation
 def centroid_errors(sequences) -> dict:
-    """The detector's centroid error (detected − labelled projection, px) on rendered frames:
-    bias and σ across (x) and along (y) the readout axis, the RMS and a robust σ (1.4826 × the
+    """The detector's centroid error (detected − labelled image centroid of the LED's outline at
+    its own time, px; the image of its centre without an outline) on rendered frames:
+    bias, σ and RMS across (x) and along (y) the readout axis, the RMS and a robust σ (1.4826 × the
     median absolute deviation, both axes pooled: the core of a heavy-tailed error), overall and
     per band count (the blob's height in LED periods: ``rows·τ_row·f``, rounded). Blobs cut by
-    the image border are left out (the evaluator drops them too)."""
-    rows = []
+    the image border are left out (the evaluator drops them too). ``filter_sigma_px`` is the
+    measurement σ for the filter: the RMS across and along (at least 0.05 px each);
+    ``perspective_shift_rms_px`` the RMS (across, along) of the image centroid's offset from the
+    image of the centre on the same detections."""
+    rows, shifts = [], []
     for seq in sequences:
-        freq = {}
-        for lab in seq.labels:
-            for d in lab["detections"]:
-                freq[d["led_id"]] = d["frequency_hz"]
+        reference = seq.true_pixels if seq.true_centroids_px is None else np.where(
+            np.isfinite(seq.true_centroids_px), seq.true_centroids_px, seq.true_pixels)
         for k, lab in enumerate(seq.labels):
             for d in lab["detections"]:
                 if d["led_id"] not in seq.led_ids:
@@ -476,9 +525,10 @@ def centroid_errors(sequences) -> dict:
                 i = seq.led_ids.index(d["led_id"])
                 if not seq.visible[k, i] or seq.border[k, i]:
                     continue
-                e = np.asarray(d["centroid_px"]) - seq.true_pixels[k, i]
+                e = np.asarray(d["centroid_px"]) - reference[k, i]
                 bands = (d["bbox_px"][3] - d["bbox_px"][1]) * seq.row_time_s * d["frequency_hz"]
                 rows.append((e[0], e[1], bands))
+                shifts.append(reference[k, i] - seq.true_pixels[k, i])
     if not rows:
         return {"detections": 0}
     arr = np.array(rows)
@@ -489,6 +539,8 @@ def centroid_errors(sequences) -> dict:
                 "bias_across_px": float(a[:, 0].mean()),
                 "bias_along_px": float(a[:, 1].mean()), "sigma_across_px": float(a[:, 0].std()),
                 "sigma_along_px": float(a[:, 1].std()),
+                "rms_across_px": float(np.sqrt(np.mean(a[:, 0] ** 2))),
+                "rms_along_px": float(np.sqrt(np.mean(a[:, 1] ** 2))),
                 "rms_px": float(np.sqrt(np.mean(a[:, 0] ** 2 + a[:, 1] ** 2) / 2))}
 
     per = {}
@@ -496,7 +548,11 @@ def centroid_errors(sequences) -> dict:
         sel = np.round(arr[:, 2]) == b
         if sel.sum() >= 3:
             per[f"{int(b)}"] = stats(arr[sel])
-    return {"detections": int(len(arr)), **stats(arr), "by_band_count": per}
+    overall = stats(arr)
+    return {"detections": int(len(arr)), **overall, "by_band_count": per,
+            "filter_sigma_px": [max(overall["rms_across_px"], 0.05),
+                                max(overall["rms_along_px"], 0.05)],
+            "perspective_shift_rms_px": np.sqrt(np.mean(np.square(shifts), 0)).tolist()}
 
 
 def evaluate_sequences(sequences, *, filter: str = "improved", timing: str | None = None,
@@ -512,6 +568,8 @@ def evaluate_sequences(sequences, *, filter: str = "improved", timing: str | Non
 
     ``source="rendered"``: the detector's centroids; ``"projected"``: the labelled projections
     plus N(0, σ²) on the same detections (the Monte Carlo's measurement model, side by side).
+    With ``"rendered"`` the filter predicts the centroids of the LEDs' outlines' images (the
+    detector measures those), with ``"projected"`` the centres' images.
     ``pixel_sigma_px``: the filter's σ (and the projected noise's), one value or
     ``(σ_x, σ_y)`` across and along the readout axis.
     Returns a :class:`vlcsim.positioning.montecarlo.MonteCarloResult`.
@@ -559,7 +617,8 @@ def evaluate_sequences(sequences, *, filter: str = "improved", timing: str | Non
                  cfg.noise.accel_density_m_s2_rt_hz, cfg.noise.gyro_density_rad_s_rt_hz,
                  mag_ut=np.concatenate([s.imu.mag_ut for s in sequences]), t0_s=cfg.start_s)
     frames = fl.Frames(seq0.t_s, pixels, seq0.led_positions_m, seq0.camera, seq0.row_time_s,
-                       seq0.exposure_s, tuple(sigma.tolist()))
+                       seq0.exposure_s, tuple(sigma.tolist()),
+                       seq0.led_outlines_m if source == "rendered" else None)
     run = fl.run(initial, imu, frames, options=mc.options)
     err, extra = run_errors([s.config.motion() for s in sequences], run,
                             gyro_bias=np.concatenate([s.imu.gyro_bias_rad_s for s in sequences]),

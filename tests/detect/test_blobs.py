@@ -6,6 +6,7 @@ import pytest
 from vlcsim.camera import get_preset
 from vlcsim.detect.blobs import close_along_rows, ellipse_centre, find_blobs
 from vlcsim.detect.synthetic import DiscLed, band_frame, to_uint8
+from vlcsim.errors import ParameterError
 from vlcsim.waveforms import Constant, Square
 
 
@@ -186,3 +187,46 @@ def test_fit_extent_takes_the_middle_of_the_feasible_edges():
     assert fit_extent(both, 46.0, slack_px=0.0) == pytest.approx((13.0, 59.0))  # t0 in [12, 14]
     assert fit_extent(both, 53.0, slack_px=0.0) is None  # [10, 14] ∩ [5, 9] is empty …
     assert fit_extent(both, 53.0, slack_px=1.0) == pytest.approx((9.5, 62.5))  # … within a row
+
+
+def _tilted_square_frame(cam, centre, half, angle_rad, waveform, *, exposure_s, t0_s, seed,
+                         supersample=8):
+    """A square LED (side 2·half px) turned by ``angle_rad``, banded by ``waveform``; pixel
+    coverage by supersampling, γ 2.2."""
+    from vlcsim.detect.synthetic import row_means
+
+    o = (np.arange(supersample) + 0.5) / supersample - 0.5
+    ys = (np.arange(cam.height)[:, None] + o).ravel()
+    xs = (np.arange(cam.width)[:, None] + o).ravel()
+    x, y = np.meshgrid(xs - centre[0], ys - centre[1])
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    inside = (np.abs(x * c + y * s) <= half) & (np.abs(y * c - x * s) <= half)
+    cover = inside.reshape(cam.height, supersample, cam.width, supersample).mean((1, 3))
+    m = row_means(waveform, cam, exposure_s=exposure_s, t0_s=t0_s)
+    f = 0.05 + cover * m[:, None] + np.random.default_rng(seed).normal(0.0, 0.01, cover.shape)
+    return to_uint8(f, white=1.0, gamma=2.2)
+
+
+def test_a_mapped_rectangle_takes_the_mask_centroid_where_an_ellipse_fits_its_rows():
+    """A small tilted banded square whose lit rows pass the ellipse test: the ellipse's centre is
+    0.8 px off along the readout axis; told the LED is a rectangle, the detector takes the filled
+    mask's centroid (0.1 px off), and a disc outline keeps the ellipse."""
+    from vlcsim.detect import detect
+
+    cam = get_preset("iphone6").scaled(160, 120)
+    f = 1 / (6.0 * cam.row_time_s)
+    centre = (80.47, 60.27)
+    img = _tilted_square_frame(cam, centre, 8.75, 1.19, Square(f), exposure_s=0.3 / f,
+                               t0_s=9 / 24 / f, seed=9)
+    (plain,) = detect(img, camera=cam, candidates_hz=[f])
+    (disc,) = detect(img, camera=cam, candidates_hz=[f], outlines={0: "disk"})
+    (rect,) = detect(img, camera=cam, candidates_hz=[f], outlines={0: "rectangle"})
+    assert plain.centroid_method == disc.centroid_method == "ellipse"
+    assert disc.centroid_px == plain.centroid_px
+    assert rect.centroid_method == "mask"
+    (blob,) = find_blobs(img, merge_gap_px=6.0, downsample=1)
+    assert rect.centroid_px == pytest.approx(blob.with_mask_centroid().centroid_px)
+    along = lambda d: abs(d.centroid_px[1] - centre[1])  # noqa: E731
+    assert along(rect) < 0.2 < 0.5 < along(plain)
+    with pytest.raises(ParameterError, match="outlines"):
+        detect(img, camera=cam, candidates_hz=[f], outlines={0: "hexagon"})

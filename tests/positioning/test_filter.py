@@ -287,3 +287,26 @@ def test_measurement_noise_is_sigma_across_and_along_the_readout_axis():
     _, r = fl.measurement_noise(np.array([[100.0, 200.0]]), frames)
     assert np.allclose(r[0], np.diag([(0.1 / CAMERA.fx_px) ** 2, (0.25 / CAMERA.fy_px) ** 2]),
                        rtol=1e-12, atol=0)
+
+
+def test_outline_centroid_is_the_centroid_of_the_projected_trapezoid():
+    """A square tilted by α about the camera's x axis images as an isosceles trapezoid, whose
+    centroid lies h(b + 2a)/(3(a + b)) above its base b (a the other parallel side, h the
+    height), not at the image of the square's centre (v = 0); face-on they coincide."""
+    from vlcsim.positioning.geometry import Extrinsics
+
+    ident = Extrinsics(np.eye(3), np.zeros(3))
+    state = fl.initial_state(np.array([[0.0, 0.0, 0.0, 1.0]]), np.zeros((1, 3)), np.zeros((1, 3)),
+                             np.eye(9)[None])
+    s, depth = 0.15, 1.8
+    for alpha in (0.0, 0.3, 0.7):
+        c, sn = np.cos(alpha), np.sin(alpha)
+        square = np.array([(-s, -s * c, depth - s * sn), (s, -s * c, depth - s * sn),
+                           (s, s * c, depth + s * sn), (-s, s * c, depth + s * sn)])
+        a, b = 2 * s / (depth + s * sn), 2 * s / (depth - s * sn)
+        v_top, v_base = s * c / (depth + s * sn), -s * c / (depth - s * sn)
+        h = v_top - v_base
+        expected = v_base + h * (b + 2 * a) / (3 * (a + b))
+        got = fl.outline_centroid(state, square[None], ident)[0]
+        assert got == pytest.approx([0.0, expected], abs=1e-15)
+        assert (abs(expected) > 1e-3) == (alpha > 0)       # 1e-3 ≈ 0.14 px at fx = 136 px

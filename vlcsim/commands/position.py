@@ -2,8 +2,10 @@
 
 ``--source projected`` (default) projects the LEDs and adds Gaussian pixel noise;
 ``--source rendered`` renders ``--trials`` office videos of ``--duration-s`` at 10 fps
-(160×120, ``--spp``; :mod:`vlcsim.video`) and filters the detector's centroids (pixel σ: the
-measured centroid RMS unless ``--pixel-sigma-px`` is given). ``--filter thesis|improved``.
+(160×120, ``--spp``; :mod:`vlcsim.video`), each run on its own loop (centres within
+:data:`LOOP_SPREAD_M` of the room centre), and filters the detector's centroids (pixel σ: the
+measured centroid RMS across and along the readout axis unless ``--pixel-sigma-px`` is given).
+``--filter thesis|improved``.
 
 Every size and σ is checked before any work (the run's memory is bounded, see
 :data:`vlcsim.positioning.montecarlo.MEMORY_LIMIT_BYTES`), and so is the ``--plots`` folder. With
@@ -14,6 +16,9 @@ from __future__ import annotations
 
 from vlcsim.errors import ParameterError
 from vlcsim.io import check_writable_folder
+
+#: Radius (m) of the disc the rendered runs' loop centres are drawn from.
+LOOP_SPREAD_M = 0.3
 
 
 def _leds(text: str) -> tuple:
@@ -42,7 +47,8 @@ def register(subparsers) -> None:
     p.add_argument("--leds", default="0,0,2.8",
                    help="LED positions 'x,y,z;x,y,z' in m (the walk circles the first)")
     p.add_argument("--pixel-sigma-px", type=float, default=None,
-                   help="pixel σ (projected: default 4; rendered: default the measured RMS)")
+                   help="pixel σ (projected: default 4; rendered: default the measured RMS "
+                   "across/along the readout axis)")
     p.add_argument("--source", choices=("projected", "rendered"), default="projected")
     p.add_argument("--filter", default="thesis", help="thesis or improved")
     p.add_argument("--spp", type=int, default=2, help="samples per pixel (--source rendered)")
@@ -92,17 +98,25 @@ def run(args) -> int:
 
 
 def _rendered(args, cfg):
-    """Render ``cfg.trials`` office videos and filter their detections."""
+    """Render ``cfg.trials`` office videos, each its own loop (:func:`vlcsim.video.loop_centres`),
+    and filter their detections with the measured centroid σ across/along the readout axis."""
     from vlcsim.errors import check_int
-    from vlcsim.video import VideoConfig, centroid_errors, evaluate_sequences, render_sequence
+    from vlcsim.video import (
+        VideoConfig,
+        centroid_errors,
+        evaluate_sequences,
+        loop_centres,
+        render_sequence,
+    )
 
     spp = check_int("spp", args.spp, 1, 4096)
     frames = max(1, int(round(cfg.duration_s * 10)))
-    seqs = [render_sequence(VideoConfig(frames=frames, spp=spp, seed=cfg.seed + 1000 * r),
-                            keep_images=False) for r in range(cfg.trials)]
+    seqs = [render_sequence(VideoConfig(frames=frames, spp=spp, seed=cfg.seed + 1000 * r,
+                                        walk_centre_m=centre), keep_images=False)
+            for r, centre in enumerate(loop_centres(cfg.trials, LOOP_SPREAD_M))]
     stats = centroid_errors(seqs)
     sigma = (args.pixel_sigma_px if args.pixel_sigma_px is not None
-             else max(stats.get("rms_px", 0.5), 0.05))
+             else stats.get("filter_sigma_px", 0.5))
     result = evaluate_sequences(seqs, pixel_sigma_px=sigma, filter=cfg.filter, seed=cfg.seed,
                                 sigma_position0_m=cfg.sigma_position0_m,
                                 sigma_angle0_rad=cfg.sigma_angle0_rad)

@@ -37,7 +37,7 @@ band beyond it. Any other end is *hard*: the row beyond it would be lit, so the 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.ndimage
@@ -94,6 +94,14 @@ class Blob:
     def centroid_method(self) -> str:
         """``"ellipse"`` (an ellipse fitted to the lit rows' edges) or ``"mask"`` (filled mask)."""
         return "mask" if self.ellipse_extent_px is None else "ellipse"
+
+    def with_mask_centroid(self) -> Blob:
+        """The blob with its filled mask's centroid instead of an ellipse's (a rectangular LED:
+        the fit of a small panel's outline can pass the ellipse test and still be biased)."""
+        ys, xs = np.nonzero(self.mask)
+        x0, y0 = self.bbox_px[:2]
+        return replace(self, centroid_px=(float(x0 + xs.mean()), float(y0 + ys.mean())),
+                       ellipse_extent_px=None)
 
     def transposed(self) -> Blob:
         """The same blob in the transposed image (x and y swapped)."""

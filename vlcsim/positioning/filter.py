@@ -36,6 +36,12 @@ with 9 (thesis: no biases), 15 (biases) or 16 (biases and the time offset) dimen
   at ``x_i``; the covariance uses the last H. With a 0.1 m position prior and 0.1 px centroids
   the first update is far from linear (0.1 m at 1.8 m moves the LED by 0.055 rad, whose
   curvature is ~0.4 px): one pass left the position NEES at ~10 for the first 3 s.
+* **Outline centroids** (``outline_centroids``, with ``Frames.led_outlines_m``): a detector
+  measures the centroid of the LED's image, which perspective moves off the image of its centre
+  (the projection is not affine): the filter predicts the area centroid of the projected outline
+  polygon, with the centre's Jacobian (the shift, ~0.03 px on the office loop, varies slowly with
+  the pose). The shift explained 0.4 of the correlation of consecutive centroid errors there
+  (lag-1 correlation across the readout axis 0.28 → 0.14).
 * **Magnetometer** (optional, at each frame stamp): ``m = I_R_G m_G + n``, ``H_θ = I_R̂_G ⌊m_G×⌋``.
 
 Everything is batched over trials; each trial has its own LED times, so the state carries its own
@@ -78,6 +84,7 @@ class FilterOptions:
     magnetometer_sigma_ut: float | None = None
     max_gated_frames: int = 3
     update_iterations: int = 3
+    outline_centroids: bool = True
 
     def __post_init__(self):
         check_choice("timing", self.timing, TIMINGS)
@@ -102,7 +109,7 @@ class FilterOptions:
 #: The two named configurations: the thesis's (9 states, frame time, no gating) and the improved.
 FILTERS = {
     "thesis": FilterOptions(estimate_biases=False, timing="frame", gate_probability=None,
-                            update_iterations=1),
+                            update_iterations=1, outline_centroids=False),
     "improved": FilterOptions(),
 }
 
@@ -147,7 +154,9 @@ class Frames:
     """Camera measurements: frame stamps ``t_s`` (F,) (exposure start of row 0), centroids
     ``pixels`` (N, F, L, 2) with NaN where an LED was not measured, the LEDs' world positions
     (L, 3), the camera, its row time and exposure (s) and the pixel σ the filter assumes: one
-    value, or ``(σ_x, σ_y)`` across and along the readout axis (columns, rows)."""
+    value, or ``(σ_x, σ_y)`` across and along the readout axis (columns, rows).
+    ``led_outlines_m`` (L, K, 3): each LED's outline vertices in the world (NaN rows: none,
+    a point LED), for measurements that are centroids of the LED's image."""
 
     t_s: np.ndarray
     pixels: np.ndarray
@@ -156,6 +165,7 @@ class Frames:
     row_time_s: float
     exposure_s: float
     pixel_sigma_px: float | tuple
+    led_outlines_m: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -300,9 +310,11 @@ def kalman(state: State, innov: np.ndarray, h: np.ndarray, r: np.ndarray, mask: 
     return _correct(state, dx, cov), np.where(mask, nis, np.nan), accepted
 
 
-def _led_model(state: State, led_m: np.ndarray, imu: Imu, extrinsics: Extrinsics):
+def _led_model(state: State, led_m: np.ndarray, imu: Imu, extrinsics: Extrinsics,
+               outline_m: np.ndarray | None = None):
     """Each trial's predicted normalized coordinates (N, 2) of its LED ``led_m`` (N, 3) and the
-    Jacobian H (N, 2, D) at ``state``."""
+    Jacobian H (N, 2, D) at ``state``; with ``outline_m`` (N, K, 3) the coordinates are those of
+    the centroid of the outline's image (trials whose outline is NaN keep the centre's)."""
     n, dim = state.q.shape[0], state.cov.shape[-1]
     nine = FilterState(state.q, state.p_m, state.v_m_s, state.cov[:, :9, :9])
     z_hat, h9 = measurement_model(nine, led_m[:, None], extrinsics)
@@ -320,7 +332,27 @@ def _led_model(state: State, led_m: np.ndarray, imu: Imu, extrinsics: Extrinsics
         x, yy, zz = pc[:, 0], pc[:, 1], pc[:, 2]
         h[:, 0, 15] = d_cam[:, 0] / zz - x * d_cam[:, 2] / zz**2
         h[:, 1, 15] = d_cam[:, 1] / zz - yy * d_cam[:, 2] / zz**2
-    return z_hat[:, 0], h
+    z = z_hat[:, 0]
+    if outline_m is not None:
+        with np.errstate(invalid="ignore", divide="ignore"):       # NaN rows: point LEDs
+            centroid = outline_centroid(state, outline_m, extrinsics)
+        z = np.where(np.isfinite(outline_m[:, :1, 0]), centroid, z)
+    return z, h
+
+
+def outline_centroid(state: State, outline_m: np.ndarray, extrinsics: Extrinsics = FRONT_CAMERA
+                     ) -> np.ndarray:
+    """Normalized coordinates (N, 2) of the area centroid of each trial's outline polygon
+    ``outline_m`` (N, K, 3, world) as the camera at ``state`` images it (the shoelace formula;
+    normalized coordinates are an affine map of pixels, which keeps centroids)."""
+    cam_from_world = extrinsics.camera_from_imu @ jpl.to_matrix(state.q)
+    pc = np.einsum("nij,nkj->nki", cam_from_world, outline_m - state.p_m[:, None]) \
+        + extrinsics.imu_in_camera_m
+    u, v = pc[..., 0] / pc[..., 2], pc[..., 1] / pc[..., 2]
+    u1, v1 = np.roll(u, -1, -1), np.roll(v, -1, -1)
+    cross = u * v1 - u1 * v
+    area6 = 3 * cross.sum(-1)
+    return np.stack([((u + u1) * cross).sum(-1) / area6, ((v + v1) * cross).sum(-1) / area6], -1)
 
 
 def _difference(a: State, b: State) -> np.ndarray:
@@ -347,20 +379,23 @@ def measurement_noise(pixels: np.ndarray, frames: Frames) -> tuple[np.ndarray, n
 
 def led_update(state: State, led_m: np.ndarray, pixels: np.ndarray, mask: np.ndarray, *,
                frames: Frames, imu: Imu, options: FilterOptions,
-               extrinsics: Extrinsics = FRONT_CAMERA, force: np.ndarray | None = None):
+               extrinsics: Extrinsics = FRONT_CAMERA, force: np.ndarray | None = None,
+               outline_m: np.ndarray | None = None):
     """Update with one LED per trial, at ``led_m`` (3,) or each trial's own (N, 3), with its
     centroids ``pixels`` (N, 2) where ``mask`` (N,); ``force`` (N,) accepts it whatever the gate
-    says. The gate and the returned NIS use the first linearisation; with
-    ``options.update_iterations`` > 1 the update is iterated (see the module docstring)."""
+    says; ``outline_m`` (N, K, 3) its outline (used with ``options.outline_centroids``). The gate
+    and the returned NIS use the first linearisation; with ``options.update_iterations`` > 1 the
+    update is iterated (see the module docstring)."""
     n = state.q.shape[0]
     led_m = np.broadcast_to(np.asarray(led_m, dtype=float), (n, 3))
     z, r = measurement_noise(np.where(mask[:, None], pixels, frames.camera.cx_px), frames)
-    z_hat, h = _led_model(state, led_m, imu, extrinsics)
+    outline_m = outline_m if options.outline_centroids else None
+    z_hat, h = _led_model(state, led_m, imu, extrinsics, outline_m)
     gate = None if options.gate_probability is None else chi2.ppf(options.gate_probability, 2)
     new, nis, accepted = kalman(state, z - z_hat, h, r, mask, gate, force)
     for _ in range(options.update_iterations - 1):
         dx = _difference(new, state)
-        z_i, h_i = _led_model(new, led_m, imu, extrinsics)
+        z_i, h_i = _led_model(new, led_m, imu, extrinsics, outline_m)
         new = kalman(state, z - z_i + np.einsum("nij,nj->ni", h_i, dx), h_i, r, accepted,
                      None)[0]
     return new, nis, accepted
@@ -423,7 +458,8 @@ def run(initial: State, imu: Imu, frames: Frames, *, options: FilterOptions | st
             state, nis_j, ok = led_update(
                 state, frames.led_positions_m[led], px[trials, led], mask, frames=frames, imu=imu,
                 options=options, extrinsics=extrinsics,
-                force=streak[trials, led] >= options.max_gated_frames)
+                force=streak[trials, led] >= options.max_gated_frames,
+                outline_m=None if frames.led_outlines_m is None else frames.led_outlines_m[led])
             hit = (trials[mask], led[mask])
             nis[hit[0], f, hit[1]] = nis_j[mask]
             used[:, f] += ok
