@@ -104,3 +104,31 @@ def test_twin_window_has_the_real_band_period():
     sim, crop, _ = twin.render_window({}, pose, cam, (x0, y0, w, h), spp=2, seed=1)
     real_blob, sim_blob = twin.compare_led(real[y0:y0 + h, x0:x0 + w], sim, crop, "4000")
     assert sim_blob.period_px == pytest.approx(real_blob.period_px, rel=0.02)
+
+
+@pytest.mark.parametrize("centre", [(0.74, -0.49, 0.23), (-0.9, -0.8, 0.45)])
+def test_three_led_pose_is_the_p3p_solution_whose_blob_sizes_fall_as_one_over_distance(centre):
+    """Three LEDs: P3P has two exact solutions; blobs of alike LEDs (width ∝ 1/distance) from a
+    known camera pick that camera (the other solution puts the LEDs at other distances)."""
+    from types import SimpleNamespace
+
+    from vlcsim.camera import get_preset
+
+    cam = get_preset("lumia1020")
+    leds = {i: np.array([*EXPECTED[i], 2.46]) for i in ("3000", "3500", "4000")}
+    centre = np.array(centre)
+    forward = np.array([0.0, 0.0, 2.46]) - centre
+    z = forward / np.linalg.norm(forward)
+    x = np.cross(z, [0.3, 1.0, 0.0])
+    x /= np.linalg.norm(x)
+    rot = np.column_stack([x, np.cross(z, x), z])  # world_from_camera rotation (OpenCV axes)
+    found = []
+    for led_id, p in leds.items():
+        cam_p = rot.T @ (p - centre)
+        u, v = cam.fx_px * cam_p[0] / cam_p[2] + cam.cx_px, cam.fy_px * cam_p[1] / cam_p[2] + cam.cy_px
+        half = 0.5 * 0.04 * cam.fx_px / np.linalg.norm(p - centre)  # a 4 cm blob
+        found.append(SimpleNamespace(led_id=led_id, centroid_px=(u, v), readout_axis=0,
+                                     bbox_px=(u - half, v - half, u + half, v + half)))
+    pose = twin.pick_p3p(found, leds, cam)
+    np.testing.assert_allclose(pose[:3, 3], centre, atol=1e-3)
+    np.testing.assert_allclose(pose[:3, :3], rot, atol=1e-5)
