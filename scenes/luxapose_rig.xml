@@ -9,7 +9,8 @@
      turned towards the camera ($cam_x/y/z: set them to the camera position, as
      vlcsim.report.twin does), with the dome's apparent radial profile (a core of $led_edge of
      the radius, an exponential skirt of length $led_skirt_length), a cos^n beam about the
-     downward axis and an on-axis intensity $led_<id>_intensity_cd; neutral raw colour (the
+     downward axis and an on-axis intensity $led_<id>_intensity_cd; each driver's edges jitter by
+     $led_jitter_s rms (own seed per LED; first-order edges $led_tau_s, off); neutral raw colour (the
      lumia1020 ISP's white balance gives the photos' cyan-white). Numbers fitted to both photos'
      cross profiles by experiments/fit_luxapose_leds.py (docs/optics_isp.md). No room: the
      photos' background is black at 60 us. The camera pose here is a placeholder; render with

@@ -5,14 +5,16 @@ sensor's orientation (the portrait photo is rotated by 90°: a rotation, so PnP 
 consistent; only the readout direction's sign, hence the band phase, is lost):
 
 1. detect the LEDs (:func:`vlcsim.detect.detect`, candidates 2000…4000 Hz) and solve PnP against
-   the twin's LED map (:mod:`vlcsim.positioning.static`): the camera's world_from_camera;
-2. render, at that pose, a window of the native 7712×4352 sensor around each detected LED: a
+   the twin's LED map (:mod:`vlcsim.positioning.static`; with three LEDs the P3P solution whose
+   blob sizes fall as 1/distance, :func:`pick_p3p`): the camera's world_from_camera;
+2. render, at that pose (the domes turned towards the camera: ``cam_x/y/z``), a window of the
+   native 7712×4352 sensor around each detected LED: a
    cropped preset (native pixels, focal length and τ_row, principal point moved) whose row 0 is
    sensor row ``y0``, so its exposure starts at ``t0 = y0·τ_row`` — the native timing without
    rendering the 33 MP frame;
 3. sensor (lumia1020, 60 µs, ISO 100, Bayer raw) → the lumia1020 ISP → JPEG (q 95, 4:2:0);
 4. measure the same window of the real photo and of the twin with :func:`vlcsim.compare.measure`
-   and judge each LED by :data:`CRITERIA`.
+   (all five candidates, as in the whole photo) and judge each LED by :data:`CRITERIA`.
 
 The LED phases of the real photo are unknown (the twin's are arbitrary): only phase-free numbers
 are compared. The report entry (:func:`run`) tabulates, per LED, the real and the twin's value of
