@@ -40,6 +40,8 @@ from vlcsim.spectral import DEFAULT_CAMERA  # noqa: E402
 
 SHAPE = 1.6
 MAX_MM = 40.0
+#: Gray codes at or above this are saturated (the photos' cores): censored in the fit.
+SATURATED = 250.0
 
 
 def code_map(camera, period_rows: int = 16) -> np.ndarray:
@@ -101,7 +103,10 @@ def fit(views, cmap, *, shared_scale: bool = False) -> dict:
             profile = Profile(edge=p[0], skirt_level=1.0, skirt_length=p[1])
             u = np.exp(p[2 + len(ids) + i]) * profile_value(r_mm / p[2 + scale_of(led)], 0 * r_mm,
                                                             profile, disk=True)
-            out.append(np.interp(np.log(np.maximum(u, 1e-4)), log_u, codes) - prof)
+            model = np.interp(np.log(np.maximum(u, 1e-4)), log_u, codes)
+            # Saturated samples are censored: only a model below them is an error.
+            sat = prof >= SATURATED
+            out.append(np.where(sat, np.minimum(model - prof, 0.0), model - prof))
         return np.concatenate(out)
 
     n_ids, n_views = len(ids), len(views)

@@ -27,24 +27,24 @@
     <default name="cam_x" value="0.72"/>
     <default name="cam_y" value="0.72"/>
     <default name="cam_z" value="1.77"/>
-    <default name="led_2000_radius_m" value="0.02937"/>
-    <default name="led_2000_intensity_cd" value="6.97"/>
-    <default name="led_2500_radius_m" value="0.05196"/>
-    <default name="led_2500_intensity_cd" value="24.28"/>
-    <default name="led_3000_radius_m" value="0.03729"/>
-    <default name="led_3000_intensity_cd" value="10.09"/>
-    <default name="led_3500_radius_m" value="0.03415"/>
-    <default name="led_3500_intensity_cd" value="9.919"/>
-    <default name="led_4000_radius_m" value="0.03464"/>
-    <default name="led_4000_intensity_cd" value="8.052"/>
-    <default name="led_edge" value="0.0492"/>
+    <default name="led_2000_radius_m" value="0.03158"/>
+    <default name="led_2000_intensity_cd" value="7.014"/>
+    <default name="led_2500_radius_m" value="0.05505"/>
+    <default name="led_2500_intensity_cd" value="24.41"/>
+    <default name="led_3000_radius_m" value="0.04039"/>
+    <default name="led_3000_intensity_cd" value="10.2"/>
+    <default name="led_3500_radius_m" value="0.03630"/>
+    <default name="led_3500_intensity_cd" value="9.89"/>
+    <default name="led_4000_radius_m" value="0.03751"/>
+    <default name="led_4000_intensity_cd" value="8.165"/>
+    <default name="led_edge" value="0.0444"/>
     <default name="led_skirt" value="exponential"/>
     <default name="led_skirt_level" value="1"/>
-    <default name="led_skirt_length" value="0.1710"/>
+    <default name="led_skirt_length" value="0.1590"/>
     <default name="led_jitter_s" value="12e-6"/>
     <default name="led_tau_s" value="0"/>
     <default name="led_slow_fraction" value="1"/>
-    <default name="led_beam_n" value="1.324"/>
+    <default name="led_beam_n" value="1.322"/>
 
     <integrator type="path">
         <integer name="max_depth" value="$max_depth"/>
