@@ -6,9 +6,12 @@
    error depends on the pose and runs on one trajectory share it) with its own render/sensor
    seeds and IMU noise. The detector's centroid error (bias, σ across/along the readout axis, per
    band count) is measured on these renders; the filter's pixel σ is its RMS across and along the
-   readout axis (and, for comparison, one pooled RMS). The improved filter on the detections, side
-   by side with the projected-point model (labelled projections + N(0, σ²) on the same
-   detections) and with the thesis filter.
+   readout axis (and, for comparison, one pooled RMS), against the labelled centroid of each LED
+   outline's image, which the filter predicts; the filter fuses a centroid only once the LED's
+   image moved 0.5 px (pixel locking, ``vlcsim.video.PIXEL_LOCKING_SHIFT_PX``; the correlation of
+   errors by image shift is printed) and, for comparison, every one. The improved filter on the
+   detections, side by side with the projected-point model (labelled projections + N(0, σ²) on
+   the same detections) and with the thesis filter. ``--seed`` draws an independent set.
 2. Rolling shutter at 1 m/s: the line walk through the office, rolling vs frame timing (rendered).
 3. Thesis setting (projected Monte Carlo, one LED, 50 × 120 s, σ 4 px): thesis vs improved
    filter, max position error against 0.1941 m; and the RS-aware vs frame-time models at 1 m/s
@@ -38,14 +41,15 @@ from vlcsim.video import (
 
 KEYS = ("max_position_error_m", "rmse_position_m", "nees_position_mean",
         "nees_position_in_band_fraction", "nees_orientation_in_band_fraction",
-        "position_within_3sigma_fraction", "gated_fraction")
+        "position_within_3sigma_fraction", "gated_fraction", "held_fraction")
 
 
 def _row(name: str, s: dict) -> str:
     return (f"  {name:34s} max {s['max_position_error_m']:.4f} m  RMSE {s['rmse_position_m']:.4f} m"
             f"  NEES pos {s['nees_position_mean']:.2f} (in band "
             f"{100 * s['nees_position_in_band_fraction']:.1f}%)  ori in band "
-            f"{100 * s['nees_orientation_in_band_fraction']:.1f}%")
+            f"{100 * s['nees_orientation_in_band_fraction']:.1f}%  held "
+            f"{100 * s.get('held_fraction', 0.0):.1f}%")
 
 
 def main() -> None:
@@ -56,6 +60,8 @@ def main() -> None:
     parser.add_argument("--line-duration-s", type=float, default=10.0)
     parser.add_argument("--spp", type=int, default=2)
     parser.add_argument("--centre-spread-m", type=float, default=0.3)
+    parser.add_argument("--seed", type=int, default=0,
+                        help="another seed gives an independent set (loop centres, renders, IMU)")
     parser.add_argument("--thesis-trials", type=int, default=50)
     parser.add_argument("--out-dir", default="renders")
     parser.add_argument("--json", action="store_true")
@@ -63,14 +69,16 @@ def main() -> None:
     out: dict = {}
     frames = int(round(args.duration_s * 10))
     cache = Path(args.out_dir) / (f"ekf_rendered_{args.runs}x{frames}_{args.spp}spp_"
-                                  f"{args.centre_spread_m:g}m.pkl")
+                                  f"{args.centre_spread_m:g}m_seed{args.seed}.pkl")
     t0 = time.perf_counter()
     if cache.is_file():
         seqs, render_s = pickle.loads(cache.read_bytes())
     else:
-        seqs = [render_sequence(VideoConfig(frames=frames, spp=args.spp, seed=1000 * r,
+        centres = loop_centres(args.runs, args.centre_spread_m, seed=2026 + args.seed)
+        seqs = [render_sequence(VideoConfig(frames=frames, spp=args.spp,
+                                            seed=1000 * r + 100_000 * args.seed,
                                             walk_centre_m=centre), keep_images=False)
-                for r, centre in enumerate(loop_centres(args.runs, args.centre_spread_m))]
+                for r, centre in enumerate(centres)]
         render_s = time.perf_counter() - t0
         cache.parent.mkdir(parents=True, exist_ok=True)
         cache.write_bytes(pickle.dumps((seqs, render_s)))
@@ -83,6 +91,11 @@ def main() -> None:
           f"{stats['sigma_along_px']:.3f} px; RMS {stats['rms_px']:.3f} px; robust sigma "
           f"{stats['robust_sigma_px']:.3f} px; the filter's sigma (RMS across, along) "
           f"{sigma[0]:.3f}, {sigma[1]:.3f} px")
+    print("error correlation of two centroids of one LED 1-4 frames apart, by image shift: " + "; ".join(
+        f"{c['shift_px'][0]:g}-{c['shift_px'][1] or 'inf'} px (n {c['n']}): across "
+        f"{c['across']:+.2f} along {c['along']:+.2f}" for c in stats["correlation_by_shift"]))
+    print(f"perspective shift of the image centroid from the centre's image: RMS across "
+          f"{stats['perspective_shift_rms_px'][0]:.3f}, along {stats['perspective_shift_rms_px'][1]:.3f} px")
     for b, s in stats["by_band_count"].items():
         print(f"  {b:>3s} bands  n {s['n']:4d}  bias across {s['bias_across_px']:+.3f} along "
               f"{s['bias_along_px']:+.3f}  sigma across {s['sigma_across_px']:.3f} along "
@@ -93,6 +106,8 @@ def main() -> None:
     for name, kw in (("improved, rendered", {"source": "rendered"}),
                      ("improved, rendered, one sigma (pooled RMS)",
                       {"source": "rendered", "pixel_sigma_px": stats["rms_px"]}),
+                     ("improved, rendered, every centroid fused", {"source": "rendered",
+                                                                   "min_shift_px": None}),
                      ("improved, projected (same dets)", {"source": "projected"}),
                      ("thesis filter, rendered", {"source": "rendered", "filter": "thesis"}),
                      ("improved, rendered, frame time", {"source": "rendered", "timing": "frame"})):
@@ -106,7 +121,8 @@ def main() -> None:
     plot_errors(results["improved, rendered"], plots)     # ±3σ and NEES of the rendered runs
 
     lf = int(round(args.line_duration_s * 10))
-    line = [render_sequence(VideoConfig(frames=lf, spp=args.spp, seed=1000 * r + 1, walk="line",
+    line = [render_sequence(VideoConfig(frames=lf, spp=args.spp, seed=1000 * r + 1 + 100_000 * args.seed,
+                                        walk="line",
                                         walk_speed_m_s=1.0), keep_images=False)
             for r in range(args.line_runs)]
     lstats = centroid_errors(line)

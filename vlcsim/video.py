@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +58,13 @@ from vlcsim.positioning.imu import (
 FORMAT = "vlcsim-video"
 VERSION = 1
 WALKS = {"loop": handheld_walk, "line": line_walk}
+
+#: Displacement (px) beyond which two centroids of one LED have independent errors (pixel
+#: locking; on 20 × 30 s of the rendered office loop the correlation of errors was 0.55 across /
+#: 0.38 along the readout axis below 0.1 px, 0.42 / −0.06 at 0.1–0.25 px, |ρ| ≤ 0.12 at
+#: 0.25–0.5 px, ≤ 0.07 at 0.5–1 px, ≤ 0.02 beyond 1 px; ``centroid_errors``'
+#: ``correlation_by_shift``).
+PIXEL_LOCKING_SHIFT_PX = 0.5
 
 
 # ----------------------------------------------------------------------------- trajectories
@@ -513,11 +520,18 @@ def centroid_errors(sequences) -> dict:
     the image border are left out (the evaluator drops them too). ``filter_sigma_px`` is the
     measurement σ for the filter: the RMS across and along (at least 0.05 px each);
     ``perspective_shift_rms_px`` the RMS (across, along) of the image centroid's offset from the
-    image of the centre on the same detections."""
-    rows, shifts = [], []
+    image of the centre on the same detections; ``correlation_by_shift`` the correlation
+    (across, along) of the errors of two centroids of one LED 1–4 frames apart, by how far the
+    LED's image moved between them (pixel locking, :data:`PIXEL_LOCKING_SHIFT_PX`)."""
+    rows, shifts, pairs = [], [], []
     for seq in sequences:
         reference = seq.true_pixels if seq.true_centroids_px is None else np.where(
             np.isfinite(seq.true_centroids_px), seq.true_centroids_px, seq.true_pixels)
+        err = np.where((seq.visible & ~seq.border)[..., None], seq.detected, np.nan) - reference
+        for lag in range(1, 5):
+            shift = np.linalg.norm(reference[lag:] - reference[:-lag], axis=-1)
+            ok = np.isfinite(err[lag:, :, 0]) & np.isfinite(err[:-lag, :, 0])
+            pairs.append(np.c_[shift[ok], err[:-lag][ok], err[lag:][ok]])
         for k, lab in enumerate(seq.labels):
             for d in lab["detections"]:
                 if d["led_id"] not in seq.led_ids:
@@ -552,11 +566,30 @@ def centroid_errors(sequences) -> dict:
     return {"detections": int(len(arr)), **overall, "by_band_count": per,
             "filter_sigma_px": [max(overall["rms_across_px"], 0.05),
                                 max(overall["rms_along_px"], 0.05)],
-            "perspective_shift_rms_px": np.sqrt(np.mean(np.square(shifts), 0)).tolist()}
+            "perspective_shift_rms_px": np.sqrt(np.mean(np.square(shifts), 0)).tolist(),
+            "correlation_by_shift": _correlation_by_shift(np.concatenate(pairs))}
+
+
+#: Image displacement bins (px) of :func:`centroid_errors`' ``correlation_by_shift``.
+SHIFT_BINS_PX = (0.0, 0.1, 0.25, 0.5, 1.0, 2.0, np.inf)
+
+
+def _correlation_by_shift(pairs: np.ndarray) -> list:
+    """``[{shift_px: [lo, hi], n, across, along}]`` from rows ``(shift, e1x, e1y, e2x, e2y)``."""
+    out = []
+    for lo, hi in zip(SHIFT_BINS_PX[:-1], SHIFT_BINS_PX[1:], strict=True):
+        sel = pairs[(pairs[:, 0] >= lo) & (pairs[:, 0] < hi)]
+        if len(sel) < 10:
+            continue
+        corr = [float(np.corrcoef(sel[:, 1 + a], sel[:, 3 + a])[0, 1]) for a in (0, 1)]
+        out.append({"shift_px": [lo, None if np.isinf(hi) else hi], "n": int(len(sel)),
+                    "across": corr[0], "along": corr[1]})
+    return out
 
 
 def evaluate_sequences(sequences, *, filter: str = "improved", timing: str | None = None,
                        pixel_sigma_px: float | tuple, source: str = "rendered", seed: int = 0,
+                       min_shift_px: float | None | str = "auto",
                        sigma_position0_m: float = 0.1, sigma_angle0_rad: float = 1e-3,
                        drop_border: bool = True):
     """The EKF over rendered sequences (one trial each, each on its own trajectory; they share
@@ -569,7 +602,9 @@ def evaluate_sequences(sequences, *, filter: str = "improved", timing: str | Non
     ``source="rendered"``: the detector's centroids; ``"projected"``: the labelled projections
     plus N(0, σ²) on the same detections (the Monte Carlo's measurement model, side by side).
     With ``"rendered"`` the filter predicts the centroids of the LEDs' outlines' images (the
-    detector measures those), with ``"projected"`` the centres' images.
+    detector measures those), with ``"projected"`` the centres' images. ``min_shift_px``: the
+    filter's pixel-locking rule (:class:`vlcsim.positioning.filter.FilterOptions`); ``"auto"``:
+    :data:`PIXEL_LOCKING_SHIFT_PX` for rendered centroids, none for projected (white) ones.
     ``pixel_sigma_px``: the filter's σ (and the projected noise's), one value or
     ``(σ_x, σ_y)`` across and along the readout axis.
     Returns a :class:`vlcsim.positioning.montecarlo.MonteCarloResult`.
@@ -619,13 +654,18 @@ def evaluate_sequences(sequences, *, filter: str = "improved", timing: str | Non
     frames = fl.Frames(seq0.t_s, pixels, seq0.led_positions_m, seq0.camera, seq0.row_time_s,
                        seq0.exposure_s, tuple(sigma.tolist()),
                        seq0.led_outlines_m if source == "rendered" else None)
-    run = fl.run(initial, imu, frames, options=mc.options)
+    if min_shift_px == "auto":
+        min_shift_px = PIXEL_LOCKING_SHIFT_PX if source == "rendered" else None
+    options = replace(mc.options, min_shift_px=min_shift_px)
+    run = fl.run(initial, imu, frames, options=options)
     err, extra = run_errors([s.config.motion() for s in sequences], run,
                             gyro_bias=np.concatenate([s.imu.gyro_bias_rad_s for s in sequences]),
                             accel_bias=np.concatenate([s.imu.accel_bias_m_s2 for s in sequences]))
     result = evaluate(mc, seq0.t_s, np.isfinite(pixels[..., 0]).sum(-1).max(0), err,
                       run.cov[..., :9, :9])
     result.summary["gated_fraction"] = float(run.gated.sum() / max(1, (run.used + run.gated).sum()))
+    result.summary["held_fraction"] = float(run.held.sum() / max(1, (run.used + run.gated
+                                                                     + run.held).sum()))
     result.summary["detected_fraction_of_visible"] = float(
         np.isfinite(raw[..., 0]).sum() / max(1, sum(s.visible.sum() for s in sequences)))
     result.summary["border_dropped_fraction"] = float(

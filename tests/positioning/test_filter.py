@@ -310,3 +310,33 @@ def test_outline_centroid_is_the_centroid_of_the_projected_trapezoid():
         got = fl.outline_centroid(state, square[None], ident)[0]
         assert got == pytest.approx([0.0, expected], abs=1e-15)
         assert (abs(expected) > 1e-3) == (alpha > 0)       # 1e-3 ≈ 0.14 px at fx = 136 px
+
+
+def test_pixel_locking_rule_fuses_a_still_led_once_per_hold_and_a_moving_one_always():
+    """A phone at rest sees one LED at a fixed pixel (10 fps, 3 s): with ``min_shift_px`` only
+    one centroid per ``max_hold_s`` is fused (the others repeat the same pixel-locked error); an
+    LED whose image moves by more than ``min_shift_px`` per frame is fused every frame."""
+    rng = np.random.default_rng(2)
+    n_frames, led = 30, np.array([0.3, 0.2, 2.8])
+    truth = handheld_walk(start_ramp_s=100.0).sample(np.zeros(1))     # at rest at t = 0
+    imu = fl.Imu(np.zeros((1, 400, 3)), np.broadcast_to(
+        -jpl.to_matrix(truth.quaternion)[0] @ np.array([0.0, 0.0, -9.80665]), (1, 400, 3)),
+        100.0, 1e-3, 1e-4)
+    cov = np.diag(np.repeat([1e-3, 0.01, 0.01], 3) ** 2)[None]
+    z = fl._led_model(fl.initial_state(truth.quaternion, truth.position_m, truth.velocity_m_s,
+                                       cov), led[None], None, fl.FRONT_CAMERA)[0][0]
+    still = np.array([CAMERA.fx_px * z[0] + CAMERA.cx_px, CAMERA.fy_px * z[1] + CAMERA.cy_px])
+    pixels = (still + rng.normal(0, 0.05, (n_frames, 2)))[None, :, None, :]
+    moving = pixels + np.arange(n_frames)[None, :, None, None] * np.array([1.0, 0.0])
+    opts = fl.FilterOptions(estimate_biases=False, gate_probability=None, min_shift_px=0.5,
+                            max_hold_s=1.0)
+    runs = {}
+    for name, px in (("still", pixels), ("moving", moving)):
+        frames = fl.Frames(np.arange(n_frames) / 10.0, np.array(px), led[None], CAMERA, 0.0, 0.0,
+                           0.1)
+        runs[name] = fl.run(fl.initial_state(truth.quaternion, truth.position_m,
+                                             truth.velocity_m_s, cov), imu, frames, options=opts)
+    still_run, moving_run = runs["still"], runs["moving"]
+    assert still_run.used.sum() == 3 and still_run.held.sum() == n_frames - 3
+    assert np.flatnonzero(still_run.used[0]).tolist() == [0, 10, 20]
+    assert moving_run.used.sum() == n_frames and moving_run.held.sum() == 0

@@ -42,6 +42,14 @@ with 9 (thesis: no biases), 15 (biases) or 16 (biases and the time offset) dimen
   polygon, with the centre's Jacobian (the shift, ~0.03 px on the office loop, varies slowly with
   the pose). The shift explained 0.4 of the correlation of consecutive centroid errors there
   (lag-1 correlation across the readout axis 0.28 → 0.14).
+* **Pixel locking** (``min_shift_px``, ``max_hold_s``; off by default): a centroid's error is
+  a function of the blob's sub-pixel position, so the errors of two centroids of an LED that
+  barely moved are correlated (rendered office loop: correlation 0.55 across / 0.38 along the
+  readout axis below 0.1 px of displacement, 0.42 / −0.06 at 0.1–0.25 px, ≤ 0.07 beyond 0.5 px),
+  while the filter takes every measurement as independent: a phone at rest would fuse the same
+  error every frame. A centroid is fused only once it lies ``min_shift_px`` from the last one
+  fused for that LED in that trial, or ``max_hold_s`` after it; the others are counted in
+  ``Run.held``.
 * **Magnetometer** (optional, at each frame stamp): ``m = I_R_G m_G + n``, ``H_θ = I_R̂_G ⌊m_G×⌋``.
 
 Everything is batched over trials; each trial has its own LED times, so the state carries its own
@@ -71,7 +79,9 @@ class FilterOptions:
     """What the filter estimates and how it models the camera (see the module docstring).
 
     ``gate_probability`` None: no gating; ``max_gated_frames``: consecutive gated frames after
-    which an LED is accepted again. ``bias_walk_*``: random-walk densities of the biases
+    which an LED is accepted again. ``min_shift_px``/``max_hold_s``: fuse an LED's centroid only
+    once it has moved that far from the last one fused (or that long after it; None: every
+    centroid; see the module docstring). ``bias_walk_*``: random-walk densities of the biases
     (per √s·√Hz units: m/s²/√s, rad/s/√s). ``magnetometer_sigma_ut`` None: no magnetometer.
     """
 
@@ -85,6 +95,8 @@ class FilterOptions:
     max_gated_frames: int = 3
     update_iterations: int = 3
     outline_centroids: bool = True
+    min_shift_px: float | None = None
+    max_hold_s: float = 1.0
 
     def __post_init__(self):
         check_choice("timing", self.timing, TIMINGS)
@@ -97,6 +109,9 @@ class FilterOptions:
         check_non_negative("bias_walk_gyro", self.bias_walk_gyro)
         check_int("max_gated_frames", self.max_gated_frames, 1)
         check_int("update_iterations", self.update_iterations, 1, 20)
+        if self.min_shift_px is not None:
+            check_range("min_shift_px", self.min_shift_px, 0.0, 100.0, unit="px")
+        check_range("max_hold_s", self.max_hold_s, 0.0, 1e4, unit="s")
         if self.magnetometer_sigma_ut is not None:
             check_range("magnetometer_sigma_ut", self.magnetometer_sigma_ut, 1e-6, 1e3, unit="µT")
 
@@ -171,7 +186,8 @@ class Frames:
 @dataclass(frozen=True)
 class Run:
     """Estimates after each frame's updates, taken at ``t_s`` (N, F): ``q``, ``p_m``, ``v_m_s``,
-    ``bg``, ``ba``, ``td_s``, ``cov`` (N, F, D, D); ``used`` (N, F) LEDs used, ``gated`` (N, F) LEDs
+    ``bg``, ``ba``, ``td_s``, ``cov`` (N, F, D, D); ``used`` (N, F) LEDs used, ``held`` (N, F) LEDs
+    not fused for pixel locking (``FilterOptions.min_shift_px``), ``gated`` (N, F) LEDs
     rejected; ``nis`` (N, F, L) each LED's ``νᵀS⁻¹ν`` (NaN where not measured)."""
 
     t_s: np.ndarray
@@ -185,6 +201,7 @@ class Run:
     used: np.ndarray
     gated: np.ndarray
     nis: np.ndarray
+    held: np.ndarray
 
 
 def initial_state(q, p_m, v_m_s, cov, *, t_s: float = 0.0, bg=None, ba=None, td_s=None) -> State:
@@ -428,10 +445,12 @@ def run(initial: State, imu: Imu, frames: Frames, *, options: FilterOptions | st
         if record_delay_s is None else record_delay_s
     n, nf, nl = frames.pixels.shape[:3]
     out = {k: [] for k in ("t_s", "q", "p_m", "v_m_s", "bg", "ba", "td_s", "cov")}
-    used, gated = np.zeros((n, nf), int), np.zeros((n, nf), int)
+    used, gated, held = (np.zeros((n, nf), int) for _ in range(3))
     nis = np.full((n, nf, nl), np.nan)
     streak = np.zeros((n, nl), int)              # consecutive frames each LED was gated
     trials = np.arange(n)
+    fused_px = np.full((n, nl, 2), np.nan)       # each LED's last fused centroid and its time
+    fused_s = np.full((n, nl), -np.inf)
     state = initial
     use_mag = options.magnetometer_sigma_ut is not None
     if use_mag and imu.mag_ut is None:
@@ -439,6 +458,11 @@ def run(initial: State, imu: Imu, frames: Frames, *, options: FilterOptions | st
     for f, t_f in enumerate(frames.t_s):
         px = frames.pixels[:, f]
         seen = np.isfinite(px).all(-1)                                   # (N, L)
+        if options.min_shift_px is not None:
+            moved = ~(np.linalg.norm(px - fused_px, axis=-1) < options.min_shift_px)
+            hold = seen & ~moved & (t_f - fused_s < options.max_hold_s)
+            held[:, f] = hold.sum(1)
+            seen &= ~hold
         offset = (px[..., 1] * frames.row_time_s + frames.exposure_s / 2
                   if options.timing == "rolling" else np.zeros((n, nl)))
         times = t_f + np.nan_to_num(offset) + state.td_s[:, None]
@@ -462,6 +486,8 @@ def run(initial: State, imu: Imu, frames: Frames, *, options: FilterOptions | st
                 outline_m=None if frames.led_outlines_m is None else frames.led_outlines_m[led])
             hit = (trials[mask], led[mask])
             nis[hit[0], f, hit[1]] = nis_j[mask]
+            fused = (trials[ok], led[ok])
+            fused_px[fused], fused_s[fused] = px[fused], t_f
             used[:, f] += ok
             gated[:, f] += mask & ~ok
             streak[hit] = np.where(ok[mask], 0, streak[hit] + 1)
@@ -469,4 +495,4 @@ def run(initial: State, imu: Imu, frames: Frames, *, options: FilterOptions | st
         for key in out:
             out[key].append(getattr(state, key))
     stacked = {k: np.stack(v, 1) for k, v in out.items()}
-    return Run(used=used, gated=gated, nis=nis, **stacked)
+    return Run(used=used, gated=gated, nis=nis, held=held, **stacked)
