@@ -162,3 +162,24 @@ def test_led_outlines_are_the_emitting_shapes():
             assert led.outline_m.shape == (k, 3)
             assert np.allclose(led.outline_m.mean(0), led.centre_m, atol=1e-6)
             assert area(led.outline_m) == pytest.approx(led.area_m2, rel=2e-3 if k > 4 else 1e-6)
+
+
+def test_camera_position_turns_the_rig_domes_towards_the_camera():
+    """``camera_position_m`` fills ``$cam_x/y/z``: every dome of ``luxapose_rig`` faces that
+    point; a scene that does not declare them (the office) loads the same as without it."""
+    import numpy as np
+
+    from vlcsim.camera import get_preset
+    from vlcsim.scene import load_scene
+
+    cam = get_preset("lumia1020").scaled(160, 90)
+    at = np.array([0.9, -0.4, 0.3])
+    for led in load_scene("luxapose_rig", camera=cam, spp=1, camera_position_m=at).leds:
+        towards = (at - led.centre_m) / np.linalg.norm(at - led.centre_m)
+        assert abs(np.dot(led.normal, towards)) == pytest.approx(1.0, abs=1e-5)
+    office = load_scene("office", camera=get_preset("iphone6").scaled(160, 120), spp=1,
+                        camera_position_m=at)
+    assert len(office.leds) == 4
+    with pytest.raises(ParameterError, match="camera_position_m"):
+        load_scene("office", camera=get_preset("iphone6").scaled(160, 120), spp=1,
+                   camera_position_m=(0.0, np.nan, 1.0))

@@ -269,7 +269,7 @@ def _luminaire(path, shape, tex, props: dict) -> Luminaire:
     if kind in ("disk", "rectangle"):
         if tex.find("string[@name='luminaire_shape']") is None:
             ET.SubElement(tex, "string", name="luminaire_shape", value=kind)
-        own["luminaire_shape"] = kind
+        own.setdefault("luminaire_shape", kind)       # a declared dome ("sphere") stays one
     luminaire = from_properties(own)
     if not luminaire.trivial and kind not in ("disk", "rectangle"):
         raise ParameterError("shape", kind, "a disk or rectangle for a beam or radiance profile")
@@ -312,7 +312,8 @@ class Scene:
 
 
 def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4,
-               params: dict | None = None, spectral=None) -> Scene:
+               params: dict | None = None, spectral=None,
+               camera_position_m=None) -> Scene:
     """Load a bundled scene or XML file for ``camera`` (size and intrinsics) at ``spp``.
 
     ``params`` sets other scene parameters (e.g. ``{"ambient": 0.05}``, W·sr⁻¹·m⁻²). An
@@ -320,13 +321,20 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
     next-event estimation, so a dark one would waste samples, and spectral variants refuse it.
     ``spectral`` (a :class:`vlcsim.spectral.SpectralCamera`, spectral variants only) gives the
     LEDs their SPD at the declared level and the film the camera's channel sensitivities: the
-    frame is raw camera RGB.
+    frame is raw camera RGB. ``camera_position_m`` (world m) fills ``$cam_x $cam_y $cam_z``
+    where the scene declares them (LEDs turned towards the camera, e.g. ``luxapose_rig``'s domes).
     """
     path = scene_path(scene)
     spp = check_int("spp", spp, 1)
     max_depth = check_int("max_depth", max_depth, 1, MAX_DEPTH)
     values = {"width": camera.width, "height": camera.height, "spp": spp, "fx": camera.fx_px,
               "fy": camera.fy_px, "cx": camera.cx_px, "cy": camera.cy_px, "max_depth": max_depth}
+    if camera_position_m is not None:
+        position = np.asarray(camera_position_m, dtype=np.float64)
+        if position.shape != (3,) or not np.all(np.isfinite(position)):
+            raise ParameterError("camera_position_m", camera_position_m, "a finite (x, y, z) in m")
+        values |= {"cam_x": f"{position[0]:.6f}", "cam_y": f"{position[1]:.6f}",
+                   "cam_z": f"{position[2]:.6f}"}
     root = read_scene_xml(path, values, params)
     leds = parse_leds(path, root)
     for el in [e for e in root if e.tag == "emitter" and e.get("id") == "ambient"]:
@@ -354,6 +362,7 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
                        f"emitter of shape {led.shape_id!r}")
         textures[led.led_id] = found[led.led_id][1]
     shapes = {s.id(): s for s in mi_scene.shapes()}
+    kinds = {s.get("id"): s.get("type") for s in root.iter("shape")}
     with_geometry = []
     for led in leds:
         shape = shapes[led.shape_id]
@@ -373,7 +382,7 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
             normal=np.array(ps.n, dtype=np.float64).ravel(),
             size_m=np.array(bbox.max, dtype=np.float64) - np.array(bbox.min, dtype=np.float64),
             area_m2=area, luminaire=led.luminaire, core_radiance=core,
-            outline_m=_outline_m(mi, shape, led.luminaire.shape)))
+            outline_m=_outline_m(mi, shape, kinds[led.shape_id])))
     return Scene(name=path.stem, path=path, camera=camera, spp=spp, mi_scene=mi_scene,
                  leds=with_geometry, textures=textures, sensor=sensor, max_depth=max_depth,
                  spectral=spectral)
@@ -385,10 +394,11 @@ DISC_OUTLINE_VERTICES = 64
 
 
 def _outline_m(mi, shape, kind: str) -> np.ndarray | None:
-    """World vertices (K, 3) of an emitting shape's outline, in order around it: a rectangle's
-    four corners, a disc as a :data:`DISC_OUTLINE_VERTICES`-gon (its ``to_world`` applied to the
-    unit square / circle); ``None`` for a sphere (its silhouette depends on the view)."""
-    if kind == "sphere":
+    """World vertices (K, 3) of an emitting shape's outline, in order around it: a ``rectangle``'s
+    four corners, a ``disk`` as a :data:`DISC_OUTLINE_VERTICES`-gon (its ``to_world`` applied to
+    the unit square / circle); ``None`` for other shapes (a sphere's silhouette depends on the
+    view)."""
+    if kind not in ("rectangle", "disk"):
         return None
     if kind == "rectangle":
         local = np.array([(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)])

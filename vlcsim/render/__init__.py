@@ -179,7 +179,9 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
         windows = [Window.parse(w, cam.width, cam.height, f"rois[{i}]") for i, w in enumerate(rois)]
     scene = _as_scene(scene, camera, width, height, spp, max_depth, spectral,
                       images=2 * len(_declared_leds(scene)) + 2 if strategy == "basis" else 1,
-                      windows=windows, pasted=rois is not None)
+                      windows=windows, pasted=rois is not None,
+                      camera_position_m=None if camera_pose is None
+                      else np.asarray(camera_pose(float(t0_s)), dtype=np.float64)[:3, 3])
     means = row_means(scene, timing, waveforms, frame_index, row_binning=row_binning)
     poses = row_poses(scene, timing, camera_pose, frame_index)
     run = STRATEGIES[strategy]
@@ -222,7 +224,9 @@ def render_basis(scene, *, camera=None, width=None, height=None, spp: int | None
     """
     seed = check_int("seed", seed, 0, 2**31 - 1)
     scene = _as_scene(scene, camera, width, height, spp, max_depth,
-                      images=2 * len(_declared_leds(scene)) + 2)
+                      images=2 * len(_declared_leds(scene)) + 2,
+                      camera_position_m=None if world_from_camera is None
+                      else np.asarray(world_from_camera, dtype=np.float64)[:3, 3])
     pose = scene.world_from_camera if world_from_camera is None else np.asarray(
         world_from_camera, dtype=np.float64)
     if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
@@ -269,15 +273,17 @@ def _declared_leds(scene) -> list:
 
 
 def _as_scene(scene, camera, width, height, spp, max_depth, spectral=None, *,
-              images: int = 1, windows: list | None = None, pasted: bool = False) -> Scene:
-    """A loaded scene; for one already loaded, refuse settings that differ from its own."""
+              images: int = 1, windows: list | None = None, pasted: bool = False,
+              camera_position_m=None) -> Scene:
+    """A loaded scene (LEDs that face the camera facing ``camera_position_m``, see
+    :func:`load_scene`); for one already loaded, refuse settings that differ from its own."""
     if not isinstance(scene, Scene):
         cam = resolve_camera(camera, width, height)
         spp = check_int("spp", DEFAULT_SPP if spp is None else spp, 1, MAX_SPP)
         check_memory(cam, spp, images, windows=windows, pasted=pasted)
         return load_scene(scene, camera=cam, spp=spp,
                           max_depth=DEFAULT_MAX_DEPTH if max_depth is None else max_depth,
-                          spectral=spectral)
+                          spectral=spectral, camera_position_m=camera_position_m)
     loaded = scene.camera
     wanted = {
         "camera": camera if camera is None or (isinstance(camera, CameraPreset) and width is None
