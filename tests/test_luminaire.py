@@ -29,25 +29,13 @@ from vlcsim.render import render
 from vlcsim.scene import load_scene, parse_leds
 from vlcsim.spectral import DEFAULT_CAMERA, DEFAULT_LED
 
+from .scene_xml import rolling_shutter_scene
+
 CAM = get_preset("generic640").scaled(64)  # 64×48, fx = 55.4 px
 RADIUS_M = 0.05
 DISTANCE_M = 1.0
 
-SCENE = """<?xml version="1.0" encoding="utf-8"?>
-<scene version="3.0.0">
-    <default name="width" value="64"/> <default name="height" value="48"/>
-    <default name="spp" value="16"/> <default name="fx" value="55"/> <default name="fy" value="55"/>
-    <default name="cx" value="31.5"/> <default name="cy" value="23.5"/>
-    <default name="max_depth" value="1"/>
-    <integrator type="path"><integer name="max_depth" value="$max_depth"/></integrator>
-    <sensor type="vlc_rolling_shutter">
-        <float name="fx" value="$fx"/> <float name="fy" value="$fy"/>
-        <float name="cx" value="$cx"/> <float name="cy" value="$cy"/>
-        <transform name="to_world"><lookat origin="{origin}" target="0, 0, 0" up="0, 1, 0"/></transform>
-        <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
-        <film type="hdrfilm"><integer name="width" value="$width"/>
-            <integer name="height" value="$height"/><rfilter type="box"/></film>
-    </sensor>
+LED_SHAPE = """
     <shape type="{shape}" id="led_A">
         <transform name="to_world"><scale value="{scale}"/></transform>
         <emitter type="area">
@@ -59,7 +47,6 @@ SCENE = """<?xml version="1.0" encoding="utf-8"?>
             </texture>
         </emitter>
     </shape>
-</scene>
 """
 
 
@@ -68,8 +55,9 @@ def write_scene(folder, *, theta_deg=0.0, distance_m=DISTANCE_M, shape="disk", s
     t = math.radians(theta_deg)
     origin = f"{distance_m * math.sin(t):.9g}, 0, {distance_m * math.cos(t):.9g}"
     path = folder / name
-    path.write_text(SCENE.format(origin=origin, shape=shape, scale=scale, level=level,
-                                 luminaire=luminaire))
+    shapes = LED_SHAPE.format(shape=shape, scale=scale, level=level, luminaire=luminaire)
+    path.write_text(rolling_shutter_scene(shapes, width=64, height=48, spp=16, fx=55,
+                                          origin=origin, target="0, 0, 0", float32=False))
     return path
 
 

@@ -15,6 +15,8 @@ from vlcsim.render import render, render_basis, row_means, timing_for
 from vlcsim.scene import list_leds, load_scene, parse_leds
 from vlcsim.waveforms import Constant, Square
 
+from .scene_xml import rolling_shutter_scene
+
 CAM = get_preset("iphone6").scaled(160)  # 160×120, τ_row = 258 µs, Nyquist 1937 Hz
 EXPOSURE_S = 1 / 8000
 
@@ -111,22 +113,7 @@ def test_contrast_vanishes_for_whole_periods(wall):
     assert contrast(1.5 / f_hz) > 0.1
 
 
-EDGE_SCENE = """<scene version="3.0.0">
-    <default name="width" value="160"/> <default name="height" value="120"/>
-    <default name="spp" value="4"/> <default name="fx" value="100"/> <default name="fy" value="100"/>
-    <default name="cx" value="79.5"/> <default name="cy" value="59.5"/>
-    <default name="max_depth" value="2"/>
-    <integrator type="path"><integer name="max_depth" value="$max_depth"/></integrator>
-    <sensor type="vlc_rolling_shutter">
-        <float name="fx" value="$fx"/> <float name="fy" value="$fy"/>
-        <float name="cx" value="$cx"/> <float name="cy" value="$cy"/>
-        <transform name="to_world"><lookat origin="0, 0, 0" target="0, 1, 0" up="0, 0, 1"/></transform>
-        <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
-        <film type="hdrfilm"><integer name="width" value="$width"/>
-            <integer name="height" value="$height"/><rfilter type="box"/>
-            <string name="pixel_format" value="rgb"/><string name="component_format" value="float32"/>
-        </film>
-    </sensor>
+EDGE_SCENE = rolling_shutter_scene("""
     <emitter type="constant"><rgb name="radiance" value="1"/></emitter>
     <shape type="rectangle" id="white">
         <transform name="to_world"><scale x="2" y="2"/><rotate x="1" angle="90"/>
@@ -138,8 +125,8 @@ EDGE_SCENE = """<scene version="3.0.0">
             <translate x="2" y="2" z="0"/></transform>
         <bsdf type="diffuse"><rgb name="reflectance" value="0.05"/></bsdf>
     </shape>
-</scene>
-"""
+""", width=160, height=120, spp=4, fx=100, max_depth=2,
+                                   target="0, 1, 0", up="0, 0, 1")
 
 
 def edge_columns(image):
@@ -259,22 +246,7 @@ def test_cli_unknown_scene_and_bad_suffix(tmp_path):
     assert r.returncode == 2 and "--out" in r.stderr
 
 
-LED_VIEW_SCENE = """<scene version="3.0.0">
-    <default name="width" value="40"/> <default name="height" value="30"/>
-    <default name="spp" value="4"/> <default name="fx" value="40"/> <default name="fy" value="40"/>
-    <default name="cx" value="19.5"/> <default name="cy" value="14.5"/>
-    <default name="max_depth" value="1"/>
-    <integrator type="path"><integer name="max_depth" value="$max_depth"/></integrator>
-    <sensor type="vlc_rolling_shutter">
-        <float name="fx" value="$fx"/> <float name="fy" value="$fy"/>
-        <float name="cx" value="$cx"/> <float name="cy" value="$cy"/>
-        <transform name="to_world"><lookat origin="0, 0, 0" target="0, 0, 1" up="0, 1, 0"/></transform>
-        <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
-        <film type="hdrfilm"><integer name="width" value="$width"/>
-            <integer name="height" value="$height"/><rfilter type="box"/>
-            <string name="pixel_format" value="rgb"/><string name="component_format" value="float32"/>
-        </film>
-    </sensor>
+LED_VIEW_SCENE = rolling_shutter_scene("""
     <shape type="rectangle" id="panel">
         <transform name="to_world"><scale x="5" y="5"/><rotate x="1" angle="180"/>
             <translate x="0" y="0" z="1"/></transform>
@@ -285,8 +257,7 @@ LED_VIEW_SCENE = """<scene version="3.0.0">
             </texture>
         </emitter>
     </shape>
-</scene>
-"""
+""", width=40, height=30, spp=4, fx=40)
 DECLARED_LEVEL = 300.0  # W sr^-1 m^-2 per channel, the panel's declared radiance
 
 

@@ -19,6 +19,8 @@ from vlcsim.render import STRATEGIES, Window, limits, render, roi_seed, timing_f
 from vlcsim.scene import load_scene
 from vlcsim.waveforms import Square
 
+from ..scene_xml import rolling_shutter_scene
+
 LEVEL = 300.0  # declared radiance of the view-filling LED (W sr^-1 m^-2 per channel)
 FREQUENCY_HZ = 1000.0
 # A native (unregistered, unbinned) 40×30 camera: τ_row = 100 µs, bands 10 rows long.
@@ -26,22 +28,7 @@ NATIVE = CameraPreset(name="roi_test", width=40, height=30, fx_px=40.0, fy_px=40
                       cy_px=14.5, row_time_s=1e-4, exposure_s=3e-4)
 WINDOW = (7, 11, 29, 26)  # x0, y0, x1, y1: not aligned with anything in the scene
 
-LED_VIEW = f"""<scene version="3.0.0">
-    <default name="width" value="40"/> <default name="height" value="30"/>
-    <default name="spp" value="1"/> <default name="fx" value="40"/> <default name="fy" value="40"/>
-    <default name="cx" value="19.5"/> <default name="cy" value="14.5"/>
-    <default name="max_depth" value="1"/>
-    <integrator type="path"><integer name="max_depth" value="$max_depth"/></integrator>
-    <sensor type="vlc_rolling_shutter">
-        <float name="fx" value="$fx"/> <float name="fy" value="$fy"/>
-        <float name="cx" value="$cx"/> <float name="cy" value="$cy"/>
-        <transform name="to_world"><lookat origin="0, 0, 0" target="0, 0, 1" up="0, 1, 0"/></transform>
-        <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
-        <film type="hdrfilm"><integer name="width" value="$width"/>
-            <integer name="height" value="$height"/><rfilter type="box"/>
-            <string name="pixel_format" value="rgb"/><string name="component_format" value="float32"/>
-        </film>
-    </sensor>
+LED_VIEW = rolling_shutter_scene(f"""
     <shape type="rectangle" id="panel">
         <transform name="to_world"><scale x="5" y="5"/><rotate x="1" angle="180"/>
             <translate x="0" y="0" z="1"/></transform>
@@ -54,8 +41,7 @@ LED_VIEW = f"""<scene version="3.0.0">
             </texture>
         </emitter>
     </shape>
-</scene>
-"""
+""", width=40, height=30, spp=1, fx=40)
 
 
 @pytest.fixture(scope="module")
