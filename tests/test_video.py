@@ -127,3 +127,26 @@ def test_rendered_detections_drive_the_filter(line_video):
     # One to three LEDs at 0.5 px: the 0.1 m initial error is corrected within the 1 s.
     assert s["final_position_error_rmse_m"] < 0.05
     assert s["detected_fraction_of_visible"] > 0.3
+
+
+def test_jpeg_video_saves_the_phone_jpeg_the_detector_read(tmp_path):
+    """``image_format="jpg"``: every frame is the ISP's JPEG; decoding the saved file gives back
+    the image the detector read, the LEDs are still found in it, and the video validates."""
+    from vlcsim.io import read_image
+
+    cfg = VideoConfig(frames=4, spp=2, seed=1, walk="line", image_format="jpg")
+    manifest = write_video(cfg, tmp_path / "v")
+    assert validate(tmp_path / "v") == []
+    seq = render_sequence(cfg)
+    for k in range(4):
+        path = tmp_path / "v" / "frames" / f"{k:06d}.jpg"
+        assert path.read_bytes()[:2] == b"\xff\xd8"
+        assert np.array_equal(read_image(path), seq.images[k])
+    # 13 of the 16 visible LEDs found in the JPEGs, each within 0.5 px of its labelled centroid.
+    found = np.isfinite(seq.detected[..., 0])
+    assert manifest["frames"] == 4 and found.sum() >= 0.6 * seq.visible.sum()
+    assert np.abs(seq.detected - seq.true_centroids_px)[found].max() < 0.6
+    with pytest.raises(ParameterError, match="image_format"):
+        VideoConfig(image_format="bmp")
+    with pytest.raises(ParameterError, match="isp"):
+        VideoConfig(isp="lumia1020")

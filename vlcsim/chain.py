@@ -45,6 +45,8 @@ class ChainResult:
     ``world_from_camera`` (4×4, OpenCV camera frame); they are ``None`` without a pose or truth.
     ``refined_centroids_px`` ``{led_id: (x, y)}``: the centroids PnP used instead of the
     detector's, for the LEDs whose hidden readout edges were placed from their projected size.
+    ``jpeg`` (bytes) and ``developed`` (its decoded 8-bit RGB, what the detector saw): the
+    phone's JPEG when the frame went through an ISP.
     """
 
     sensor: SensorOutput
@@ -55,11 +57,13 @@ class ChainResult:
     orientation_error_rad: float | None = None
     frame: Frame | None = None
     refined_centroids_px: dict = field(default_factory=dict)
+    jpeg: bytes | None = None
+    developed: np.ndarray | None = None
 
     @property
     def image(self) -> np.ndarray:
-        """The encoded camera image (what a phone saves)."""
-        return self.sensor.image
+        """The encoded camera image (what a phone saves: the decoded JPEG after an ISP)."""
+        return self.sensor.image if self.developed is None else self.developed
 
 
 def rotation_angle_rad(a: np.ndarray, b: np.ndarray) -> float:
@@ -73,7 +77,7 @@ def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: flo
                   detect_options: dict | None = None,
                   snr_threshold_db: float = SNR_THRESHOLD_DB, leds=None,
                   world_from_camera: np.ndarray | None = None,
-                  solve_pose: bool = True) -> ChainResult:
+                  solve_pose: bool = True, isp=None) -> ChainResult:
     """Expose ``radiance`` (W·sr⁻¹·m⁻², (H, W, C)), detect its tags and solve the camera pose.
 
     Parameters
@@ -91,16 +95,32 @@ def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: flo
         The true camera pose: gives gravity to PnP and the errors of the result.
     solve_pose : bool
         Solve the pose when ≥ 3 mapped LEDs are detected.
+    isp : vlcsim.isp.IspSettings, optional
+        Develop the Bayer raw into the phone's JPEG (:func:`vlcsim.isp.phone_jpeg`) and detect
+        on the decoded JPEG, as on a phone's photo (``bayer`` is then implied).
     """
-    sensed = apply_sensor(radiance, camera=camera, exposure_s=exposure_s, iso=iso, seed=seed,
-                          bayer=bayer)
+    jpeg = developed = None
+    if isp is None:
+        sensed = apply_sensor(radiance, camera=camera, exposure_s=exposure_s, iso=iso, seed=seed,
+                              bayer=bayer)
+        image = sensed.image
+    else:
+        from vlcsim.isp import phone_jpeg
+
+        sensed = apply_sensor(radiance, camera=camera, exposure_s=exposure_s, iso=iso, seed=seed,
+                              output="raw", bayer=True)
+        jpeg, developed = phone_jpeg(sensed.raw_dn, settings=isp, bayer_pattern=camera.bayer_pattern,
+                                     black_level_dn=sensed.black_level_dn,
+                                     white_level_dn=sensed.white_level_dn)
+        image = developed
     candidates = tag_frequencies(waveforms)
     options = {"outlines": {led.led_id: led.luminaire.shape for led in leds or []
                             if led.luminaire is not None}} | (detect_options or {})
-    detections = detect(sensed.image, camera=camera, candidates_hz=candidates,
+    detections = detect(image, camera=camera, candidates_hz=candidates,
                         snr_threshold_db=snr_threshold_db, **options) if candidates else []
     truth = None if world_from_camera is None else np.asarray(world_from_camera, np.float64)
-    result = ChainResult(sensor=sensed, detections=detections, true_world_from_camera=truth)
+    result = ChainResult(sensor=sensed, detections=detections, true_world_from_camera=truth,
+                         jpeg=jpeg, developed=developed)
     mapped = {led.led_id: led for led in (leds or []) if led.centre_m is not None}
     found = [d for d in detections if d.led_id in mapped]
     if not solve_pose or len(found) < MIN_LEDS_FOR_PNP:
@@ -112,7 +132,8 @@ def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: flo
         errors = {"position_error_m": float(np.linalg.norm(pose.position_m - truth[:3, 3])),
                   "orientation_error_rad": rotation_angle_rad(truth, pose.world_from_camera)}
     return ChainResult(sensor=sensed, detections=detections, pose=pose,
-                       true_world_from_camera=truth, refined_centroids_px=refined, **errors)
+                       true_world_from_camera=truth, refined_centroids_px=refined, jpeg=jpeg,
+                       developed=developed, **errors)
 
 
 def solve_refined_pose(detections, leds: dict, camera: CameraPreset, *, gravity=None

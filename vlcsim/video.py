@@ -42,7 +42,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from vlcsim.errors import ParameterError, check_int, check_positive, check_range
+from vlcsim.errors import ParameterError, check_choice, check_int, check_positive, check_range
 from vlcsim.positioning import quaternion as jpl
 from vlcsim.positioning.geometry import FRONT_CAMERA, Extrinsics, distort, world_from_camera
 from vlcsim.positioning.imu import (
@@ -58,6 +58,7 @@ from vlcsim.positioning.imu import (
 FORMAT = "vlcsim-video"
 VERSION = 1
 WALKS = {"loop": handheld_walk, "line": line_walk}
+IMAGE_FORMATS = ("png", "jpg")
 
 #: Displacement (px) beyond which two centroids of one LED have independent errors (pixel
 #: locking; on 20 × 30 s of the rendered office loop the correlation of errors was 0.55 across /
@@ -150,7 +151,9 @@ class VideoConfig:
     ``walk`` is ``"loop"`` (:func:`handheld_walk` around ``walk_centre_m``) or ``"line"``
     (:func:`line_walk` at ``walk_speed_m_s``); ``trajectory`` a TUM/EuRoC file replaces it.
     ``radiance_scale`` dims the radiance before the sensor (the office panels saturate the default
-    ISO). Frame k starts at ``start_s + k/fps`` (a later start skips the walk's start from
+    ISO). ``image_format`` ``"png"`` saves the sensor's 8-bit image, ``"jpg"`` the phone's JPEG
+    through the ISP preset ``isp`` (default: the camera's, else ``neutral``), which the detector
+    then reads. Frame k starts at ``start_s + k/fps`` (a later start skips the walk's start from
     rest; the IMU starts at ``start_s`` too). ``seed`` seeds the render (frame k: seed + k),
     the sensor and the IMU noise.
     """
@@ -175,6 +178,8 @@ class VideoConfig:
     noise: ImuNoise = field(default_factory=ImuNoise)
     seed: int = 0
     exr: bool = False
+    image_format: str = "png"
+    isp: str | None = None
 
     def __post_init__(self):
         check_int("width", self.width, 8, 4096)
@@ -187,6 +192,9 @@ class VideoConfig:
         check_int("blur_samples", self.blur_samples, 1, 64)
         check_int("seed", self.seed, 0, 2**31 - 1)
         check_range("imu_rate_hz", self.imu_rate_hz, 1.0, 10_000.0, unit="Hz")
+        check_choice("image_format", self.image_format, IMAGE_FORMATS)
+        if self.isp is not None and self.image_format != "jpg":
+            raise ParameterError("isp", self.isp, "only with image_format='jpg' (the phone's ISP)")
         if self.trajectory is None and self.walk not in WALKS:
             raise ParameterError("walk", self.walk, "one of " + ", ".join(WALKS))
 
@@ -264,6 +272,7 @@ class Sequence:
     exposure_s: float
     led_outlines_m: np.ndarray | None = None
     true_centroids_px: np.ndarray | None = None
+    jpegs: list | None = None
 
 
 def image_centroids_px(motion, times_s: np.ndarray, outlines_m: np.ndarray | None,
@@ -348,6 +357,12 @@ def render_sequence(config: VideoConfig, *, keep_images: bool = True,
     labels, images, radiance = [], [], []
     index = {led.led_id: i for i, led in enumerate(leds)}
     sub = timing.exposure_s / cfg.blur_samples
+    isp = None
+    if cfg.image_format == "jpg":
+        from vlcsim.isp import ISP_PRESETS, get_isp
+
+        isp = get_isp(cfg.isp or (cam.name if cam.name in ISP_PRESETS else "neutral"))
+    jpegs = [] if isp is not None and keep_images else None
     for k in tqdm(range(cfg.frames), disable=not progress, desc="video", unit="frame"):
         acc = None
         for s in range(cfg.blur_samples):
@@ -359,7 +374,7 @@ def render_sequence(config: VideoConfig, *, keep_images: bool = True,
         result = process_frame(rad * np.float32(cfg.radiance_scale), camera=cam,
                                exposure_s=timing.exposure_s, waveforms=waveforms, iso=cfg.iso,
                                seed=(cfg.seed + 7919 * (k + 1)) % 2**31, leds=scene.leds,
-                               solve_pose=False)
+                               solve_pose=False, isp=isp)
         for d in result.detections:
             if d.led_id in index:
                 detected[k, index[d.led_id]] = d.centroid_px
@@ -385,6 +400,8 @@ def render_sequence(config: VideoConfig, *, keep_images: bool = True,
         if keep_images:
             images.append(result.image)
             radiance.append(rad)
+            if jpegs is not None:
+                jpegs.append(result.jpeg)
     # IMU over the whole sequence (and the last frame's readout) at imu_rate_hz.
     n_imu = int(np.ceil((duration + 2 * timing.frame_period_s) * cfg.imu_rate_hz))
     if isinstance(motion, SplineTrajectory):
@@ -396,7 +413,7 @@ def render_sequence(config: VideoConfig, *, keep_images: bool = True,
     return Sequence(cfg, t_f, [led.led_id for led in leds], positions, detected,
                     np.where(visible[..., None], px, np.nan), times, visible, border, labels, images,
                     radiance, imu, truth, cam, timing.row_time_s, timing.exposure_s,
-                    outlines, centroids)
+                    outlines, centroids, jpegs)
 
 
 def _sha256(path) -> str:
@@ -414,9 +431,14 @@ def write_video(config: VideoConfig, out, *, progress: bool = False) -> dict:
     files = {}
     for k, lab in enumerate(seq.labels):
         name = f"{k:06d}"
-        image_path = out / "frames" / f"{name}.png"
-        write_png(image_path, seq.images[k])
-        lab["image"] = f"frames/{name}.png"
+        image_path = out / "frames" / f"{name}.{config.image_format}"
+        if seq.jpegs is not None:
+            image_path.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(image_path) as tmp:
+                tmp.write_bytes(seq.jpegs[k])
+        else:
+            write_png(image_path, seq.images[k])
+        lab["image"] = f"frames/{image_path.name}"
         lab["image_sha256"] = _sha256(image_path)
         if config.exr:
             write_exr(out / "exr" / f"{name}.exr", seq.radiance[k],

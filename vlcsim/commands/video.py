@@ -3,7 +3,8 @@
 Motion: ``--trajectory T.csv`` (TUM or EuRoC body poses) or ``--walk loop|line`` (hand-held loop
 around ``--centre``, or a back-and-forth line at ``--speed-m-s``); ``--config FILE.toml`` reads a
 ``[video]`` table instead. Writes frames, per-frame labels, ``imu.csv``, ``groundtruth.tum`` and a
-versioned manifest (:mod:`vlcsim.video`). ``vlcsim video --validate DIR`` checks one (exit 1 on a
+versioned manifest (:mod:`vlcsim.video`); ``--image-format jpg`` saves (and detects on) the phone's JPEG
+through ``--isp``. ``vlcsim video --validate DIR`` checks one (exit 1 on a
 problem). With ``--json`` stdout is one JSON document and the human lines go to stderr.
 """
 
@@ -46,6 +47,10 @@ def register(sub) -> None:
                    help="sub-exposures per row for motion blur (1: none)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--exr", action="store_true", help="also write the linear radiance")
+    p.add_argument("--image-format", default="png", help="png (the sensor's 8-bit image) or jpg "
+                   "(the phone's JPEG through the ISP; the detector reads it)")
+    p.add_argument("--isp", default=None, help="ISP preset for jpg (default: the camera's, else "
+                   "neutral)")
     p.add_argument("--validate", metavar="DIR", help="validate the video in DIR and exit")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true")
@@ -80,7 +85,8 @@ def run(args) -> int:
                              radiance_scale=args.radiance_scale, blur_samples=args.blur_samples,
                              walk=args.walk, walk_centre_m=_centre(args.centre),
                              walk_speed_m_s=args.speed_m_s, trajectory=args.trajectory,
-                             seed=args.seed, exr=args.exr)
+                             seed=args.seed, exr=args.exr, image_format=args.image_format,
+                             isp=args.isp)
     if config.trajectory is not None:
         config.motion()  # a bad trajectory file is refused before any rendering
     manifest = write_video(config, args.out, progress=not args.no_progress and not args.json)
