@@ -145,3 +145,20 @@ def test_rerun_with_other_config_is_refused(written):
     with pytest.raises(ParameterError, match="same config"):
         write_dataset(dataset_config_from_dict(raw), written)
     assert json.loads((written / "manifest.json").read_text())["seed"] == 3
+
+
+def test_a_video_config_writes_a_video_dataset_that_validates(tmp_path, capsys):
+    """``vlcsim dataset`` on a ``[video]`` table writes a ``vlcsim-video`` sequence; ``--validate``
+    recognises it and finds a corrupted frame; cluster options are refused for it."""
+    from vlcsim.cli import main
+
+    cfg = tmp_path / "v.toml"
+    cfg.write_text('[video]\nframes = 2\nspp = 1\nseed = 4\nimage_format = "jpg"\n')
+    assert main(["dataset", str(cfg), "--out", str(tmp_path / "v"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary == {"dataset": str(tmp_path / "v"), "format": "vlcsim-video", "frames": 2}
+    assert main(["dataset", "--validate", str(tmp_path / "v")]) == 0
+    (tmp_path / "v" / "frames" / "000001.jpg").write_bytes(b"broken")
+    assert main(["dataset", "--validate", str(tmp_path / "v")]) == 1
+    assert main(["dataset", str(cfg), "--out", str(tmp_path / "w"), "--workers", "2"]) == 2
+    assert "--workers=2" in capsys.readouterr().err

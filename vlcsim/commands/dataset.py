@@ -1,8 +1,10 @@
 """``vlcsim dataset CONFIG.toml --out DIR``: write a labelled synthetic dataset (or complete one).
+A config with a ``[video]`` table instead of ``[dataset]`` writes a rendered sequence of a moving
+phone (:mod:`vlcsim.video`, format ``vlcsim-video``, e.g. ``experiments/video_office.toml``).
 
-``vlcsim dataset --validate DIR`` checks a dataset's integrity (missing, corrupted or truncated
-files, malformed manifest or labels) and exits with status 1 when it finds a problem. With
-``--json`` stdout is one JSON document and the human lines go to stderr.
+``vlcsim dataset --validate DIR`` checks a dataset's (or video's) integrity (missing, corrupted or
+truncated files, malformed manifest or labels) and exits with status 1 when it finds a problem.
+With ``--json`` stdout is one JSON document and the human lines go to stderr.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    from vlcsim.dataset import load_dataset_config, validate, write_dataset
+    from vlcsim.dataset import load_dataset_config, write_dataset
     from vlcsim.errors import ParameterError
     from vlcsim.io import print_json
 
@@ -38,7 +40,7 @@ def run(args) -> int:
     if args.validate:
         if not Path(args.validate).is_dir():
             raise ParameterError("--validate", args.validate, "an existing dataset folder")
-        problems = validate(args.validate)
+        problems = _validator(Path(args.validate))(args.validate)
         for p in problems:
             say(p)
         say(f"{args.validate}: " + ("OK" if not problems else f"{len(problems)} problem(s)"))
@@ -47,6 +49,11 @@ def run(args) -> int:
         return 1 if problems else 0
     if not args.config:
         raise ParameterError("config", None, "a dataset config (TOML) or --validate DIR")
+    from vlcsim.sweep.config import read_config
+
+    raw = read_config(args.config)
+    if "video" in raw and "dataset" not in raw:
+        return _video(args, raw, say)
     config = load_dataset_config(args.config)
     out = Path(args.out) if args.out else Path("datasets") / config.name
     if args.workers is not None and not 0 <= args.workers <= 1024:
@@ -58,4 +65,41 @@ def run(args) -> int:
           ", ".join(f"{k} {n}" for k, n in counts.items()))
     if args.json:
         print_json({"dataset": str(out), "images": len(manifest["images"]), "splits": counts})
+    return 0
+
+
+def _validator(folder):
+    """The validator of the folder's manifest format: a video's or a dataset's."""
+    import json
+
+    from vlcsim import dataset, video
+
+    try:
+        fmt = json.loads((folder / "manifest.json").read_text()).get("format")
+    except (OSError, ValueError, AttributeError):
+        fmt = None
+    return video.validate if fmt == video.FORMAT else dataset.validate
+
+
+def _video(args, raw: dict, say) -> int:
+    """``vlcsim dataset`` on a ``[video]`` config: the rendered sequence as a dataset."""
+    from pathlib import Path
+
+    from vlcsim.errors import ParameterError
+    from vlcsim.io import print_json
+    from vlcsim.video import VideoConfig, write_video
+
+    if args.scheduler is not None or args.workers is not None:
+        raise ParameterError("--workers" if args.workers is not None else "--scheduler",
+                             args.workers if args.workers is not None else args.scheduler,
+                             "no value with a [video] config (a sequence renders in order)")
+    if not isinstance(raw["video"], dict):
+        raise ParameterError("video", raw["video"], "a [video] table")
+    config = VideoConfig.from_dict(raw["video"])
+    out = Path(args.out) if args.out else Path("datasets") / Path(args.config).stem
+    manifest = write_video(config, out, progress=not args.no_progress and not args.json)
+    say(f"{out}: a {manifest['frames']}-frame video (vlcsim-video v{manifest['version']})")
+    if args.json:
+        print_json({"dataset": str(out), "format": manifest["format"],
+                    "frames": manifest["frames"]})
     return 0
