@@ -430,3 +430,45 @@ def test_cli_png_is_the_sensor_model_applied_to_the_exr(tmp_path):
     png = read_image(tmp_path / "f.png")
     assert png.dtype == np.uint16
     np.testing.assert_array_equal(png, expected)
+
+
+def test_one_pass_motion_blur_spreads_an_edge_over_the_exposure_travel(tmp_path):
+    """Camera translating sideways at v during a long exposure τ: with ``pose_samples`` the edge
+    2 m away is blurred in one pass into a ramp of length L = fx·v·τ/Z (10–90% width 0.8·L)
+    centred where the static render puts it at mid-exposure; a scene loaded with a closed shutter
+    refuses pose samples."""
+    path = tmp_path / "edge.xml"
+    path.write_text(EDGE_SCENE)
+    cam = get_preset("generic640").scaled(160)
+    speed_m_s, exposure_s, distance_m = 20.0, 1e-2, 2.0
+    travel_px = cam.fx_px * speed_m_s * exposure_s / distance_m          # 13.9 px
+
+    def ramp(profile):
+        lo, hi = np.median(profile[:15]), np.median(profile[-15:])
+        f = (profile - hi) / (lo - hi)
+
+        def cross(level):
+            i = int(np.argmax(f < level))
+            return i - 1 + (f[i - 1] - level) / (f[i - 1] - f[i])
+        return cross(0.1) - cross(0.9), 0.5 * (cross(0.1) + cross(0.9))
+
+    out = {}
+    for samples in (1, 16):
+        scene = load_scene(path, camera=cam, spp=16, motion_blur=samples > 1)
+        base = scene.world_from_camera
+
+        def pose(t, base=base):
+            m = base.copy()
+            m[:3, 3] += (speed_m_s * t, 0.0, 0.0)
+            return m
+        frame = render(scene, camera_pose=pose, exposure_s=exposure_s, row_time_s=1e-8,
+                       blanking_s=0.02, pose_samples=samples, seed=2)
+        out[samples] = ramp(frame.radiance[..., 1].astype(np.float64).mean(0))
+        if samples == 1:
+            with pytest.raises(ParameterError, match="pose_samples"):
+                render(scene, camera_pose=pose, exposure_s=exposure_s, row_time_s=1e-8,
+                       blanking_s=0.02, pose_samples=4)
+    (w_static, c_static), (w_blur, c_blur) = out[1], out[16]
+    assert w_static < 1.5
+    assert w_blur == pytest.approx(0.8 * travel_px, rel=0.05)
+    assert abs(c_blur - c_static) < 0.2

@@ -289,8 +289,8 @@ def _luminaire(path, shape, tex, props: dict) -> Luminaire:
 class Scene:
     """A loaded scene: Mitsuba scene, its LEDs (with geometry), plugin handles and camera.
 
-    ``camera``, ``spp``, ``max_depth`` and ``spectral`` are what the scene was loaded with: a render
-    of it cannot change them.
+    ``camera``, ``spp``, ``max_depth``, ``spectral`` and ``motion_blur`` are what the scene was
+    loaded with: a render of it cannot change them.
     """
 
     name: str
@@ -304,6 +304,7 @@ class Scene:
     max_depth: int = 4
     spectral: object = None
     cache: dict = field(default_factory=dict, repr=False)  # per-scene renderer state
+    motion_blur: bool = False
 
     @property
     def world_from_camera(self) -> np.ndarray:
@@ -313,7 +314,7 @@ class Scene:
 
 def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4,
                params: dict | None = None, spectral=None,
-               camera_position_m=None) -> Scene:
+               camera_position_m=None, motion_blur: bool = False) -> Scene:
     """Load a bundled scene or XML file for ``camera`` (size and intrinsics) at ``spp``.
 
     ``params`` sets other scene parameters (e.g. ``{"ambient": 0.05}``, W·sr⁻¹·m⁻²). An
@@ -323,6 +324,9 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
     LEDs their SPD at the declared level and the film the camera's channel sensitivities: the
     frame is raw camera RGB. ``camera_position_m`` (world m) fills ``$cam_x $cam_y $cam_z``
     where the scene declares them (LEDs turned towards the camera, e.g. ``luxapose_rig``'s domes).
+    ``motion_blur`` opens the sensor's shutter (``shutter_close`` = 1) so that each ray draws a
+    time sample: renders may then give several camera poses per row's exposure (motion blur in
+    one pass, ``render(pose_samples=…)``); it costs one more random number per path.
     """
     path = scene_path(scene)
     spp = check_int("spp", spp, 1)
@@ -336,6 +340,11 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
         values |= {"cam_x": f"{position[0]:.6f}", "cam_y": f"{position[1]:.6f}",
                    "cam_z": f"{position[2]:.6f}"}
     root = read_scene_xml(path, values, params)
+    if motion_blur:
+        sensor_el = root.find("sensor")
+        for el in sensor_el.findall("float[@name='shutter_close']"):
+            sensor_el.remove(el)
+        ET.SubElement(sensor_el, "float", name="shutter_close", value="1")
     leds = parse_leds(path, root)
     for el in [e for e in root if e.tag == "emitter" and e.get("id") == "ambient"]:
         rgb = el.find("rgb[@name='radiance']")
@@ -385,7 +394,7 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
             outline_m=_outline_m(mi, shape, kinds[led.shape_id])))
     return Scene(name=path.stem, path=path, camera=camera, spp=spp, mi_scene=mi_scene,
                  leds=with_geometry, textures=textures, sensor=sensor, max_depth=max_depth,
-                 spectral=spectral)
+                 spectral=spectral, motion_blur=bool(motion_blur))
 
 
 #: Vertices of the polygon that stands for a disc's outline (the centroid of its image is then

@@ -3,9 +3,10 @@
 A sequence renders frame ``k`` at its own frame start ``t_k = k·τ_frame`` (``τ_frame = 1/fps``, the
 blanking ``τ_frame − rows·τ_row`` included) with the camera moving during readout: each row
 gets the pose at its mid-exposure time (``render(camera_pose=…)``). Motion blur within a row's
-exposure (``blur_samples`` S > 1) renders S sub-exposures ``[t + sτ/S, t + (s+1)τ/S]`` with
-``spp/S`` samples each and averages them: the mean over the exposure of both the LED modulation
-and the pose, exact in the limit of S (the plugin holds one pose per row, so one pass cannot).
+exposure (``blur_samples`` S > 1) is rendered in one pass: each row holds S poses, at the centres
+of S equal slices of its exposure, and every ray takes one at random (``render(pose_samples=S)``,
+the scene loaded with an open shutter); the LED's modulation is integrated over the whole window
+exactly, as without blur.
 The IMU stream comes from the same trajectory (:mod:`vlcsim.positioning.imu`).
 
 Trajectories are the body (IMU, Android axes) pose in the world (z up), timestamped:
@@ -336,8 +337,7 @@ def render_sequence(config: VideoConfig, *, keep_images: bool = True,
         raise ParameterError("frames", cfg.frames, f"at most {int(motion.span_s[1] * cfg.fps)} "
                              f"at {cfg.fps:g} fps (the trajectory lasts {motion.span_s[1]:g} s)")
     start = cfg.start_s
-    spp_each = max(1, cfg.spp // cfg.blur_samples)
-    scene = load_scene(cfg.scene, camera=cam, spp=spp_each)
+    scene = load_scene(cfg.scene, camera=cam, spp=cfg.spp, motion_blur=cfg.blur_samples > 1)
     leds = [led for led in scene.leds if led.centre_m is not None]
     positions = np.array([led.centre_m for led in leds])
     waveforms = {led.led_id: led.waveform for led in scene.leds}
@@ -356,7 +356,6 @@ def render_sequence(config: VideoConfig, *, keep_images: bool = True,
     border = np.zeros((cfg.frames, len(leds)), bool)
     labels, images, radiance = [], [], []
     index = {led.led_id: i for i, led in enumerate(leds)}
-    sub = timing.exposure_s / cfg.blur_samples
     isp = None
     if cfg.image_format == "jpg":
         from vlcsim.isp import ISP_PRESETS, get_isp
@@ -364,13 +363,9 @@ def render_sequence(config: VideoConfig, *, keep_images: bool = True,
         isp = get_isp(cfg.isp or (cam.name if cam.name in ISP_PRESETS else "neutral"))
     jpegs = [] if isp is not None and keep_images else None
     for k in tqdm(range(cfg.frames), disable=not progress, desc="video", unit="frame"):
-        acc = None
-        for s in range(cfg.blur_samples):
-            frame = render(scene, exposure_s=sub, blanking_s=timing.blanking_s,
-                           t0_s=start + s * sub, frame_index=k,
-                           seed=(cfg.seed + k * cfg.blur_samples + s) % 2**31, camera_pose=pose)
-            acc = frame.radiance if acc is None else acc + frame.radiance
-        rad = acc / np.float32(cfg.blur_samples)
+        rad = render(scene, exposure_s=timing.exposure_s, blanking_s=timing.blanking_s, t0_s=start,
+                     frame_index=k, seed=(cfg.seed + k) % 2**31, camera_pose=pose,
+                     pose_samples=cfg.blur_samples).radiance
         result = process_frame(rad * np.float32(cfg.radiance_scale), camera=cam,
                                exposure_s=timing.exposure_s, waveforms=waveforms, iso=cfg.iso,
                                seed=(cfg.seed + 7919 * (k + 1)) % 2**31, leds=scene.leds,

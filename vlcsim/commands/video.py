@@ -44,7 +44,7 @@ def register(sub) -> None:
     p.add_argument("--camera", default=None)
     p.add_argument("--radiance-scale", type=float, default=0.1)
     p.add_argument("--blur-samples", type=int, default=1,
-                   help="sub-exposures per row for motion blur (1: none)")
+                   help="camera poses per row's exposure, motion blur in one pass (1: none)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--exr", action="store_true", help="also write the linear radiance")
     p.add_argument("--image-format", default="png", help="png (the sensor's 8-bit image) or jpg "

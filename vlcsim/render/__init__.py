@@ -120,7 +120,7 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
            strategy: str = "single-pass", waveforms: dict | None = None,
            camera_pose: Pose | None = None, max_depth: int | None = None, spectral=None,
            roi=None, rois=None, row_binning: str = DEFAULT_ROW_BINNING,
-           progress: bool = False) -> Frame:
+           pose_samples: int = 1, progress: bool = False) -> Frame:
     """Render frame ``frame_index`` of a rolling-shutter video.
 
     Parameters
@@ -144,6 +144,10 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
     camera_pose : callable, optional
         ``t_s → world_from_camera`` (4×4, OpenCV camera frame) for a camera moving during readout,
         evaluated at each row's mid-exposure time. Not allowed with ``basis``.
+    pose_samples : int
+        Motion blur in one pass: ``camera_pose`` at the centres of this many equal slices of each
+        row's exposure, each ray taking one at random (the scene opens its shutter for it,
+        ``load_scene(motion_blur=True)``; a scene already loaded without it is refused).
     max_depth : int, optional
         Longest light path (default 4).
     spectral : vlcsim.spectral.SpectralCamera, optional
@@ -167,6 +171,11 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
                              "row-by-row)")
     seed = check_int("seed", seed, 0, 2**31 - 1)
     frame_index = check_int("frame_index", frame_index, 0)
+    pose_samples = check_int("pose_samples", pose_samples, 1, 64)
+    blur = pose_samples > 1 and camera_pose is not None
+    if blur and isinstance(scene, Scene) and not scene.motion_blur:
+        raise ParameterError("pose_samples", pose_samples, "1 for a scene loaded without "
+                             "motion_blur=True (its shutter is closed)")
     # Timing first: bad times are refused before the scene is loaded.
     cam = scene.camera if isinstance(scene, Scene) else resolve_camera(camera, width, height)
     timing = timing_for(cam, exposure_s=exposure_s, row_time_s=row_time_s,
@@ -181,9 +190,10 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
                       images=2 * len(_declared_leds(scene)) + 2 if strategy == "basis" else 1,
                       windows=windows, pasted=rois is not None,
                       camera_position_m=None if camera_pose is None
-                      else np.asarray(camera_pose(float(t0_s)), dtype=np.float64)[:3, 3])
+                      else np.asarray(camera_pose(float(t0_s)), dtype=np.float64)[:3, 3],
+                      motion_blur=blur)
     means = row_means(scene, timing, waveforms, frame_index, row_binning=row_binning)
-    poses = row_poses(scene, timing, camera_pose, frame_index)
+    poses = row_poses(scene, timing, camera_pose, frame_index, samples=pose_samples if blur else 1)
     run = STRATEGIES[strategy]
     row_windows = timing.row_windows(frame=frame_index)
     if rois is not None:
@@ -200,7 +210,10 @@ def render(scene, *, camera: CameraPreset | str | None = None, width: int | None
             row_windows = row_windows[window.slices[0]]
     meta = frame_metadata(scene, timing, strategy=strategy, spp=scene.spp, seed=seed,
                           waveforms=resolve_waveforms(scene, waveforms),
-                          moving=camera_pose is not None, poses=poses, frame_index=frame_index)
+                          moving=camera_pose is not None, frame_index=frame_index,
+                          poses=poses if poses.ndim == 3 else row_poses(scene, timing, camera_pose,
+                                                                        frame_index))
+    meta["pose_samples_per_row"] = pose_samples if blur else 1
     meta["row_binning"] = {"mode": row_binning, "sub_rows": sub_rows(scene.camera)
                            if row_binning == "sub-rows" else 1.0}
     meta["roi"] = windows[0].to_list() if roi is not None else None
@@ -236,16 +249,19 @@ def render_basis(scene, *, camera=None, width=None, height=None, spp: int | None
 
 
 def row_poses(scene: Scene, timing: RollingShutter, camera_pose: Pose | None,
-              frame_index: int = 0) -> np.ndarray:
-    """``(rows, 4, 4)`` world_from_camera per row (or ``(1, 4, 4)`` for a static camera)."""
+              frame_index: int = 0, samples: int = 1) -> np.ndarray:
+    """``(rows, 4, 4)`` world_from_camera per row at its mid-exposure (``(1, 4, 4)`` for a static
+    camera), or ``(rows, samples, 4, 4)`` at the centres of ``samples`` equal slices of each row's
+    exposure (motion blur)."""
     if camera_pose is None:
         return scene.world_from_camera[None]
-    times = timing.row_start_s(frame=frame_index) + timing.exposure_s / 2
-    poses = np.stack([np.asarray(camera_pose(float(t)), dtype=np.float64) for t in times])
+    slices = (np.arange(samples) + 0.5) / samples if samples > 1 else np.array([0.5])
+    times = timing.row_start_s(frame=frame_index)[:, None] + timing.exposure_s * slices
+    poses = np.stack([np.asarray(camera_pose(float(t)), dtype=np.float64) for t in times.ravel()])
     if poses.shape[1:] != (4, 4) or not np.all(np.isfinite(poses)):
         raise ParameterError("camera_pose", f"returned shape {poses.shape[1:]}",
                              "a finite 4x4 world_from_camera matrix for every time")
-    return poses
+    return poses.reshape(times.shape + (4, 4)) if samples > 1 else poses
 
 
 def frame_metadata(scene: Scene, timing: RollingShutter, *, strategy: str, spp: int, seed: int,
@@ -274,7 +290,7 @@ def _declared_leds(scene) -> list:
 
 def _as_scene(scene, camera, width, height, spp, max_depth, spectral=None, *,
               images: int = 1, windows: list | None = None, pasted: bool = False,
-              camera_position_m=None) -> Scene:
+              camera_position_m=None, motion_blur: bool = False) -> Scene:
     """A loaded scene (LEDs that face the camera facing ``camera_position_m``, see
     :func:`load_scene`); for one already loaded, refuse settings that differ from its own."""
     if not isinstance(scene, Scene):
@@ -283,7 +299,8 @@ def _as_scene(scene, camera, width, height, spp, max_depth, spectral=None, *,
         check_memory(cam, spp, images, windows=windows, pasted=pasted)
         return load_scene(scene, camera=cam, spp=spp,
                           max_depth=DEFAULT_MAX_DEPTH if max_depth is None else max_depth,
-                          spectral=spectral, camera_position_m=camera_position_m)
+                          spectral=spectral, camera_position_m=camera_position_m,
+                          motion_blur=motion_blur)
     loaded = scene.camera
     wanted = {
         "camera": camera if camera is None or (isinstance(camera, CameraPreset) and width is None

@@ -15,8 +15,14 @@ Mitsuba's ray time is float32, and keeping it frame-relative keeps the row exact
 convention (looks along +z, +y up); pixel centres are at integer OpenCV coordinates. The host may
 upload one camera pose per row (:meth:`set_row_poses`) for a camera that moves during readout, and
 a row offset (:meth:`set_row_offset`) so a crop of the first rows renders any rows without
-recompiling. The film must use a ``box`` reconstruction filter (checked by :mod:`vlcsim.scene`):
-a wider filter would spread a sample, hence a row's exposure window, over neighbouring rows.
+recompiling. Motion blur in one pass: with ``S`` poses per row (``(rows, S, 4, 4)``, at the
+centres of S equal slices of the row's exposure) each ray takes the pose of the slice its time
+sample falls in; that needs an open shutter, ``<float name="shutter_close" value="1"/>``
+(:func:`vlcsim.scene.load_scene` adds it with ``motion_blur=True``), so that Mitsuba draws the
+ray's time uniformly in [0, 1). The ray time handed on is still the row's (the LED's exposure
+window is integrated exactly by ``vlc_led``). The film must use a ``box`` reconstruction filter
+(checked by :mod:`vlcsim.scene`): a wider filter would spread a sample, hence a row's exposure
+window, over neighbouring rows.
 
 As for ``vlc_led``, the class derives from the variant's ``mi.Sensor`` and is defined per variant by
 :func:`rolling_shutter_class`. A loaded instance is ``mi_scene.sensors()[0]`` (Mitsuba returns the
@@ -61,11 +67,13 @@ def _define(mi) -> type:
             self.set_row_poses(np.broadcast_to(self.world_from_camera, (1, 4, 4)))
 
         def set_row_poses(self, world_from_camera: np.ndarray) -> None:
-            """Upload ``(rows, 4, 4)`` OpenCV-convention poses, one per row (or one for all)."""
-            m = np.asarray(world_from_camera, dtype=np.float32)[:, :3, :4]
+            """Upload ``(rows, 4, 4)`` OpenCV-convention poses, one per row (or one for all), or
+            ``(rows, S, 4, 4)``: S per row's exposure (motion blur, see the module docstring)."""
+            m = np.asarray(world_from_camera, dtype=np.float32)
+            m = (m[:, None] if m.ndim == 3 else m)[..., :3, :4]
             self.pose_table = mi.Float(np.ascontiguousarray(m.reshape(-1)))
             dr.make_opaque(self.pose_table)
-            self.pose_rows = m.shape[0]
+            self.pose_rows, self.pose_samples = m.shape[:2]
 
         def set_row_offset(self, row: int) -> None:
             """Add ``row`` to every sample's row (rendering rows through a crop of the first ones)."""
@@ -83,7 +91,11 @@ def _define(mi) -> type:
             row = mi.UInt32(dr.floor(p.y)) + self.row_offset
             v = mi.Float(row) + (p.y - dr.floor(p.y)) - 0.5
             local = mi.Vector3f((p.x - 0.5 - self.cx) / self.fx, (v - self.cy) / self.fy, 1.0)
-            index = dr.minimum(row, self.pose_rows - 1) * 12
+            index = dr.minimum(row, self.pose_rows - 1) * (12 * self.pose_samples)
+            if self.pose_samples > 1:
+                slot = dr.minimum(mi.UInt32(dr.floor(time * self.pose_samples)),
+                                  self.pose_samples - 1)
+                index += slot * 12
             m = [dr.gather(mi.Float, self.pose_table, index + k, active) for k in range(12)]
             d = dr.normalize(mi.Vector3f(
                 m[0] * local.x + m[1] * local.y + m[2] * local.z,
