@@ -11,7 +11,9 @@ code-vs-radiance map measured through the twin's own pipeline (``apply_sensor`` 
 on a radiance ramp), so saturated cores constrain only their skirts. Then
 ``log A = log(L₀ per cd · I_led) + n·log cos θ + log falloff`` over the eight views gives the
 beam exponent ``n`` (three LEDs are seen in both photos, at different θ) and each LED's
-intensity (cd). The shape is 1.6 × the fitted scale (the skirt is 0.3 % of the core there).
+intensity (cd). The least squares has shallow local minima (rms 15.3–15.8 codes), so it starts
+from each of :data:`LOG_LEVEL_STARTS` and keeps the lowest. The shape is 1.6 × the fitted scale
+(the skirt is 0.3 % of the core there).
 Prints the scene parameters (``scenes/luxapose_rig.xml`` holds them).
 """
 
@@ -42,6 +44,8 @@ SHAPE = 1.6
 MAX_MM = 40.0
 #: Gray codes at or above this are saturated (the photos' cores): censored in the fit.
 SATURATED = 250.0
+#: Starting values of every view's log level ``log A`` (the fit keeps the lowest cost).
+LOG_LEVEL_STARTS = (0.5, 1.0, 1.5, 2.0)
 
 
 def code_map(camera, period_rows: int = 16) -> np.ndarray:
@@ -110,10 +114,11 @@ def fit(views, cmap, *, shared_scale: bool = False) -> dict:
         return np.concatenate(out)
 
     n_ids, n_views = len(ids), len(views)
-    p0 = [0.12, 0.15] + [30.0] * n_ids + [1.0] * n_views
     lo = [0.01, 0.02] + [10.0] * n_ids + [-5.0] * n_views
     hi = [1.0, 2.0] + [60.0] * n_ids + [8.0] * n_views
-    best = scipy.optimize.least_squares(residuals, p0, bounds=(lo, hi))
+    best = min((scipy.optimize.least_squares(residuals, [0.12, 0.15] + [30.0] * n_ids + [a] * n_views,
+                                             bounds=(lo, hi)) for a in LOG_LEVEL_STARTS),
+               key=lambda r: r.cost)
     edge, length = best.x[:2]
     scale = {led: best.x[2 + scale_of(led)] for led in ids}
     log_a = best.x[2 + n_ids:]

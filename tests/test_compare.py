@@ -55,6 +55,8 @@ def test_band_period_duty_and_contrast_of_a_square_wave_disc(duty):
     assert b.bright_code == pytest.approx(180.0) and b.dark_code == pytest.approx(30.0)
     assert b.contrast == pytest.approx(150 / 210, abs=1e-6)
     assert b.peak_code == pytest.approx(180.0)
+    # a hard step between two rows: 20 % → 80 % interpolated over 0.6 of the row spacing
+    assert b.edge_width_s == pytest.approx(0.6 * CAM.row_time_s, rel=1e-6)
 
 
 def test_blobs_pair_by_position_without_candidates():
@@ -134,3 +136,25 @@ def test_edge_jitter_recovers_the_rms_edge_displacement():
         w = Square(1 / period_rows, 0.5, jitter_s=sigma, jitter_seed=4)  # time unit: one row
         profile = 20 + 200 * w.mean(rows, rows + 2.85)
         assert edge_jitter_rows(profile, period_rows) == pytest.approx(expected, abs=tol)
+
+
+def test_edge_width_is_six_tenths_of_the_exposure_window():
+    """A step seen through an exposure window of E rows rises linearly over E: 20 % → 80 % takes
+    0.6·E (exact once the 20 %/80 % points are a row from the ramp's corners, E ≥ 2.5 rows; the
+    row sampling overstates it by < 10 % at 2 rows); jitter moves edges, not their width; a clipped
+    plateau shortens the rise and ``saturated`` leaves such edges out."""
+    from vlcsim.compare import edge_width_rows
+    from vlcsim.waveforms import Square
+
+    rows = np.arange(3000.0)
+    w = Square(1 / 13.7, 0.5, jitter_s=0.6, jitter_seed=4)  # time unit: one row
+    widths = {}
+    for e_rows in (2.0, 2.85, 4.0):
+        profile = 20 + 200 * w.mean(rows, rows + e_rows)
+        widths[e_rows] = edge_width_rows(profile, 13.7)
+        assert widths[e_rows] == pytest.approx(0.6 * e_rows, rel=0.1)
+        clipped = np.minimum(20 + 200 * Square(1 / 13.7, 0.5).mean(rows, rows + e_rows), 150.0)
+        assert edge_width_rows(clipped, 13.7) < 0.85 * widths[e_rows]  # 0.65 for a ramp
+        assert np.isnan(edge_width_rows(clipped, 13.7, saturated=150.0))
+    assert widths[4.0] == pytest.approx(2.4, abs=0.01)
+    assert widths[2.0] < widths[2.85] < widths[4.0]

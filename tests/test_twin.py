@@ -1,6 +1,6 @@
 """The luxapose_rig twin: layout and frequencies as specified, the render CLI's pose / ISP / raw
 wiring, and (photos present) a native-timing window of one LED at the photo's PnP pose has the
-real band period within 2 %."""
+real band period within 2 %, and the twin's band edges rise as fast as the photo's."""
 
 from __future__ import annotations
 
@@ -104,6 +104,18 @@ def test_twin_window_has_the_real_band_period():
     sim, crop, _ = twin.render_window({}, pose, cam, (x0, y0, w, h), spp=2, seed=1)
     real_blob, sim_blob = twin.compare_led(real[y0:y0 + h, x0:x0 + w], sim, crop, "4000")
     assert sim_blob.period_px == pytest.approx(real_blob.period_px, rel=0.02)
+
+
+@pytest.mark.skipif(not (REAL / "small_blob.jpg").is_file(), reason="real photos absent")
+def test_twin_band_edges_rise_as_fast_as_the_photos():
+    """Over small_blob.jpg's five LEDs, the median 20 → 80 % rise of the band edges
+    (``edge_width_s``) of the twin, exposed for two row times (``twin.EXPOSURE_S``), is the
+    photo's within 8 %; exposed for the EXIF 60 µs (2.85 rows) it is 15 % slower."""
+    assert twin.EXPOSURE_S == pytest.approx(2 * 21.03e-6, rel=1e-3)
+    res = twin.twin_photo("small_blob.jpg", spp=2, seed=1)
+    real = np.median([t["edge_width_s"]["real"] for t in res["leds"].values()])
+    sim = np.median([t["edge_width_s"]["sim"] for t in res["leds"].values()])
+    assert len(res["leds"]) == 5 and sim == pytest.approx(real, rel=0.08)
 
 
 @pytest.mark.parametrize("centre", [(0.74, -0.49, 0.23), (-0.9, -0.8, 0.45)])

@@ -25,6 +25,11 @@ orientation (rows along the readout axis, bands across it):
   about a regular grid (a line fitted to the on-edges and one to the off-edges, period free):
   the LED driver's timing jitter, plus the measurement's own scatter (the twin, measured the same
   way, carries that too).
+- **edge width** ``edge_width_s``: the median time (s) the row profile's band edges take from 20 %
+  to 80 % of the way between the running minimum and maximum over one band period (crossings
+  interpolated), over the edges of a swing of at least 30 % of the largest whose bright level is
+  below 250 codes (a clipped plateau shortens the rise). A step seen through a rolling shutter's
+  exposure window E rises linearly over E: 0.6·E on a linear code scale.
 - **peak code**: the largest gray code in the detector's region; **dark patch**: mean ± std of
   the ring one to one and a half blob diameters from the centroid; **SNR**: the detector's.
 - **colour**: mean R, G, B codes of the pixels at or above half the peak (the bright cores).
@@ -44,8 +49,11 @@ from vlcsim.errors import ParameterError
 
 #: Fields of :class:`BlobStats` compared between real and sim (in table order).
 METRICS = ("diameter_50_px", "diameter_10_px", "skirt_ratio", "period_px", "period_hz", "duty",
-           "bright_code", "dark_code", "contrast", "edge_jitter_s", "peak_code", "dark_mean_code",
-           "dark_std_code", "snr_db")
+           "bright_code", "dark_code", "contrast", "edge_jitter_s", "edge_width_s", "peak_code",
+           "dark_mean_code", "dark_std_code", "snr_db")
+
+#: Gray code at or above which a band's bright level counts as clipped (``edge_width_s``).
+SATURATED_CODE = 250.0
 
 
 @dataclass(frozen=True)
@@ -70,6 +78,7 @@ class BlobStats:
     snr_db: float
     colour_rgb: tuple
     edge_jitter_s: float = float("nan")
+    edge_width_s: float = float("nan")
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -140,6 +149,39 @@ def edge_jitter_rows(profile, period_rows: float, *, min_swing: float = 0.3) -> 
     return float(np.sqrt(np.mean(var)))
 
 
+def edge_width_rows(profile, period_rows: float, *, low: float = 0.2, high: float = 0.8,
+                    min_swing: float = 0.3, saturated: float | None = None) -> float:
+    """Median rise (rows) of a banded profile's edges from ``low`` to ``high`` of the way between
+    the edge's own levels: the extremes over the half period before and after its crossing of the
+    running mid-level (see the module docstring); edges whose bright level is at or above
+    ``saturated`` are left out. NaN without a measurable edge."""
+    p = np.asarray(profile, dtype=np.float64)
+    size = max(2, int(round(period_rows)) + 1)
+    mx = scipy.ndimage.maximum_filter1d(p, size, mode="nearest")
+    mn = scipy.ndimage.minimum_filter1d(p, size, mode="nearest")
+    ok = (mx - mn) >= min_swing * float((mx - mn).max())
+    s = p - 0.5 * (mx + mn)
+    half, widths = max(1, int(round(period_rows / 2))), []
+    for sign in (1.0, -1.0):
+        y = sign * p  # every edge rises in y
+        for i in np.flatnonzero(ok[:-1] & (sign * s[:-1] < 0) & (sign * s[1:] >= 0)):
+            if i + 1 < half or i + 1 + half > p.size:
+                continue  # the edge's levels run off the profile
+            before, after = y[i + 1 - half:i + 1], y[i + 1:i + 1 + half]
+            lo, hi = before.min(), after.max()
+            if saturated is not None and max(sign * lo, sign * hi) >= saturated:
+                continue
+            a, b = lo + low * (hi - lo), lo + high * (hi - lo)
+            j = i - int(np.argmax((before <= a)[::-1]))  # last row at or below a
+            k = i + 1 + int(np.argmax(after >= b))  # first row at or above b
+            if y[j] > a or y[k] < b:
+                continue
+            t_a = j + (a - y[j]) / (y[j + 1] - y[j])
+            t_b = k - 1 + (b - y[k - 1]) / (y[k] - y[k - 1])
+            widths.append(t_b - t_a)
+    return float(np.median(widths)) if widths else float("nan")
+
+
 def _ring(shape, centre, r_in: float, r_out: float) -> tuple:
     """Index arrays (rows, cols) of the ring r_in ≤ r < r_out around ``centre`` (x, y)."""
     cx, cy = centre
@@ -202,6 +244,7 @@ def blob_stats(image, detection: Detection, *, row_time_s: float) -> BlobStats:
     bright, dark = float(np.median(mx[valid])), float(np.median(mn[valid]))
     duty = float(np.mean(p[valid] > 0.5 * (mx[valid] + mn[valid])))
     jitter = edge_jitter_rows(p, period) * row_time_s
+    rise = edge_width_rows(p, period, saturated=SATURATED_CODE) * row_time_s
     contrast = (bright - dark) / (bright + dark) if bright + dark > 0 else 0.0
 
     region = gray[y0:y1, x0:x1]
@@ -219,7 +262,8 @@ def blob_stats(image, detection: Detection, *, row_time_s: float) -> BlobStats:
                      period_hz=freq, duty=duty, bright_code=bright, dark_code=dark,
                      contrast=float(contrast), peak_code=peak, dark_mean_code=base,
                      dark_std_code=float(ring.std()) if ring.size else float("nan"),
-                     snr_db=float(detection.snr_db), colour_rgb=rgb_mean, edge_jitter_s=jitter)
+                     snr_db=float(detection.snr_db), colour_rgb=rgb_mean, edge_jitter_s=jitter,
+                     edge_width_s=rise)
 
 
 def dark_floor(gray, detections, *, tile_px: int | None = None) -> tuple[float, float]:

@@ -12,7 +12,8 @@ consistent; only the readout direction's sign, hence the band phase, is lost):
    cropped preset (native pixels, focal length and τ_row, principal point moved) whose row 0 is
    sensor row ``y0``, so its exposure starts at ``t0 = y0·τ_row`` — the native timing without
    rendering the 33 MP frame;
-3. sensor (lumia1020, 60 µs, ISO 100, Bayer raw) → the lumia1020 ISP → JPEG (q 95, 4:2:0);
+3. sensor (lumia1020, ISO 100, Bayer raw, exposed for :data:`EXPOSURE_S`: two row times, not the
+   EXIF 60 µs, see there) → the lumia1020 ISP → JPEG (q 95, 4:2:0);
 4. measure the same window of the real photo and of the twin with :func:`vlcsim.compare.measure`
    (all five candidates, as in the whole photo) and judge each LED by :data:`CRITERIA`.
 
@@ -38,7 +39,14 @@ TITLE = "Beyond the thesis — the luxapose_rig twin against the real Luxapose p
 REAL = Path(__file__).resolve().parents[3] / "shared" / "real" / "luxapose"
 PHOTOS = ("small_blob.jpg", "2014-02-27--18-15-03-62.jpg")
 FREQS = {"2000": 2000.0, "2500": 2500.0, "3000": 3000.0, "3500": 3500.0, "4000": 4000.0}
-EXPOSURE_S = 60e-6
+#: Row integration window (s): two row times of the lumia1020 (42.07 µs), not the EXIF 1/16667 s
+#: (60 µs = 2.85 rows). The photos' band edges rise from 20 % to 80 % of the swing in 1.35 ± 0.02
+#: rows (gray codes, unclipped bands, 8 views); the twin's through the same sensor → ISP → JPEG in
+#: 1.53 rows at 60 µs and 1.36 at two rows (a CMOS sensor integrates for whole row times when only
+#: its coarse integration time is programmed; 60 µs truncates to two). The shorter window passes
+#: the jittered edges' high frequencies (its sinc's first null moves from 0.35 to 0.5 cycles per
+#: row): the photos' broadband spectral floor (docs/optics_isp.md).
+EXPOSURE_S = 2 / 47.54e3
 ISO = 100.0
 
 #: (metric, kind, tolerance): "rel" |sim/real − 1| ≤ tol, "abs" |sim − real| ≤ tol, "db" the same
@@ -47,7 +55,7 @@ CRITERIA = (("period_px", "rel", 0.02), ("diameter_10_px", "rel", 0.10), ("contr
             ("bright_code", "code", 0.15), ("dark_code", "code", 0.15),
             ("dark_std_code", "rel", 0.25), ("snr_db", "db", 3.0))
 #: Measured and shown, without a criterion.
-EXTRA_METRICS = ("diameter_50_px", "skirt_ratio", "peak_code", "edge_jitter_s")
+EXTRA_METRICS = ("diameter_50_px", "skirt_ratio", "peak_code", "edge_jitter_s", "edge_width_s")
 UNITS = {"period_px": "px", "diameter_10_px": "px", "contrast": "", "bright_code": "code",
          "dark_code": "code", "dark_std_code": "code", "snr_db": "dB"}
 RULES = {"rel": "within {:.0%}", "abs": "within {:g}", "db": "within {:g} dB",
@@ -251,4 +259,5 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
         rows += rows_of(name, twin_photo(name, spp=spp, seed=1 + seed, leds=leds), spp)
     return Entry(NAME, TITLE, [], rows, cmd,
                  summary=f"{', '.join(photos)}; LEDs {'4000 Hz' if leds else 'all detected'}, {spp} spp, "
-                         "lumia1020 at 60 µs, ISO 100, Bayer raw → ISP → JPEG q 95")
+                         f"lumia1020 at {EXPOSURE_S * 1e6:.2f} µs (two rows), ISO 100, Bayer raw → ISP "
+                         "→ JPEG q 95")
