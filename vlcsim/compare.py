@@ -25,11 +25,12 @@ orientation (rows along the readout axis, bands across it):
   about a regular grid (a line fitted to the on-edges and one to the off-edges, period free):
   the LED driver's timing jitter, plus the measurement's own scatter (the twin, measured the same
   way, carries that too).
-- **edge width** ``edge_width_s``: the median time (s) the row profile's band edges take from 20 %
-  to 80 % of the way between the running minimum and maximum over one band period (crossings
-  interpolated), over the edges of a swing of at least 30 % of the largest whose bright level is
+- **edge width** ``edge_width_s``: the median time (s) the row profile's band edges (as for the
+  jitter) take from 20 % to 80 % of the way between the edge's own levels, the extremes over the
+  half period before and after it (crossings interpolated), over the edges whose bright level is
   below 250 codes (a clipped plateau shortens the rise). A step seen through a rolling shutter's
-  exposure window E rises linearly over E: 0.6·E on a linear code scale.
+  exposure window of E rows rises linearly over E: 0.6·E on a linear code scale (the row sampling
+  overstates it by < 10 % at E = 2 rows).
 - **peak code**: the largest gray code in the detector's region; **dark patch**: mean ± std of
   the ring one to one and a half blob diameters from the centroid; **SNR**: the detector's.
 - **colour**: mean R, G, B codes of the pixels at or above half the peak (the bright cores).
