@@ -158,3 +158,25 @@ def test_edge_width_is_six_tenths_of_the_exposure_window():
         assert np.isnan(edge_width_rows(clipped, 13.7, saturated=150.0))
     assert widths[4.0] == pytest.approx(2.4, abs=0.01)
     assert widths[2.0] < widths[2.85] < widths[4.0]
+
+
+def test_row_scatter_recovers_the_row_noise_of_a_flat_frame():
+    """Flat frames with white noise σ = 1 and per-row offsets σ_r: the row means scatter by
+    √(σ_r² + σ²/cols) and the column means by σ/√rows, so σ_r² = r² − c²·rows/cols (mean over ten
+    seeded frames of four 60 × 80 tiles); a bright blob in a tile its detection covers is left out."""
+    from types import SimpleNamespace
+
+    from vlcsim.compare import row_scatter
+
+    rows, cols = 60, 80
+    for sigma_r in (0.5, 0.0):
+        est = []
+        for seed in range(10):
+            rng = np.random.default_rng(seed)
+            g = 10 + rng.standard_normal((120, 160)) + sigma_r * rng.standard_normal((120, 1))
+            g[10:20, 10:20] += 200.0  # an LED, inside tile (0, 0)
+            r, c = row_scatter(g, [SimpleNamespace(bbox_px=(10, 10, 20, 20))], tile_rows=rows,
+                               tile_cols=cols)
+            assert c == pytest.approx(1 / np.sqrt(rows), rel=0.35)
+            est.append(r**2 - c**2 * rows / cols)
+        assert np.mean(est) == pytest.approx(sigma_r**2, abs=0.025)

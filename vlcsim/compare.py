@@ -284,6 +284,42 @@ def dark_floor(gray, detections, *, tile_px: int | None = None) -> tuple[float, 
     return float(np.median(flat.mean(axis=1))), float(np.median(flat.std(axis=1)))
 
 
+def row_scatter(gray, detections=(), *, tile_rows: int = 512, tile_cols: int = 1024,
+                degree: int = 2) -> tuple[float, float]:
+    """Medians over LED-free tiles of the std of each tile's row means and of its column means.
+
+    ``gray`` in the sensor's orientation (rows = readout rows); tiles are ``tile_rows`` ×
+    ``tile_cols`` px and keep clear of each detection's box grown by its size (as
+    :func:`dark_floor`); each mean profile is taken about its least-squares polynomial of
+    ``degree`` (std with ``degree + 1`` degrees of freedom removed). With white pixel noise σ and
+    row offsets of std σ_r, the row means scatter by √(σ_r² + σ²/tile_cols) and the column means
+    by σ/√tile_rows: row noise shows as row scatter above the column scatter.
+    """
+    g = np.asarray(gray, dtype=np.float64)
+    h, w = g.shape
+    ny, nx = h // tile_rows, w // tile_cols
+    free = np.ones((ny, nx), bool)
+    for d in detections:
+        x0, y0, x1, y1 = d.bbox_px
+        m = max(x1 - x0, y1 - y0)
+        free[max(0, (y0 - m) // tile_rows):(y1 + m) // tile_rows + 1,
+             max(0, (x0 - m) // tile_cols):(x1 + m) // tile_cols + 1] = False
+    if not free.any():
+        raise ParameterError("image", f"{w}×{h} px", f"a {tile_cols}×{tile_rows} px tile clear of LEDs")
+
+    def scatter(values):
+        x = np.arange(values.size, dtype=np.float64)
+        resid = values - np.polyval(np.polyfit(x, values, degree), x)
+        return float(np.sqrt(np.sum(resid**2) / (values.size - degree - 1)))
+
+    rows, cols = [], []
+    for i, j in zip(*np.nonzero(free), strict=True):
+        tile = g[i * tile_rows:(i + 1) * tile_rows, j * tile_cols:(j + 1) * tile_cols]
+        rows.append(scatter(tile.mean(axis=1)))
+        cols.append(scatter(tile.mean(axis=0)))
+    return float(np.median(rows)), float(np.median(cols))
+
+
 def measure(image, *, camera: CameraPreset | str, candidates_hz=None, **detect_options) -> ImageStats:
     """Detect the LEDs of one image and measure each of them and the dark floor."""
     cam = get_preset(camera) if isinstance(camera, str) else camera
