@@ -45,8 +45,8 @@ def main(argv=None) -> int:
             for metric, e in entry.items():
                 if isinstance(e, dict):
                     mark = "" if e["pass"] is None else ("  pass" if e["pass"] else "  MISS")
-                    k, name = (1e6, metric[:-2] + "_us") if metric.endswith("_s") else (1, metric)
-                    print(f"    {name:<16} real {k * e['real']:9.3f}   sim {k * e['sim']:9.3f}{mark}")
+                    k, label = (1e6, metric[:-2] + "_us") if metric.endswith("_s") else (1, metric)
+                    print(f"    {label:<16} real {k * e['real']:9.3f}   sim {k * e['sim']:9.3f}{mark}")
         result["photos"][name] = {"pose": pose.tolist(), "leds": res["leds"]}
     if args.json:
         print(json.dumps(result, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
