@@ -144,3 +144,27 @@ def test_three_led_pose_is_the_p3p_solution_whose_blob_sizes_fall_as_one_over_di
     pose = twin.pick_p3p(found, leds, cam)
     np.testing.assert_allclose(pose[:3, 3], centre, atol=1e-3)
     np.testing.assert_allclose(pose[:3, :3], rot, atol=1e-5)
+
+
+def test_twin_script_json_keeps_every_photo_under_its_name(tmp_path, monkeypatch, capsys):
+    """experiments/twin_luxapose.py --json: one entry per photo, keyed by the photo's name and
+    holding that photo's LEDs (a µs metric's label once overwrote the name: both photos landed
+    under one key, the last metric's). ``twin_photo`` is stubbed: no render, no photos needed."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("twin_luxapose", ROOT / "experiments" / "twin_luxapose.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+
+    def fake(name, **_):
+        e = {"real": 3e-5, "sim": 2e-5, "pass": None}
+        return {"pose": np.eye(4), "detected": [name[:4]],
+                "leds": {name[:4]: {"window": [0, 0, 16, 16], "render_s": 0.0, "edge_width_s": e,
+                                    "snr_db": {"real": 30.0, "sim": 29.0, "pass": True}}}}
+
+    monkeypatch.setattr(script, "twin_photo", fake)
+    monkeypatch.setattr(script, "REAL", tmp_path)
+    assert script.main(["--json"]) == 0
+    photos = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["photos"]
+    assert set(photos) == set(twin.PHOTOS)
+    assert all(list(photos[n]["leds"]) == [n[:4]] for n in twin.PHOTOS)
