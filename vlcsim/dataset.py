@@ -373,16 +373,24 @@ def validate(path) -> list[str]:
 
 
 def _validate_entry(out: Path, entry: dict) -> list[str]:
-    from vlcsim.io import read_image
-
     lab_path = out / entry["labels"]
     if not lab_path.is_file():
         return [f"{entry['labels']}: missing"]
     if _sha256(lab_path) != entry["labels_sha256"]:
         return [f"{entry['labels']}: checksum mismatch (corrupted or modified)"]
     lab = json.loads(lab_path.read_text())
+    return check_labelled_files(out, lab, ("image", "mask", "exr"), images=("image", "mask"),
+                                size=(lab["width"], lab["height"]))
+
+
+def check_labelled_files(out: Path, lab: dict, keys, *, images, size: tuple) -> list[str]:
+    """Problems of the files a label names under ``keys`` (each with its ``<key>_sha256``):
+    missing, checksum mismatch, and for the ``images`` unreadable or not ``size`` (width,
+    height) pixels. Shared by datasets and videos."""
+    from vlcsim.io import read_image
+
     problems = []
-    for k in ("image", "mask", "exr"):
+    for k in keys:
         if not lab.get(k):
             continue
         f = out / lab[k]
@@ -390,15 +398,14 @@ def _validate_entry(out: Path, entry: dict) -> list[str]:
             problems.append(f"{lab[k]}: missing")
         elif _sha256(f) != lab[k + "_sha256"]:
             problems.append(f"{lab[k]}: checksum mismatch (corrupted or truncated)")
-        elif k != "exr":
+        elif k in images:
             try:
                 shape = read_image(f).shape[:2]
             except (ParameterError, OSError) as err:
                 problems.append(f"{lab[k]}: unreadable ({err})")
                 continue
-            if shape != (lab["height"], lab["width"]):
-                problems.append(f"{lab[k]}: size {shape[::-1]} != labelled "
-                                f"{lab['width']}x{lab['height']}")
+            if shape != (size[1], size[0]):
+                problems.append(f"{lab[k]}: size {shape[::-1]} != {size[0]}x{size[1]}")
     return problems
 
 

@@ -504,27 +504,11 @@ def validate(path) -> list[str]:
 
 
 def _validate_frame(out: Path, lab: dict, manifest: dict) -> list[str]:
-    from vlcsim.io import read_image
+    from vlcsim.dataset import check_labelled_files
 
-    problems = []
-    for key in ("image", "exr"):
-        if not lab.get(key):
-            continue
-        f = out / lab[key]
-        if not f.is_file():
-            problems.append(f"{lab[key]}: missing")
-        elif _sha256(f) != lab[key + "_sha256"]:
-            problems.append(f"{lab[key]}: checksum mismatch (corrupted or truncated)")
-        elif key == "image":
-            try:
-                shape = read_image(f).shape[:2]
-            except (ParameterError, OSError) as err:
-                problems.append(f"{lab[key]}: unreadable ({err})")
-                continue
-            cam = manifest["camera"]
-            if shape != (cam["height"], cam["width"]):
-                problems.append(f"{lab[key]}: size {shape[::-1]} != {cam['width']}x{cam['height']}")
-    return problems
+    cam = manifest["camera"]
+    return check_labelled_files(out, lab, ("image", "exr"), images=("image",),
+                                size=(cam["width"], cam["height"]))
 
 
 # ----------------------------------------------------------------------------- evaluation

@@ -38,15 +38,8 @@ def run(args) -> int:
 
     say = functools.partial(print, file=sys.stderr if args.json else sys.stdout)
     if args.validate:
-        if not Path(args.validate).is_dir():
-            raise ParameterError("--validate", args.validate, "an existing dataset folder")
-        problems = _validator(Path(args.validate))(args.validate)
-        for p in problems:
-            say(p)
-        say(f"{args.validate}: " + ("OK" if not problems else f"{len(problems)} problem(s)"))
-        if args.json:
-            print_json({"dataset": args.validate, "ok": not problems, "problems": problems})
-        return 1 if problems else 0
+        return report_validation(args.validate, _validator(Path(args.validate)), kind="dataset",
+                                 say=say, as_json=args.json)
     if not args.config:
         raise ParameterError("config", None, "a dataset config (TOML) or --validate DIR")
     from vlcsim.sweep.config import read_config
@@ -103,3 +96,22 @@ def _video(args, raw: dict, say) -> int:
         print_json({"dataset": str(out), "format": manifest["format"],
                     "frames": manifest["frames"]})
     return 0
+
+
+def report_validation(folder: str, validate, *, kind: str, say, as_json: bool) -> int:
+    """``--validate FOLDER`` of ``kind`` ("dataset", "video"): each problem ``validate`` finds
+    on a line, a verdict, the JSON summary with ``as_json``; exit status 1 on a problem."""
+    from pathlib import Path
+
+    from vlcsim.errors import ParameterError
+    from vlcsim.io import print_json
+
+    if not Path(folder).is_dir():
+        raise ParameterError("--validate", folder, f"an existing {kind} folder")
+    problems = validate(folder)
+    for p in problems:
+        say(p)
+    say(f"{folder}: " + ("OK" if not problems else f"{len(problems)} problem(s)"))
+    if as_json:
+        print_json({kind: folder, "ok": not problems, "problems": problems})
+    return 1 if problems else 0

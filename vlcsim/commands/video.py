@@ -66,15 +66,10 @@ def run(args) -> int:
 
     say = functools.partial(print, file=sys.stderr if args.json else sys.stdout)
     if args.validate:
-        if not Path(args.validate).is_dir():
-            raise ParameterError("--validate", args.validate, "an existing video folder")
-        problems = validate(args.validate)
-        for p in problems:
-            say(p)
-        say(f"{args.validate}: " + ("OK" if not problems else f"{len(problems)} problem(s)"))
-        if args.json:
-            print_json({"video": args.validate, "ok": not problems, "problems": problems})
-        return 1 if problems else 0
+        from vlcsim.commands.dataset import report_validation
+
+        return report_validation(args.validate, validate, kind="video", say=say,
+                                 as_json=args.json)
     if not args.out:
         raise ParameterError("--out", None, "an output folder")
     if args.config:
