@@ -1,20 +1,24 @@
-"""Fit the ``luxapose_rig`` twin's domes to the real photos' blob cross profiles.
+"""Fit the ``luxapose_rig`` twin's domes to the real photos' bright bands.
 
-    python experiments/fit_luxapose_leds.py [--json]
+    python experiments/fit_luxapose_leds.py [--per-led-scale] [--json]
 
-For each LED detected in each photo (:mod:`vlcsim.report.twin`'s PnP pose), the cross profile
-(across the readout axis, through the brightest band, as :mod:`vlcsim.compare` takes it) as gray
-codes against the radius at the LED in mm (pixel offset × distance / f). Model: the code the
-lumia1020 sensor and ISP give a radiance ``A·p(r/s)`` (``p`` the dome's exponential-skirt profile,
-shared ``edge`` and ``skirt_length``; ``s`` a scale per LED; ``A`` a level per view), with the
-code-vs-radiance map measured through the twin's own pipeline (``apply_sensor`` → ``phone_jpeg``
-on a radiance ramp), so saturated cores constrain only their skirts. Then
+For each LED detected in each photo (:mod:`vlcsim.report.twin`'s PnP pose), the central rows of
+every bright band within :data:`BAND_SPAN` of the blob's height around its centroid, as gray
+codes against the radius at the LED in mm (``√(Δx² + Δy²)`` pixels × distance / f: a band off
+the centre cuts the dome along a chord). Model: the code the lumia1020 sensor and ISP give a
+radiance ``A·p(r/s)`` (``p`` the dome's exponential-skirt profile, shared ``edge`` and
+``skirt_length``; ``s`` one scale for the rig's alike LEDs, or one per LED with
+``--per-led-scale``; ``A`` a level per view), with the code-vs-radiance map measured through the
+twin's own pipeline (``apply_sensor`` → ``phone_jpeg`` on a radiance ramp), so saturated cores
+constrain only their skirts. The loss is robust (soft-L1 with a scale of
+:data:`OUTLIER_SCALE_CODES`): the photos' off-centre chip hot spots, which a radial profile
+cannot carry, count as outliers instead of pulling the dome's level up (fitting the brightest
+band alone with squares made the far-off-axis views' bands 1.4–1.7× too bright). Then
 ``log A = log(L₀ per cd · I_led) + n·log cos θ + log falloff`` over the eight views gives the
 beam exponent ``n`` (three LEDs are seen in both photos, at different θ) and each LED's
-intensity (cd). The least squares has shallow local minima (rms 15.3–15.8 codes), so it starts
-from each of :data:`LOG_LEVEL_STARTS` and keeps the lowest. The shape is 1.6 × the fitted scale
-(the skirt is 0.3 % of the core there).
-Prints the scene parameters (``scenes/luxapose_rig.xml`` holds them).
+intensity (cd). The least squares has shallow local minima, so it starts from each of
+:data:`LOG_LEVEL_STARTS` and keeps the lowest. The shape is 1.6 × the fitted scale (the skirt is
+0.3 % of the core there). Prints the scene parameters (``scenes/luxapose_rig.xml`` holds them).
 """
 
 from __future__ import annotations
@@ -42,6 +46,10 @@ from vlcsim.spectral import DEFAULT_CAMERA  # noqa: E402
 
 SHAPE = 1.6
 MAX_MM = 40.0
+#: Bright bands whose centre lies within this share of the blob's height from its centroid.
+BAND_SPAN = 0.3
+#: Soft-L1 scale of the residuals (codes): about the rms of the profile fit without hot spots.
+OUTLIER_SCALE_CODES = 10.0
 #: Gray codes at or above this are saturated (the photos' cores): censored in the fit.
 SATURATED = 250.0
 #: Starting values of every view's log level ``log A`` (the fit keeps the lowest cost).
@@ -68,8 +76,9 @@ def code_map(camera, period_rows: int = 16) -> np.ndarray:
     return np.column_stack([ramp[8:-8], gray])
 
 
-def cross_profiles(camera) -> list:
-    """(photo, led_id, radius_mm, codes, θ rad, falloff) of every detected LED view."""
+def band_profiles(camera) -> list:
+    """(photo, led_id, radius_mm, codes, θ rad, falloff) of every detected LED view: the central
+    rows of its bright bands (see the module docstring), concatenated."""
     leds = {led.led_id: led for led in list_leds("luxapose_rig")}
     fall = lens_falloff(camera)
     views = []
@@ -86,16 +95,19 @@ def cross_profiles(camera) -> list:
             band = gray[y0:y0 + int(period) + 1, int(cx) - 3:int(cx) + 4].mean(axis=1)
             ys, q = y0 + int(np.argmax(band)), max(1, int(period / 8))
             x = np.arange(int(cx) - 250, int(cx) + 250)
-            prof = gray[ys - q:ys + q + 1, x].mean(axis=0)
-            r_mm = np.abs(x - cx) * dist / camera.fx_px * 1000
+            span = BAND_SPAN * (d.bbox_px[3] - d.bbox_px[1])
+            centres = [int(round(ys + k * period)) for k in range(-40, 41)
+                       if abs(ys + k * period - cy) <= span]
+            prof = np.concatenate([gray[c - q:c + q + 1, x].mean(axis=0) for c in centres])
+            r_mm = np.concatenate([np.hypot(x - cx, c - cy) for c in centres]) * dist / camera.fx_px * 1000
             keep = r_mm < MAX_MM
             views.append((name, d.led_id, r_mm[keep], prof[keep], float(np.arccos(v[2] / dist)),
                           float(fall[int(cy), int(cx)])))
     return views
 
 
-def fit(views, cmap, *, shared_scale: bool = False) -> dict:
-    """Least squares in codes (see the module docstring); returns the scene parameters.
+def fit(views, cmap, *, shared_scale: bool = True) -> dict:
+    """Robust least squares in codes (see the module docstring); returns the scene parameters.
     ``shared_scale``: one scale for every LED (alike LEDs; only their intensities differ)."""
     ids = sorted({v[1] for v in views})
     scale_of = (lambda led: 0) if shared_scale else ids.index
@@ -117,7 +129,8 @@ def fit(views, cmap, *, shared_scale: bool = False) -> dict:
     lo = [0.01, 0.02] + [10.0] * n_ids + [-5.0] * n_views
     hi = [1.0, 2.0] + [60.0] * n_ids + [8.0] * n_views
     best = min((scipy.optimize.least_squares(residuals, [0.12, 0.15] + [30.0] * n_ids + [a] * n_views,
-                                             bounds=(lo, hi)) for a in LOG_LEVEL_STARTS),
+                                             bounds=(lo, hi), loss="soft_l1",
+                                             f_scale=OUTLIER_SCALE_CODES) for a in LOG_LEVEL_STARTS),
                key=lambda r: r.cost)
     edge, length = best.x[:2]
     scale = {led: best.x[2 + scale_of(led)] for led in ids}
@@ -144,15 +157,15 @@ def fit(views, cmap, *, shared_scale: bool = False) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="last line: one JSON object")
-    parser.add_argument("--shared-scale", action="store_true",
-                        help="one profile scale for all LEDs (default: one per LED)")
+    parser.add_argument("--per-led-scale", action="store_true",
+                        help="one profile scale per LED (default: one for the rig's alike LEDs)")
     args = parser.parse_args(argv)
     if not twin.REAL.is_dir():
         print(f"fit_luxapose_leds: error: photos={twin.REAL}: expected the Luxapose photos folder",
               file=sys.stderr)
         return 2
     camera = get_preset("lumia1020")
-    result = fit(cross_profiles(camera), code_map(camera), shared_scale=args.shared_scale)
+    result = fit(band_profiles(camera), code_map(camera), shared_scale=not args.per_led_scale)
     for k, v in result["params"].items():
         print(f"    <default name=\"{k}\" value=\"{v}\"/>")
     print(f"rms {result['rms_codes']:.1f} codes; beam log residuals "

@@ -11,8 +11,9 @@
      the radius, an exponential skirt of length $led_skirt_length), a cos^n beam about the
      downward axis and an on-axis intensity $led_<id>_intensity_cd; each driver's edges jitter by
      $led_jitter_s rms (own seed per LED; first-order edges $led_tau_s, off); neutral raw colour (the
-     lumia1020 ISP's white balance gives the photos' cyan-white). Numbers fitted to both photos'
-     cross profiles by experiments/fit_luxapose_leds.py through the twin's sensor exposed for
+     lumia1020 ISP's white balance gives the photos' cyan-white). The LEDs are alike: one radius
+     and profile, an intensity each. Numbers fitted to both photos' bright bands (robust loss: the
+     photos' chip hot spots are outliers) by experiments/fit_luxapose_leds.py through the twin's sensor exposed for
      vlcsim.report.twin.EXPOSURE_S (two row times, 42 us; docs/optics_isp.md). No room: the
      photos' background is black at that exposure. The camera pose here is a placeholder; render with
      world_from_camera. -->
@@ -28,24 +29,24 @@
     <default name="cam_x" value="0.72"/>
     <default name="cam_y" value="0.72"/>
     <default name="cam_z" value="1.77"/>
-    <default name="led_2000_radius_m" value="0.03324"/>
-    <default name="led_2000_intensity_cd" value="9.978"/>
-    <default name="led_2500_radius_m" value="0.06074"/>
-    <default name="led_2500_intensity_cd" value="35.38"/>
-    <default name="led_3000_radius_m" value="0.04270"/>
-    <default name="led_3000_intensity_cd" value="14.29"/>
-    <default name="led_3500_radius_m" value="0.03888"/>
-    <default name="led_3500_intensity_cd" value="14.24"/>
-    <default name="led_4000_radius_m" value="0.03977"/>
-    <default name="led_4000_intensity_cd" value="11.42"/>
-    <default name="led_edge" value="0.0431"/>
+    <default name="led_2000_radius_m" value="0.03708"/>
+    <default name="led_2000_intensity_cd" value="11.55"/>
+    <default name="led_2500_radius_m" value="0.03708"/>
+    <default name="led_2500_intensity_cd" value="18.04"/>
+    <default name="led_3000_radius_m" value="0.03708"/>
+    <default name="led_3000_intensity_cd" value="14.22"/>
+    <default name="led_3500_radius_m" value="0.03708"/>
+    <default name="led_3500_intensity_cd" value="12.49"/>
+    <default name="led_4000_radius_m" value="0.03708"/>
+    <default name="led_4000_intensity_cd" value="12.58"/>
+    <default name="led_edge" value="0.0068"/>
     <default name="led_skirt" value="exponential"/>
     <default name="led_skirt_level" value="1"/>
     <default name="led_skirt_length" value="0.1478"/>
     <default name="led_jitter_s" value="12e-6"/>
     <default name="led_tau_s" value="0"/>
     <default name="led_slow_fraction" value="1"/>
-    <default name="led_beam_n" value="1.324"/>
+    <default name="led_beam_n" value="1.742"/>
 
     <integrator type="path">
         <integer name="max_depth" value="$max_depth"/>
