@@ -1,11 +1,12 @@
 """The ``luxapose_rig`` twin against the real Luxapose photos, per LED (issue 10 "What it must show").
 
-    python experiments/twin_luxapose.py [--quick] [--json] [--spp N] [--params k=v,…]
+    python experiments/twin_luxapose.py [PHOTO …] [--quick] [--json] [--spp N] [--params k=v,…]
 
 The pipeline (PnP pose of each photo, native-timing windows of the twin, ``vlcsim.compare`` and the
-issue's criteria) is :mod:`vlcsim.report.twin`; this script runs it on ``../shared/real/luxapose/``
-(``--quick``: ``small_blob.jpg`` only) with chosen scene parameters and prints, per LED, real vs
-sim. With ``--json`` the last line is one JSON object.
+issue's criteria) is :mod:`vlcsim.report.twin`; this script runs it on the given photos of the rig
+(Lumia 1020 JPEGs, full size or resized; default: the two in ``../shared/real/luxapose/``,
+``--quick``: ``small_blob.jpg`` only) with chosen scene parameters and prints, per LED, real vs
+sim and the criteria met. With ``--json`` the last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -24,19 +25,23 @@ from vlcsim.report.twin import PHOTOS, REAL, twin_photo  # noqa: E402
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("photos", nargs="*", type=Path, help="photos of the rig (default: the two bundled)")
     parser.add_argument("--quick", action="store_true", help="small_blob.jpg only")
     parser.add_argument("--json", action="store_true", help="last line: one JSON object")
     parser.add_argument("--spp", type=int, default=4)
     parser.add_argument("--params", default="", help="scene parameters k=v,… (e.g. led_beam_n=3)")
     args = parser.parse_args(argv)
-    if not REAL.is_dir():
-        print(f"twin_luxapose: error: photos={REAL}: expected the Luxapose photos folder",
-              file=sys.stderr)
+    paths = args.photos or [REAL / n for n in (PHOTOS[:1] if args.quick else PHOTOS)]
+    missing = [str(p) for p in paths if not p.is_file()]
+    if missing:
+        print(f"twin_luxapose: error: photos={missing}: expected existing photo files", file=sys.stderr)
         return 2
     params = dict(kv.split("=") for kv in args.params.split(",") if kv)
     result = {"photos": {}, "params": params, "spp": args.spp}
-    for name in PHOTOS[:1] if args.quick else PHOTOS:
-        res = twin_photo(name, params=params, spp=args.spp, seed=1)
+    met = total = 0
+    for path in paths:
+        name = path.name
+        res = twin_photo(name, folder=path.parent, params=params, spp=args.spp, seed=1)
         pose = res["pose"]
         print(f"{name}: camera at {np.round(pose[:3, 3], 3).tolist()} m, {len(res['detected'])} LEDs")
         for led_id, entry in res["leds"].items():
@@ -47,7 +52,11 @@ def main(argv=None) -> int:
                     mark = "" if e["pass"] is None else ("  pass" if e["pass"] else "  MISS")
                     k, label = (1e6, metric[:-2] + "_us") if metric.endswith("_s") else (1, metric)
                     print(f"    {label:<16} real {k * e['real']:9.3f}   sim {k * e['sim']:9.3f}{mark}")
+            met += sum(1 for e in entry.values() if isinstance(e, dict) and e["pass"])
+            total += sum(1 for e in entry.values() if isinstance(e, dict) and e["pass"] is not None)
         result["photos"][name] = {"pose": pose.tolist(), "leds": res["leds"]}
+    print(f"criteria met: {met} of {total}")
+    result["criteria_met"], result["criteria_total"] = met, total
     if args.json:
         print(json.dumps(result, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
     return 0

@@ -107,6 +107,28 @@ def test_twin_window_has_the_real_band_period():
 
 
 @pytest.mark.skipif(not (REAL / "small_blob.jpg").is_file(), reason="real photos absent")
+def test_a_resized_photo_is_posed_and_compared_at_its_own_scale(tmp_path):
+    """small_blob.jpg resized to half (pixel-area averaging): the PnP pose is the full-size one
+    within 1 cm, the photo's band period is half the native 1/(f·τ_row) within 2 %, and the
+    twin, rendered natively and resized alike, has the same period within 2 %."""
+    from vlcsim.camera import get_preset
+    from vlcsim.io import read_image
+
+    half = cv2.resize(read_image(REAL / "small_blob.jpg"), (3856, 2176), interpolation=cv2.INTER_AREA)
+    cv2.imwrite(str(tmp_path / "half.jpg"), half[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 95])
+    res = twin.twin_photo("half.jpg", folder=tmp_path, spp=2, seed=1, leds={"4000"})
+    full = twin.solve_pose(twin.sensor_view(read_image(REAL / "small_blob.jpg")),
+                           get_preset("lumia1020"), list_leds("luxapose_rig"))[0]
+    assert np.linalg.norm(res["pose"][:3, 3] - full[:3, 3]) < 0.01
+    period = res["leds"]["4000"]["period_px"]
+    native_rows = 1 / (4000 * get_preset("lumia1020").row_time_s)
+    assert period["real"] == pytest.approx(native_rows / 2, rel=0.02)
+    assert period["sim"] == pytest.approx(period["real"], rel=0.02)
+    x0, y0, w, h = res["leds"]["4000"]["window"]
+    assert x0 + w <= 3856 and y0 + h <= 2176
+
+
+@pytest.mark.skipif(not (REAL / "small_blob.jpg").is_file(), reason="real photos absent")
 def test_twin_band_edges_rise_as_fast_as_the_photos():
     """Over small_blob.jpg's five LEDs, the median 20 → 80 % rise of the band edges
     (``edge_width_s``) of the twin, exposed for two row times (``twin.EXPOSURE_S``), is the
@@ -164,7 +186,14 @@ def test_twin_script_json_keeps_every_photo_under_its_name(tmp_path, monkeypatch
 
     monkeypatch.setattr(script, "twin_photo", fake)
     monkeypatch.setattr(script, "REAL", tmp_path)
+    assert script.main(["--json"]) == 2  # the photos are absent: a one-line error
+    for name in (*twin.PHOTOS, "other.jpg"):
+        (tmp_path / name).touch()
+    capsys.readouterr()
     assert script.main(["--json"]) == 0
-    photos = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["photos"]
-    assert set(photos) == set(twin.PHOTOS)
-    assert all(list(photos[n]["leds"]) == [n[:4]] for n in twin.PHOTOS)
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert set(out["photos"]) == set(twin.PHOTOS)
+    assert all(list(out["photos"][n]["leds"]) == [n[:4]] for n in twin.PHOTOS)
+    assert (out["criteria_met"], out["criteria_total"]) == (2, 2)
+    assert script.main([str(tmp_path / "other.jpg"), "--json"]) == 0  # any photo of the rig
+    assert list(json.loads(capsys.readouterr().out.strip().splitlines()[-1])["photos"]) == ["other.jpg"]

@@ -196,13 +196,21 @@ def led_table(real_blob, sim_blob) -> dict:
 def twin_photo(name: str, *, folder=REAL, params=None, spp: int = 4, seed: int = 1, leds=None,
                progress=None) -> dict:
     """``{"pose", "detected", "leds": {id: {"window", "render_s", metric: {real, sim, pass}}}}``
-    for photo ``name`` in ``folder``; ``leds`` limits the LEDs compared (ids; ``None``: all found)."""
+    for photo ``name`` in ``folder``; ``leds`` limits the LEDs compared (ids; ``None``: all found).
+
+    A photo smaller than the native 7712×4352 (a resized copy, same aspect ratio) is posed with the
+    lumia1020 scaled to its size (:meth:`~vlcsim.camera.CameraPreset.scaled`: τ_row grows as
+    the rows shrink); each LED's twin is rendered at native resolution and timing over the same
+    field and resized to the photo's window by pixel-area averaging (``cv2.INTER_AREA``), so
+    both are measured at the photo's scale. ``window`` is in the photo's pixels."""
     from vlcsim.camera import get_preset
     from vlcsim.io import read_image
     from vlcsim.scene import list_leds
 
-    camera = get_preset("lumia1020")
+    native = get_preset("lumia1020")
     real = sensor_view(read_image(Path(folder) / name))
+    height, width = real.shape[:2]
+    camera = native if (width, height) == (native.width, native.height) else native.scaled(width, height)
     pose, found = solve_pose(real, camera, list_leds("luxapose_rig"))
     rows = {}
     for det in sorted(found, key=lambda d: d.frequency_hz):
@@ -210,12 +218,28 @@ def twin_photo(name: str, *, folder=REAL, params=None, spp: int = 4, seed: int =
             continue
         win = window(det, camera)
         x0, y0, w, h = win
-        sim_rgb, crop, seconds = render_window(params or {}, pose, camera, win, spp=spp, seed=seed)
+        sim_rgb, crop, seconds = render_window(params or {}, pose, native, native_window(win, camera, native),
+                                               spp=spp, seed=seed)
+        if camera is not native:
+            import cv2
+
+            sim_rgb = cv2.resize(sim_rgb, (w, h), interpolation=cv2.INTER_AREA)
+            crop = replace(camera, width=w, height=h, cx_px=camera.cx_px - x0, cy_px=camera.cy_px - y0)
         real_blob, sim_blob = compare_led(real[y0:y0 + h, x0:x0 + w], sim_rgb, crop, det.led_id)
         rows[det.led_id] = {"window": list(win), "render_s": seconds, **led_table(real_blob, sim_blob)}
         if progress:
             progress(f"{name}: LED {det.led_id} Hz, window {w}×{h} at ({x0}, {y0}), {seconds:.1f} s")
     return {"pose": pose, "detected": sorted(d.led_id for d in found), "leds": rows}
+
+
+def native_window(win, camera, native) -> tuple[int, int, int, int]:
+    """(x0, y0, w, h) of the native sensor covering window ``win`` of ``camera`` (the native
+    camera scaled to a photo's size; the identity at native size), inside the sensor."""
+    sx, sy = native.width / camera.width, native.height / camera.height
+    x0, y0, w, h = win
+    nx0, ny0 = int(round(x0 * sx)), int(round(y0 * sy))
+    nw, nh = min(int(round(w * sx)), native.width - nx0), min(int(round(h * sy)), native.height - ny0)
+    return nx0, ny0, nw, nh
 
 
 def rows_of(name: str, res: dict, spp: int) -> list:
