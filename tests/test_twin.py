@@ -168,6 +168,34 @@ def test_three_led_pose_is_the_p3p_solution_whose_blob_sizes_fall_as_one_over_di
     np.testing.assert_allclose(pose[:3, :3], rot, atol=1e-5)
 
 
+def test_an_led_detected_twice_keeps_its_strongest_detection(monkeypatch):
+    """Five LEDs projected from a known pose, plus a weaker second blob of LED 3000 (a reflection)
+    40 px away: the twin's pose is the true one (to 1 mm) and each LED is used once."""
+    from types import SimpleNamespace
+
+    import vlcsim.detect
+    from vlcsim.camera import get_preset
+
+    cam = get_preset("lumia1020")
+    centre = np.array([0.3, -0.2, 0.4])
+    rot = cv2.Rodrigues(np.array([0.2, -0.1, 0.3]))[0]  # tilted from looking straight up (POSE)
+    found = []
+    for led_id, (x, y) in EXPECTED.items():
+        c = rot.T @ (np.array([x, y, 2.46]) - centre)
+        u, v = cam.fx_px * c[0] / c[2] + cam.cx_px, cam.fy_px * c[1] / c[2] + cam.cy_px
+        found.append(SimpleNamespace(led_id=led_id, centroid_px=(u, v), snr_db=30.0, readout_axis=0,
+                                     bbox_px=(u - 20, v - 20, u + 20, v + 20)))
+        if led_id == "3000":
+            found.append(SimpleNamespace(led_id=led_id, centroid_px=(u + 40, v), snr_db=18.0,
+                                         readout_axis=0, bbox_px=(u + 20, v - 20, u + 60, v + 20)))
+    monkeypatch.setattr(vlcsim.detect, "detect", lambda *a, **k: found)
+    pose, used = twin.solve_pose(np.zeros((4352, 7712, 3), np.uint8), cam, list_leds("luxapose_rig"))
+    assert sorted(d.led_id for d in used) == sorted(EXPECTED)
+    assert all(d.snr_db == 30.0 for d in used)
+    np.testing.assert_allclose(pose[:3, 3], centre, atol=1e-3)
+    np.testing.assert_allclose(pose[:3, :3], rot, atol=1e-5)
+
+
 def test_twin_script_json_keeps_every_photo_under_its_name(tmp_path, monkeypatch, capsys):
     """experiments/twin_luxapose.py --json: one entry per photo, keyed by the photo's name and
     holding that photo's LEDs (a µs metric's label once overwrote the name: both photos landed

@@ -79,7 +79,8 @@ def sensor_view(image: np.ndarray) -> np.ndarray:
 
 
 def solve_pose(image, camera, leds) -> tuple[np.ndarray, list]:
-    """(world_from_camera, detections) of a full-resolution photo against ``leds``' centres (m).
+    """(world_from_camera, detections) of a photo (``camera`` at its size) against ``leds``' centres
+    (m). An LED detected twice (a split blob, a reflection) keeps its highest-SNR detection.
 
     With exactly three LEDs PnP has two exact solutions (P3P); the one kept is the one under
     which the blobs' widths across the rows (not cut by the bands) times their distances agree
@@ -89,7 +90,11 @@ def solve_pose(image, camera, leds) -> tuple[np.ndarray, list]:
     from vlcsim.detect import detect
     from vlcsim.positioning.static import solve_pose_from_detections
 
-    found = detect(image, camera=camera, candidates_hz=FREQS)
+    strongest = {}
+    for d in detect(image, camera=camera, candidates_hz=FREQS):
+        if d.led_id not in strongest or d.snr_db > strongest[d.led_id].snr_db:
+            strongest[d.led_id] = d  # a split blob or a reflection: each LED is seen once
+    found = list(strongest.values())
     led_map = {led.led_id: led.centre_m for led in leds}
     sol = solve_pose_from_detections([(d.led_id, d.centroid_px) for d in found], led_map, camera,
                                      gravity=None)
