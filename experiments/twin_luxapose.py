@@ -20,6 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from vlcsim.errors import ParameterError  # noqa: E402
 from vlcsim.report.twin import PHOTOS, REAL, twin_photo  # noqa: E402
 
 
@@ -41,7 +42,12 @@ def main(argv=None) -> int:
     met = total = 0
     for path in paths:
         name = path.name
-        res = twin_photo(name, folder=path.parent, params=params, spp=args.spp, seed=1)
+        try:
+            res = twin_photo(name, folder=path.parent, params=params, spp=args.spp, seed=1)
+        except ParameterError as err:  # e.g. fewer than three LEDs found: no pose, the others go on
+            print(f"{name}: skipped: {err}")
+            result["photos"][name] = {"error": str(err)}
+            continue
         pose = res["pose"]
         print(f"{name}: camera at {np.round(pose[:3, 3], 3).tolist()} m, {len(res['detected'])} LEDs")
         for led_id, entry in res["leds"].items():

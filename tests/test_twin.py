@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import pytest
 
+from vlcsim.errors import ParameterError
 from vlcsim.report import twin
 from vlcsim.scene import list_leds, parse_leds
 
@@ -170,7 +171,8 @@ def test_three_led_pose_is_the_p3p_solution_whose_blob_sizes_fall_as_one_over_di
 
 def test_an_led_detected_twice_keeps_its_strongest_detection(monkeypatch):
     """Five LEDs projected from a known pose, plus a weaker second blob of LED 3000 (a reflection)
-    40 px away: the twin's pose is the true one (to 1 mm) and each LED is used once."""
+    40 px away: the twin's pose is the true one (to 1 mm) and each LED is used once. Two LEDs
+    (three blobs) are a one-line error: no pose."""
     from types import SimpleNamespace
 
     import vlcsim.detect
@@ -194,6 +196,10 @@ def test_an_led_detected_twice_keeps_its_strongest_detection(monkeypatch):
     assert all(d.snr_db == 30.0 for d in used)
     np.testing.assert_allclose(pose[:3, 3], centre, atol=1e-3)
     np.testing.assert_allclose(pose[:3, :3], rot, atol=1e-5)
+    two = [d for d in found if d.led_id in ("3000", "4000")]  # three blobs, two LEDs: no pose
+    monkeypatch.setattr(vlcsim.detect, "detect", lambda *a, **k: two)
+    with pytest.raises(ParameterError, match="2 rig LED"):
+        twin.solve_pose(np.zeros((4352, 7712, 3), np.uint8), cam, list_leds("luxapose_rig"))
 
 
 def test_twin_script_json_keeps_every_photo_under_its_name(tmp_path, monkeypatch, capsys):

@@ -95,6 +95,11 @@ def solve_pose(image, camera, leds) -> tuple[np.ndarray, list]:
         if d.led_id not in strongest or d.snr_db > strongest[d.led_id].snr_db:
             strongest[d.led_id] = d  # a split blob or a reflection: each LED is seen once
     found = list(strongest.values())
+    if len(found) < 3:
+        from vlcsim.errors import ParameterError
+
+        raise ParameterError("photo", f"{len(found)} rig LED(s) detected {sorted(strongest)}",
+                             "at least three of the rig's LEDs (the twin's pose is a PnP pose)")
     led_map = {led.led_id: led.centre_m for led in leds}
     sol = solve_pose_from_detections([(d.led_id, d.centroid_px) for d in found], led_map, camera,
                                      gravity=None)
