@@ -1,12 +1,14 @@
 """The ``luxapose_rig`` twin against the real Luxapose photos, per LED (issue 10 "What it must show").
 
-    python experiments/twin_luxapose.py [PHOTO …] [--quick] [--json] [--spp N] [--params k=v,…]
+    python experiments/twin_luxapose.py [PHOTO …] [--quick] [--json] [--spp N] [--draws N] [--params k=v,…]
 
 The pipeline (PnP pose of each photo, native-timing windows of the twin, ``vlcsim.compare`` and the
 issue's criteria) is :mod:`vlcsim.report.twin`; this script runs it on the given photos of the rig
 (Lumia 1020 JPEGs, full size or resized; default: the two in ``../shared/real/luxapose/``,
 ``--quick``: ``small_blob.jpg`` only) with chosen scene parameters and prints, per LED, real vs
-sim and the criteria met. With ``--json`` the last line is one JSON object.
+sim and the criteria met. The twin's value is the median over ``--draws`` driver-jitter draws
+(default :data:`vlcsim.report.twin.DRAWS`; the draws' range in brackets). With ``--json`` the
+last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from vlcsim.errors import ParameterError  # noqa: E402
-from vlcsim.report.twin import PHOTOS, REAL, twin_photo  # noqa: E402
+from vlcsim.report.twin import DRAWS, PHOTOS, REAL, twin_photo  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -30,6 +32,7 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="small_blob.jpg only")
     parser.add_argument("--json", action="store_true", help="last line: one JSON object")
     parser.add_argument("--spp", type=int, default=4)
+    parser.add_argument("--draws", type=int, default=DRAWS, help="driver-jitter draws (median)")
     parser.add_argument("--params", default="", help="scene parameters k=v,… (e.g. led_beam_n=3)")
     args = parser.parse_args(argv)
     paths = args.photos or [REAL / n for n in (PHOTOS[:1] if args.quick else PHOTOS)]
@@ -43,7 +46,8 @@ def main(argv=None) -> int:
     for path in paths:
         name = path.name
         try:
-            res = twin_photo(name, folder=path.parent, params=params, spp=args.spp, seed=1)
+            res = twin_photo(name, folder=path.parent, params=params, spp=args.spp, seed=1,
+                             draws=args.draws)
         except ParameterError as err:  # e.g. fewer than three LEDs found: no pose, the others go on
             print(f"{name}: skipped: {err}")
             result["photos"][name] = {"error": str(err)}
@@ -57,7 +61,10 @@ def main(argv=None) -> int:
                 if isinstance(e, dict):
                     mark = "" if e["pass"] is None else ("  pass" if e["pass"] else "  MISS")
                     k, label = (1e6, metric[:-2] + "_us") if metric.endswith("_s") else (1, metric)
-                    print(f"    {label:<16} real {k * e['real']:9.3f}   sim {k * e['sim']:9.3f}{mark}")
+                    spread = (f"  [{k * np.nanmin(e['sim_draws']):.3f}, {k * np.nanmax(e['sim_draws']):.3f}]"
+                              if np.isfinite(e.get("sim_draws", [np.nan])).any() else "")
+                    print(f"    {label:<16} real {k * e['real']:9.3f}   sim {k * e['sim']:9.3f}"
+                          f"{spread}{mark}")
             met += sum(1 for e in entry.values() if isinstance(e, dict) and e["pass"])
             total += sum(1 for e in entry.values() if isinstance(e, dict) and e["pass"] is not None)
         result["photos"][name] = {"pose": pose.tolist(), "leds": res["leds"]}

@@ -10,7 +10,7 @@
      vlcsim.report.twin does), with the dome's apparent radial profile (a core of $led_edge of
      the radius, an exponential skirt of length $led_skirt_length), a cos^n beam about the
      downward axis and an on-axis intensity $led_<id>_intensity_cd; each driver's edges jitter by
-     $led_jitter_s rms (own seed per LED; first-order edges $led_tau_s, off); neutral raw colour (the
+     $led_jitter_s rms (own seed per LED, $led_<id>_jitter_seed; first-order edges $led_tau_s, off); neutral raw colour (the
      lumia1020 ISP's white balance gives the photos' cyan-white). The LEDs are alike: one radius
      and profile, an intensity each. Numbers fitted to both photos' bright bands (robust loss: the
      photos' chip hot spots are outliers) by experiments/fit_luxapose_leds.py through the twin's sensor exposed for
@@ -44,6 +44,11 @@
     <default name="led_skirt_level" value="1"/>
     <default name="led_skirt_length" value="0.1478"/>
     <default name="led_jitter_s" value="12e-6"/>
+    <default name="led_2000_jitter_seed" value="1"/>
+    <default name="led_2500_jitter_seed" value="2"/>
+    <default name="led_3000_jitter_seed" value="3"/>
+    <default name="led_3500_jitter_seed" value="4"/>
+    <default name="led_4000_jitter_seed" value="5"/>
     <default name="led_tau_s" value="0"/>
     <default name="led_slow_fraction" value="1"/>
     <default name="led_beam_n" value="1.742"/>
@@ -95,7 +100,7 @@
                 <float name="rise_tau_s" value="$led_tau_s"/>
                 <float name="fall_tau_s" value="$led_tau_s"/>
                 <float name="slow_fraction" value="$led_slow_fraction"/>
-                <integer name="jitter_seed" value="1"/>
+                <integer name="jitter_seed" value="$led_2000_jitter_seed"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="0.0"/>
             </texture>
@@ -125,7 +130,7 @@
                 <float name="rise_tau_s" value="$led_tau_s"/>
                 <float name="fall_tau_s" value="$led_tau_s"/>
                 <float name="slow_fraction" value="$led_slow_fraction"/>
-                <integer name="jitter_seed" value="2"/>
+                <integer name="jitter_seed" value="$led_2500_jitter_seed"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="1.3"/>
             </texture>
@@ -155,7 +160,7 @@
                 <float name="rise_tau_s" value="$led_tau_s"/>
                 <float name="fall_tau_s" value="$led_tau_s"/>
                 <float name="slow_fraction" value="$led_slow_fraction"/>
-                <integer name="jitter_seed" value="3"/>
+                <integer name="jitter_seed" value="$led_3000_jitter_seed"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="2.6"/>
             </texture>
@@ -185,7 +190,7 @@
                 <float name="rise_tau_s" value="$led_tau_s"/>
                 <float name="fall_tau_s" value="$led_tau_s"/>
                 <float name="slow_fraction" value="$led_slow_fraction"/>
-                <integer name="jitter_seed" value="4"/>
+                <integer name="jitter_seed" value="$led_3500_jitter_seed"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="3.9"/>
             </texture>
@@ -215,7 +220,7 @@
                 <float name="rise_tau_s" value="$led_tau_s"/>
                 <float name="fall_tau_s" value="$led_tau_s"/>
                 <float name="slow_fraction" value="$led_slow_fraction"/>
-                <integer name="jitter_seed" value="5"/>
+                <integer name="jitter_seed" value="$led_4000_jitter_seed"/>
                 <float name="duty" value="0.5"/>
                 <float name="phase_rad" value="5.2"/>
             </texture>

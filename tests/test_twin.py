@@ -202,6 +202,29 @@ def test_an_led_detected_twice_keeps_its_strongest_detection(monkeypatch):
         twin.solve_pose(np.zeros((4352, 7712, 3), np.uint8), cam, list_leds("luxapose_rig"))
 
 
+def test_jitter_draws_are_judged_at_their_median():
+    """led_table over three draws: the twin's value is their median (a failed draw ignored), each
+    draw is kept, and the criterion is judged at the median; draw 0 is the scene's own jitter
+    table, draw k moves every LED's seed by 1000·k."""
+    from types import SimpleNamespace
+
+    names = twin.EXTRA_METRICS + tuple(c[0] for c in twin.CRITERIA)
+
+    def blob(snr):
+        return SimpleNamespace(**{**{m: 1.0 for m in names}, "snr_db": snr})
+
+    table = twin.led_table(blob(30.0), [blob(24.0), blob(31.0), None, blob(33.5)])
+    assert table["snr_db"]["sim"] == 31.0 and table["snr_db"]["pass"] is True
+    assert table["snr_db"]["sim_draws"][:2] == [24.0, 31.0] and np.isnan(table["snr_db"]["sim_draws"][2])
+    assert twin.led_table(blob(30.0), [blob(24.0), blob(26.5), blob(33.5)])["snr_db"]["pass"] is False
+    assert "sim_draws" not in twin.led_table(blob(30.0), blob(31.0))["snr_db"]
+    rig = list_leds("luxapose_rig")
+    assert twin.jitter_draw(rig, 0) == {}
+    seeds = {led.led_id: led.waveform.jitter_seed for led in rig}
+    assert twin.jitter_draw(rig, 2) == {f"led_{i}_jitter_seed": str(s + 2000) for i, s in seeds.items()}
+    assert len(set(seeds.values())) == 5  # each driver its own table
+
+
 def test_twin_script_json_keeps_every_photo_under_its_name(tmp_path, monkeypatch, capsys):
     """experiments/twin_luxapose.py --json: one entry per photo, keyed by the photo's name and
     holding that photo's LEDs (a µs metric's label once overwrote the name: both photos landed

@@ -49,6 +49,9 @@ FREQS = {"2000": 2000.0, "2500": 2500.0, "3000": 3000.0, "3500": 3500.0, "4000":
 EXPOSURE_S = 2 / 47.54e3
 ISO = 100.0
 
+#: Driver-jitter draws whose median is the twin's value in the full report and the experiment.
+DRAWS = 5
+
 #: (metric, kind, tolerance): "rel" |sim/real − 1| ≤ tol, "abs" |sim − real| ≤ tol, "db" the same
 #: in dB, "code" 15 % or, below 20 codes, 3 codes (issue 10).
 CRITERIA = (("period_px", "rel", 0.02), ("diameter_10_px", "rel", 0.10), ("contrast", "abs", 0.05),
@@ -172,41 +175,60 @@ def render_window(scene_params, pose, camera, win, *, spp: int, seed: int):
     return rgb, crop, seconds
 
 
-def compare_led(real_rgb, sim_rgb, crop, led_id) -> list:
-    """``[real, sim]`` BlobStats of LED ``led_id`` in the two windows (``None`` where not found;
-    a failed measurement is a warning). Both are detected against all the rig's candidates, as
-    in the whole photo (the default merge gap is the lowest candidate's period)."""
+def measure_led(rgb, crop, led_id):
+    """BlobStats of LED ``led_id`` in a window (``None`` where not found; a failed measurement is
+    a warning), detected against all the rig's candidates as in the whole photo (the default
+    merge gap is the lowest candidate's period)."""
     from vlcsim.compare import measure
 
-    out = []
-    for img in (real_rgb, sim_rgb):
-        try:
-            stats = measure(img, camera=crop, candidates_hz=FREQS)
-        except Exception as err:  # noqa: BLE001 — a failed measurement is a table entry
-            warnings.warn(f"measure failed on LED {led_id}: {err}", stacklevel=2)
-            out.append(None)
-            continue
-        blobs = [b for b in stats.blobs if b.led_id == led_id]
-        out.append(max(blobs, key=lambda b: b.snr_db) if blobs else None)
-    return out
+    try:
+        stats = measure(rgb, camera=crop, candidates_hz=FREQS)
+    except Exception as err:  # noqa: BLE001 — a failed measurement is a table entry
+        warnings.warn(f"measure failed on LED {led_id}: {err}", stacklevel=2)
+        return None
+    blobs = [b for b in stats.blobs if b.led_id == led_id]
+    return max(blobs, key=lambda b: b.snr_db) if blobs else None
 
 
-def led_table(real_blob, sim_blob) -> dict:
-    """Metric → ``{"real", "sim", "pass"}`` (``pass`` ``None`` for :data:`EXTRA_METRICS`)."""
+def compare_led(real_rgb, sim_rgb, crop, led_id) -> list:
+    """``[real, sim]`` :func:`measure_led` of LED ``led_id`` in the two windows."""
+    return [measure_led(img, crop, led_id) for img in (real_rgb, sim_rgb)]
+
+
+def jitter_draw(leds, k: int) -> dict:
+    """Scene parameters of driver-jitter draw ``k``: the scene's own jitter seeds for ``k = 0``,
+    each LED's seed + 1000·k otherwise."""
+    return {} if k == 0 else {f"led_{led.led_id}_jitter_seed": str(led.waveform.jitter_seed + 1000 * k)
+                              for led in leds}
+
+
+def led_table(real_blob, sim_blobs) -> dict:
+    """Metric → ``{"real", "sim", "pass"}`` (``pass`` ``None`` for :data:`EXTRA_METRICS`).
+    ``sim_blobs``: one BlobStats or a list of them (jitter draws): ``sim`` is their median
+    (NaN-ignoring), judged by :data:`CRITERIA`, and ``sim_draws`` lists each draw's value."""
+    draws = sim_blobs if isinstance(sim_blobs, list) else [sim_blobs]
     table = {}
     for metric in EXTRA_METRICS + tuple(c[0] for c in CRITERIA):
         r = float(getattr(real_blob, metric)) if real_blob else float("nan")
-        s = float(getattr(sim_blob, metric)) if sim_blob else float("nan")
+        values = [float(getattr(b, metric)) if b else float("nan") for b in draws]
+        s = float(np.nanmedian(values)) if np.isfinite(values).any() else float("nan")
         crit = next((c for c in CRITERIA if c[0] == metric), None)
         table[metric] = {"real": r, "sim": s,
                          "pass": None if crit is None else passes(crit[1], crit[2], r, s)}
+        if len(draws) > 1:
+            table[metric]["sim_draws"] = values
     return table
 
 
 def twin_photo(name: str, *, folder=REAL, params=None, spp: int = 4, seed: int = 1, leds=None,
-               progress=None) -> dict:
+               draws: int = 1, progress=None) -> dict:
     """``{"pose", "detected", "leds": {id: {"window", "render_s", metric: {real, sim, pass}}}}``
     for photo ``name`` in ``folder``; ``leds`` limits the LEDs compared (ids; ``None``: all found).
+
+    The photo is one draw of the drivers' edge jitter, which moves a view's SNR by ±3–5 dB and
+    its band period by up to 3 %: with ``draws`` > 1 each LED is rendered ``draws`` times
+    (:func:`jitter_draw` ``k`` with render seed ``seed + k``) and the twin's value of each metric is
+    the median over the draws (each draw's value in ``sim_draws``); ``render_s`` is their sum.
 
     A photo smaller than the native 7712×4352 (a resized copy, same aspect ratio) is posed with the
     lumia1020 scaled to its size (:meth:`~vlcsim.camera.CameraPreset.scaled`: τ_row grows as
@@ -214,29 +236,37 @@ def twin_photo(name: str, *, folder=REAL, params=None, spp: int = 4, seed: int =
     field and resized to the photo's window by pixel-area averaging (``cv2.INTER_AREA``), so
     both are measured at the photo's scale. ``window`` is in the photo's pixels."""
     from vlcsim.camera import get_preset
+    from vlcsim.errors import check_int
     from vlcsim.io import read_image
     from vlcsim.scene import list_leds
 
+    draws = check_int("draws", draws, 1)
     native = get_preset("lumia1020")
     real = sensor_view(read_image(Path(folder) / name))
     height, width = real.shape[:2]
     camera = native if (width, height) == (native.width, native.height) else native.scaled(width, height)
-    pose, found = solve_pose(real, camera, list_leds("luxapose_rig"))
+    rig = list_leds("luxapose_rig")
+    pose, found = solve_pose(real, camera, rig)
     rows = {}
     for det in sorted(found, key=lambda d: d.frequency_hz):
         if leds is not None and det.led_id not in leds:
             continue
         win = window(det, camera)
         x0, y0, w, h = win
-        sim_rgb, crop, seconds = render_window(params or {}, pose, native, native_window(win, camera, native),
-                                               spp=spp, seed=seed)
-        if camera is not native:
-            import cv2
+        crop = replace(camera, width=w, height=h, cx_px=camera.cx_px - x0, cy_px=camera.cy_px - y0)
+        sim_blobs, seconds = [], 0.0
+        for k in range(draws):
+            scene_params = {**(params or {}), **jitter_draw(rig, k)}
+            sim_rgb, _, t = render_window(scene_params, pose, native, native_window(win, camera, native),
+                                          spp=spp, seed=seed + k)
+            if camera is not native:
+                import cv2
 
-            sim_rgb = cv2.resize(sim_rgb, (w, h), interpolation=cv2.INTER_AREA)
-            crop = replace(camera, width=w, height=h, cx_px=camera.cx_px - x0, cy_px=camera.cy_px - y0)
-        real_blob, sim_blob = compare_led(real[y0:y0 + h, x0:x0 + w], sim_rgb, crop, det.led_id)
-        rows[det.led_id] = {"window": list(win), "render_s": seconds, **led_table(real_blob, sim_blob)}
+                sim_rgb = cv2.resize(sim_rgb, (w, h), interpolation=cv2.INTER_AREA)
+            sim_blobs.append(measure_led(sim_rgb, crop, det.led_id))
+            seconds += t
+        real_blob = measure_led(real[y0:y0 + h, x0:x0 + w], crop, det.led_id)
+        rows[det.led_id] = {"window": list(win), "render_s": seconds, **led_table(real_blob, sim_blobs)}
         if progress:
             progress(f"{name}: LED {det.led_id} Hz, window {w}×{h} at ({x0}, {y0}), {seconds:.1f} s")
     return {"pose": pose, "detected": sorted(d.led_id for d in found), "leds": rows}
@@ -281,8 +311,10 @@ def rows_of(name: str, res: dict, spp: int) -> list:
 
 def run(scale: str, out_dir, seed: int = 0) -> Entry:
     """Per LED, real vs twin: ``tiny`` the 4000 Hz LED of small_blob.jpg at 2 spp, ``quick`` every
-    LED of small_blob.jpg (4 spp), ``full`` both photos (4 spp); one note row without the photos."""
-    photos, leds, spp = pick(scale, (PHOTOS[:1], {"4000"}, 2), (PHOTOS[:1], None, 4), (PHOTOS, None, 4))
+    LED of small_blob.jpg (4 spp), ``full`` both photos (4 spp, the median of :data:`DRAWS` jitter
+    draws); one note row without the photos."""
+    photos, leds, spp, draws = pick(scale, (PHOTOS[:1], {"4000"}, 2, 1), (PHOTOS[:1], None, 4, 1),
+                                    (PHOTOS, None, 4, DRAWS))
     cmd = command(NAME, scale, seed)
     if not REAL.is_dir():
         note = {"quantity": "real Luxapose photos", "thesis": None, "vlcsim": None, "unit": "",
@@ -290,8 +322,9 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
         return Entry(NAME, TITLE, [], [note], cmd, summary="the real photos are absent")
     rows = []
     for name in photos:
-        rows += rows_of(name, twin_photo(name, spp=spp, seed=1 + seed, leds=leds), spp)
+        rows += rows_of(name, twin_photo(name, spp=spp, seed=1 + seed, leds=leds, draws=draws), spp)
     return Entry(NAME, TITLE, [], rows, cmd,
                  summary=f"{', '.join(photos)}; LEDs {'4000 Hz' if leds else 'all detected'}, {spp} spp, "
+                         f"median of {draws} driver-jitter draw(s), "
                          f"lumia1020 at {EXPOSURE_S * 1e6:.2f} µs (two rows), ISO 100, Bayer raw → ISP "
                          "→ JPEG q 95")
