@@ -94,6 +94,8 @@ def test_compare_cli_json_table_and_montage(tmp_path, capsys):
     doc = json.loads(captured.out)
     assert doc["real"]["blobs"][0]["diameter_10_px"] == doc["sim"]["blobs"][0]["diameter_10_px"]
     assert "diameter_50_px" in captured.err
+    line = next(t for t in captured.err.splitlines() if t.strip().startswith("edge_width_us"))
+    assert line.split()[1] == f"{1e6 * doc['real']['blobs'][0]['edge_width_s']:.3f}"  # µs, not 0.000 s
     m = read_image(tmp_path / "m.png")
     assert m.shape == (160, 324, 3) and np.array_equal(m[:, :160], m[:, 164:])
 

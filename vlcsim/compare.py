@@ -375,9 +375,11 @@ def format_table(real: ImageStats, sim: ImageStats | None, pairs) -> str:
                      f"({ref.frequency_hz:.0f} Hz)" + ("" if sim is None else
                                                        f"{'real':>16}{'sim':>12}"))
         for m in METRICS:
-            rv = "-" if r is None else f"{getattr(r, m):.3f}"
-            sv = "" if sim is None else ("-" if s is None else f"{getattr(s, m):.3f}")
-            lines.append(f"  {m:<16}{rv:>12}{sv:>12}")
+            # Times (edge jitter, edge width) are tens of µs: shown in µs.
+            k, label = (1e6, m[:-2] + "_us") if m.endswith("_s") else (1.0, m)
+            rv = "-" if r is None else f"{k * getattr(r, m):.3f}"
+            sv = "" if sim is None else ("-" if s is None else f"{k * getattr(s, m):.3f}")
+            lines.append(f"  {label:<16}{rv:>12}{sv:>12}")
     return "\n".join(lines)
 
 
