@@ -111,13 +111,14 @@ def fit(views, cmap, *, shared_scale: bool = True) -> dict:
     ``shared_scale``: one scale for every LED (alike LEDs; only their intensities differ)."""
     ids = sorted({v[1] for v in views})
     scale_of = (lambda led: 0) if shared_scale else ids.index
+    n_scales = 1 if shared_scale else len(ids)
     log_u, codes = np.log(cmap[:, 0]), cmap[:, 1]
 
     def residuals(p):
         out = []
         for i, (_, led, r_mm, prof, _, _) in enumerate(views):
             profile = Profile(edge=p[0], skirt_level=1.0, skirt_length=p[1])
-            u = np.exp(p[2 + len(ids) + i]) * profile_value(r_mm / p[2 + scale_of(led)], 0 * r_mm,
+            u = np.exp(p[2 + n_scales + i]) * profile_value(r_mm / p[2 + scale_of(led)], 0 * r_mm,
                                                             profile, disk=True)
             model = np.interp(np.log(np.maximum(u, 1e-4)), log_u, codes)
             # Saturated samples are censored: only a model below them is an error.
@@ -126,15 +127,15 @@ def fit(views, cmap, *, shared_scale: bool = True) -> dict:
         return np.concatenate(out)
 
     n_ids, n_views = len(ids), len(views)
-    lo = [0.01, 0.02] + [10.0] * n_ids + [-5.0] * n_views
-    hi = [1.0, 2.0] + [60.0] * n_ids + [8.0] * n_views
-    best = min((scipy.optimize.least_squares(residuals, [0.12, 0.15] + [30.0] * n_ids + [a] * n_views,
+    lo = [0.01, 0.02] + [10.0] * n_scales + [-5.0] * n_views
+    hi = [1.0, 2.0] + [60.0] * n_scales + [8.0] * n_views
+    best = min((scipy.optimize.least_squares(residuals, [0.12, 0.15] + [30.0] * n_scales + [a] * n_views,
                                              bounds=(lo, hi), loss="soft_l1",
                                              f_scale=OUTLIER_SCALE_CODES) for a in LOG_LEVEL_STARTS),
                key=lambda r: r.cost)
     edge, length = best.x[:2]
     scale = {led: best.x[2 + scale_of(led)] for led in ids}
-    log_a = best.x[2 + n_ids:]
+    log_a = best.x[2 + n_scales:]
     design = np.zeros((n_views, n_ids + 1))
     for i, v in enumerate(views):
         design[i, ids.index(v[1])] = 1.0

@@ -23,7 +23,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from vlcsim.errors import ParameterError  # noqa: E402
-from vlcsim.report.twin import DRAWS, PHOTOS, REAL, twin_photo  # noqa: E402
+from vlcsim.report.twin import DRAWS, PHOTOS, REAL, TooFewLedsError, twin_photo  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -40,18 +40,32 @@ def main(argv=None) -> int:
     if missing:
         print(f"twin_luxapose: error: photos={missing}: expected existing photo files", file=sys.stderr)
         return 2
-    params = dict(kv.split("=") for kv in args.params.split(",") if kv)
+    try:
+        params = dict(kv.split("=") for kv in args.params.split(",") if kv)
+    except ValueError:
+        params = None
+    bad = (("--spp", args.spp, "an integer >= 1") if args.spp < 1 else
+           ("--draws", args.draws, "an integer >= 1") if args.draws < 1 else
+           ("--params", args.params, "k=v pairs separated by commas") if params is None else None)
+    if bad:
+        print(f"twin_luxapose: error: {bad[0]}={bad[1]!r}: expected {bad[2]}", file=sys.stderr)
+        return 2
     result = {"photos": {}, "params": params, "spp": args.spp}
     met = total = 0
     for path in paths:
         name = path.name
+        if name in result["photos"]:
+            name = str(path)  # two photos of one name: the second under its path
         try:
-            res = twin_photo(name, folder=path.parent, params=params, spp=args.spp, seed=1,
+            res = twin_photo(path.name, folder=path.parent, params=params, spp=args.spp, seed=1,
                              draws=args.draws)
-        except ParameterError as err:  # e.g. fewer than three LEDs found: no pose, the others go on
+        except TooFewLedsError as err:  # no pose for this photo: the others go on
             print(f"{name}: skipped: {err}")
             result["photos"][name] = {"error": str(err)}
             continue
+        except ParameterError as err:  # e.g. an unknown scene parameter: nothing to go on with
+            print(f"twin_luxapose: error: {err}", file=sys.stderr)
+            return 2
         pose = res["pose"]
         print(f"{name}: camera at {np.round(pose[:3, 3], 3).tolist()} m, {len(res['detected'])} LEDs")
         for led_id, entry in res["leds"].items():

@@ -29,20 +29,20 @@
     <default name="cam_x" value="0.72"/>
     <default name="cam_y" value="0.72"/>
     <default name="cam_z" value="1.77"/>
-    <default name="led_2000_radius_m" value="0.03708"/>
-    <default name="led_2000_intensity_cd" value="11.55"/>
-    <default name="led_2500_radius_m" value="0.03708"/>
-    <default name="led_2500_intensity_cd" value="18.04"/>
-    <default name="led_3000_radius_m" value="0.03708"/>
-    <default name="led_3000_intensity_cd" value="14.22"/>
-    <default name="led_3500_radius_m" value="0.03708"/>
-    <default name="led_3500_intensity_cd" value="12.49"/>
-    <default name="led_4000_radius_m" value="0.03708"/>
-    <default name="led_4000_intensity_cd" value="12.58"/>
-    <default name="led_edge" value="0.0068"/>
+    <default name="led_2000_radius_m" value="0.04704"/>
+    <default name="led_2000_intensity_cd" value="11.52"/>
+    <default name="led_2500_radius_m" value="0.04704"/>
+    <default name="led_2500_intensity_cd" value="18.24"/>
+    <default name="led_3000_radius_m" value="0.04704"/>
+    <default name="led_3000_intensity_cd" value="14.24"/>
+    <default name="led_3500_radius_m" value="0.04704"/>
+    <default name="led_3500_intensity_cd" value="12.33"/>
+    <default name="led_4000_radius_m" value="0.04704"/>
+    <default name="led_4000_intensity_cd" value="12.62"/>
+    <default name="led_edge" value="0.0515"/>
     <default name="led_skirt" value="exponential"/>
     <default name="led_skirt_level" value="1"/>
-    <default name="led_skirt_length" value="0.1478"/>
+    <default name="led_skirt_length" value="0.1158"/>
     <default name="led_jitter_s" value="12e-6"/>
     <default name="led_2000_jitter_seed" value="1"/>
     <default name="led_2500_jitter_seed" value="2"/>
@@ -51,7 +51,7 @@
     <default name="led_4000_jitter_seed" value="5"/>
     <default name="led_tau_s" value="0"/>
     <default name="led_slow_fraction" value="1"/>
-    <default name="led_beam_n" value="1.742"/>
+    <default name="led_beam_n" value="1.761"/>
 
     <integrator type="path">
         <integer name="max_depth" value="$max_depth"/>

@@ -13,7 +13,6 @@ import cv2
 import numpy as np
 import pytest
 
-from vlcsim.errors import ParameterError
 from vlcsim.report import twin
 from vlcsim.scene import list_leds, parse_leds
 
@@ -198,7 +197,7 @@ def test_an_led_detected_twice_keeps_its_strongest_detection(monkeypatch):
     np.testing.assert_allclose(pose[:3, :3], rot, atol=1e-5)
     two = [d for d in found if d.led_id in ("3000", "4000")]  # three blobs, two LEDs: no pose
     monkeypatch.setattr(vlcsim.detect, "detect", lambda *a, **k: two)
-    with pytest.raises(ParameterError, match="2 rig LED"):
+    with pytest.raises(twin.TooFewLedsError, match="detected rig LEDs"):
         twin.solve_pose(np.zeros((4352, 7712, 3), np.uint8), cam, list_leds("luxapose_rig"))
 
 
@@ -218,10 +217,13 @@ def test_jitter_draws_are_judged_at_their_median():
     assert table["snr_db"]["sim_draws"][:2] == [24.0, 31.0] and np.isnan(table["snr_db"]["sim_draws"][2])
     assert twin.led_table(blob(30.0), [blob(24.0), blob(26.5), blob(33.5)])["snr_db"]["pass"] is False
     assert "sim_draws" not in twin.led_table(blob(30.0), blob(31.0))["snr_db"]
+    few = twin.led_table(blob(30.0), [blob(30.0), None, None])["snr_db"]  # measured once in three
+    assert np.isnan(few["sim"]) and few["pass"] is False
     rig = list_leds("luxapose_rig")
-    assert twin.jitter_draw(rig, 0) == {}
     seeds = {led.led_id: led.waveform.jitter_seed for led in rig}
+    assert twin.jitter_draw(rig, 0) == {f"led_{i}_jitter_seed": str(s) for i, s in seeds.items()}
     assert twin.jitter_draw(rig, 2) == {f"led_{i}_jitter_seed": str(s + 2000) for i, s in seeds.items()}
+    assert twin.jitter_draw(rig, 2, {"led_3000_jitter_seed": "7"})["led_3000_jitter_seed"] == "2007"
     assert len(set(seeds.values())) == 5  # each driver its own table
 
 

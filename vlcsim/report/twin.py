@@ -26,11 +26,11 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from vlcsim.errors import ParameterError
 from vlcsim.report.entry import Entry, command, pick, row
 
 NAME = "twin"
@@ -81,6 +81,10 @@ def sensor_view(image: np.ndarray) -> np.ndarray:
     return image if image.shape[1] >= image.shape[0] else np.ascontiguousarray(np.rot90(image))
 
 
+class TooFewLedsError(ParameterError):
+    """A photo shows fewer than three of the rig's LEDs: no PnP pose, so no twin."""
+
+
 def solve_pose(image, camera, leds) -> tuple[np.ndarray, list]:
     """(world_from_camera, detections) of a photo (``camera`` at its size) against ``leds``' centres
     (m). An LED detected twice (a split blob, a reflection) keeps its highest-SNR detection.
@@ -99,15 +103,13 @@ def solve_pose(image, camera, leds) -> tuple[np.ndarray, list]:
             strongest[d.led_id] = d  # a split blob or a reflection: each LED is seen once
     found = list(strongest.values())
     if len(found) < 3:
-        from vlcsim.errors import ParameterError
-
-        raise ParameterError("photo", f"{len(found)} rig LED(s) detected {sorted(strongest)}",
-                             "at least three of the rig's LEDs (the twin's pose is a PnP pose)")
+        raise TooFewLedsError("detected rig LEDs", sorted(strongest),
+                              "at least three of the rig's LEDs (the twin's pose is a PnP pose)")
     led_map = {led.led_id: led.centre_m for led in leds}
     sol = solve_pose_from_detections([(d.led_id, d.centroid_px) for d in found], led_map, camera,
                                      gravity=None)
     pose = sol.world_from_camera
-    if len({d.led_id for d in found}) == 3:
+    if len(found) == 3:
         pose = pick_p3p(found, led_map, camera)
     return pose, found
 
@@ -142,8 +144,8 @@ def window(detection, camera, *, margin: float = 4.0, multiple: int = 16) -> tup
     half = margin * max(x1 - x0, y1 - y0, 64) / 2
     h = int(np.ceil(2 * half / multiple) * multiple)
     w = h + 4 * multiple
-    wx = int(np.clip(np.floor((cx - w / 2) / multiple) * multiple, 0, camera.width - w))
-    wy = int(np.clip(np.floor((cy - h / 2) / multiple) * multiple, 0, camera.height - h))
+    wx = int(np.clip(np.floor((cx - w / 2) / multiple) * multiple, 0, max(0, camera.width - w)))
+    wy = int(np.clip(np.floor((cy - h / 2) / multiple) * multiple, 0, max(0, camera.height - h)))
     return wx, wy, min(w, camera.width), min(h, camera.height)
 
 
@@ -156,7 +158,7 @@ def render_window(scene_params, pose, camera, win, *, spp: int, seed: int):
     from vlcsim.sensor import apply_sensor, lens_falloff
 
     x0, y0, w, h = win
-    crop = replace(camera, width=w, height=h, cx_px=camera.cx_px - x0, cy_px=camera.cy_px - y0)
+    crop = camera.cropped(w, h, x0=x0, y0=y0)
     t = time.perf_counter()
     # The domes face the camera (their silhouette discs turned towards its centre).
     at = dict(zip(("cam_x", "cam_y", "cam_z"), (f"{v:.6f}" for v in np.asarray(pose)[:3, 3]), strict=True))
@@ -195,23 +197,30 @@ def compare_led(real_rgb, sim_rgb, crop, led_id) -> list:
     return [measure_led(img, crop, led_id) for img in (real_rgb, sim_rgb)]
 
 
-def jitter_draw(leds, k: int) -> dict:
-    """Scene parameters of driver-jitter draw ``k``: the scene's own jitter seeds for ``k = 0``,
-    each LED's seed + 1000·k otherwise."""
-    return {} if k == 0 else {f"led_{led.led_id}_jitter_seed": str(led.waveform.jitter_seed + 1000 * k)
-                              for led in leds}
+def jitter_draw(leds, k: int, params=None) -> dict:
+    """Scene parameters of driver-jitter draw ``k``: each LED's jitter seed (``params``'
+    ``led_<id>_jitter_seed`` where given, else the scene's) + 1000·k. The draws' tables do not
+    depend on the render seed."""
+    params = params or {}
+    out = {}
+    for led in leds:
+        key = f"led_{led.led_id}_jitter_seed"
+        out[key] = str(int(params.get(key, led.waveform.jitter_seed)) + 1000 * k)
+    return out
 
 
 def led_table(real_blob, sim_blobs) -> dict:
     """Metric → ``{"real", "sim", "pass"}`` (``pass`` ``None`` for :data:`EXTRA_METRICS`).
-    ``sim_blobs``: one BlobStats or a list of them (jitter draws): ``sim`` is their median
-    (NaN-ignoring), judged by :data:`CRITERIA`, and ``sim_draws`` lists each draw's value."""
+    ``sim_blobs``: one BlobStats or a list of them (jitter draws): ``sim`` is the median of the
+    draws that measured it (NaN unless at least half did; each metric's own median), judged by
+    :data:`CRITERIA`, and ``sim_draws`` lists each draw's value."""
     draws = sim_blobs if isinstance(sim_blobs, list) else [sim_blobs]
     table = {}
     for metric in EXTRA_METRICS + tuple(c[0] for c in CRITERIA):
         r = float(getattr(real_blob, metric)) if real_blob else float("nan")
         values = [float(getattr(b, metric)) if b else float("nan") for b in draws]
-        s = float(np.nanmedian(values)) if np.isfinite(values).any() else float("nan")
+        # A metric measured in fewer than half of the draws is a miss, not its lucky draws' value.
+        s = float(np.nanmedian(values)) if 2 * np.isfinite(values).sum() >= len(values) else float("nan")
         crit = next((c for c in CRITERIA if c[0] == metric), None)
         table[metric] = {"real": r, "sim": s,
                          "pass": None if crit is None else passes(crit[1], crit[2], r, s)}
@@ -233,8 +242,9 @@ def twin_photo(name: str, *, folder=REAL, params=None, spp: int = 4, seed: int =
     A photo smaller than the native 7712×4352 (a resized copy, same aspect ratio) is posed with the
     lumia1020 scaled to its size (:meth:`~vlcsim.camera.CameraPreset.scaled`: τ_row grows as
     the rows shrink); each LED's twin is rendered at native resolution and timing over the same
-    field and resized to the photo's window by pixel-area averaging (``cv2.INTER_AREA``), so
-    both are measured at the photo's scale. ``window`` is in the photo's pixels."""
+    field and resized to the photo's window by pixel-area averaging (``cv2.INTER_AREA``; not
+    JPEG-encoded again, though a resized copy usually was), so both are measured at the photo's
+    scale. ``window`` is in the photo's pixels."""
     from vlcsim.camera import get_preset
     from vlcsim.errors import check_int
     from vlcsim.io import read_image
@@ -253,10 +263,10 @@ def twin_photo(name: str, *, folder=REAL, params=None, spp: int = 4, seed: int =
             continue
         win = window(det, camera)
         x0, y0, w, h = win
-        crop = replace(camera, width=w, height=h, cx_px=camera.cx_px - x0, cy_px=camera.cy_px - y0)
+        crop = camera.cropped(w, h, x0=x0, y0=y0)
         sim_blobs, seconds = [], 0.0
         for k in range(draws):
-            scene_params = {**(params or {}), **jitter_draw(rig, k)}
+            scene_params = {**(params or {}), **jitter_draw(rig, k, params)}
             sim_rgb, _, t = render_window(scene_params, pose, native, native_window(win, camera, native),
                                           spp=spp, seed=seed + k)
             if camera is not native:
@@ -278,8 +288,8 @@ def native_window(win, camera, native) -> tuple[int, int, int, int]:
     sx, sy = native.width / camera.width, native.height / camera.height
     x0, y0, w, h = win
     nx0, ny0 = int(round(x0 * sx)), int(round(y0 * sy))
-    nw, nh = min(int(round(w * sx)), native.width - nx0), min(int(round(h * sy)), native.height - ny0)
-    return nx0, ny0, nw, nh
+    nx1, ny1 = int(round((x0 + w) * sx)), int(round((y0 + h) * sy))
+    return nx0, ny0, nx1 - nx0, ny1 - ny0
 
 
 def rows_of(name: str, res: dict, spp: int) -> list:
