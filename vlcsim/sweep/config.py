@@ -155,6 +155,9 @@ def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
         if not isinstance(value, dict):
             raise ParameterError(table, value, f"a [{table}] table")
     fixed = {k: _parameter(k).check(f"fixed.{k}", v) for k, v in fixed_raw.items()}
+    points = math.prod(_axis_count(v) for v in axes_raw.values())
+    if points > MAX_POINTS:  # before the axes' values are built and checked one by one
+        raise ParameterError("axes", f"{points} points", f"at most {MAX_POINTS} points (split the sweep)")
     axes = {k: _axis(k, v) for k, v in axes_raw.items()}
     both = sorted(set(fixed) & set(axes))
     if both:
@@ -295,6 +298,23 @@ def _parameter(name: str) -> Parameter:
     expected = (f"'{hint[0]}' (SI units: {PARAMETERS[hint[0]].unit})" if hint else
                 "a known parameter: " + ", ".join(PARAMETERS))
     raise ParameterError(name, "unknown parameter", expected)
+
+
+def _axis_count(spec) -> int:
+    """How many values an axis spec gives, without building them (1 where the spec is malformed
+    or gives more than :data:`MAX_POINTS` values by itself: :func:`_axis` then names the fault)."""
+    if isinstance(spec, list):
+        return max(1, len(spec))
+    if not isinstance(spec, dict):
+        return 1
+    num, step, start, stop = (spec.get(k) for k in ("num", "step", "start", "stop"))
+    count = 1
+    if isinstance(num, int) and not isinstance(num, bool):
+        count = num
+    numbers = [v for v in (step, start, stop) if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    if num is None and len(numbers) == 3 and all(map(math.isfinite, numbers)) and step > 0 and stop > start:
+        count = math.ceil((stop - start) / step)
+    return count if 1 <= count <= MAX_POINTS else 1
 
 
 def _axis(name: str, spec) -> list:
