@@ -4,10 +4,11 @@
 
 The pipeline (PnP pose of each photo, native-timing windows of the twin, ``vlcsim.compare`` and the
 issue's criteria) is :mod:`vlcsim.report.twin`; this script runs it on the given photos of the rig
-(Lumia 1020 JPEGs, full size or resized; default: the two in ``../shared/real/luxapose/``,
-``--quick``: ``small_blob.jpg`` only) with chosen scene parameters and prints, per LED, real vs
-sim and the criteria met. The twin's value is the median over ``--draws`` driver-jitter draws
-(default :data:`vlcsim.report.twin.DRAWS`; the draws' range in brackets). With ``--json`` the
+(Lumia 1020 JPEGs, full size or resized; default: every JPEG in ``../shared/real/luxapose/``,
+the two bundled ones first; ``--quick``: ``small_blob.jpg`` only) with chosen scene parameters
+and prints, per LED, real vs sim and the criteria met. The twin's value is the median over
+``--draws`` driver-jitter draws (default :data:`vlcsim.report.twin.DRAWS`; the draws' range in
+brackets). With ``--json`` the
 last line is one JSON object.
 """
 
@@ -23,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from vlcsim.errors import ParameterError  # noqa: E402
-from vlcsim.report.twin import DRAWS, PHOTOS, REAL, TooFewLedsError, twin_photo  # noqa: E402
+from vlcsim.report.twin import DRAWS, PHOTOS, REAL, TooFewLedsError, photos_in, twin_photo  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -35,7 +36,9 @@ def main(argv=None) -> int:
     parser.add_argument("--draws", type=int, default=DRAWS, help="driver-jitter draws (median)")
     parser.add_argument("--params", default="", help="scene parameters k=v,… (e.g. led_beam_n=3)")
     args = parser.parse_args(argv)
-    paths = args.photos or [REAL / n for n in (PHOTOS[:1] if args.quick else PHOTOS)]
+    paths = args.photos or [REAL / n for n in (PHOTOS[:1] if args.quick else photos_in(REAL))]
+    if not paths:
+        paths = [REAL / n for n in PHOTOS]  # reported missing below
     missing = [str(p) for p in paths if not p.is_file()]
     if missing:
         print(f"twin_luxapose: error: photos={missing}: expected existing photo files", file=sys.stderr)

@@ -228,9 +228,10 @@ def test_jitter_draws_are_judged_at_their_median():
 
 
 def test_twin_script_json_keeps_every_photo_under_its_name(tmp_path, monkeypatch, capsys):
-    """experiments/twin_luxapose.py --json: one entry per photo, keyed by the photo's name and
-    holding that photo's LEDs (a µs metric's label once overwrote the name: both photos landed
-    under one key, the last metric's). ``twin_photo`` is stubbed: no render, no photos needed."""
+    """experiments/twin_luxapose.py --json: one entry per photo (by default every JPEG in the
+    photos folder), keyed by the photo's name and holding that photo's LEDs (a µs metric's label
+    once overwrote the name: both photos landed under one key, the last metric's). ``twin_photo``
+    is stubbed: no render, no photos needed."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("twin_luxapose", ROOT / "experiments" / "twin_luxapose.py")
@@ -251,8 +252,8 @@ def test_twin_script_json_keeps_every_photo_under_its_name(tmp_path, monkeypatch
     capsys.readouterr()
     assert script.main(["--json"]) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert set(out["photos"]) == set(twin.PHOTOS)
-    assert all(list(out["photos"][n]["leds"]) == [n[:4]] for n in twin.PHOTOS)
-    assert (out["criteria_met"], out["criteria_total"]) == (2, 2)
+    assert list(out["photos"]) == [*twin.PHOTOS, "other.jpg"]  # every JPEG there, bundled first
+    assert all(list(out["photos"][n]["leds"]) == [n[:4]] for n in out["photos"])
+    assert (out["criteria_met"], out["criteria_total"]) == (3, 3)
     assert script.main([str(tmp_path / "other.jpg"), "--json"]) == 0  # any photo of the rig
     assert list(json.loads(capsys.readouterr().out.strip().splitlines()[-1])["photos"]) == ["other.jpg"]

@@ -27,3 +27,19 @@ def test_a_missing_number_beside_computed_rows_is_refused():
     note = {"quantity": "q", "thesis": None, "vlcsim": None, "unit": "", "difference": None, "note": ""}
     with pytest.raises(ValueError, match="not a computed"):
         _check_rows(Entry("x", "x", [], [row("r", None, 1.0, "", ""), note]))
+
+
+def test_a_photo_the_twin_cannot_pose_is_a_computed_row(tmp_path, monkeypatch):
+    """The full entry takes every JPEG in the photos folder; one of another camera's aspect ratio
+    (4:3, not the Lumia's 7712:4352) is a row of 0 LEDs compared that says why, and the report
+    accepts it."""
+    import cv2
+    import numpy as np
+
+    cv2.imwrite(str(tmp_path / "other_phone.jpg"), np.zeros((48, 64, 3), np.uint8))
+    monkeypatch.setattr(twin, "REAL", tmp_path)
+    assert twin.photos_in(tmp_path) == ["other_phone.jpg"]
+    entry = twin.run("full", tmp_path / "out")
+    (only,) = entry.rows
+    assert only["vlcsim"] == 0.0 and "not posed" in only["note"] and "aspect ratio" in only["note"]
+    _check_rows(entry)

@@ -38,6 +38,13 @@ TITLE = "Beyond the thesis — the luxapose_rig twin against the real Luxapose p
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "real" / "luxapose"
 PHOTOS = ("small_blob.jpg", "2014-02-27--18-15-03-62.jpg")
+
+
+def photos_in(folder=REAL) -> list[str]:
+    """The JPEGs in ``folder`` (other photos of the rig too): :data:`PHOTOS` first where present,
+    then the others by name."""
+    names = sorted(p.name for p in Path(folder).glob("*") if p.suffix.lower() in (".jpg", ".jpeg"))
+    return [n for n in PHOTOS if n in names] + [n for n in names if n not in PHOTOS]
 FREQS = {"2000": 2000.0, "2500": 2500.0, "3000": 3000.0, "3500": 3500.0, "4000": 4000.0}
 #: Row integration window (s): two row times of the lumia1020 (42.07 µs), not the EXIF 1/16667 s
 #: (60 µs = 2.85 rows). The photos' band edges rise from 20 % to 80 % of the swing in 1.35 ± 0.02
@@ -321,10 +328,11 @@ def rows_of(name: str, res: dict, spp: int) -> list:
 
 def run(scale: str, out_dir, seed: int = 0) -> Entry:
     """Per LED, real vs twin: ``tiny`` the 4000 Hz LED of small_blob.jpg at 2 spp, ``quick`` every
-    LED of small_blob.jpg (4 spp), ``full`` both photos (4 spp, the median of :data:`DRAWS` jitter
-    draws); one note row without the photos."""
+    LED of small_blob.jpg (4 spp), ``full`` every photo in the folder (:func:`photos_in`; 4 spp,
+    the median of :data:`DRAWS` jitter draws; a photo the twin cannot pose is a note row); one
+    note row without the photos."""
     photos, leds, spp, draws = pick(scale, (PHOTOS[:1], {"4000"}, 2, 1), (PHOTOS[:1], None, 4, 1),
-                                    (PHOTOS, None, 4, DRAWS))
+                                    (photos_in(REAL), None, 4, DRAWS))
     cmd = command(NAME, scale, seed)
     if not REAL.is_dir():
         note = {"quantity": "real Luxapose photos", "thesis": None, "vlcsim": None, "unit": "",
@@ -332,7 +340,12 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
         return Entry(NAME, TITLE, [], [note], cmd, summary="the real photos are absent")
     rows = []
     for name in photos:
-        rows += rows_of(name, twin_photo(name, spp=spp, seed=1 + seed, leds=leds, draws=draws), spp)
+        try:
+            res = twin_photo(name, folder=REAL, spp=spp, seed=1 + seed, leds=leds, draws=draws)
+        except ParameterError as err:  # fewer than three LEDs, another camera's aspect ratio, …
+            rows.append(row(f"{name}: LEDs compared", None, 0.0, "LEDs", f"not posed: {err}"))
+            continue
+        rows += rows_of(name, res, spp)
     return Entry(NAME, TITLE, [], rows, cmd,
                  summary=f"{', '.join(photos)}; LEDs {'4000 Hz' if leds else 'all detected'}, {spp} spp, "
                          f"median of {draws} driver-jitter draw(s), "
