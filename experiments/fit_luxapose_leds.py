@@ -96,8 +96,8 @@ def band_profiles(camera) -> list:
             ys, q = y0 + int(np.argmax(band)), max(1, int(period / 8))
             x = np.arange(int(cx) - 250, int(cx) + 250)
             span = BAND_SPAN * (d.bbox_px[3] - d.bbox_px[1])
-            centres = [int(round(ys + k * period)) for k in range(-40, 41)
-                       if abs(ys + k * period - cy) <= span]
+            ks = np.arange(np.ceil((cy - span - ys) / period), np.floor((cy + span - ys) / period) + 1)
+            centres = [int(round(ys + k * period)) for k in ks]
             prof = np.concatenate([gray[c - q:c + q + 1, x].mean(axis=0) for c in centres])
             r_mm = np.concatenate([np.hypot(x - cx, c - cy) for c in centres]) * dist / camera.fx_px * 1000
             keep = r_mm < MAX_MM

@@ -8,8 +8,7 @@ issue's criteria) is :mod:`vlcsim.report.twin`; this script runs it on the given
 the two bundled ones first; ``--quick``: ``small_blob.jpg`` only) with chosen scene parameters
 and prints, per LED, real vs sim and the criteria met. The twin's value is the median over
 ``--draws`` driver-jitter draws (default :data:`vlcsim.report.twin.DRAWS`; the draws' range in
-brackets). With ``--json`` the
-last line is one JSON object.
+brackets). With ``--json`` the last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -29,7 +28,8 @@ from vlcsim.report.twin import DRAWS, PHOTOS, REAL, TooFewLedsError, photos_in, 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("photos", nargs="*", type=Path, help="photos of the rig (default: the two bundled)")
+    parser.add_argument("photos", nargs="*", type=Path,
+                        help="photos of the rig (default: every JPEG in the photos folder)")
     parser.add_argument("--quick", action="store_true", help="small_blob.jpg only")
     parser.add_argument("--json", action="store_true", help="last line: one JSON object")
     parser.add_argument("--spp", type=int, default=4)
@@ -38,7 +38,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     paths = args.photos or [REAL / n for n in (PHOTOS[:1] if args.quick else photos_in(REAL))]
     if not paths:
-        paths = [REAL / n for n in PHOTOS]  # reported missing below
+        print(f"twin_luxapose: error: photos folder={str(REAL)!r}: expected JPEGs of the rig there",
+              file=sys.stderr)
+        return 2
     missing = [str(p) for p in paths if not p.is_file()]
     if missing:
         print(f"twin_luxapose: error: photos={missing}: expected existing photo files", file=sys.stderr)

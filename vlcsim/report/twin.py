@@ -39,12 +39,6 @@ TITLE = "Beyond the thesis — the luxapose_rig twin against the real Luxapose p
 REAL = Path(__file__).resolve().parents[3] / "shared" / "real" / "luxapose"
 PHOTOS = ("small_blob.jpg", "2014-02-27--18-15-03-62.jpg")
 
-
-def photos_in(folder=REAL) -> list[str]:
-    """The JPEGs in ``folder`` (other photos of the rig too): :data:`PHOTOS` first where present,
-    then the others by name."""
-    names = sorted(p.name for p in Path(folder).glob("*") if p.suffix.lower() in (".jpg", ".jpeg"))
-    return [n for n in PHOTOS if n in names] + [n for n in names if n not in PHOTOS]
 FREQS = {"2000": 2000.0, "2500": 2500.0, "3000": 3000.0, "3500": 3500.0, "4000": 4000.0}
 #: Row integration window (s): two row times of the lumia1020 (42.07 µs), not the EXIF 1/16667 s
 #: (60 µs = 2.85 rows). The photos' band edges rise from 20 % to 80 % of the swing in 1.35 ± 0.02
@@ -81,6 +75,13 @@ def passes(kind: str, tol: float, real: float, sim: float) -> bool:
     if kind == "code":
         return abs(sim - real) <= (3.0 if real < 20 else tol * real)
     return abs(sim - real) <= tol
+
+
+def photos_in(folder=REAL) -> list[str]:
+    """The JPEGs in ``folder`` (other photos of the rig too): :data:`PHOTOS` first where present,
+    then the others by name."""
+    names = sorted(p.name for p in Path(folder).glob("*") if p.suffix.lower() in (".jpg", ".jpeg"))
+    return [n for n in PHOTOS if n in names] + [n for n in names if n not in PHOTOS]
 
 
 def sensor_view(image: np.ndarray) -> np.ndarray:
@@ -252,6 +253,8 @@ def twin_photo(name: str, *, folder=REAL, params=None, spp: int = 4, seed: int =
     field and resized to the photo's window by pixel-area averaging (``cv2.INTER_AREA``; not
     JPEG-encoded again, though a resized copy usually was), so both are measured at the photo's
     scale. ``window`` is in the photo's pixels."""
+    import cv2
+
     from vlcsim.camera import get_preset
     from vlcsim.errors import check_int
     from vlcsim.io import read_image
@@ -270,15 +273,12 @@ def twin_photo(name: str, *, folder=REAL, params=None, spp: int = 4, seed: int =
             continue
         win = window(det, camera)
         x0, y0, w, h = win
-        crop = camera.cropped(w, h, x0=x0, y0=y0)
+        crop, native_win = camera.cropped(w, h, x0=x0, y0=y0), native_window(win, camera, native)
         sim_blobs, seconds = [], 0.0
         for k in range(draws):
             scene_params = {**(params or {}), **jitter_draw(rig, k, params)}
-            sim_rgb, _, t = render_window(scene_params, pose, native, native_window(win, camera, native),
-                                          spp=spp, seed=seed + k)
+            sim_rgb, _, t = render_window(scene_params, pose, native, native_win, spp=spp, seed=seed + k)
             if camera is not native:
-                import cv2
-
                 sim_rgb = cv2.resize(sim_rgb, (w, h), interpolation=cv2.INTER_AREA)
             sim_blobs.append(measure_led(sim_rgb, crop, det.led_id))
             seconds += t
@@ -329,8 +329,8 @@ def rows_of(name: str, res: dict, spp: int) -> list:
 def run(scale: str, out_dir, seed: int = 0) -> Entry:
     """Per LED, real vs twin: ``tiny`` the 4000 Hz LED of small_blob.jpg at 2 spp, ``quick`` every
     LED of small_blob.jpg (4 spp), ``full`` every photo in the folder (:func:`photos_in`; 4 spp,
-    the median of :data:`DRAWS` jitter draws; a photo the twin cannot pose is a note row); one
-    note row without the photos."""
+    the median of :data:`DRAWS` jitter draws; a photo the twin cannot pose is a row of 0 LEDs
+    compared that says why); one note row without the photos."""
     photos, leds, spp, draws = pick(scale, (PHOTOS[:1], {"4000"}, 2, 1), (PHOTOS[:1], None, 4, 1),
                                     (photos_in(REAL), None, 4, DRAWS))
     cmd = command(NAME, scale, seed)

@@ -300,6 +300,11 @@ def _parameter(name: str) -> Parameter:
     raise ParameterError(name, "unknown parameter", expected)
 
 
+def _range_count(start: float, stop: float, step: float) -> int:
+    """Values of ``numpy.arange(start, stop, step)`` (``step`` > 0)."""
+    return math.ceil((stop - start) / step) if stop > start else 0
+
+
 def _axis_count(spec) -> int:
     """How many values an axis spec gives, without building them (1 where the spec is malformed
     or gives more than :data:`MAX_POINTS` values by itself: :func:`_axis` then names the fault)."""
@@ -312,8 +317,8 @@ def _axis_count(spec) -> int:
     if isinstance(num, int) and not isinstance(num, bool):
         count = num
     numbers = [v for v in (step, start, stop) if isinstance(v, (int, float)) and not isinstance(v, bool)]
-    if num is None and len(numbers) == 3 and all(map(math.isfinite, numbers)) and step > 0 and stop > start:
-        count = math.ceil((stop - start) / step)
+    if num is None and len(numbers) == 3 and all(map(math.isfinite, numbers)) and step > 0:
+        count = _range_count(start, stop, step)
     return count if 1 <= count <= MAX_POINTS else 1
 
 
@@ -348,7 +353,7 @@ def _axis(name: str, spec) -> list:
                 raise ParameterError(f"{label}.step", step, f"a number > 0 {param.unit}".rstrip())
             if log:
                 raise ParameterError(f"{label}.log", True, "log = true only with num")
-            count = math.ceil((stop - start) / step) if stop > start else 0
+            count = _range_count(start, stop, step)
             if count > MAX_POINTS:
                 raise ParameterError(f"{label}.step", step, f"a step giving at most "
                                      f"{MAX_POINTS} values ({count} from start to stop)")
