@@ -296,7 +296,10 @@ def test_a_short_flat_strip_light_gets_no_id():
 @pytest.mark.parametrize("rows", [40, 60])
 @pytest.mark.parametrize("f", SAFE_PLAN)
 def test_tags_on_short_flat_strips_keep_their_ids(f, rows):
-    # The same strips as tags: each keeps its id, except 1050 Hz over 40 rows (2.7 cycles, below
-    # the 3-cycle floor), which gets none (the old rule named it 2450 Hz).
-    dets = detect(_strip(Square(f, phase_rad=0.5), rows), camera=CAM, candidates_hz=SAFE_PLAN)
-    assert [d.frequency_hz for d in dets] == ([] if (f, rows) == (1050.0, 40) else [f])
+    # The same strips as tags: each keeps its id. The thesis's rule gives none to 1050 Hz over
+    # 40 rows (2.7 cycles, below its 3-cycle floor; before that floor it named it 2450 Hz); the
+    # CFAR rule's least-squares test needs no floor there.
+    img = _strip(Square(f, phase_rad=0.5), rows)
+    assert [d.frequency_hz for d in detect(img, camera=CAM, candidates_hz=SAFE_PLAN)] == [f]
+    old = detect(img, camera=CAM, candidates_hz=SAFE_PLAN, decision="snr")
+    assert [d.frequency_hz for d in old] == ([] if (f, rows) == (1050.0, 40) else [f])

@@ -11,10 +11,13 @@
    default is ``division`` with a background frame and ``none`` without one, and every
    :class:`Detection` says which method was applied;
 4. the row profile along the readout axis over each region, minus a polynomial (Algorithm 1);
-5. DTFT (Goertzel) at each candidate frequency, SNR per Eq. 3.6, decision at 14 dB
-   (:mod:`.spectrum`); unmodulated lights have no candidate above it and are dropped.
+5. the decision (``decision=``): ``cfar`` (default), a least-squares F test of each candidate
+   over the region's own rows with a stated false-alarm rate, a sub-bin frequency fit and the
+   consistency checks of :mod:`.tone` (frequency, harmonics, band phase straight across the
+   blob's column strips); or ``snr``, the thesis's rule: DTFT (Goertzel) at each candidate, SNR
+   per Eq. 3.6, 14 dB (:mod:`.spectrum`). Unmodulated lights pass neither and are dropped.
 
-Submodules: :mod:`.spectrum`, :mod:`.blobs`, :mod:`.background`, :mod:`.limits`,
+Submodules: :mod:`.spectrum`, :mod:`.tone`, :mod:`.blobs`, :mod:`.background`, :mod:`.limits`,
 :mod:`.calibration` (τ_row from a frequency sweep), :mod:`.ook` (Manchester decoding).
 """
 
@@ -52,15 +55,46 @@ from vlcsim.detect.spectrum import (
     refine_peak,
     spectral_peaks,
 )
-from vlcsim.errors import ParameterError, check_choice, check_int
+from vlcsim.detect.tone import (
+    COHERENCE_LEVEL,
+    FALSE_ALARM,
+    FLOOR_LEVEL,
+    MIN_COHERENCE,
+    candidate_level,
+    column_coherence,
+    fit_frequency,
+    frequency_crb,
+    harmonic_orders,
+    nuisance,
+    strip_noise,
+    tone_test,
+)
+from vlcsim.errors import ParameterError, check_choice, check_int, check_range
 from vlcsim.luminaire import SHAPES
 from vlcsim.timing import RollingShutter
 
-__all__ = ["Blob", "Detection", "ROIS", "RegionSpectrum", "detect", "find_blobs", "readout_axis_from_bands",
-           "resolve_camera"]
+__all__ = ["Blob", "DECISIONS", "Detection", "ROIS", "RegionSpectrum", "detect", "find_blobs",
+           "readout_axis_from_bands", "resolve_camera"]
 
 #: Regions the spectrum is taken over (``roi=``).
 ROIS = ("blobs", "frame")
+
+#: Decision rules (``decision=``): the CFAR tone test (default) and the thesis's 14 dB rule.
+DECISIONS = ("cfar", "snr")
+
+#: Default relative tolerance of a tag's frequency (its clock error) in the ``cfar`` rule.
+FREQUENCY_TOLERANCE = 0.03
+
+#: Default fewest band periods over a region for the ``cfar`` rule to test a candidate.
+MIN_PERIODS = 2.0
+
+#: Largest deviation (px) of a blob's mask width per row from a smooth (ellipse) outline for the
+#: mask's own widths to be the ``cfar`` rule's outline regressor (digitisation and a noisy edge
+#: pixel each side).
+OUTLINE_TOLERANCE_PX = 2.0
+
+#: Most column strips the band-phase coherence is measured over.
+MAX_STRIPS = 16
 
 #: Background-removal methods that need a background frame.
 NEEDS_BACKGROUND = ("division", "log", "subtraction")
@@ -88,6 +122,13 @@ class Detection:
     rows' edges), ``mask`` (the filled mask's centroid, which a hidden edge biases by up to half
     a dark band along the readout axis; :func:`vlcsim.chain.process_frame` corrects it from the
     LED's size and the pose) or ``frame``.
+
+    ``decision`` is the rule that made it (:data:`DECISIONS`). With ``cfar``: ``p_value`` is the
+    probability that noise alone gives this candidate's F statistic or more, times the number of
+    candidates (Bonferroni; the detection passed ``p_value <= false_alarm``),
+    ``peak_frequency_hz`` the least-squares frequency and ``frequency_sigma_hz`` its Cramér–Rao
+    σ, ``coherence`` the in-phase share of the band power over the blob's column strips (1:
+    straight bands; ``None`` on blobs too narrow for 3 strips). ``snr_db`` is Eq. 3.6's in both.
     """
 
     led_id: object
@@ -103,6 +144,10 @@ class Detection:
     readout_edges_px: tuple | None = None
     readout_edges_hidden: tuple = (False, False)
     centroid_method: str = "mask"
+    decision: str = "snr"
+    p_value: float | None = None
+    frequency_sigma_hz: float | None = None
+    coherence: float | None = None
 
     def to_dict(self) -> dict:
         """Plain-dict form (for ``--json``)."""
@@ -216,7 +261,9 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
            threshold: float | None = None, threshold_fraction: float = 0.25,
            merge_gap_px: float | None = None, min_area_px: float | None = None,
            max_aspect: float = 8.0, downsample: int | None = None,
-           spectra: list | None = None, outlines: dict | None = None) -> list[Detection]:
+           spectra: list | None = None, outlines: dict | None = None, decision: str = "cfar",
+           false_alarm: float = FALSE_ALARM, frequency_tolerance: float = FREQUENCY_TOLERANCE,
+           min_periods: float = MIN_PERIODS) -> list[Detection]:
     """Detect LED ids and their image positions in one rolling-shutter frame.
 
     Parameters
@@ -239,8 +286,20 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
     method, window : str
         Spectrum value at a candidate (:data:`SPECTRUM_METHODS`: ``dtft`` Goertzel, ``fft``
         nearest bin) and window (:data:`WINDOWS`).
+    decision : {"cfar", "snr"}
+        ``cfar`` (default): the least-squares F test of :mod:`.tone` per candidate at the level
+        ``false_alarm/len(candidates)``, with its consistency checks; ``snr``: the thesis's rule
+        at ``snr_threshold_db``. Without candidates the strongest peak is taken by the ``snr``
+        rule either way (a search over frequency has no fixed-candidate false-alarm rate).
     snr_threshold_db : float
-        Decision level (dB, Eq. 3.6).
+        Decision level of the ``snr`` rule (dB, Eq. 3.6).
+    false_alarm : float
+        ``cfar``: expected false ids per noise-only region, all candidates together (0 < α < 1).
+    frequency_tolerance : float
+        ``cfar``: the largest relative offset of a tag's frequency from its candidate (its clock
+        error); a fitted frequency farther off than this plus 3σ is not that candidate.
+    min_periods : float
+        ``cfar``: fewest band periods over a region for a candidate to be tested.
     roi : {"blobs", "frame"}
         ``blobs``: one id per bright LED blob; ``frame``: the whole frame's profile (tags seen on
         a lit surface), every candidate that passes and is the strongest within a main lobe.
@@ -273,8 +332,13 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
     check_choice("roi", roi, ROIS)
     check_choice("method", method, sorted(SPECTRUM_METHODS))
     check_choice("window", window, sorted(WINDOWS))
+    check_choice("decision", decision, DECISIONS)
     removal = background_method_for(background_method, background is not None)
     check_int("detrend_degree", detrend_degree, 0)
+    cfar = {"false_alarm": check_range("false_alarm", false_alarm, 0.0, 1.0, low_open=True,
+                                       high_open=True),
+            "tolerance": check_range("frequency_tolerance", frequency_tolerance, 0.0, 0.5),
+            "min_periods": check_range("min_periods", min_periods, 0.5, 1e6)}
     threshold_db = float(snr_threshold_db)
     if not np.isfinite(threshold_db):
         raise ParameterError("snr_threshold_db", snr_threshold_db, "a finite number of dB")
@@ -329,6 +393,7 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
                                              readout_axis=axis), readout_axis=axis)
         if prof.size < max(8, detrend_degree + 2):
             continue
+        raw = prof
         prof = detrend(prof, degree=detrend_degree)
         if spectra is not None and freqs is not None:
             snr = analyze(prof, row_time_s=tau, candidates_hz=freqs, window=window,
@@ -336,9 +401,17 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
             spectra.append(RegionSpectrum(tuple(float(c) for c in centroid),
                                           (int(x0), int(y0), int(x1), int(y1)), int(prof.size),
                                           dict(zip(ids, snr, strict=True))))
-        hits = _decide(prof, ids=ids, freqs=freqs, timing=timing, window=window, method=method,
-                       threshold_db=threshold_db, single=roi == "blobs")
-        for led_id, f, peak, snr in hits:
+        if decision == "cfar" and freqs is not None:
+            region = _Region(gray[y0:y1, x0:x1], bg_region, removal, axis, raw.size, blob,
+                             y0 if axis == 0 else x0)
+            hits = _decide_cfar(raw, prof, region, ids=ids, freqs=freqs, timing=timing,
+                                window=window, degree=detrend_degree, single=roi == "blobs",
+                                **cfar)
+        else:
+            hits = [(*h, {}) for h in _decide(prof, ids=ids, freqs=freqs, timing=timing,
+                                              window=window, method=method,
+                                              threshold_db=threshold_db, single=roi == "blobs")]
+        for led_id, f, peak, snr, extra in hits:
             own, at = blob, centroid
             if led_id in rectangles and blob is not None and blob.ellipse_extent_px is not None:
                 own = blob.with_mask_centroid()
@@ -347,7 +420,7 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
             out.append(Detection(led_id=led_id, frequency_hz=f, peak_frequency_hz=peak, snr_db=snr,
                                  bbox_px=(int(x0), int(y0), int(x1), int(y1)), area_px=int(area),
                                  samples=int(prof.size), readout_axis=axis,
-                                 background_method=removal, **position))
+                                 background_method=removal, **position, **extra))
     return out
 
 
@@ -505,3 +578,175 @@ def harmonic_source(nu: float, peak_nu, peak_power, power: float, tolerance: flo
         if np.any(np.abs(fold(np.asarray(HARMONIC_ORDERS) * p) - nu) <= tolerance):
             return float(p)
     return None
+
+
+@dataclass(frozen=True)
+class _Region:
+    """One region's pixels for the ``cfar`` rule: ``pixels``/``background`` (image orientation),
+    the removal, the readout axis, its profile's length, its blob (or ``None``) and the region's
+    first row along the readout axis."""
+
+    pixels: np.ndarray
+    background: np.ndarray | None
+    removal: str
+    axis: int
+    samples: int
+    blob: Blob | None = None
+    start: int = 0
+
+    def _rows_first(self, a):
+        return None if a is None else (a if self.axis == 0 else a.T)
+
+    def mask(self) -> np.ndarray | None:
+        """The blob's filled mask over the region, rows first (N, W) (``None`` without a
+        blob): the region's rows run past the blob's along the readout axis."""
+        if self.blob is None:
+            return None
+        mask = self._rows_first(np.asarray(self.blob.mask, dtype=bool))
+        x0, y0 = self.blob.bbox_px[:2]
+        offset = (y0 if self.axis == 0 else x0) - self.start
+        out = np.zeros((self.samples, mask.shape[1]), dtype=bool)
+        lo, hi = max(offset, 0), min(offset + mask.shape[0], self.samples)
+        if hi > lo:
+            out[lo:hi] = mask[lo - offset:hi - offset]
+        return out
+
+    def outline(self) -> np.ndarray | None:
+        """The blob's width (px) per region row (zero outside it), ``None`` without a blob.
+
+        Its filled mask's pixels per row, where they follow a smooth outline: within
+        :data:`OUTLINE_TOLERANCE_PX` of the chord ``2a·√(1 − ((r − r₀)/b)²)`` of a fitted ellipse
+        (a disc's image; a panel's constant width fits it with a large ``b``). Where a dim edge
+        falls below the threshold in the dark bands, the mask's width steps with the bands and
+        would take the tone in: the fitted chord is used instead.
+        """
+        import scipy.optimize
+
+        mask = self.mask()
+        if mask is None or not mask.any():
+            return None
+        counts = mask.sum(axis=1).astype(np.float64)
+        rows = np.arange(counts.size) + 0.5
+        lit = np.flatnonzero(counts)
+
+        def chord(p):
+            a, r0, b = p
+            return 2 * a * np.sqrt(np.clip(1 - ((rows - r0) / b) ** 2, 0.0, None))
+
+        half = (lit[-1] + 1 - lit[0]) / 2
+        fit = scipy.optimize.least_squares(lambda p: chord(p) - counts,
+                                           [counts.max() / 2, lit[0] + half, half + 0.5],
+                                           bounds=([0.0, 0.0, 0.5], [np.inf, counts.size,
+                                                                     np.inf]))
+        smooth = chord(fit.x)
+        return counts if np.abs(smooth - counts).max() <= OUTLINE_TOLERANCE_PX else smooth
+
+    def strips(self, count: int):
+        """``count`` column strips of the region: their row profiles (K, N) (the region
+        profile's background removal), widths (K,) px and nuisance outlines (the mask's pixels
+        per row in each, or ``None``); ``None`` where they do not line up with the region's
+        profile (rows without pixels)."""
+        sig = self._rows_first(np.asarray(self.pixels, dtype=np.float64))
+        bg = self._rows_first(None if self.background is None
+                              else np.asarray(self.background, dtype=np.float64))
+        if sig.shape[0] != self.samples or not np.all(np.isfinite(sig)):
+            return None
+        edges = np.linspace(0, sig.shape[1], count + 1).round().astype(int)
+        widths = np.diff(edges)
+        if self.removal == "division":
+            num = np.add.reduceat(sig, edges[:-1], axis=1)
+            den = np.add.reduceat(bg, edges[:-1], axis=1)
+            if not np.all(np.isfinite(den)):
+                return None
+            prof = num / np.maximum(den, 1e-12)
+        else:
+            if self.removal != "none":
+                sig = remove_background(sig, bg, method=self.removal, readout_axis=0)
+            prof = np.add.reduceat(sig, edges[:-1], axis=1) / widths
+        mask = self.mask()
+        outlines = ([None] * count if mask is None else
+                    list(np.add.reduceat(mask.astype(np.float64), edges[:-1], axis=1).T))
+        return prof.T, widths.astype(np.float64), outlines
+
+
+def _decide_cfar(raw, detrended, region: _Region, *, ids, freqs, timing, window, degree, single,
+                 false_alarm, tolerance, min_periods):
+    """(led_id, frequency_hz, peak_frequency_hz, snr_db, fields) of the tags the ``cfar`` rule
+    finds in one region's profile ``raw`` (see :mod:`.tone` for the test and its checks).
+
+    Candidates are tested in order of p-value; each must pass ``false_alarm/C`` and every check:
+    its least-squares frequency within ``tolerance``·f + 3σ of it and nearest to it among the
+    candidates, harmonics no larger than the fundamental, no stronger line at a sub-harmonic
+    (whose harmonic it would be, folded by the row sampling), the band phase straight across
+    the column strips, and (``roi="frame"``) outside a chosen tag's main lobe. ``single``: the
+    first that passes is the region's one id.
+    """
+    tau = timing.row_time_s
+    n = raw.size
+    nu = freqs * tau
+    count = min(MAX_STRIPS, region.pixels.shape[1 - region.axis] // 2)
+    strips = region.strips(count) if count >= 2 else None
+    base = nuisance(n, degree=degree, outline=region.outline())
+    level = candidate_level(false_alarm, len(freqs))
+    lo = max(min_periods / n, tau / timing.frame_period_s)
+    if n - base.shape[1] - 2 * (len(harmonic_orders(float(nu.min()))) + 1) < 2:
+        return []
+    bases = (None if strips is None else
+             [nuisance(n, degree=degree, outline=o) for o in strips[2]])
+    noise, fits = {}, {}
+    for i in np.flatnonzero(nu >= lo):
+        noise[i] = None if strips is None else strip_noise(strips[0], strips[1], bases,
+                                                           cycles_per_row=float(nu[i]))
+        fits[i] = tone_test(raw, cycles_per_row=float(nu[i]), base=base, noise=noise[i])
+    # The test (its stated rate) is against the noise the strips do not share; the line must
+    # also stand above the residual's spectral floor (broadband structure along the rows, which
+    # the strips share: a mains or dimmer waveform, a lit edge), at FLOOR_LEVEL.
+    order = sorted((i for i in fits if fits[i].p_value <= level
+                    and fits[i].floor_p_value <= FLOOR_LEVEL),
+                   key=lambda i: (fits[i].p_value, -fits[i].statistic))
+    snr = analyze(detrended, row_time_s=tau, candidates_hz=freqs, window=window).snr_db
+    chosen = []
+    for i in order:
+        fit = fit_frequency(raw, cycles_per_row=float(nu[i]), span_cycles=tolerance * nu[i] + 1 / n,
+                            base=base, noise=noise[i])
+        sigma = frequency_crb(fit)
+        if abs(fit.cycles_per_row - nu[i]) > tolerance * nu[i] + 3 * sigma:
+            continue  # another frequency: an LED that is not among the candidates
+        if int(np.argmin(np.abs(nu - fit.cycles_per_row))) != i:
+            continue  # nearer another candidate
+        if any(h > fit.amplitude + 3 * fit.amplitude_sigma for h in fit.harmonic_amplitudes):
+            continue  # harmonics above the fundamental: no pulse train's
+        if _subharmonic(raw, fit, base=base, level=level, lo=lo, noise=noise[i]):
+            continue  # the harmonic of a stronger line below it
+        if any(abs(fit.cycles_per_row - c.cycles_per_row) < 2 / n for _, c, _, _ in chosen):
+            continue  # inside a chosen tag's main lobe
+        coherence = None
+        if strips is not None:
+            coherence = column_coherence(strips[0], cycles_per_row=fit.cycles_per_row,
+                                         phase_rad=fit.phase_rad, bases=bases)
+            if (coherence is not None and coherence.p_value < COHERENCE_LEVEL
+                    and coherence.in_phase_share < MIN_COHERENCE):
+                continue  # band phase varies across the blob: texture, not a tag
+        chosen.append((i, fit, sigma, coherence))
+        if single:
+            break
+    return [(ids[i], float(freqs[i]), fit.cycles_per_row / tau, float(snr[i]),
+             {"decision": "cfar", "p_value": min(1.0, fits[i].p_value * len(freqs)),
+              "frequency_sigma_hz": sigma / tau,
+              "coherence": None if coh is None else coh.in_phase_share})
+            for i, fit, sigma, coh in chosen]
+
+
+def _subharmonic(raw, fit, *, base, level, lo, noise) -> bool:
+    """Whether a line at ν/h or its folded alias ((m ± ν)/h, h = 2, 3) is significant at
+    ``level`` and stronger than ``fit``'s tone at ν: then ν is that line's harmonic."""
+    nu = fit.cycles_per_row
+    for h in (2, 3):
+        for m in range(h):
+            for s in ((m + nu) / h, (m - nu) / h):
+                if not lo <= s < 0.5 or abs(s - nu) < 1 / raw.size:
+                    continue
+                sub = tone_test(raw, cycles_per_row=s, base=base, noise=noise)
+                if sub.p_value <= level and sub.amplitude > fit.amplitude:
+                    return True
+    return False
