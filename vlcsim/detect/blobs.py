@@ -368,6 +368,9 @@ def readout_edges(blob: Blob, *, period_rows: float, readout_axis: int = 0) -> R
         return ReadoutEdges(((start, start), (stop, stop)), (False, False))
     lit = np.asarray(blob.lit_rows, dtype=bool)
     rows = np.flatnonzero(lit)
+    if rows.size == 0:  # no row lit solidly (a noisy blob): the bbox's extent, hard ends
+        length = blob.bbox_px[3 if axis == 0 else 2] - origin
+        return ReadoutEdges(((origin, origin), (origin + length, origin + length)), (False, False))
     start, stop = rows[0] - 0.5, rows[-1] + 0.5  # the lit extent (bbox-relative px)
     step = np.diff(lit[rows[0]:rows[-1] + 1].astype(np.int8))
     ons = np.flatnonzero(step == 1) + rows[0] + 0.5  # boundaries between a dark and a lit row

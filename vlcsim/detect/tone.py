@@ -142,11 +142,11 @@ def _rss(y, design):
 
 def envelope(y, base) -> np.ndarray:
     """The light's shape along the rows: ``y``'s least-squares fit by the nuisance ``base``,
-    scaled to a peak of 1 (ones where the fit has no positive peak)."""
+    scaled to a peak of 1 — or ones where that fit is not positive on every row (a profile
+    with its light removed, e.g. by a high-pass or a subtraction, has no envelope)."""
     coef, *_ = np.linalg.lstsq(base, y, rcond=None)
     fit = base @ coef
-    peak = float(np.max(np.abs(fit)))
-    return fit / peak if peak > 0 else np.ones_like(fit)
+    return fit / fit.max() if fit.min() > 0 else np.ones_like(fit)
 
 
 def designs(y, nu: float, base, harmonics: int = NUISANCE_HARMONICS):
