@@ -5,7 +5,8 @@ noise, 8-bit RGB), so the figure measures the detector alone. The LEDs use four 
 plan that :func:`vlcsim.detect.plans.check_plan` finds safe for this camera, size, exposure and
 the smallest blob (``CANDIDATES``; ``--json`` reports the check). Runs on one core (CPU affinity and
 OpenCV's thread count). Prints the median wall and CPU time of ``--repeats`` runs per variant and
-the wall time's ratio to the 100 ms target, then (with ``--json``) one JSON object.
+the wall time's ratio to the 100 ms target, and the CFAR rule's CPU time over the thesis rule's
+(the same frame, same run), then (with ``--json``) one JSON object.
 
     .venv/bin/python experiments/bench_detect.py [--quick] [--json]
 """
@@ -81,9 +82,11 @@ def main(argv=None) -> int:
     repeats = 3 if args.quick else 15
     image = make_frame()
     variants = {
-        "dtft (default)": lambda: detect(image, camera="iphone6", candidates_hz=CANDIDATES),
-        "fft nearest bin": lambda: detect(image, camera="iphone6", candidates_hz=CANDIDATES,
-                                          method="fft"),
+        "cfar (default)": lambda: detect(image, camera="iphone6", candidates_hz=CANDIDATES),
+        "snr 14 dB (thesis rule)": lambda: detect(image, camera="iphone6",
+                                                  candidates_hz=CANDIDATES, decision="snr"),
+        "snr, fft nearest bin": lambda: detect(image, camera="iphone6", candidates_hz=CANDIDATES,
+                                               method="fft", decision="snr"),
         "no candidates (peak search)": lambda: detect(image, camera="iphone6"),
         "blob search at full resolution": lambda: detect(image, camera="iphone6",
                                                          candidates_hz=CANDIDATES, downsample=1),
@@ -103,10 +106,12 @@ def main(argv=None) -> int:
                       "detections": len(dets), "correct": bool(correct)}
         print(f"{name:32} {ms:9.1f} {cpu_ms:7.1f} {ms / TARGET_MS:8.2f} {len(dets):5d}"
               f"{'' if correct else '  (wrong ids)'}")
+    cfar_ratio = rows["cfar (default)"]["cpu_ms"] / rows["snr 14 dB (thesis rule)"]["cpu_ms"]
+    print(f"cfar / snr rule CPU time: {cfar_ratio:.2f}×")
     if args.json:
         print_json({"frame": [3264, 2448], "leds": len(LEDS), "target_ms": TARGET_MS,
                     "repeats": repeats, "candidates_hz": CANDIDATES,
-                    "plan_safe": check.safe, "variants": rows})
+                    "plan_safe": check.safe, "variants": rows, "cfar_to_snr_cpu": cfar_ratio})
     return 0
 
 

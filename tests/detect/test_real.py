@@ -32,3 +32,20 @@ def test_every_led_found_once_at_its_frequency(name, axis, expected, capsys):
     assert len(est) == len(expected)
     for f, true in zip(est, sorted(expected), strict=True):
         assert abs(f - true) < 250
+
+
+@pytest.mark.parametrize(("name", "expected"), [
+    ("small_blob.jpg", {2000, 3000, 4000}),
+    ("2014-02-27--18-15-03-62.jpg", {3000, 4000}),
+])
+def test_leds_not_among_the_candidates_get_no_id(name, expected, capsys):
+    # experiments/false_ids.py's "issue" plan: 2500 and 3500 Hz are not candidates. The thesis's
+    # rule named the 2500 Hz LED 2000 and the 3500 Hz LED 4000 (within half a main lobe of an
+    # 80-row blob); the CFAR rule's frequency fit puts them 20–25% off every candidate.
+    out = _detect(name, capsys, "--candidates-hz", "2000,3000,4000,5000")
+    assert sorted(round(d["frequency_hz"]) for d in out["detections"]) == sorted(expected)
+    for d in out["detections"]:
+        assert d["decision"] == "cfar" and d["p_value"] <= 1e-3
+        assert abs(d["peak_frequency_hz"] - d["frequency_hz"]) <= 0.03 * d["frequency_hz"]
+    old = _detect(name, capsys, "--candidates-hz", "2000,3000,4000,5000", "--decision", "snr")
+    assert len(old["detections"]) > len(expected)  # the neighbours' ids the old rule gave

@@ -9,6 +9,7 @@ from vlcsim.detect import detect
 from vlcsim.detect.spectrum import analyze
 from vlcsim.detect.synthetic import row_means
 from vlcsim.detect.tone import (
+    ToneModel,
     candidate_level,
     fit_frequency,
     frequency_crb,
@@ -57,12 +58,11 @@ def test_f_statistic_false_alarm_rate_matches_its_level_over_1e4_noise_only_blob
     rows, strips, draws, alpha = 60, 8, 10_000, 0.01
     nu = 4.3 / rows
     base = nuisance(rows, degree=3)
-    bases = [base] * strips
     widths = np.full(strips, 7.0)
     hits = 0
     for _ in range(draws):
         y = 1.0 + rng.normal(0.0, 1.0, (strips, rows)) / np.sqrt(widths[:, None])
-        noise = strip_noise(y, widths, bases, cycles_per_row=nu)
+        noise = strip_noise([ToneModel(yk, base) for yk in y], widths, cycles_per_row=nu)
         fit = tone_test(y.mean(axis=0), cycles_per_row=nu, base=base, noise=noise)
         hits += fit.p_value <= alpha
         if _ == 0:
@@ -141,7 +141,8 @@ def test_fitted_frequency_is_within_its_cramer_rao_sigma():
     errors, sigmas = [], []
     for _ in range(300):
         y = amp * np.cos(2 * np.pi * nu * np.arange(n) + rng.uniform(0, 6)) + rng.normal(0, 0.5, n)
-        fit = fit_frequency(y, cycles_per_row=nu * 1.01, span_cycles=0.05 * nu + 1 / n, base=base)
+        fit = fit_frequency(ToneModel(y, base), cycles_per_row=nu * 1.01,
+                            span_cycles=0.05 * nu + 1 / n)
         errors.append(fit.cycles_per_row - nu)
         sigmas.append(frequency_crb(fit))
     bound = np.sqrt(12 / ((2 * np.pi) ** 2 * (amp ** 2 / (2 * 0.25)) * n * (n * n - 1)))
@@ -150,20 +151,24 @@ def test_fitted_frequency_is_within_its_cramer_rao_sigma():
     assert abs(np.mean(errors)) < 0.3 * bound
 
 
-def test_noise_only_discs_end_to_end_false_ids_at_most_nominal():
-    # Unmodulated discs in noise through the whole detector: false ids per region no more than
-    # the stated rate (the checks only remove detections), and not far below it either.
+def test_noise_only_discs_test_at_its_level_and_false_ids_at_most_nominal():
+    # Unmodulated discs in noise through the whole detector: the test's p-values (before the
+    # checks) fall below α at the rate α — the disc's outline is a nuisance regressor, so its
+    # shape does not leak into the tone — and the false ids per region are no more than α.
     from vlcsim.detect.synthetic import DiscLed, band_frame
 
     cam = get_preset("iphone6").scaled(160, 120)
-    alpha, draws, hits = 0.05, 600, 0
+    alpha, draws, hits, below = 0.05, 600, 0, 0
     for k in range(draws):
         frame = band_frame(cam, leds=[DiscLed((80, 60), 22, Constant(1.0))], ambient=0.05,
                            noise_sigma=0.05, seed=k)
-        hits += len(detect(frame, camera=cam, candidates_hz=[1500.0], false_alarm=alpha))
-    lo, hi = wilson_interval(hits, draws)
-    assert lo <= alpha
-    assert hi >= alpha / 4
+        spectra = []
+        hits += len(detect(frame, camera=cam, candidates_hz=[1500.0], false_alarm=alpha,
+                           spectra=spectra))
+        below += spectra[0].p_value[0] <= alpha
+    lo, hi = wilson_interval(below, draws)
+    assert lo <= alpha <= hi, (below, lo, hi)
+    assert wilson_interval(hits, draws)[0] <= alpha
 
 
 def test_cfar_detections_carry_p_value_sigma_and_coherence():

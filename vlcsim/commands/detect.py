@@ -25,9 +25,10 @@ SINGLE_IMAGE_OPTIONS = ("camera", "candidates_hz", "crop_px", "background", "bac
 
 
 def register(sub) -> None:
-    from vlcsim.detect import ROIS
+    from vlcsim.detect import DECISIONS, ROIS
     from vlcsim.detect.background import BACKGROUND_METHODS
     from vlcsim.detect.spectrum import SNR_THRESHOLD_DB, SPECTRUM_METHODS, WINDOWS
+    from vlcsim.detect.tone import FALSE_ALARM
     from vlcsim.score import DETECTORS
 
     p = sub.add_parser("detect", help="detect LED ids (tag frequencies) and centroids in an image "
@@ -49,7 +50,14 @@ def register(sub) -> None:
                    help="align the background onto the frame (OpenCV ECC) first")
     p.add_argument("--method", default=METHOD, choices=sorted(SPECTRUM_METHODS))
     p.add_argument("--window", default=WINDOW, choices=sorted(WINDOWS))
-    p.add_argument("--snr-threshold-db", type=float, default=SNR_THRESHOLD_DB)
+    p.add_argument("--decision", default="cfar", choices=DECISIONS,
+                   help="cfar: least-squares F test at a stated false-alarm rate, with sub-bin "
+                        "frequency and consistency checks (default); snr: the thesis's rule at "
+                        "--snr-threshold-db")
+    p.add_argument("--false-alarm", type=float, default=FALSE_ALARM,
+                   help=f"with cfar: expected false ids per unmodulated blob (default {FALSE_ALARM:g})")
+    p.add_argument("--snr-threshold-db", type=float, default=SNR_THRESHOLD_DB,
+                   help="with --decision snr: the decision level (dB, Eq. 3.6)")
     p.add_argument("--roi", default=ROI, choices=ROIS,
                    help="blobs: visible LEDs; frame: tags seen on a lit surface")
     p.add_argument("--check-plan", action="store_true",
@@ -145,11 +153,15 @@ def dataset_command(args) -> int:
             raise ParameterError(f"--{name.replace('_', '-')}", getattr(args, name),
                                  "no value with --dataset (each image's labels give the camera "
                                  "and tag plan; the detector uses its defaults)")
+    from vlcsim.detect.tone import FALSE_ALARM
+
     for name, default in (("method", METHOD), ("window", WINDOW), ("roi", ROI),
-                          ("snr_threshold_db", SNR_THRESHOLD_DB)):
+                          ("snr_threshold_db", SNR_THRESHOLD_DB), ("decision", "cfar"),
+                          ("false_alarm", FALSE_ALARM)):
         if getattr(args, name) != default:
             raise ParameterError(f"--{name.replace('_', '-')}", getattr(args, name),
-                                 f"the default {default!r} with --dataset")
+                                 f"the default {default!r} with --dataset (--detector "
+                                 "vlcsim-snr runs the thesis's rule)")
     if args.out is None:
         raise ParameterError("--out", None, "a predictions file (.json) to write with --dataset")
     out = Path(args.out)
@@ -204,7 +216,8 @@ def run(args) -> int:
     detections = detect(image, camera=camera, candidates_hz=candidates, background=background,
                         background_method=removal, method=args.method, window=args.window,
                         snr_threshold_db=args.snr_threshold_db, roi=args.roi,
-                        align=args.align, crop_px=crop)
+                        align=args.align, crop_px=crop, decision=args.decision,
+                        false_alarm=args.false_alarm)
     used, axis = resolve_camera(image.shape, camera, gray=to_gray(image), crop_px=crop)
     geometry = ("cropped" if crop is not None else
                 "native" if (used.width, used.height) == (camera.width, camera.height) else "binned")
@@ -213,12 +226,13 @@ def run(args) -> int:
           f"{used.width}×{used.height} (row time {used.row_time_s * 1e6:.3f} µs), rows along "
           f"image {'y' if axis == 0 else 'x'}, background removal {removal}; "
           f"{len(detections)} detection(s)", file=table)
-    print(f"{'id':>4} {'freq Hz':>9} {'peak Hz':>9} {'SNR dB':>7} {'centroid x,y px':>18} "
-          f"{'bbox x0,y0,x1,y1':>24} {'rows':>5}", file=table)
+    print(f"{'id':>4} {'freq Hz':>9} {'peak Hz':>9} {'SNR dB':>7} {'p-value':>9} "
+          f"{'centroid x,y px':>18} {'bbox x0,y0,x1,y1':>24} {'rows':>5}", file=table)
     for d in detections:
         cx, cy = d.centroid_px
+        p = "-" if d.p_value is None else f"{d.p_value:.1e}"
         print(f"{'-' if d.led_id is None else d.led_id!s:>4} {d.frequency_hz:9.1f} "
-              f"{d.peak_frequency_hz:9.1f} {d.snr_db:7.1f} {f'{cx:.1f},{cy:.1f}':>18} "
+              f"{d.peak_frequency_hz:9.1f} {d.snr_db:7.1f} {p:>9} {f'{cx:.1f},{cy:.1f}':>18} "
               f"{','.join(map(str, d.bbox_px)):>24} {d.samples:5d}", file=table)
     if args.json:
         print_json({"image": str(args.image), "camera": camera.name, "geometry": geometry,

@@ -60,6 +60,7 @@ from vlcsim.detect.tone import (
     FALSE_ALARM,
     FLOOR_LEVEL,
     MIN_COHERENCE,
+    ToneModel,
     candidate_level,
     column_coherence,
     fit_frequency,
@@ -67,7 +68,6 @@ from vlcsim.detect.tone import (
     harmonic_orders,
     nuisance,
     strip_noise,
-    tone_test,
 )
 from vlcsim.errors import ParameterError, check_choice, check_int, check_range
 from vlcsim.luminaire import SHAPES
@@ -93,8 +93,11 @@ MIN_PERIODS = 2.0
 #: pixel each side).
 OUTLINE_TOLERANCE_PX = 2.0
 
+#: Least Eq. 3.6 SNR (dB) of a candidate the ``cfar`` rule accepts (a floor, not its test).
+MIN_SNR_DB = 3.0
+
 #: Most column strips the band-phase coherence is measured over.
-MAX_STRIPS = 16
+MAX_STRIPS = 8
 
 #: Background-removal methods that need a background frame.
 NEEDS_BACKGROUND = ("division", "log", "subtraction")
@@ -162,12 +165,16 @@ class Detection:
 @dataclass(frozen=True)
 class RegionSpectrum:
     """One region's SNR (dB, Eq. 3.6) at every candidate ``{led_id: snr_db}``, before the
-    decision rule; ``centroid_px``, ``bbox_px`` and ``samples`` as in :class:`Detection`."""
+    decision rule; ``centroid_px``, ``bbox_px`` and ``samples`` as in :class:`Detection`. With
+    the ``cfar`` rule, ``p_value`` is every candidate's single-candidate p-value of the test
+    before the checks (``None`` for one with fewer than ``min_periods`` over the region, and
+    for all on a region too short to test)."""
 
     centroid_px: tuple
     bbox_px: tuple
     samples: int
     snr_db: dict
+    p_value: dict | None = None
 
 
 def resolve_camera(shape, camera: CameraPreset | str, *, readout_axis="auto", gray=None,
@@ -395,22 +402,24 @@ def detect(image, *, camera: CameraPreset | str, candidates_hz=None, background=
             continue
         raw = prof
         prof = detrend(prof, degree=detrend_degree)
+        tested = None
+        if decision == "cfar" and freqs is not None:
+            region = _Region(gray[y0:y1, x0:x1], bg_region, removal, axis, raw.size, blob,
+                             y0 if axis == 0 else x0)
+            tested = dict.fromkeys(ids)
+            hits = _decide_cfar(raw, prof, region, ids=ids, freqs=freqs, timing=timing,
+                                window=window, degree=detrend_degree, single=roi == "blobs",
+                                tested=tested, **cfar)
+        else:
+            hits = [(*h, {}) for h in _decide(prof, ids=ids, freqs=freqs, timing=timing,
+                                              window=window, method=method,
+                                              threshold_db=threshold_db, single=roi == "blobs")]
         if spectra is not None and freqs is not None:
             snr = analyze(prof, row_time_s=tau, candidates_hz=freqs, window=window,
                           method=method).snr_db
             spectra.append(RegionSpectrum(tuple(float(c) for c in centroid),
                                           (int(x0), int(y0), int(x1), int(y1)), int(prof.size),
-                                          dict(zip(ids, snr, strict=True))))
-        if decision == "cfar" and freqs is not None:
-            region = _Region(gray[y0:y1, x0:x1], bg_region, removal, axis, raw.size, blob,
-                             y0 if axis == 0 else x0)
-            hits = _decide_cfar(raw, prof, region, ids=ids, freqs=freqs, timing=timing,
-                                window=window, degree=detrend_degree, single=roi == "blobs",
-                                **cfar)
-        else:
-            hits = [(*h, {}) for h in _decide(prof, ids=ids, freqs=freqs, timing=timing,
-                                              window=window, method=method,
-                                              threshold_db=threshold_db, single=roi == "blobs")]
+                                          dict(zip(ids, snr, strict=True)), tested))
         for led_id, f, peak, snr, extra in hits:
             own, at = blob, centroid
             if led_id in rectangles and blob is not None and blob.ellipse_extent_px is not None:
@@ -614,32 +623,26 @@ class _Region:
     def outline(self) -> np.ndarray | None:
         """The blob's width (px) per region row (zero outside it), ``None`` without a blob.
 
-        Its filled mask's pixels per row, where they follow a smooth outline: within
-        :data:`OUTLINE_TOLERANCE_PX` of the chord ``2a·√(1 − ((r − r₀)/b)²)`` of a fitted ellipse
-        (a disc's image; a panel's constant width fits it with a large ``b``). Where a dim edge
-        falls below the threshold in the dark bands, the mask's width steps with the bands and
-        would take the tone in: the fitted chord is used instead.
+        Its filled mask's pixels per row, where they follow a smooth outline: nine rows in ten
+        within :data:`OUTLINE_TOLERANCE_PX` of the chord of a fitted ellipse (a disc's image; a
+        panel's constant width fits it too), whose square is a quadratic in the row, so the fit
+        is linear least squares on the squared widths. Where a dim edge falls below the
+        threshold in the dark bands, the mask's width steps with the bands and would take the
+        tone in: the fitted chord is used instead.
         """
-        import scipy.optimize
-
         mask = self.mask()
         if mask is None or not mask.any():
             return None
         counts = mask.sum(axis=1).astype(np.float64)
         rows = np.arange(counts.size) + 0.5
-        lit = np.flatnonzero(counts)
-
-        def chord(p):
-            a, r0, b = p
-            return 2 * a * np.sqrt(np.clip(1 - ((rows - r0) / b) ** 2, 0.0, None))
-
-        half = (lit[-1] + 1 - lit[0]) / 2
-        fit = scipy.optimize.least_squares(lambda p: chord(p) - counts,
-                                           [counts.max() / 2, lit[0] + half, half + 0.5],
-                                           bounds=([0.0, 0.0, 0.5], [np.inf, counts.size,
-                                                                     np.inf]))
-        smooth = chord(fit.x)
-        return counts if np.abs(smooth - counts).max() <= OUTLINE_TOLERANCE_PX else smooth
+        lit = counts > 0
+        quad = np.polynomial.polynomial.polyfit(rows[lit], counts[lit] ** 2, 2)
+        smooth = np.sqrt(np.clip(np.polynomial.polynomial.polyval(rows, quad), 0.0, None))
+        smooth[~lit] = 0.0
+        # Digitisation puts a disc's tip rows several px off any smooth chord; band steps move
+        # many rows: the 90th percentile of the deviation tells them apart.
+        deviation = np.percentile(np.abs(smooth - counts)[lit], 90)
+        return counts if deviation <= OUTLINE_TOLERANCE_PX else smooth
 
     def strips(self, count: int):
         """``count`` column strips of the region: their row profiles (K, N) (the region
@@ -670,7 +673,7 @@ class _Region:
 
 
 def _decide_cfar(raw, detrended, region: _Region, *, ids, freqs, timing, window, degree, single,
-                 false_alarm, tolerance, min_periods):
+                 false_alarm, tolerance, min_periods, tested=None):
     """(led_id, frequency_hz, peak_frequency_hz, snr_db, fields) of the tags the ``cfar`` rule
     finds in one region's profile ``raw`` (see :mod:`.tone` for the test and its checks).
 
@@ -679,7 +682,8 @@ def _decide_cfar(raw, detrended, region: _Region, *, ids, freqs, timing, window,
     candidates, harmonics no larger than the fundamental, no stronger line at a sub-harmonic
     (whose harmonic it would be, folded by the row sampling), the band phase straight across
     the column strips, and (``roi="frame"``) outside a chosen tag's main lobe. ``single``: the
-    first that passes is the region's one id.
+    first that passes is the region's one id. ``tested`` (``{led_id: None}``) receives every
+    tested candidate's p-value.
     """
     tau = timing.row_time_s
     n = raw.size
@@ -691,39 +695,59 @@ def _decide_cfar(raw, detrended, region: _Region, *, ids, freqs, timing, window,
     lo = max(min_periods / n, tau / timing.frame_period_s)
     if n - base.shape[1] - 2 * (len(harmonic_orders(float(nu.min()))) + 1) < 2:
         return []
-    bases = (None if strips is None else
-             [nuisance(n, degree=degree, outline=o) for o in strips[2]])
-    noise, fits = {}, {}
-    for i in np.flatnonzero(nu >= lo):
-        noise[i] = None if strips is None else strip_noise(strips[0], strips[1], bases,
-                                                           cycles_per_row=float(nu[i]))
-        fits[i] = tone_test(raw, cycles_per_row=float(nu[i]), base=base, noise=noise[i])
+    model = ToneModel(raw, base)
+    strip_models = (None if strips is None else
+                    [ToneModel(y, nuisance(n, degree=degree, outline=o))
+                     for y, o in zip(strips[0], strips[2], strict=True)])
+    # A line that Eq. 3.6 puts below the windowed spectrum's floor (+ MIN_SNR_DB) is not a
+    # tag's fundamental, whatever the least squares say: against the strips' noise any
+    # structure the columns share is significant (another tag's aliased harmonic in frame mode).
     # The test (its stated rate) is against the noise the strips do not share; the line must
     # also stand above the residual's spectral floor (broadband structure along the rows, which
-    # the strips share: a mains or dimmer waveform, a lit edge), at FLOOR_LEVEL.
-    order = sorted((i for i in fits if fits[i].p_value <= level
-                    and fits[i].floor_p_value <= FLOOR_LEVEL),
-                   key=lambda i: (fits[i].p_value, -fits[i].statistic))
+    # the strips share: a mains or dimmer waveform, a lit edge), at FLOOR_LEVEL. The cheap gates
+    # come first: a candidate below them needs no fits (unless its p-value is asked for).
     snr = analyze(detrended, row_time_s=tau, candidates_hz=freqs, window=window).snr_db
+    noise, fits = {}, {}
+    for i in np.flatnonzero(nu >= lo):
+        if snr[i] < MIN_SNR_DB and tested is None:
+            continue
+        plain = model.fit(float(nu[i]))
+        if strip_models is None:
+            noise[i], fits[i] = None, plain
+        elif plain.floor_p_value <= FLOOR_LEVEL or tested is not None:
+            noise[i] = strip_noise(strip_models, strips[1], cycles_per_row=float(nu[i]))
+            fits[i] = replace(model.fit(float(nu[i]), noise=noise[i], floor=False),
+                              floor_p_value=plain.floor_p_value)
+        else:
+            continue
+        if tested is not None:
+            tested[ids[i]] = fits[i].p_value
+    order = sorted((i for i in fits if fits[i].p_value <= level
+                    and fits[i].floor_p_value <= FLOOR_LEVEL and snr[i] >= MIN_SNR_DB),
+                   key=lambda i: (fits[i].p_value, -fits[i].statistic))
     chosen = []
     for i in order:
-        fit = fit_frequency(raw, cycles_per_row=float(nu[i]), span_cycles=tolerance * nu[i] + 1 / n,
-                            base=base, noise=noise[i])
+        # The strongest line within three bins beyond the tolerance: a line at another
+        # frequency that leaks into the candidate is found where it is.
+        span = tolerance * nu[i] + 3 / n
+        fit = fit_frequency(model, cycles_per_row=float(nu[i]), span_cycles=span, noise=noise[i])
         sigma = frequency_crb(fit)
-        if abs(fit.cycles_per_row - nu[i]) > tolerance * nu[i] + 3 * sigma:
-            continue  # another frequency: an LED that is not among the candidates
+        offset = abs(fit.cycles_per_row - nu[i])
+        if offset > tolerance * nu[i] + 3 * sigma or offset > span - 0.05 / n:
+            continue  # another frequency (or a best fit at the search's edge: a line beyond it)
         if int(np.argmin(np.abs(nu - fit.cycles_per_row))) != i:
             continue  # nearer another candidate
         if any(h > fit.amplitude + 3 * fit.amplitude_sigma for h in fit.harmonic_amplitudes):
             continue  # harmonics above the fundamental: no pulse train's
-        if _subharmonic(raw, fit, base=base, level=level, lo=lo, noise=noise[i]):
+        if _subharmonic(model, fit, level=level, lo=lo, noise=noise[i]):
             continue  # the harmonic of a stronger line below it
         if any(abs(fit.cycles_per_row - c.cycles_per_row) < 2 / n for _, c, _, _ in chosen):
             continue  # inside a chosen tag's main lobe
         coherence = None
-        if strips is not None:
-            coherence = column_coherence(strips[0], cycles_per_row=fit.cycles_per_row,
-                                         phase_rad=fit.phase_rad, bases=bases)
+        if strip_models is not None:
+            # At the candidate's frequency, where the strips were just fitted for their noise.
+            coherence = column_coherence(strip_models, cycles_per_row=float(nu[i]),
+                                         phase_rad=fits[i].phase_rad)
             if (coherence is not None and coherence.p_value < COHERENCE_LEVEL
                     and coherence.in_phase_share < MIN_COHERENCE):
                 continue  # band phase varies across the blob: texture, not a tag
@@ -737,16 +761,16 @@ def _decide_cfar(raw, detrended, region: _Region, *, ids, freqs, timing, window,
             for i, fit, sigma, coh in chosen]
 
 
-def _subharmonic(raw, fit, *, base, level, lo, noise) -> bool:
+def _subharmonic(model, fit, *, level, lo, noise) -> bool:
     """Whether a line at ν/h or its folded alias ((m ± ν)/h, h = 2, 3) is significant at
     ``level`` and stronger than ``fit``'s tone at ν: then ν is that line's harmonic."""
     nu = fit.cycles_per_row
     for h in (2, 3):
         for m in range(h):
             for s in ((m + nu) / h, (m - nu) / h):
-                if not lo <= s < 0.5 or abs(s - nu) < 1 / raw.size:
+                if not lo <= s < 0.5 or abs(s - nu) < 1 / model.samples:
                     continue
-                sub = tone_test(raw, cycles_per_row=s, base=base, noise=noise)
+                sub = model.fit(s, noise=noise, floor=False)
                 if sub.p_value <= level and sub.amplitude > fit.amplitude:
                     return True
     return False

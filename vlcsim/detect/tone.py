@@ -1,40 +1,48 @@
-"""Tone tests with a known false-alarm rate (CFAR) on short row profiles (issue 20).
+"""Tone tests with a stated false-alarm rate (CFAR) on short row profiles.
 
 The thesis rule (:mod:`.spectrum`: Hann-windowed DTFT, a noise floor from the spectrum's median,
-14 dB) needs about three band periods over a blob before the window's main lobe clears DC, and its
-14 dB has no stated false-alarm probability. Here the tone is tested by least squares over the
-blob's own rows, with everything else that shapes the profile as nuisance regressors:
+14 dB) needs about three band periods over a blob before the window's main lobe clears DC, and
+its 14 dB has no stated false-alarm probability. Here each candidate is tested by least squares
+over the blob's own rows, with what else shapes the profile as nuisance regressors:
 
-``y[n] = Σ_j b_j·P_j(x_n) + Σ_{h≥2} (α_h cos 2πhνn + β_h sin 2πhνn)``
-``       + α₁ cos 2πνn + β₁ sin 2πνn + e[n]``
+``y[n] = Σ_j b_j·B_j[n] + e(n)·Σ_{h≥2} (α_h cos 2πhνn + β_h sin 2πhνn)``
+``       + e(n)·(α₁ cos 2πνn + β₁ sin 2πνn) + noise``
 
-with Legendre polynomials ``P_j`` (the detrend) and the 2nd, 3rd… harmonics of the candidate
-below 0.45 cycles/row (a square wave's). (The blob's outline is not a regressor: its filled
-mask's width per row follows the bands, and would absorb the tone.) The test of
-``α₁ = β₁ = 0`` is the classical F test of nested linear models,
+with ``B`` the nuisance design (:func:`nuisance`: Legendre polynomials, the detrend, and the
+blob's outline, its width per row) and ``e`` the light's envelope along the rows (the nuisance
+fit, clipped at zero and scaled to a peak of 1; ones for a profile whose light was removed,
+which swings both ways): a tag modulates its light, so its bands are as deep as the light is
+bright and fade with a dome's glow. The harmonics 2, 3 below 0.45 cycles/row are nuisances (a
+square wave's). The test of ``α₁ = β₁ = 0`` is the F test of nested linear models,
 
-``F = ((RSS₀ − RSS₁)/2) / (RSS₁/(N − p₁))  ~  F(2, N − p₁)``  under white Gaussian noise,
+``F = ((RSS₀ − RSS₁)/2) / σ̂²  ~  F(2, d)``  under white Gaussian noise,
 
-exact for any N, whatever the nuisance fit absorbs: its p-value is the probability that noise
-alone gives a statistic this large at this candidate. With C candidates tested on one region the
-per-candidate level is ``α/C`` (Bonferroni), so the expected number of false ids per noise-only
-region is at most ``α`` (:func:`candidate_level`).
+with σ̂² the noise variance per row of the profile and d its degrees of freedom: the residual's
+(``RSS₁/(N − p₁)``, the classical test, exact for any N) or, on a blob, the noise the blob's
+column strips do not share (:func:`strip_noise`): deterministic structure along the rows that
+the model misses (a harmonic aliased next to the fundamental, a dome's shape) is common to every
+strip and stays out of it, while a texture's rows differ from strip to strip and count as noise.
+The p-value is the probability that noise alone gives a statistic this large at this candidate;
+with C candidates on one region the per-candidate level is ``α/C`` (Bonferroni), so the expected
+number of false ids per noise-only region is at most ``α`` (:func:`candidate_level`).
 
-The frequency is then fitted between bins (:func:`fit_frequency`: the ν that minimises RSS₁ near
-the candidate) with its Cramér–Rao σ (:func:`frequency_crb`), and a tag must be *consistent*:
+The frequency is then fitted between bins (:func:`fit_frequency`) with its Cramér–Rao σ
+(:func:`frequency_crb`), and a tag must be *consistent* (:func:`vlcsim.detect._decide_cfar`):
 
 - its fitted frequency lies within the tolerance (the tags' clock error) plus 3σ of the candidate
   and nearer to it than to any other candidate — an LED that is not among the candidates is not
   given a neighbour's id;
 - its harmonics are no larger than its fundamental (for any pulse train of duty D,
   ``|sin(hπD)| ≤ h·|sin(πD)|``, so the h-th harmonic's amplitude ``|sin(hπD)|/h`` never exceeds
-  the fundamental's, and the exposure's sinc only lowers it) — a candidate at a sub-harmonic of
-  a stronger line is not that line;
+  the fundamental's, and the exposure's sinc only lowers it), and no stronger line lies at a
+  sub-harmonic of it;
+- the line stands above its residual's spectral floor (:func:`spectral_floor`): broadband
+  structure along the rows (a mains or dimmer waveform, a lit edge) is not a tag;
 - its bands are straight across the blob (:func:`column_coherence`): a rolling shutter's bands
-  lie along the sensor rows, so every column strip of the blob sees the same band phase, while
-  a textured bright surface (a doorway, a poster) has a phase that varies from strip to strip.
+  lie along the sensor rows, so every column strip sees the same band phase, while a textured
+  bright surface (a doorway, a poster) has a phase that varies from strip to strip.
 
-Written by hand (numpy least squares and scipy's F and χ² distributions): no maintained library
+Written by hand (numpy least squares, scipy's F and χ² distributions): no maintained library
 offers a nuisance-regressor tone test on a profile.
 """
 
@@ -44,6 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.optimize
+import scipy.special
 import scipy.stats
 
 from vlcsim.detect.spectrum import fold
@@ -59,11 +68,15 @@ HARMONIC_CEILING = 0.45
 #: Default expected number of false ids per noise-only region (all candidates together).
 FALSE_ALARM = 1e-3
 
+#: A square wave's harmonics up to this order (folded by the row sampling) are left out of the
+#: spectral floor: they are the tag's own lines, not broadband structure.
+FLOOR_HARMONICS = 7
+
 #: Level of the check that a line stands above its residual's spectral floor (per candidate):
-#: a check of structure, not the stated false-alarm rate (that is the strips' test's).
+#: a check of structure, not the stated false-alarm rate (that is the main test's).
 FLOOR_LEVEL = 1e-2
 
-#: Default level of the coherence test: a tag whose bands are straight is vetoed this rarely.
+#: Level of the coherence test: a tag whose bands are straight is vetoed this rarely.
 COHERENCE_LEVEL = 1e-3
 
 #: The in-phase share of the strips' tone power below which an incoherent region is vetoed.
@@ -75,14 +88,13 @@ class ToneFit:
     """Least-squares fit of one candidate tone (see module doc).
 
     ``statistic`` is F, ``p_value`` its single-candidate false-alarm probability,
-    ``amplitude`` the fundamental's amplitude (profile units) and ``phase_rad`` its phase (of
-    ``cos(2πνn + φ)``), ``coefficients`` (α₁, β₁), ``covariance`` their 2×2 covariance,
-    ``harmonic_amplitudes`` the 2nd, 3rd… amplitudes fitted, ``residual_variance`` RSS₁/(N − p₁),
-    ``noise_variance`` the noise variance per row the test used (the residual's, or the
-    column strips' estimate: :func:`strip_noise`) with ``dof`` degrees of freedom, ``samples``
-    = N. ``floor_p_value`` is the same test against the residual's spectral floor
-    (:func:`spectral_floor`): a light whose rows carry broadband structure (a mains or dimmer
-    waveform, a texture's edges) has a high floor, a tag's residual only a few lines.
+    ``amplitude`` the fundamental's amplitude at the envelope's peak (profile units) and
+    ``phase_rad`` its phase (of ``cos(2πνn + φ)``), ``coefficients`` (α₁, β₁), ``covariance``
+    their 2×2 covariance, ``harmonic_amplitudes`` the 2nd, 3rd… amplitudes fitted,
+    ``residual_variance`` RSS₁/(N − p₁), ``noise_variance`` the noise variance per row the test
+    used (the residual's, or the column strips' estimate) with ``dof`` degrees of freedom,
+    ``samples`` = N, ``floor_p_value`` the same test against the residual's spectral floor
+    (:func:`spectral_floor`; 1.0 where not computed).
     """
 
     cycles_per_row: float
@@ -120,86 +132,142 @@ def nuisance(samples: int, *, degree: int, outline=None) -> np.ndarray:
     return np.hstack([base, (c / np.abs(c).max())[:, None]])
 
 
-def _tones(samples: int, nu: float, orders) -> np.ndarray:
-    n = np.arange(samples, dtype=np.float64)
-    cols = []
-    for h in orders:
-        w = 2.0 * np.pi * h * nu * n
-        cols += [np.cos(w), np.sin(w)]
-    return np.stack(cols, axis=1) if cols else np.empty((samples, 0))
-
-
 def harmonic_orders(nu: float, harmonics: int = NUISANCE_HARMONICS) -> list[int]:
     """The nuisance harmonic orders 2…``harmonics`` of ``nu`` below :data:`HARMONIC_CEILING`."""
     return [h for h in range(2, harmonics + 1) if h * nu < HARMONIC_CEILING]
 
 
-def _rss(y, design):
-    coef, *_ = np.linalg.lstsq(design, y, rcond=None)
-    r = y - design @ coef
-    return float(r @ r), coef
+def _f_sf(stat: float, dof: int) -> float:
+    return float(scipy.special.fdtrc(2, dof, max(stat, 0.0)))
 
 
-def envelope(y, base) -> np.ndarray:
-    """The light's shape along the rows: ``y``'s least-squares fit by the nuisance ``base``,
-    scaled to a peak of 1 — or ones where that fit is not positive on every row (a profile
-    with its light removed, e.g. by a high-pass or a subtraction, has no envelope)."""
-    coef, *_ = np.linalg.lstsq(base, y, rcond=None)
-    fit = base @ coef
-    return fit / fit.max() if fit.min() > 0 else np.ones_like(fit)
+def tone_columns(samples: int, nu: float, orders) -> np.ndarray:
+    """(N, 2·len(orders)) columns cos(2πhνn), sin(2πhνn) for h in ``orders``."""
+    w = 2.0 * np.pi * nu * np.outer(np.arange(samples, dtype=np.float64), orders)
+    t = np.empty((samples, 2 * len(orders)))
+    t[:, 0::2], t[:, 1::2] = np.cos(w), np.sin(w)
+    return t
 
 
-def designs(y, nu: float, base, harmonics: int = NUISANCE_HARMONICS):
-    """The null and full designs of the tone test at ``nu`` on profile ``y``: ``base`` plus
-    the harmonics, and those plus the fundamental's cos/sin (its last two columns). The tones
-    are multiplied by the light's :func:`envelope`: a tag modulates its light, so its bands
-    are as deep as the light is bright, and fade with a dome's glow."""
-    e = envelope(y, base)[:, None]
-    x0 = np.hstack([base, e * _tones(y.size, nu, harmonic_orders(nu, harmonics))])
-    return x0, np.hstack([x0, e * _tones(y.size, nu, [1])])
+class ToneModel:
+    """Tone fits on one profile ``y`` with one nuisance design ``base`` (N, q).
+
+    The nuisance is projected out once (an orthonormal basis of ``base``'s columns, by QR) and
+    the envelope found once; each fit then solves only for the tones (Frisch–Waugh–Lovell: the
+    same coefficients, residuals and covariances as the full design).
+    """
+
+    def __init__(self, profile, base, *, harmonics: int = NUISANCE_HARMONICS):
+        y = np.asarray(profile, dtype=np.float64)
+        if y.ndim != 1:
+            raise ParameterError("profile", f"array of shape {y.shape}", "a 1-D row profile")
+        q, r = np.linalg.qr(np.asarray(base, dtype=np.float64))
+        diag = np.abs(np.diag(r))
+        self.basis = q[:, diag > diag.max() * 1e-10]  # columns a degenerate one adds nothing to
+        self.y, self.samples, self.harmonics = y, y.size, harmonics
+        self.y_residual = y - self.basis @ (self.basis.T @ y)
+        fit = y - self.y_residual
+        peak = float(fit.max())
+        # A light's fit may overshoot below zero on dark rows at the region's ends; a profile
+        # whose light was removed (high-pass, subtraction) has a mean near zero: no envelope.
+        level = float(fit.mean())
+        lit = level > 5 * float(np.std(self.y_residual)) / np.sqrt(y.size)  # a light, not ~0
+        self.envelope = (np.clip(fit, 0.0, None) / peak if lit and fit.min() >= -0.25 * peak
+                         else np.ones_like(fit))
+        self.rank = self.basis.shape[1]
+        self._last = self._solved = None
+
+    def _tones(self, nu: float, orders, raw=None) -> np.ndarray:
+        """Envelope-weighted cos/sin columns at ``h·nu`` (h in ``orders``), nuisance removed
+        (``raw``: those columns before both, from :func:`tone_columns`). The last ν's columns
+        are kept: a candidate is fitted twice (against each noise estimate)."""
+        key = (nu, None if orders is None else tuple(orders))
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        t = tone_columns(self.samples, nu, orders) if raw is None else raw
+        t = t * self.envelope[:, None]
+        t -= self.basis @ (self.basis.T @ t)
+        self._last = (key, t)
+        self._solved = None
+        return t
+
+    def _solve(self, x):
+        """Tone coefficients and their inverse Gram matrix for the residualized columns ``x``
+        (normal equations: ``x`` has at most a few columns; a degenerate pair, e.g. at ν → 0,
+        falls back to least squares); the last solution is kept with the last columns."""
+        if self._solved is not None and self._solved[0] is x:
+            return self._solved[1]
+        self._solved = (x, self._normal_equations(x))
+        return self._solved[1]
+
+    def _normal_equations(self, x):
+        gram, rhs = x.T @ x, x.T @ self.y_residual
+        try:
+            inverse = np.linalg.inv(gram)
+        except np.linalg.LinAlgError:
+            coef, *_ = np.linalg.lstsq(x, self.y_residual, rcond=None)
+            return coef, np.full(gram.shape, np.inf)
+        return inverse @ rhs, inverse
+
+    def residual_variance(self, nu: float) -> float:
+        """RSS₁/(N − p₁) of the full model at ``nu`` (the frequency fit's objective)."""
+        x = self._tones(nu, harmonic_orders(nu, self.harmonics) + [1])
+        coef, _ = self._solve(x)
+        r = self.y_residual - x @ coef
+        return float(r @ r) / max(self.samples - self.rank - x.shape[1], 1)
+
+    def fit(self, nu: float, *, noise=None, floor: bool = True) -> ToneFit:
+        """The test at ``nu`` (cycles/row); ``noise = (variance, dof)`` replaces the residual's
+        noise estimate; ``floor`` also tests against the residual's spectral floor."""
+        nu = check_range("cycles_per_row", nu, 0.0, 0.5, low_open=True, high_open=True)
+        orders = harmonic_orders(nu, self.harmonics)
+        x = self._tones(nu, orders + [1])
+        dof = self.samples - self.rank - x.shape[1]
+        if dof < 2:
+            raise ParameterError("profile", f"{self.samples} rows", "more rows than the "
+                                 f"{self.rank + x.shape[1]} parameters of the tone model")
+        yr = self.y_residual
+        coef, inverse = self._solve(x)
+        r1 = yr - x @ coef
+        rss1 = float(r1 @ r1)
+        # The fundamental's extra sum of squares given the harmonics: β'·V⁻¹·β with V its block
+        # of the inverse Gram matrix (the partitioned form of RSS₀ − RSS₁).
+        block = inverse[-2:, -2:]
+        fund = coef[-2:]
+        try:
+            extra = float(fund @ np.linalg.solve(block, fund))
+        except np.linalg.LinAlgError:
+            extra = 0.0
+        residual = rss1 / dof
+        sigma2, dof = (residual, dof) if noise is None else (float(noise[0]), int(noise[1]))
+        stat = extra / 2 / max(sigma2, 1e-300)
+        floor_p = 1.0
+        if floor:
+            f_var, f_dof = spectral_floor(r1, [nu * h for h in range(1, FLOOR_HARMONICS + 1)],
+                                          skip_bins=self.rank)
+            floor_p = _f_sf(extra / 2 / max(f_var, 1e-300), f_dof)
+        a, b = float(coef[-2]), float(coef[-1])
+        harm = coef[:-2].reshape(-1, 2)
+        return ToneFit(cycles_per_row=nu, statistic=float(stat), p_value=_f_sf(stat, dof),
+                       amplitude=float(np.hypot(a, b)), phase_rad=float(np.arctan2(-b, a)),
+                       coefficients=(a, b), covariance=sigma2 * block,
+                       harmonic_amplitudes=tuple(float(v) for v in np.hypot(harm[:, 0],
+                                                                             harm[:, 1])),
+                       residual_variance=float(residual), noise_variance=float(sigma2),
+                       dof=int(dof), samples=self.samples, floor_p_value=floor_p)
 
 
 def tone_test(profile, *, cycles_per_row: float, degree: int = 3,
               harmonics: int = NUISANCE_HARMONICS, base=None, noise=None) -> ToneFit:
     """The F test of a tone at ``cycles_per_row`` in ``profile`` (see module doc).
 
-    ``base`` (N, q) replaces the polynomial design of ``degree`` (callers that test many
-    candidates on one profile build it once with :func:`nuisance`). ``noise = (variance, dof)``
-    replaces the residual's noise estimate (:func:`strip_noise`): ``F ~ F(2, dof)``.
+    ``base`` (N, q) replaces the polynomial design of ``degree`` (:func:`nuisance`);
+    ``noise = (variance, dof)`` replaces the residual's noise estimate (:func:`strip_noise`).
+    Callers that test many candidates on one profile build one :class:`ToneModel`.
     """
     y = np.asarray(profile, dtype=np.float64)
-    nu = float(cycles_per_row)
-    if y.ndim != 1:
-        raise ParameterError("profile", f"array of shape {y.shape}", "a 1-D row profile")
-    check_range("cycles_per_row", nu, 0.0, 0.5, low_open=True, high_open=True)
-    x0, x1 = designs(y, nu, nuisance(y.size, degree=degree) if base is None else base, harmonics)
-    dof = y.size - x1.shape[1]
-    if dof < 2:
-        raise ParameterError("profile", f"{y.size} rows",
-                             f"more rows than the {x1.shape[1]} parameters of the tone model")
-    rss0, _ = _rss(y, x0)
-    rss1, coef = _rss(y, x1)
-    residual = rss1 / dof
-    sigma2, dof = (residual, dof) if noise is None else (float(noise[0]), int(noise[1]))
-    stat = (rss0 - rss1) / 2 / max(sigma2, 1e-300)
-    p = float(scipy.stats.f.sf(max(stat, 0.0), 2, dof))
-    floor, floor_dof = spectral_floor(y - x1 @ coef, [nu * h for h in range(1, harmonics + 1)],
-                                      skip_bins=base.shape[1] if base is not None else degree + 1)
-    floor_p = float(scipy.stats.f.sf(max((rss0 - rss1) / 2 / max(floor, 1e-300), 0.0), 2,
-                                     floor_dof))
-    a, b = float(coef[-2]), float(coef[-1])
-    try:
-        cov = sigma2 * np.linalg.inv(x1.T @ x1)[-2:, -2:]
-    except np.linalg.LinAlgError:
-        cov = np.full((2, 2), np.inf)
-    k = x0.shape[1] - 2 * len(harmonic_orders(nu, harmonics))
-    harm = coef[k:-2].reshape(-1, 2)
-    return ToneFit(cycles_per_row=nu, statistic=float(stat), p_value=p,
-                   amplitude=float(np.hypot(a, b)), phase_rad=float(np.arctan2(-b, a)),
-                   coefficients=(a, b), covariance=cov,
-                   harmonic_amplitudes=tuple(float(v) for v in np.hypot(harm[:, 0], harm[:, 1])),
-                   residual_variance=float(residual), noise_variance=float(sigma2), dof=int(dof),
-                   samples=int(y.size), floor_p_value=floor_p)
+    design = nuisance(y.size, degree=degree) if base is None else base
+    return ToneModel(y, design, harmonics=harmonics).fit(cycles_per_row, noise=noise)
 
 
 def spectral_floor(residual, lines_cycles, *, skip_bins: int) -> tuple[float, int]:
@@ -209,9 +277,9 @@ def spectral_floor(residual, lines_cycles, *, skip_bins: int) -> tuple[float, in
     For white noise of variance σ² the ordinates ``|R_k|²`` are σ²N·χ²₂/2 and their median is
     σ²N·ln 2, so ``median/(N ln 2)`` estimates σ²; a few unmodelled lines do not move it (as in
     Eq. 3.6's floor, :func:`.spectrum.noise_power`). The bins the fit suppressed are left out:
-    the first ``skip_bins`` (the polynomial and outline) and those within one bin of the fitted
-    lines. The median of M exponentials has a relative variance ≈ 1/(M·ln²2), that of a χ²_d/d
-    2/d, hence d ≈ 2M·ln²2."""
+    the first ``skip_bins`` (the nuisance) and those within one bin of the fitted lines. The
+    median of M exponentials has a relative variance ≈ 1/(M·ln²2), that of a χ²_d/d 2/d, hence
+    d ≈ 2M·ln²2."""
     r = np.asarray(residual, dtype=np.float64)
     n = r.size
     power = np.abs(np.fft.rfft(r)) ** 2
@@ -225,39 +293,37 @@ def spectral_floor(residual, lines_cycles, *, skip_bins: int) -> tuple[float, in
     return float(np.median(power[keep]) / (n * np.log(2.0))), max(2, int(2 * m * np.log(2.0) ** 2))
 
 
-def strip_noise(strip_profiles, weights, bases, *, cycles_per_row: float,
-                harmonics: int = NUISANCE_HARMONICS) -> tuple[float, int] | None:
-    """The noise variance per row of the region's profile ``Σ_k ω_k·y_k``, from what its column
-    strips ``y_k`` do not share, and its degrees of freedom; ``None`` with < 2 strips.
+def strip_noise(strips, weights, *, cycles_per_row: float) -> tuple[float, int] | None:
+    """The noise variance per row of a region's profile ``Σ_k ω_k·y_k`` from what its column
+    strips do not share, and its degrees of freedom; ``None`` with < 2 strips.
 
-    A tag's bands, their aliased harmonics and the light's shape along the rows are the same in
-    every strip up to a gain; noise (and a texture) is not. Each strip is fitted with its own
-    nuisance design ``bases[k]`` (its polynomial and outline) plus the tone and harmonics at
-    ``cycles_per_row``; the residuals' common part (their weighted mean, scaled per strip) is
-    removed, and what remains estimates the pixel noise: with strip ``k`` the mean of ``w_k``
-    columns (``weights`` ∝ ``w_k``, var(``y_k``) = σ²/w_k), var(profile) = σ²·Σω_k²/w_k with
-    ``ω_k = w_k/Σw``. Exact in expectation for white noise; deterministic structure that the
-    strips share (an unmodelled alias of a harmonic beating with the fundamental) stays out of
-    it, unlike the profile's own residual.
+    ``strips`` are the strips' :class:`ToneModel` (each with its own nuisance: its polynomial and
+    outline). A tag's bands, their aliased harmonics and the light's shape along the rows are the
+    same in every strip up to a gain; noise (and a texture) is not. Each strip's residual after
+    its tone fit at ``cycles_per_row`` has the residuals' common part (their weighted mean,
+    scaled per strip) removed, and what remains estimates the pixel noise: with strip ``k`` the
+    mean of ``w_k`` columns (``weights`` ∝ ``w_k``, var(``y_k``) = σ²/w_k), var(profile) =
+    σ²·Σω_k²/w_k with ``ω_k = w_k/Σw``. Exact in expectation for white noise.
     """
-    y = np.asarray(strip_profiles, dtype=np.float64)
     w = np.asarray(weights, dtype=np.float64)
-    if y.ndim != 2 or y.shape[0] < 2:
+    if len(strips) < 2:
         return None
-    k, n = y.shape
-    residuals, ranks = [], []
-    for yk, base in zip(y, bases, strict=True):
-        _, x1 = designs(yk, float(cycles_per_row), base, harmonics)
-        coef, rank = np.linalg.lstsq(x1, yk, rcond=None)[::2]
-        residuals.append(yk - x1 @ coef)
-        ranks.append(int(rank))
+    nu = float(cycles_per_row)
+    residuals, params = [], []
+    raw = tone_columns(strips[0].samples, nu, harmonic_orders(nu, strips[0].harmonics) + [1])
+    for model in strips:
+        x = model._tones(nu, None, raw)
+        coef, _ = model._solve(x)
+        residuals.append(model.y_residual - x @ coef)
+        params.append(model.rank + x.shape[1])
     r = np.asarray(residuals)
+    k, n = r.shape
     common = (w[:, None] * r).sum(axis=0) / w.sum()
     gains = r @ common / max(float(common @ common), 1e-300)
     e = r - gains[:, None] * common
     # Degrees of freedom: the strips' residuals, less the common residual (it spans the
     # residual space of one strip) and one gain per strip but the first.
-    dof = sum(n - p for p in ranks) - (n - min(ranks)) - (k - 1)
+    dof = sum(n - p for p in params) - (n - min(params)) - (k - 1)
     if dof < 2:
         return None
     sigma2_pixel = float(np.sum(w[:, None] * e * e)) / dof
@@ -288,33 +354,25 @@ def frequency_crb(fit: ToneFit) -> float:
     return float(np.sqrt(12.0 / ((2 * np.pi) ** 2 * max(eta, 1e-300) * n * (n * n - 1))))
 
 
-def fit_frequency(profile, *, cycles_per_row: float, span_cycles: float, base,
-                  harmonics: int = NUISANCE_HARMONICS, noise=None) -> ToneFit:
-    """The tone fit at the ν within ``cycles_per_row ± span_cycles`` that minimises the residual
-    (a grid of ⅛ bin, then bounded Brent around its best point); ``noise`` as in
-    :func:`tone_test` for the returned fit."""
-    y = np.asarray(profile, dtype=np.float64)
-    n = y.size
+def fit_frequency(model: ToneModel, *, cycles_per_row: float, span_cycles: float,
+                  noise=None) -> ToneFit:
+    """The tone fit at the ν within ``cycles_per_row ± span_cycles`` that minimises the residual:
+    the strongest line of the envelope-weighted, nuisance-free profile's periodogram there (an
+    8× zero-padded FFT), refined by bounded Brent on the residual within half a bin of it;
+    ``noise`` as in :meth:`ToneModel.fit` for the returned fit."""
+    n = model.samples
     lo = max(cycles_per_row - span_cycles, 0.5 / n)
     hi = min(cycles_per_row + span_cycles, 0.5 - 0.5 / n)
-    if not hi > lo:
-        return tone_test(y, cycles_per_row=cycles_per_row, base=base, harmonics=harmonics,
-                         noise=noise)
-
-    def rss(v):
-        fit = tone_test(y, cycles_per_row=float(v), base=base, harmonics=harmonics)
-        return fit.residual_variance
-
-    grid = np.linspace(lo, hi, max(3, int(np.ceil((hi - lo) * n * 8)) + 1))
-    values = [rss(v) for v in grid]
-    i = int(np.argmin(values))
-    a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-    if b > a:
-        best = scipy.optimize.minimize_scalar(rss, bounds=(a, b), method="bounded",
-                                              options={"xatol": 1e-4 / n}).x
-    else:
-        best = grid[i]
-    return tone_test(y, cycles_per_row=float(best), base=base, harmonics=harmonics, noise=noise)
+    grid = np.fft.rfftfreq(8 * n)
+    inside = np.flatnonzero((grid >= lo) & (grid <= hi))
+    if not hi > lo or inside.size == 0:
+        return model.fit(cycles_per_row, noise=noise)
+    power = np.abs(np.fft.rfft(model.y_residual * model.envelope, 8 * n)[inside]) ** 2
+    peak = float(grid[inside[int(np.argmax(power))]])
+    a, b = max(lo, peak - 0.5 / n), min(hi, peak + 0.5 / n)
+    best = scipy.optimize.minimize_scalar(model.residual_variance, bounds=(a, b), method="bounded",
+                                          options={"xatol": 1e-4 / n}).x
+    return model.fit(float(best), noise=noise)
 
 
 @dataclass(frozen=True)
@@ -329,25 +387,21 @@ class Coherence:
     p_value: float
 
 
-def column_coherence(strip_profiles, *, cycles_per_row: float, phase_rad: float, bases,
-                     harmonics: int = NUISANCE_HARMONICS) -> Coherence | None:
-    """The coherence of the band phase over ``strip_profiles`` (K, N) (see module doc).
+def column_coherence(strips, *, cycles_per_row: float, phase_rad: float) -> Coherence | None:
+    """The coherence of the band phase over the strips' :class:`ToneModel` (see module doc).
 
-    Each strip's tone ``a_k`` is fitted with its nuisance design ``bases[k]``; its component
-    in quadrature with the whole blob's phase, ``q_k``, is noise if the bands are straight, with
-    the variance its fit gives, so ``Q = Σ q_k²/var(q_k) ~ χ²(K − 1)``. ``None`` with < 3 strips.
+    Each strip's tone ``a_k`` is fitted; its component in quadrature with the whole blob's
+    phase, ``q_k``, is noise if the bands are straight, with the variance its fit gives, so
+    ``Q = Σ q_k²/var(q_k) ~ χ²(K − 1)``. ``None`` with < 3 usable strips.
     """
-    strips = np.asarray(strip_profiles, dtype=np.float64)
-    if strips.ndim != 2 or strips.shape[0] < 3:
-        return None
     # (cos, sin) coefficients of cos(2πνn + φ) are (cos φ, −sin φ): in phase along u, quadrature v.
     u = np.array([np.cos(phase_rad), -np.sin(phase_rad)])
     v = np.array([np.sin(phase_rad), np.cos(phase_rad)])
     q_norm, r_norm = [], []
-    for y, base in zip(strips, bases, strict=True):
-        if np.ptp(y) <= 0:
+    for model in strips:
+        if np.ptp(model.y) <= 0:
             continue
-        fit = tone_test(y, cycles_per_row=cycles_per_row, base=base, harmonics=harmonics)
+        fit = model.fit(cycles_per_row, floor=False)
         c = np.asarray(fit.coefficients)
         vq, vr = float(v @ fit.covariance @ v), float(u @ fit.covariance @ u)
         if not (np.isfinite(vq) and vq > 0 and vr > 0):
@@ -359,4 +413,4 @@ def column_coherence(strip_profiles, *, cycles_per_row: float, phase_rad: float,
         return None
     q, r = float(np.sum(q_norm)), float(np.sum(r_norm))
     return Coherence(strips=k, in_phase_share=r / max(q + r, 1e-300),
-                     p_value=float(scipy.stats.chi2.sf(q, k - 1)))
+                     p_value=float(scipy.special.chdtrc(k - 1, q)))
