@@ -10,6 +10,7 @@ from vlcsim.camera import get_preset
 from vlcsim.cli import main
 from vlcsim.errors import ParameterError
 from vlcsim.positioning.locate import load_map, locate, reprojection_rms, rotation_from_gravity
+from vlcsim.positioning.uncertainty import FLOOR_PER_DIAMETER, FLOOR_PX, centroid_sigma_px
 
 ROOT = Path(__file__).resolve().parents[2]
 RIG_MAP = ROOT / "experiments" / "luxapose_rig_map.toml"
@@ -129,7 +130,8 @@ def test_locate_on_a_rendered_office_frame(tmp_path, capsys):
     assert main(["locate", str(path), "--camera", "iphone6", "--map", str(three), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert len(out["solutions"]) >= 2
-    assert all(set(s) == {"world_from_camera", "position_m", "reprojection_rms_px"}
+    assert all(set(s) >= {"world_from_camera", "position_m", "reprojection_rms_px",
+                          "position_covariance_m2", "position_sigma_m", "centroid_sigma_px"}
                for s in out["solutions"])
     assert min(np.linalg.norm(np.subtract(s["position_m"], truth[:3, 3]))
                for s in out["solutions"]) < 0.02
@@ -154,3 +156,144 @@ def test_locate_a_real_rig_photo(capsys):
     out = json.loads(capsys.readouterr().out)
     assert len(out["leds"]) == 5
     np.testing.assert_allclose(out["position_m"], [0.72, 0.72, 1.77], atol=0.02)
+
+
+def _nearest(located, position):
+    return min(located.solutions, key=lambda s: np.linalg.norm(s.position_m - position))
+
+
+@pytest.mark.parametrize("sigma", [0.5, {"A": (0.3, 1.5), "B": (0.5, 0.5), "C": (1.2, 0.4),
+                                         "D": (0.2, 0.9)}])
+def test_the_position_covariance_matches_the_scatter_of_noisy_fixes(sigma):
+    """Monte Carlo: 300 draws of Gaussian centroid noise at σ (one for all, or per LED and axis);
+    the mean NEES of the fixes against each fix's own covariance is χ²₃'s mean, 3, within the
+    99% interval of a mean of 300 (χ²₉₀₀/300: [2.64, 3.37]), and the scatter's covariance
+    matches the reported one per axis (variance ratio within 25%: 8% is one σ of 300 draws)."""
+    truth = _looking_up((2.1, 1.9, 1.25), (4.0, -3.0))
+    up = truth[:3, :3].T @ [0.0, 0.0, 1.0]
+    exact = _project(truth, "ABCD")
+    s = np.array([sigma[k] if isinstance(sigma, dict) else (sigma, sigma) for k in "ABCD"])
+    rng = np.random.default_rng(7)
+    errors, nees, covs = [], [], []
+    for _ in range(300):
+        noisy = [(k, np.add(c, rng.normal(0.0, s[i]))) for i, (k, c) in enumerate(exact)]
+        fix = locate(noisy, CEILING, CAM, gravity=up, centroid_sigma_px=sigma).best
+        err = fix.position_m - truth[:3, 3]
+        # The centroids' own covariance: noise at the stated σ leaves χ²/dof ~ 1, and the
+        # draws where it exceeds 1 by chance scale theirs (see the next test).
+        cov = np.asarray(fix.position_covariance_m2) / fix.covariance_scale
+        errors.append(err)
+        covs.append(cov)
+        nees.append(err @ np.linalg.solve(cov, err))
+    assert 2.64 <= np.mean(nees) <= 3.37
+    ratio = np.diag(np.cov(np.array(errors).T)) / np.diag(np.mean(covs, axis=0))
+    assert np.all((ratio > 0.75) & (ratio < 1.25)), ratio
+
+
+def test_residuals_beyond_the_sigma_scale_the_covariance():
+    # Centroids 4× noisier than the σ given: χ²/dof ≈ 16, and the covariance is scaled by it,
+    # so the fixes' scatter is covered instead of 16× too tight. With few degrees of freedom
+    # the scale is itself uncertain (NEES/3 ~ F(3, dof), heavy-tailed): the median is tested.
+    truth = _looking_up((2.1, 1.9, 1.25), (4.0, -3.0))
+    up = truth[:3, :3].T @ [0.0, 0.0, 1.0]
+    exact = _project(truth, "ABCD")
+    rng = np.random.default_rng(11)
+    nees, scales = [], []
+    for _ in range(200):
+        noisy = [(k, np.add(c, rng.normal(0.0, 2.0, 2))) for k, c in exact]
+        fix = locate(noisy, CEILING, CAM, gravity=up, centroid_sigma_px=0.5).best
+        err = fix.position_m - truth[:3, 3]
+        nees.append(err @ np.linalg.solve(fix.position_covariance_m2, err))
+        scales.append(fix.covariance_scale)
+    assert 8 < np.median(scales) < 24
+    assert 2.0 < np.median(nees) < 5.5
+    unscaled = np.array(nees) * np.array(scales)
+    assert np.median(unscaled) > 30
+
+
+def _fd_covariance(detections, sigma, pick, **kwargs):
+    """Covariance of the fix from the derivative of the re-solved position w.r.t. each image
+    coordinate (central differences through locate itself, the solution nearest ``pick``)."""
+    h = 1e-2
+    cols = []
+    for i in range(len(detections)):
+        for axis in (0, 1):
+            pos = []
+            for sign in (1, -1):
+                moved = [(k, np.array(c, dtype=float)) for k, c in detections]
+                moved[i][1][axis] += sign * h
+                pos.append(_nearest(locate(moved, CEILING, CAM, **kwargs), pick).position_m)
+            cols.append((pos[0] - pos[1]) / (2 * h))
+    d = np.array(cols).T
+    return d @ np.diag(np.repeat(np.square(sigma), 2)) @ d.T
+
+
+@pytest.mark.parametrize("ids", ["ABC", "AC", "B"])
+def test_each_methods_covariance_is_the_solvers_own_derivative(ids):
+    """P3P (three LEDs, two exact solutions: each its own covariance), two LEDs + gravity (the
+    tilt held fixed) and one LED + gravity, yaw and height (tilt, yaw, height held fixed: no
+    variance in z): the reported covariance is that of re-solving with moved centroids."""
+    truth = _looking_up((2.1, 1.9, 1.25), (4.0, -3.0))
+    up = truth[:3, :3].T @ [0.0, 0.0, 1.0]
+    x = truth[:3, 0]
+    kwargs = {"gravity": up}
+    if ids == "B":
+        kwargs.update(yaw_deg=np.degrees(np.arctan2(x[1], x[0])), height_m=1.25)
+    sigma = {"A": 0.4, "B": 0.8, "C": 1.5}
+    dets = _project(truth, ids)
+    located = locate(dets, CEILING, CAM, centroid_sigma_px=sigma, **kwargs)
+    for sol in located.solutions:
+        expected = _fd_covariance(dets, [sigma[k] for k in ids], sol.position_m, **kwargs)
+        np.testing.assert_allclose(sol.position_covariance_m2, expected, rtol=2e-3,
+                                   atol=1e-3 * np.abs(expected).max())
+        np.testing.assert_allclose(sol.position_sigma_m, np.sqrt(np.diag(expected)), rtol=2e-3,
+                                   atol=1e-9)
+        assert sol.reprojection_dof == 0 and sol.reprojection_chi2 < 1e-8
+    if ids == "B":
+        assert located.best.position_sigma_m[2] == 0.0
+    if ids == "ABC":
+        assert len(located.solutions) >= 2
+
+
+def test_centroid_sigma_from_the_detection():
+    """The floor on both axes; a hidden readout end adds w/√12 along the readout axis only; an
+    ellipse's centroid keeps the floor; a frame-wide region is uniform over its box."""
+    from vlcsim.detect import Detection
+
+    area = 2000
+    floor = np.hypot(FLOOR_PX, FLOOR_PER_DIAMETER * np.sqrt(4 * area / np.pi))
+    base = {"led_id": "A", "frequency_hz": 2000.0, "peak_frequency_hz": 2000.0, "snr_db": 30.0,
+            "centroid_px": (100.0, 200.0), "bbox_px": (70, 150, 130, 250), "area_px": area,
+            "samples": 100}
+    hard = Detection(**base, readout_axis=0, readout_edges_px=((160.0, 160.0), (240.0, 240.0)))
+    assert centroid_sigma_px(hard) == pytest.approx((floor, floor))
+    hidden = Detection(**base, readout_axis=0, readout_edges_px=((148.0, 160.0), (240.0, 246.0)),
+                       readout_edges_hidden=(True, True))
+    assert centroid_sigma_px(hidden) == pytest.approx(
+        (floor, np.sqrt(floor ** 2 + 12.0 ** 2 / 12 + 6.0 ** 2 / 12)))
+    portrait = Detection(**base, readout_axis=1, readout_edges_px=((148.0, 160.0), (240, 240)),
+                         readout_edges_hidden=(True, False))
+    assert centroid_sigma_px(portrait) == pytest.approx((np.sqrt(floor ** 2 + 12.0), floor))
+    ellipse = Detection(**{**base, "centroid_px": (100.0, 200.0)}, readout_axis=0,
+                        readout_edges_px=((148.0, 160.0), (240.0, 246.0)),
+                        readout_edges_hidden=(True, True), centroid_method="ellipse")
+    assert centroid_sigma_px(ellipse) == pytest.approx((floor, floor))
+    frame = Detection(**base, readout_axis=0, centroid_method="frame")
+    assert centroid_sigma_px(frame) == pytest.approx((60 / np.sqrt(12), 100 / np.sqrt(12)))
+
+
+def test_bad_centroid_sigma_is_one_line():
+    dets = _project(_looking_up((2.1, 1.9, 1.25), (4.0, -3.0)), "ABCD")
+    for bad, match in [(-1.0, "finite σ values > 0"), (float("nan"), "finite σ values > 0"),
+                       ({"A": 1.0}, "no entry for LED 'B'"), ((1.0, 2.0, 3.0), "one number"),
+                       ("wide", "one number")]:
+        with pytest.raises(ParameterError, match=match) as err:
+            locate(dets, CEILING, CAM, centroid_sigma_px=bad)
+        assert "\n" not in str(err.value) and str(err.value).startswith("centroid_sigma_px=")
+    cov = locate(dets, CEILING, CAM).best.to_dict()  # the default: 1 px on every axis
+    assert np.allclose(cov["position_covariance_m2"], np.transpose(cov["position_covariance_m2"]))
+    assert cov["centroid_sigma_px"] == {k: [1.0, 1.0] for k in "ABCD"}
+    # A square seen exactly face-on is where IPPE's two planar solutions merge: the pose is not
+    # determined to first order there (a fold), and the covariance says so (null in JSON).
+    flat = locate(_project(_looking_up((2.1, 1.9, 1.25)), "ABCD"), CEILING, CAM).best.to_dict()
+    assert flat["position_sigma_m"] == [None, None, None]

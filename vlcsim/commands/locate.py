@@ -3,13 +3,14 @@
 Detects the map's tags (:func:`vlcsim.detect.detect`, candidates = the map's frequencies; the
 strongest detection of each id is used), then solves the pose
 (:func:`vlcsim.positioning.locate.locate`): PnP with ≥ 3 LEDs, the gravity + heading search with
-2, gravity + yaw + height with 1. Every pose that reprojects about equally well is reported.
+2, gravity + yaw + height with 1. Every pose that reprojects about equally well is reported,
+each with the first-order covariance of its position for the centroids' σ, which each LED's
+detection gives (:mod:`vlcsim.positioning.uncertainty`).
 """
 
 from __future__ import annotations
 
 import sys
-from dataclasses import replace
 
 from vlcsim.errors import ParameterError
 
@@ -50,53 +51,44 @@ def parse_vector(text: str | None, name: str):
 def run(args) -> int:
     from vlcsim.camera import get_preset
     from vlcsim.commands.detect import parse_crop
-    from vlcsim.detect import detect, resolve_camera
-    from vlcsim.detect.background import to_gray
     from vlcsim.io import print_json, read_image
-    from vlcsim.positioning.locate import load_map, locate
+    from vlcsim.positioning.locate import load_map, locate_photo
 
     camera = get_preset(args.camera)
     leds = load_map(args.map)
     gravity = parse_vector(args.gravity, "--gravity")
     crop = parse_crop(args.crop_px)
     image = read_image(args.image)
-    dets = detect(image, camera=camera, candidates_hz={m.led_id: m.frequency_hz for m in leds},
-                  crop_px=crop)
-    used, axis = resolve_camera(image.shape, camera, gray=to_gray(image), crop_px=crop)
-    if axis == 1:
-        # A portrait photo of a landscape sensor: the image is a pinhole image in its own right,
-        # with the focal lengths and principal point swapped (exact for a centred principal
-        # point, whichever way the phone was turned).
-        used = replace(used, width=used.height, height=used.width, fx_px=used.fy_px,
-                       fy_px=used.fx_px, cx_px=used.cy_px, cy_px=used.cx_px)
-    best = {}
-    for d in dets:
-        if d.led_id not in best or d.snr_db > best[d.led_id].snr_db:
-            best[d.led_id] = d
+    photo = locate_photo(image, leds, camera, gravity=gravity, height_m=args.height_m,
+                         yaw_deg=args.yaw_deg, crop_px=crop, name=str(args.image))
+    result, best, used = photo.located, photo.detections, photo.camera
     positions = {m.led_id: m.position_m for m in leds}
-    if not best:
-        raise ParameterError("image", args.image, f"a photo showing LEDs of the map {args.map} "
-                             "(none detected)")
-    result = locate([(k, d.centroid_px) for k, d in best.items()], positions, used,
-                    gravity=gravity, height_m=args.height_m, yaw_deg=args.yaw_deg)
+    sigma = result.best.centroid_sigma_px
     table = sys.stderr if args.json else sys.stdout
     print(f"{args.image}: camera {camera.name} at {used.width}×{used.height}, "
-          f"{len(dets)} detection(s), {len(result.leds)} mapped LED(s) used, method "
+          f"{photo.count} detection(s), {len(result.leds)} mapped LED(s) used, method "
           f"{result.method}; {len(result.solutions)} solution(s)", file=table)
-    print(f"{'id':>6} {'freq Hz':>8} {'SNR dB':>7} {'centroid x,y px':>18}", file=table)
+    print(f"{'id':>6} {'freq Hz':>8} {'SNR dB':>7} {'centroid x,y px':>18} {'σ x,y px':>11} "
+          f"{'method':>8}", file=table)
     for k in result.leds:
         d = best[k]
         print(f"{k:>6} {d.frequency_hz:8.1f} {d.snr_db:7.1f} "
-              f"{f'{d.centroid_px[0]:.1f},{d.centroid_px[1]:.1f}':>18}", file=table)
-    print(f"{'#':>3} {'x m':>8} {'y m':>8} {'z m':>8} {'RMS px':>8}", file=table)
+              f"{f'{d.centroid_px[0]:.1f},{d.centroid_px[1]:.1f}':>18} "
+              f"{f'{sigma[k][0]:.2f},{sigma[k][1]:.2f}':>11} {d.centroid_method:>8}", file=table)
+    print(f"{'#':>3} {'x m':>8} {'y m':>8} {'z m':>8} {'RMS px':>8} {'σx mm':>7} {'σy mm':>7} "
+          f"{'σz mm':>7}", file=table)
     for i, s in enumerate(result.solutions):
         x, y, z = s.position_m
-        print(f"{i:3d} {x:8.4f} {y:8.4f} {z:8.4f} {s.reprojection_rms_px:8.3f}", file=table)
+        sx, sy, sz = 1e3 * s.position_sigma_m
+        print(f"{i:3d} {x:8.4f} {y:8.4f} {z:8.4f} {s.reprojection_rms_px:8.3f} {sx:7.2f} "
+              f"{sy:7.2f} {sz:7.2f}", file=table)
     if args.json:
         print_json({"image": str(args.image), "camera": camera.name, "map": str(args.map),
                     "method": result.method, **result.best.to_dict(),
                     "leds": [{"id": k, "frequency_hz": best[k].frequency_hz,
                               "snr_db": best[k].snr_db, "centroid_px": list(best[k].centroid_px),
+                              "centroid_method": best[k].centroid_method,
+                              "centroid_sigma_px": list(sigma[k]),
                               "position_m": list(positions[k])} for k in result.leds],
                     "solutions": [s.to_dict() for s in result.solutions]})
     return 0

@@ -19,11 +19,19 @@ well (thesis §4.4–4.5; Luxapose's ``run.py``).
   the RMS that reprojects about as well is a solution.
   1 LED — needs ``gravity``, ``yaw_deg`` and ``height_m``
   (:func:`~vlcsim.positioning.static.solve_position_one_led_height`).
+
+Every solution carries the first-order covariance of its camera position for the centroids' σ
+(``centroid_sigma_px``; :mod:`vlcsim.positioning.uncertainty`): local to that solution (two
+exact P3P solutions are two solutions, each with its own covariance), for the parameters its
+method solves (PnP: the full pose; 2 LEDs: heading and position, the tilt from gravity held
+fixed; 1 LED: the horizontal position, tilt, heading and height held fixed).
+:func:`locate_photo` runs the detector first and takes each LED's σ from its detection
+(:func:`vlcsim.positioning.uncertainty.centroid_sigma_px`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -36,10 +44,20 @@ from vlcsim.positioning.static import (
     solve_position_known_orientation,
     solve_position_one_led_height,
 )
+from vlcsim.positioning.uncertainty import (
+    FREE_PARAMETERS,
+    position_covariance,
+    reprojection_chi2,
+    sigma_array,
+)
+from vlcsim.positioning.uncertainty import centroid_sigma_px as detection_sigma_px
 
 #: A solution is kept when its RMS is within this factor of the best, or within MARGIN_PX of it.
 AMBIGUITY_FACTOR = 2.0
 MARGIN_PX = 2.0
+
+#: Centroid σ (px, each image axis, every LED) :func:`locate` assumes when none is given.
+DEFAULT_CENTROID_SIGMA_PX = 1.0
 
 
 @dataclass(frozen=True)
@@ -84,21 +102,60 @@ def load_map(path) -> list[MapLed]:
 
 @dataclass(frozen=True)
 class Pose:
-    """One pose: ``world_from_camera`` (4×4, OpenCV camera frame) and its RMS reprojection (px)."""
+    """One pose: ``world_from_camera`` (4×4, OpenCV camera frame) and its RMS reprojection (px).
+
+    ``position_covariance_m2`` (3×3, world frame, m²): the first-order covariance of the camera
+    centre for the centroid σ ``centroid_sigma_px`` (``{led_id: (σ_x, σ_y)}``, px), ``None``
+    until :func:`locate` sets it; held-fixed axes have zero variance, an undetermined pose NaN.
+    ``reprojection_chi2`` is ``Σ (r/σ)²`` of the residuals and ``reprojection_dof`` its degrees
+    of freedom (2L − the method's free parameters; 0 for exact solutions). Where the residuals
+    exceed what the σ explains (χ²/dof > 1) the covariance is scaled by ``covariance_scale`` =
+    χ²/dof (the Birge ratio squared): the fit's own scatter then sets the σ, as the map's and
+    the intrinsics' errors, which the centroid σ leaves out, are in it; 1 otherwise and for
+    exact solutions (nothing to scale by).
+    """
 
     world_from_camera: np.ndarray
     reprojection_rms_px: float
+    position_covariance_m2: np.ndarray | None = None
+    centroid_sigma_px: dict | None = None
+    reprojection_chi2: float | None = None
+    reprojection_dof: int | None = None
+    covariance_scale: float = 1.0
 
     @property
     def position_m(self) -> np.ndarray:
         """Camera centre in the world (m)."""
         return self.world_from_camera[:3, 3]
 
+    @property
+    def position_sigma_m(self) -> np.ndarray | None:
+        """Standard deviation (m) of each world coordinate of the centre (√ of the diagonal)."""
+        if self.position_covariance_m2 is None:
+            return None
+        return np.sqrt(np.clip(np.diag(self.position_covariance_m2), 0.0, None))
+
     def to_dict(self) -> dict:
-        """Plain-dict form (for ``--json``)."""
-        return {"world_from_camera": self.world_from_camera.tolist(),
-                "position_m": self.position_m.tolist(),
-                "reprojection_rms_px": float(self.reprojection_rms_px)}
+        """Plain-dict form (for ``--json``); NaN (an undetermined pose) is written ``null``."""
+        out = {"world_from_camera": self.world_from_camera.tolist(),
+               "position_m": self.position_m.tolist(),
+               "reprojection_rms_px": float(self.reprojection_rms_px)}
+        if self.position_covariance_m2 is not None:
+            out["position_covariance_m2"] = _finite_or_none(self.position_covariance_m2)
+            out["position_sigma_m"] = _finite_or_none(self.position_sigma_m)
+        if self.centroid_sigma_px is not None:
+            out["centroid_sigma_px"] = {k: [float(v) for v in s]
+                                        for k, s in self.centroid_sigma_px.items()}
+        if self.reprojection_chi2 is not None:
+            out["reprojection_chi2"] = float(self.reprojection_chi2)
+            out["reprojection_dof"] = int(self.reprojection_dof)
+            out["covariance_scale"] = float(self.covariance_scale)
+        return out
+
+
+def _finite_or_none(values) -> list:
+    return [_finite_or_none(v) if np.ndim(v) else (float(v) if np.isfinite(v) else None)
+            for v in values]
 
 
 @dataclass(frozen=True)
@@ -195,14 +252,20 @@ def rotation_from_gravity(gravity, yaw_rad: float) -> np.ndarray:
 
 def locate(detections, led_positions_m: dict, camera: CameraPreset, *, gravity=None,
            height_m: float | None = None, yaw_deg: float | None = None,
-           factor: float = AMBIGUITY_FACTOR, margin_px: float = MARGIN_PX) -> Located:
+           factor: float = AMBIGUITY_FACTOR, margin_px: float = MARGIN_PX,
+           centroid_sigma_px=DEFAULT_CENTROID_SIGMA_PX) -> Located:
     """Every camera pose that explains ``detections`` ``[(led_id, (u, v)), …]`` about equally
-    well against the map ``{led_id: (x, y, z)}`` (see the module doc). Unknown ids are ignored."""
+    well against the map ``{led_id: (x, y, z)}`` (see the module doc). Unknown ids are ignored.
+
+    ``centroid_sigma_px``: the centroids' σ (px) for each solution's position covariance: one
+    number for every LED and axis, or ``{led_id: σ}`` / ``{led_id: (σ_x, σ_y)}``.
+    """
     known = [(str(i), c) for i, c in detections if str(i) in led_positions_m]
     if not known:
         raise ParameterError("detections", [i for i, _ in detections],
                              "at least one LED id of the map")
     ids = tuple(i for i, _ in known)
+    sigma = sigma_array(centroid_sigma_px, ids)
     img = np.array([c for _, c in known], dtype=np.float64).reshape(-1, 2)
     obj = np.array([led_positions_m[i] for i in ids], dtype=np.float64).reshape(-1, 3)
     k, dist = camera.camera_matrix, np.asarray(camera.distortion, dtype=np.float64)
@@ -266,4 +329,68 @@ def locate(detections, led_positions_m: dict, camera: CameraPreset, *, gravity=N
     if not solutions:
         raise ParameterError("detections", list(ids), "a view the map can explain (no pose puts "
                              "every LED in front of the camera)")
+    rotation_axes, position_axes = FREE_PARAMETERS[method]
+    used = {i: (float(s[0]), float(s[1])) for i, s in zip(ids, sigma, strict=True)}
+    dof = max(0, img.size - len(rotation_axes) - len(position_axes))
+    scaled = []
+    for p in solutions:
+        chi2 = reprojection_chi2(p.world_from_camera, img, obj, camera, sigma)
+        scale = max(1.0, chi2 / dof) if dof > 0 else 1.0
+        cov = position_covariance(p.world_from_camera, obj, camera, sigma,
+                                  rotation_axes=rotation_axes, position_axes=position_axes)
+        scaled.append(replace(p, centroid_sigma_px=used, position_covariance_m2=scale * cov,
+                              reprojection_dof=dof, reprojection_chi2=chi2,
+                              covariance_scale=scale))
+    solutions = scaled
     return Located(tuple(solutions), ids, method)
+
+
+@dataclass(frozen=True)
+class LocatedPhoto:
+    """:func:`locate_photo`'s result: the poses (``located``), the strongest detection of each
+    mapped LED (``detections``, ``{led_id: Detection}``), the camera in the image's orientation
+    (``camera``) and how many detections the frame gave (``count``)."""
+
+    located: Located
+    detections: dict
+    camera: CameraPreset
+    count: int
+
+
+def oriented_camera(camera: CameraPreset, axis: int) -> CameraPreset:
+    """The camera in the image's orientation: a portrait photo of a landscape sensor (rows along
+    image x, ``axis`` 1) is a pinhole image in its own right, with the focal lengths and
+    principal point swapped (exact for a centred principal point, whichever way the phone was
+    turned)."""
+    if axis != 1:
+        return camera
+    return replace(camera, width=camera.height, height=camera.width, fx_px=camera.fy_px,
+                   fy_px=camera.fx_px, cx_px=camera.cy_px, cy_px=camera.cx_px)
+
+
+def locate_photo(image, leds, camera: CameraPreset, *, gravity=None,
+                 height_m: float | None = None, yaw_deg: float | None = None, crop_px=None,
+                 name: str = "image", detect_options: dict | None = None) -> LocatedPhoto:
+    """Detect the map's LEDs (``leds``: :class:`MapLed` list) in ``image``
+    (:func:`vlcsim.detect.detect`, candidates = the map's frequencies; the strongest detection
+    of each id), then :func:`locate` with each LED's centroid σ from its detection
+    (:func:`vlcsim.positioning.uncertainty.centroid_sigma_px`). ``name`` names the image in
+    the error raised when no mapped LED is found; ``detect_options`` are more keyword arguments
+    for :func:`~vlcsim.detect.detect` (experiments: ``threshold_fraction``, ``merge_gap_px``)."""
+    from vlcsim.detect import detect, resolve_camera
+    from vlcsim.detect.background import to_gray
+
+    dets = detect(image, camera=camera, candidates_hz={m.led_id: m.frequency_hz for m in leds},
+                  crop_px=crop_px, **(detect_options or {}))
+    used, axis = resolve_camera(np.shape(image), camera, gray=to_gray(image), crop_px=crop_px)
+    best = {}
+    for d in dets:
+        if d.led_id not in best or d.snr_db > best[d.led_id].snr_db:
+            best[d.led_id] = d
+    if not best:
+        raise ParameterError("image", name, "a photo showing LEDs of the map (none detected)")
+    result = locate([(k, d.centroid_px) for k, d in best.items()],
+                    {m.led_id: m.position_m for m in leds}, oriented_camera(used, axis),
+                    gravity=gravity, height_m=height_m, yaw_deg=yaw_deg,
+                    centroid_sigma_px={k: detection_sigma_px(d) for k, d in best.items()})
+    return LocatedPhoto(result, best, oriented_camera(used, axis), len(dets))
