@@ -42,7 +42,7 @@ def foreign(led_id, x, y):
 
 
 def labels(i, leds, *, camera=CAM, camera_name="generic640", jpeg_quality=None, foreign_in_view=(),
-           candidates_hz=None):
+           candidates_hz=None, foreign_count=None):
     ext = "png" if jpeg_quality is None else "jpg"
     plan = candidates_hz or {t["led_id"]: t["frequency_hz"] for t in leds if t["role"] == "tag"}
     return {"format": "vlcsim-population-labels", "version": 1, "id": f"{i:06d}",
@@ -50,7 +50,9 @@ def labels(i, leds, *, camera=CAM, camera_name="generic640", jpeg_quality=None, 
             "width": camera.width, "height": camera.height, "camera": camera.to_dict(),
             "camera_name": camera_name, "readout_axis": 0, "exposure_s": 1e-4, "iso": 200.0,
             "jpeg_quality": jpeg_quality, "candidates_hz": plan,
-            "foreign_in_view": list(foreign_in_view), "leds": leds}
+            "foreign_in_view": list(foreign_in_view),
+            "foreign_count": len(foreign_in_view) if foreign_count is None else foreign_count,
+            "leds": leds}
 
 
 def write_population(root, frames, images=None, splits=None):
@@ -304,6 +306,9 @@ def test_categorical_strata_score_subsets_of_images(dataset, frames):
     f = {b["bin"]: b for b in s["strata"]["foreign_lights"]}
     assert list(f) == ["none", "in view"]
     assert f["in view"]["precision"]["value"] == 0.5 and f["none"]["precision"]["value"] == 1
+    n = {b["bin"]: b for b in s["strata"]["foreign_objects"]}   # foreign_count: 0, 1, 0
+    assert list(n) == ["0", "1"] and (n["0"]["images"], n["1"]["images"]) == (2, 1)
+    assert n["1"]["false_ids_per_frame"]["value"] == 1 and n["0"]["false_ids_per_frame"]["value"] == 0
     for name in sc.CATEGORICAL_STRATA:
         assert sum(b["images"] for b in s["strata"][name]) == s["images"]
 

@@ -55,7 +55,10 @@ NUMERIC_STRATA = {
     "incidence_deg": (0.0, 15.0, 30.0, 45.0, 60.0, 90.0001),
 }
 #: Image-level categorical strata (every metric on the subset of images).
-CATEGORICAL_STRATA = ("camera", "jpeg_quality", "foreign_lights")
+CATEGORICAL_STRATA = ("camera", "jpeg_quality", "foreign_lights", "foreign_objects")
+#: Bins of the ``foreign_objects`` stratum (the labels' ``foreign_count``: foreign lights,
+#: openings and textured surfaces in view): 0, 1, …, then this many or more.
+FOREIGN_COUNT_TOP = 3
 #: JPEG quality bins of the ``jpeg_quality`` stratum: below 50, then 50–59, …, 90–100 ("png":
 #: lossless images).
 JPEG_QUALITY_EDGES = (0, 50, 60, 70, 80, 90)
@@ -452,6 +455,11 @@ def _category(labels: dict, name: str) -> str | None:
     if name == "foreign_lights":
         value = labels.get("foreign_in_view")
         return None if not isinstance(value, list) else "in view" if value else "none"
+    if name == "foreign_objects":
+        value = labels.get("foreign_count")
+        if not _number(value):
+            return None
+        return str(int(value)) if value < FOREIGN_COUNT_TOP else f"{FOREIGN_COUNT_TOP}+"
     raise ParameterError("stratum", name, "one of " + ", ".join(CATEGORICAL_STRATA))
 
 
@@ -475,6 +483,13 @@ def _detect_vlcsim(image, *, camera, candidates_hz, readout_axis):
     return detect(image, camera=camera, candidates_hz=candidates_hz, readout_axis=readout_axis)
 
 
+def _detect_vlcsim_snr(image, *, camera, candidates_hz, readout_axis):
+    from vlcsim.detect import detect
+
+    return detect(image, camera=camera, candidates_hz=candidates_hz, readout_axis=readout_axis,
+                  decision="snr")
+
+
 def _detect_luxapose(image, *, camera, candidates_hz, readout_axis):
     from vlcsim.detect.luxapose import detect_luxapose
 
@@ -483,8 +498,11 @@ def _detect_luxapose(image, *, camera, candidates_hz, readout_axis):
 
 
 #: Detectors :func:`predict_dataset` can run: name → ``f(image, *, camera, candidates_hz,
-#: readout_axis)`` returning objects with ``led_id``, ``frequency_hz`` and ``centroid_px``.
-DETECTORS = {"vlcsim": _detect_vlcsim, "luxapose": _detect_luxapose}
+#: readout_axis)`` returning objects with ``led_id``, ``frequency_hz`` and ``centroid_px``:
+#: vlcsim's detector with its default (CFAR) rule, with the thesis's 14 dB rule
+#: (``vlcsim-snr``), and the Luxapose baseline.
+DETECTORS = {"vlcsim": _detect_vlcsim, "vlcsim-snr": _detect_vlcsim_snr,
+             "luxapose": _detect_luxapose}
 
 
 def predict_dataset(dataset_dir, *, detector: str = "vlcsim", progress: bool = False) -> dict:
@@ -539,9 +557,10 @@ def _detection_dict(d) -> dict:
         led_id = str(led_id)
     out = {"led_id": led_id, "frequency_hz": float(d.frequency_hz),
            "centroid_px": [float(v) for v in d.centroid_px]}
-    snr = getattr(d, "snr_db", None)
-    if snr is not None and math.isfinite(snr):
-        out["snr_db"] = float(snr)
+    for key in ("snr_db", "peak_frequency_hz", "p_value", "frequency_sigma_hz"):
+        value = getattr(d, key, None)
+        if value is not None and math.isfinite(value):
+            out[key] = float(value)
     return out
 
 

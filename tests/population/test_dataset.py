@@ -243,6 +243,9 @@ def test_a_moving_view_labels_each_led_where_its_rows_saw_it(tiny_config):
     from .conftest import tiny_raw
 
     raw = tiny_raw(rooms=1, views_per_room=2, images_per_view=1, spp=4)
+    # no textured surfaces: the renders below keep the ambient light on, and a bright surface
+    # would pass the LED's 10% threshold
+    raw["generator"]["surfaces"] = {"count": 0}
     raw["generator"]["camera"] |= {"motion_share": 1.0, "speed_m_per_s": 3.0,
                                    "spin_deg_per_s": 90.0, "aim": "up", "tilt_deg": 0.0,
                                    "height_m": 0.3, "width_px": 320}
@@ -289,8 +292,9 @@ def test_a_moving_view_labels_each_led_where_its_rows_saw_it(tiny_config):
 
 def test_rooms_of_the_same_structure_reuse_their_kernels(tmp_path):
     """Rooms that differ in sizes, positions, levels and materials but not in their counts of
-    shapes and emitters by kind (panels and a window included: rectangle emitters are meshes)
-    launch no kernel that the first room did not compile, in any view."""
+    shapes and emitters by kind (panels, a window and a textured surface included: rectangle
+    emitters are meshes, a surface's bitmap has a fixed size) launch no kernel that the first
+    room did not compile, in any view."""
     from vlcsim.population.config import population_config_from_dict
     from vlcsim.population.rooms import draw_room
 
@@ -301,7 +305,7 @@ def test_rooms_of_the_same_structure_reuse_their_kernels(tmp_path):
             "openings": 1, "opening": "window", "layout": "grid", "spacing_m": 2.5,
             "type": "panel", "floor": "diffuse"}},
         "tags": {"channels": 1, "waveform": "square", "f_min_hz": 500.0},
-        "foreign": {"count": 1, "kind": "fluorescent"},
+        "foreign": {"count": 1, "kind": "fluorescent"}, "surfaces": {"count": 1},
         "camera": {"preset": "generic640", "width_px": 160, "png_share": 1.0,
                    "auto_exposure": 0.0}}})
     rooms = [draw_room(config, i) for i in range(3)]

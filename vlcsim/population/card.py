@@ -28,6 +28,9 @@ def card_summary(labels: list[dict], rooms: list[dict]) -> dict:
         "unsafe_plans": sum(not r["room"]["plan_safe"] for r in rooms),
         "visible_tags": len(tags),
         "images_with_foreign_lights": sum(bool(lab["foreign_in_view"]) for lab in labels),
+        "foreign_objects_in_view": dict(Counter(o["class"] for lab in labels
+                                                for o in lab.get("foreign_objects", ()) if o["in_view"])),
+        "images_by_foreign_count": dict(Counter(min(lab.get("foreign_count", 0), 3) for lab in labels)),
         "strata": {k: [t["strata"][k] for t in tags if t["strata"].get(k) is not None]
                    for k in PLOTTED},
         "exposure_s": [lab["exposure_s"] for lab in labels],
@@ -78,6 +81,9 @@ def write_card(folder, manifest: dict, labels: list[dict]) -> Path:
              f"| rooms with an unsafe plan | {s['unsafe_plans']} |",
              f"| visible tags (all images) | {s['visible_tags']} |",
              f"| images with foreign lights in view | {s['images_with_foreign_lights']} |",
+             f"| foreign objects in view (all images) | {counts(s['foreign_objects_in_view'])} |",
+             f"| images by foreign objects in view (3: 3 or more) | "
+             f"{counts(s['images_by_foreign_count'])} |",
              f"| splits (images) | {counts({k: len(v) for k, v in manifest['splits'].items()})} |",
              f"| cost | {cost.get('seconds', 0):.1f} s, {cost.get('images_per_s') or 0:.2f} images/s "
              f"({cost.get('executor', '')}) |", "",

@@ -1,5 +1,5 @@
-"""Population configs: the distributions rooms, luminaires, tags, foreign lights and cameras are
-drawn from (TOML, a ``[generator]`` table), validated before any draw.
+"""Population configs: the distributions rooms, luminaires, tags, foreign lights, textured bright
+surfaces and cameras are drawn from (TOML, a ``[generator]`` table), validated before any draw.
 
 Every drawn quantity is a *distribution* written in TOML as one of::
 
@@ -131,6 +131,9 @@ LUMINAIRE_TYPES = ("downlight", "panel", "dome", "bare")
 TAG_WAVEFORMS = ("square", "ook", "fsk")
 FOREIGN_KINDS = ("mains", "fluorescent", "triac", "pwm", "display")
 OPENINGS = ("window", "doorway")
+#: Textured bright surfaces (backlit signs, lightboxes, lit posters): their patterns.
+TEXTURES = ("stripes", "checker", "text")
+SURFACE_MOUNTS = ("wall", "ceiling")
 FLOORS = ("diffuse", "glossy", "checker")
 #: How rectangle emitters are built (vlcsim.population.rooms.scene_dict): meshes share kernels.
 RECTANGLES = ("mesh", "analytic")
@@ -163,31 +166,31 @@ LUMINAIRE_KEYS = {
 ROOM_KINDS = {
     "office": {"length_m": [4.0, 12.0], "width_m": [4.0, 10.0], "ceiling_m": [2.4, 3.2],
                "floor": {"choice": ["diffuse", "glossy", "checker"]}, "boxes": {"int": [0, 4]},
-               "box_height_m": [0.7, 1.8], "box_size_m": [0.6, 1.6], "openings": {"int": [0, 2]},
+               "box_height_m": [0.7, 1.8], "box_size_m": [0.6, 1.6], "openings": {"int": [1, 3]},
                "layout": {"choice": ["grid", "rows"]}, "type": {"choice": ["panel", "downlight"]},
                "spacing_m": [1.2, 2.4], "intensity_cd": {"log": [300.0, 1500.0]},
                "size_m": [0.15, 0.6], "drop_m": 0.0},
     "corridor": {"length_m": [10.0, 40.0], "width_m": [2.0, 3.5], "ceiling_m": [2.4, 3.5],
                  "floor": {"choice": ["diffuse", "glossy"]}, "boxes": {"int": [0, 2]},
-                 "box_height_m": [0.8, 2.0], "box_size_m": [0.4, 1.0], "openings": {"int": [0, 3]},
+                 "box_height_m": [0.8, 2.0], "box_size_m": [0.4, 1.0], "openings": {"int": [1, 4]},
                  "layout": "rows", "type": {"choice": ["downlight", "panel"]},
                  "spacing_m": [2.0, 4.0], "intensity_cd": {"log": [200.0, 1000.0]},
                  "size_m": [0.12, 0.4], "drop_m": 0.0},
     "shop": {"length_m": [8.0, 25.0], "width_m": [8.0, 20.0], "ceiling_m": [3.0, 5.0],
              "floor": {"choice": ["glossy", "checker"]}, "boxes": {"int": [2, 8]},
-             "box_height_m": [1.0, 2.2], "box_size_m": [0.8, 3.0], "openings": {"int": [1, 2]},
+             "box_height_m": [1.0, 2.2], "box_size_m": [0.8, 3.0], "openings": {"int": [1, 3]},
              "layout": {"choice": ["rows", "clusters", "pendants"]},
              "type": {"choice": ["downlight", "bare", "dome"]}, "spacing_m": [1.5, 3.5],
              "intensity_cd": {"log": [300.0, 3000.0]}, "size_m": [0.05, 0.3], "drop_m": [0.0, 1.0]},
     "hall": {"length_m": [15.0, 40.0], "width_m": [15.0, 40.0], "ceiling_m": [6.0, 12.0],
              "floor": {"choice": ["diffuse", "glossy"]}, "boxes": {"int": [0, 6]},
-             "box_height_m": [1.0, 3.0], "box_size_m": [1.0, 4.0], "openings": {"int": [1, 3]},
+             "box_height_m": [1.0, 3.0], "box_size_m": [1.0, 4.0], "openings": {"int": [2, 4]},
              "layout": {"choice": ["grid", "pendants"]}, "type": {"choice": ["downlight", "dome", "panel"]},
              "spacing_m": [4.0, 8.0], "intensity_cd": {"log": [2000.0, 20000.0]},
              "size_m": [0.3, 0.8], "drop_m": [0.0, 3.0]},
     "atrium": {"length_m": [10.0, 30.0], "width_m": [10.0, 30.0], "ceiling_m": [8.0, 12.0],
                "floor": {"choice": ["glossy", "checker"]}, "boxes": {"int": [0, 4]},
-               "box_height_m": [0.5, 2.0], "box_size_m": [0.5, 2.0], "openings": {"int": [1, 4]},
+               "box_height_m": [0.5, 2.0], "box_size_m": [0.5, 2.0], "openings": {"int": [2, 5]},
                "layout": {"choice": ["random", "clusters", "pendants"]},
                "type": {"choice": ["dome", "bare", "downlight"]}, "spacing_m": [3.0, 6.0],
                "intensity_cd": {"log": [1000.0, 10000.0]}, "size_m": [0.1, 0.5], "drop_m": [0.0, 5.0]},
@@ -210,8 +213,28 @@ TAG_DEFAULTS = {"share": 1.0, "channels": {"int": [3, 6]}, "waveform": {"choice"
                 "f_min_hz": [800.0, 1200.0], "unsafe_share": 0.0, "plan_rows": 64}
 FOREIGN_KEYS = {"count": (0, 16, None, True), "kind": (None, None, FOREIGN_KINDS, False),
                 "radiance": (0.0, 1e4, None, False)}
-FOREIGN_DEFAULTS = {"count": {"int": [0, 3]}, "kind": {"choice": list(FOREIGN_KINDS)},
+FOREIGN_DEFAULTS = {"count": {"int": [1, 4]}, "kind": {"choice": list(FOREIGN_KINDS)},
                     "radiance": {"log": [5.0, 200.0]}}
+#: Textured bright surfaces (constant, in the ambient image): count per room, pattern, mount,
+#: size, the bright parts' radiance (W·sr⁻¹·m⁻², mean raw channel) and the dark parts' share of
+#: it, the pattern's period on the surface and its stripes' angle from the surface's horizontal
+#: (signs hang level: text lines and stripes mostly horizontal, some vertical or diagonal) plus a
+#: mounting error.
+SURFACE_KEYS = {"count": (0, 16, None, True), "texture": (None, None, TEXTURES, False),
+                "mount": (None, None, SURFACE_MOUNTS, False),
+                "width_m": (0.05, 6.0, None, False), "height_m": (0.05, 4.0, None, False),
+                "radiance": (0.0, 1e4, None, False), "dark": (0.0, 1.0, None, False),
+                "period_m": (0.002, 2.0, None, False), "angle_deg": (-180.0, 180.0, None, False),
+                "angle_jitter_deg": (-45.0, 45.0, None, False)}
+SURFACE_DEFAULTS = {"count": {"int": [1, 3]}, "texture": {"choice": list(TEXTURES)},
+                    "mount": {"choice": list(SURFACE_MOUNTS), "weights": [2, 1]},
+                    "width_m": [0.4, 2.0], "height_m": [0.3, 1.2], "radiance": {"log": [3.0, 100.0]},
+                    "dark": [0.02, 0.3], "period_m": {"log": [0.01, 0.3]},
+                    "angle_deg": {"choice": [0.0, 90.0, 45.0, 135.0], "weights": [4, 2, 1, 1]},
+                    "angle_jitter_deg": [-2.0, 2.0]}
+#: Where a view looks: up (tilted from the zenith), at the tags, or across the room (a phone held
+#: upright, as for a photo: walls, windows, doorways, signs and far ceiling lights in view).
+AIMS = ("up", "tags", "across")
 CAMERA_KEYS = {
     "preset": None,                                   # names or camera files (choice)
     "width_px": (16, 16384, None, True), "scale": (0.001, 1.0, None, False),
@@ -222,20 +245,22 @@ CAMERA_KEYS = {
     "png_share": (0.0, 1.0, None, False), "auto_exposure": (0.0, 1.0, None, False),
     "motion_share": (0.0, 1.0, None, False), "speed_m_per_s": (0.0, 5.0, None, False),
     "spin_deg_per_s": (0.0, 360.0, None, False),
-    "aim": (None, None, ("up", "tags"), False), "aim_offset_m": (0.0, 50.0, None, False),
-    "aim_jitter_deg": (0.0, 45.0, None, False),
+    "aim": (None, None, AIMS, False), "aim_offset_m": (0.0, 50.0, None, False),
+    "aim_jitter_deg": (0.0, 45.0, None, False), "across_tilt_deg": (30.0, 120.0, None, False),
 }
 CAMERA_DEFAULTS = {"preset": {"choice": ["iphone6", "pixel4", "lumia1020"]}, "scale": 0.1,
-                   "height_m": [0.9, 1.7], "tilt_deg": [0.0, 45.0], "roll_deg": [-10.0, 10.0],
+                   "height_m": [0.9, 1.7], "tilt_deg": [0.0, 45.0], "roll_deg": [-5.0, 5.0],
                    "portrait": 0.25, "exposure_s": {"log": [3e-5, 5e-4]}, "iso": [100.0, 800.0],
                    "isp": {"choice": ["neutral", "lumia1020"]}, "jpeg_quality": {"int": [70, 98]},
-                   "png_share": 0.2, "auto_exposure": 0.3, "aim": "up", "aim_offset_m": [0.0, 1.0],
+                   "png_share": 0.2, "auto_exposure": 0.3,
+                   "aim": {"choice": ["up", "across"], "weights": [0.65, 0.35]},
+                   "across_tilt_deg": [60.0, 90.0], "aim_offset_m": [0.0, 1.0],
                    "aim_jitter_deg": [0.0, 10.0], "motion_share": 0.0, "speed_m_per_s": [0.2, 1.5],
                    "spin_deg_per_s": [0.0, 30.0]}
 
 GENERATOR_KEYS = {"name", "seed", "rooms", "views_per_room", "images_per_view", "spp", "max_depth",
-                  "kinds", "splits", "room", "luminaires", "tags", "foreign", "camera", "max_emitters",
-                  "rectangles"}
+                  "kinds", "splits", "room", "luminaires", "tags", "foreign", "surfaces", "camera",
+                  "max_emitters", "rectangles"}
 #: Most images and emitters a population may have (bounded before any work).
 MAX_IMAGES = 1_000_000
 MAX_EMITTERS = 64
@@ -258,6 +283,7 @@ class PopulationConfig:
     kind_tables: dict            # kind → {key: Dist} (room and luminaire quantities)
     tags: dict
     foreign: dict
+    surfaces: dict
     camera: dict
     splits: dict
     plan_hz: tuple | None = None          # a fixed tag plan (Hz), checked, instead of a drawn one
@@ -366,6 +392,7 @@ def population_config_from_dict(raw: dict) -> PopulationConfig:
         tags=_table("generator.tags", tags_given, TAG_KEYS, TAG_DEFAULTS),
         plan_hz=tuple(float(f) for f in plan) if plan is not None else None,
         foreign=_table("generator.foreign", g.get("foreign", {}), FOREIGN_KEYS, FOREIGN_DEFAULTS),
+        surfaces=_table("generator.surfaces", g.get("surfaces", {}), SURFACE_KEYS, SURFACE_DEFAULTS),
         camera=camera,
         splits=dict(splits), positions_m=_positions(g.get("luminaires", {})))
 

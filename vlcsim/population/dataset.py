@@ -17,7 +17,8 @@ JPEG (or the sensor's PNG)::
 Splits are by room (no room in two splits). Every label carries the strata the scorer
 (:mod:`vlcsim.score`) bins by: distance, rows and pixels of the LED's image, band periods across
 it, the SNR the sampled tone model predicts, the incidence angle, camera, JPEG quality and the
-foreign lights in view.
+foreign lights in view; and the foreign objects in view (foreign lights, openings, textured
+surfaces: ``foreign_count``, ``foreign_objects``), by the geometry of the room's record.
 """
 
 from __future__ import annotations
@@ -356,6 +357,23 @@ def _follow_motion(leds, view, label_map, projected, *, camera, timing):
     return out_map, moved
 
 
+def foreign_objects(room: Room, view: View, camera, *, portrait: bool) -> list[dict]:
+    """The bright non-tag objects the view has in its frame
+    (:func:`vlcsim.population.rooms.objects_in_view` at the view's pose, the mid-frame one of a
+    moving view), their centres and boxes in the saved image's frame (turned for portrait)."""
+    from vlcsim.population.rooms import objects_in_view
+
+    out = objects_in_view(room, view.world_from_camera, camera)
+    if portrait:
+        h = camera.height
+        for o in out:
+            o["centre_px"] = _rotate_point(o["centre_px"], h)
+            if o["bbox_px"] is not None:
+                b = o["bbox_px"]
+                o["bbox_px"] = [h - b[3], b[0], h - b[1], b[2]]
+    return out
+
+
 def _camera_dict(camera) -> dict:
     d = camera.to_dict()
     d.pop("isp", None)
@@ -452,6 +470,7 @@ def write_room(out: Path, config: PopulationConfig, room: Room, first_image: int
             write_png(out / files["mask"], np.ascontiguousarray(label_map))
             height, width = label_map.shape
             in_view = sorted({d["kind"] for d in leds if d["role"] == "foreign" and d["visible"]})
+            objects = foreign_objects(room, view, camera, portrait=view.portrait)
             labels = {
                 "format": FORMAT + "-labels", "version": VERSION, "id": i, "room": room.name,
                 "room_kind": room.kind, "view": view.index, "split": split, **files,
@@ -467,7 +486,9 @@ def write_room(out: Path, config: PopulationConfig, room: Room, first_image: int
                 "jpeg_quality": image.jpeg_quality, "seed": image.seed,
                 "render_seed": view.render_seed, "spp": config.spp,
                 "candidates_hz": dict(room.plan_hz), "plan_safe": room.plan_safe,
-                "foreign_in_view": in_view, "leds": leds}
+                "foreign_in_view": in_view, "aim": view.aim,
+                "foreign_count": sum(o["in_view"] for o in objects), "foreign_objects": objects,
+                "leds": leds}
             _write_json(out / "labels" / f"{i}.json", labels)
             entries.append({"id": i, "room": room.name, "split": split,
                             "labels": f"labels/{i}.json",

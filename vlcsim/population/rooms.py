@@ -6,8 +6,10 @@ Sample first, build second, label from the same record (Kubric's and BlenderProc
 of the config and a seed, and :func:`scene_dict` / :func:`load_room` of a room and a view, so the
 same seed gives the same scene and the same bytes. Scenes are built with ``mi.load_dict`` (no XML
 templating). Emitters whose light is modulated (tags, data tags, foreign lights) are ``vlc_led``
-emitters, one basis image each; plain luminaires and openings (windows, lit doorways) are constant
-area emitters, part of the ambient image.
+emitters, one basis image each; plain luminaires, openings (windows, lit doorways) and textured
+bright surfaces (signs, lightboxes: a bitmap of their pattern) are constant area emitters, part of
+the ambient image. :func:`objects_in_view` says which foreign lights, openings and surfaces a view
+has in its frame (geometry only: the labels' ``foreign_objects``).
 
 Kernel reuse: the luminaires' diffuser profiles are fixed per type (:data:`TYPES`; their numbers
 are compiled into the texture's kernel), while sizes, positions, levels (an opaque gain) and beams
@@ -96,6 +98,31 @@ class Opening:
 
 
 @dataclass(frozen=True)
+class Surface:
+    """A textured bright surface (a backlit sign, a lightbox, a lit poster): a constant area
+    emitter whose radiance is its pattern (:func:`vlcsim.textures.surface_pattern`) times
+    ``radiance`` (the bright parts', W·sr⁻¹·m⁻², mean raw channel) and ``rgb`` (relative channel
+    levels, mean 1). ``u``/``v`` are its horizontal and vertical axes (unit vectors), ``normal``
+    points into the room, ``half_size_m`` are the half-sides along them."""
+
+    surface_id: str
+    texture: str
+    mount: str                       # "wall" (a wall's name in ``wall``) or "ceiling"
+    wall: str | None
+    centre_m: tuple
+    u: tuple
+    v: tuple
+    normal: tuple
+    half_size_m: tuple
+    radiance: float
+    dark: float                      # the dark parts' share of the bright parts' radiance
+    period_m: float
+    angle_deg: float                 # the stripes' angle from ``u`` (0: stripes along u)
+    rgb: tuple
+    seed: int                        # the pattern's phases and glyphs
+
+
+@dataclass(frozen=True)
 class Room:
     """One drawn room (metres; the floor spans [0, length] × [0, width] at z = 0)."""
 
@@ -118,6 +145,7 @@ class Room:
     plan_conflicts: tuple
     channel_hz: dict                 # channel id → (low, high) Hz: a prediction in it names it
     seed: int
+    surfaces: tuple = ()             # textured bright surfaces (constant, in the ambient image)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -128,7 +156,8 @@ class Room:
         each kind (type, role, waveform kind, profile), the floor's material and the camera's image
         size. Rooms with equal structures hit the kernel cache."""
         parts = [f"floor:{self.floor['kind']}", f"boxes:{len(self.boxes)}",
-                 f"openings:{len(self.openings)}", f"plain:{sum(not e.modulated for e in self.emitters)}",
+                 f"openings:{len(self.openings)}", f"surfaces:{len(self.surfaces)}",
+                 f"plain:{sum(not e.modulated for e in self.emitters)}",
                  f"camera:{self.camera_preset().width}x{self.camera_preset().height}"]
         kinds = sorted(f"{e.type}/{e.role}/{e.waveform.get('kind')}/{e.profile}"
                        for e in self.emitters if e.modulated)
@@ -168,6 +197,7 @@ class View:
     render_seed: int
     velocity_m_per_s: tuple = (0.0, 0.0, 0.0)   # a hand-held phone moving during the frame
     spin_deg_per_s: tuple = (0.0, 0.0, 0.0)     # its angular velocity (world axes)
+    aim: str = "up"                             # up, tags or across (generator.camera.aim)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -310,6 +340,11 @@ def _foreign_lines(waveform: dict) -> list[float]:
 def _wall_point(rng, length, width, height_m, half_w):
     """A point on a random wall at ``height_m``: (wall, centre, inward normal)."""
     wall = str(rng.choice(["x0", "x1", "y0", "y1"]))
+    return _wall_point_on(rng, wall, length, width, height_m, half_w)
+
+
+def _wall_point_on(rng, wall, length, width, height_m, half_w):
+    """A point on ``wall`` at ``height_m``, ``half_w`` from its ends: (wall, centre, normal)."""
     along = length if wall[0] == "y" else width
     s = rng.uniform(min(half_w + 0.1, along / 2), max(along - half_w - 0.1, along / 2))
     eps = 0.01
@@ -439,6 +474,7 @@ def draw_room(config: PopulationConfig, index: int) -> Room:
         others = [abs(f - g) for g in values if g != f]
         half = min(others) / 2 if others else max(spacing, 0.05 * f)
         channel_hz[k] = (f - half, f + half)
+    surfaces = _draw_surfaces(config, index, length, width, ceiling, spots, openings, foreign)
     return Room(index=index, name=f"room{index:04d}", kind=kind, length_m=float(length),
                 width_m=float(width), ceiling_m=float(ceiling),
                 wall_reflectance=_draw(t, "wall_reflectance", rng),
@@ -446,7 +482,75 @@ def draw_room(config: PopulationConfig, index: int) -> Room:
                 boxes=tuple(boxes), openings=tuple(openings),
                 emitters=tuple(emitters) + tuple(foreign), camera=camera_name, width_px=width_px,
                 plan_hz=plan, plan_safe=bool(safe), plan_conflicts=conflicts, channel_hz=channel_hz,
-                seed=int(rng.integers(0, 2**31 - 1)))
+                seed=int(rng.integers(0, 2**31 - 1)), surfaces=surfaces)
+
+
+def _wall_rect(wall: str, centre, half_w: float, half_h: float) -> tuple:
+    """``(wall, low, high, bottom, top)`` of a rectangle on a wall (along it and up)."""
+    along = centre[0] if wall[0] == "y" else centre[1]
+    return wall, along - half_w, along + half_w, centre[2] - half_h, centre[2] + half_h
+
+
+def _draw_surfaces(config: PopulationConfig, index: int, length: float, width: float,
+                   ceiling: float, spots, openings, foreign) -> tuple:
+    """The room's textured bright surfaces, from ``default_rng([seed, index, 2])`` (their own
+    stream: the rest of the room's draws do not depend on them). Wall surfaces (signs, lit
+    posters) hang 2 cm off a wall, their bottom 0.8 m up or higher, clear of its openings and
+    wall lights; ceiling ones (lightboxes) 2 cm below it, away from the luminaires."""
+    from vlcsim.textures import min_period_m
+
+    table = config.surfaces
+    rng = np.random.default_rng([config.seed, index, 2])
+    taken = [_wall_rect(o.wall, o.centre_m, *o.half_size_m) for o in openings]
+    for e in foreign:
+        if FOREIGN[e.type][0] == "wall":
+            wall = "x0" if e.normal[0] > 0.5 else "x1" if e.normal[0] < -0.5 else \
+                "y0" if e.normal[1] > 0.5 else "y1"
+            taken.append(_wall_rect(wall, e.centre_m, e.half_size_m[0], e.half_size_m[1]))
+    out = []
+    for i in range(_draw(table, "count", rng, 0)):
+        texture, mount = table["texture"].draw(rng), table["mount"].draw(rng)
+        w, h = _draw(table, "width_m", rng), _draw(table, "height_m", rng)
+        radiance, dark = _draw(table, "radiance", rng), _draw(table, "dark", rng)
+        period = _draw(table, "period_m", rng)
+        angle = _draw(table, "angle_deg", rng) + _draw(table, "angle_jitter_deg", rng, 0.0)
+        rgb = rng.uniform(0.6, 1.0, 3)
+        seed = int(rng.integers(0, 2**31 - 1))
+        ez = np.array([0.0, 0.0, 1.0])
+        if mount == "ceiling":
+            hw, hh = min(w, length - 1.0) / 2, min(h, width - 1.0) / 2
+            for _ in range(50):
+                centre = (float(rng.uniform(hw + 0.1, max(length - hw - 0.1, hw + 0.1))),
+                          float(rng.uniform(hh + 0.1, max(width - hh - 0.1, hh + 0.1))),
+                          ceiling - 0.02)
+                if all(math.hypot(centre[0] - x, centre[1] - y) > math.hypot(hw, hh) + 0.3
+                       for x, y, _ in spots):
+                    break
+            wall, u, v, n = None, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.0)
+        else:
+            hh = min(h, ceiling - 1.2) / 2
+            for _ in range(50):
+                z = float(rng.uniform(0.8 + hh, max(ceiling - 0.1 - hh, 0.8 + hh)))
+                wall = str(rng.choice(["x0", "x1", "y0", "y1"]))
+                along = length if wall[0] == "y" else width
+                hw = min(w, along - 0.4) / 2
+                wall, centre, n = _wall_point_on(rng, wall, length, width, z, hw)
+                rect = _wall_rect(wall, centre, hw, hh)
+                if not any(r[0] == rect[0] and r[1] < rect[2] and rect[1] < r[2]
+                           and r[3] < rect[4] and rect[3] < r[4] for r in taken):
+                    break
+            taken.append(rect)
+            centre = tuple(float(c + 0.01 * k) for c, k in zip(centre, n, strict=True))
+            u = tuple(float(c) for c in np.cross(ez, n))
+            v = (0.0, 0.0, 1.0)
+        out.append(Surface(surface_id=f"S{i}", texture=texture, mount=mount, wall=wall,
+                           centre_m=tuple(float(c) for c in centre), u=tuple(u), v=tuple(v),
+                           normal=tuple(float(c) for c in n), half_size_m=(float(hw), float(hh)),
+                           radiance=float(radiance), dark=float(dark),
+                           period_m=float(max(period, min_period_m(2 * hw, 2 * hh))),
+                           angle_deg=float(angle), rgb=tuple(float(c) for c in rgb / rgb.mean()),
+                           seed=seed))
+    return tuple(out)
 
 
 def look_up_pose(position_m, *, tilt_deg: float, azimuth_deg: float, yaw_deg: float,
@@ -468,6 +572,42 @@ def look_up_pose(position_m, *, tilt_deg: float, azimuth_deg: float, yaw_deg: fl
     return pose
 
 
+def upright_pose(position_m, *, tilt_deg: float, azimuth_deg: float, roll_deg: float = 0.0,
+                 portrait: bool = False) -> np.ndarray:
+    """world_from_camera (4×4, OpenCV axes) of a phone held upright, as for a photo: its optical
+    axis ``tilt_deg`` from the zenith (90: level) towards ``azimuth_deg``, the sensor's rows level
+    (landscape: the readout runs down the world) or, ``portrait``, turned so that the saved image
+    (the sensor's turned 90° clockwise) is upright (the readout runs level); then ``roll_deg``
+    about the axis."""
+    t, a = math.radians(tilt_deg), math.radians(azimuth_deg)
+    z = np.array([math.sin(t) * math.cos(a), math.sin(t) * math.sin(a), math.cos(t)])
+    x0 = np.cross(z, [0.0, 0.0, 1.0])
+    x0 /= np.linalg.norm(x0)
+    y0 = np.cross(z, x0)
+    if portrait:
+        x0, y0 = y0, -x0
+    psi = math.radians(roll_deg)
+    x = math.cos(psi) * x0 + math.sin(psi) * y0
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = x, np.cross(z, x), z, position_m
+    return pose
+
+
+def _across_azimuth(room: Room, p, rng) -> float:
+    """Azimuth (deg) from ``p`` towards a point drawn uniformly along the walls, at least
+    min(2 m, half the room's smaller side) away (a view across the room, not into the wall
+    beside it)."""
+    L, W = room.length_m, room.width_m
+    near = min(2.0, 0.5 * min(L, W))
+    for _ in range(20):
+        s = float(rng.uniform(0, 2 * (L + W)))
+        q = (s, 0.0) if s < L else (L, s - L) if s < L + W else \
+            (L - (s - L - W), W) if s < 2 * L + W else (0.0, W - (s - 2 * L - W))
+        if math.hypot(q[0] - p[0], q[1] - p[1]) >= near:
+            break
+    return math.degrees(math.atan2(q[1] - p[1], q[0] - p[0]))
+
+
 def draw_views(config: PopulationConfig, room: Room) -> list[View]:
     """The room's views and their images, from ``default_rng([seed, room, 1])``."""
     rng = np.random.default_rng([config.seed, room.index, 1])
@@ -476,7 +616,8 @@ def draw_views(config: PopulationConfig, room: Room) -> list[View]:
     tags = np.array([e.centre_m for e in room.emitters if e.role == "tag"]).reshape(-1, 3)
     views = []
     for v in range(config.views_per_room):
-        aim = _draw(cam, "aim", rng, "up") == "tags" and len(tags) > 0
+        mode = _draw(cam, "aim", rng, "up")
+        aim = mode == "tags" and len(tags) > 0
         for _ in range(50):      # a position inside the room, outside every box
             if aim:
                 r, phi = _draw(cam, "aim_offset_m", rng), float(rng.uniform(0, 2 * np.pi))
@@ -499,11 +640,20 @@ def draw_views(config: PopulationConfig, room: Room) -> list[View]:
             jitter, towards = _draw(cam, "aim_jitter_deg", rng, 0.0), float(rng.uniform(0, 360))
             tilt = min(abs(tilt + jitter * math.cos(math.radians(towards))), 89.0)
             azimuth += jitter * math.sin(math.radians(towards))
+        elif mode == "across":   # held upright towards a point on the walls
+            tilt, azimuth = _draw(cam, "across_tilt_deg", rng), _across_azimuth(room, p, rng)
         else:
             tilt, azimuth = _draw(cam, "tilt_deg", rng), float(rng.uniform(0, 360))
-        pose = look_up_pose((p[0], p[1], height), tilt_deg=tilt, azimuth_deg=azimuth,
-                            yaw_deg=float(rng.uniform(0, 360)), roll_deg=_draw(cam, "roll_deg", rng))
-        portrait = float(rng.random()) < _draw(cam, "portrait", rng, 0.0)
+        if mode == "across":
+            roll = _draw(cam, "roll_deg", rng, 0.0)
+            portrait = float(rng.random()) < _draw(cam, "portrait", rng, 0.0)
+            pose = upright_pose((p[0], p[1], height), tilt_deg=tilt, azimuth_deg=azimuth,
+                                roll_deg=roll, portrait=portrait)
+        else:
+            pose = look_up_pose((p[0], p[1], height), tilt_deg=tilt, azimuth_deg=azimuth,
+                                yaw_deg=float(rng.uniform(0, 360)),
+                                roll_deg=_draw(cam, "roll_deg", rng))
+            portrait = float(rng.random()) < _draw(cam, "portrait", rng, 0.0)
         images = []
         for _ in range(config.images_per_view):
             auto = float(rng.random()) < _draw(cam, "auto_exposure", rng, 0.0)
@@ -530,7 +680,8 @@ def draw_views(config: PopulationConfig, room: Room) -> list[View]:
         views.append(View(room=room.index, index=v, world_from_camera=tuple(map(tuple, pose)),
                           portrait=bool(portrait), tilt_deg=float(tilt), images=tuple(images),
                           render_seed=int(rng.integers(0, 2**31 - 1)),
-                          velocity_m_per_s=tuple(float(c) for c in velocity), spin_deg_per_s=spin))
+                          velocity_m_per_s=tuple(float(c) for c in velocity), spin_deg_per_s=spin,
+                          aim="tags" if aim else "across" if mode == "across" else "up"))
     return views
 
 
@@ -706,6 +857,32 @@ def plain_radiance(e: Emitter) -> float:
     return lum.luminance_cd_m2(area) / _luminance_per_radiance()
 
 
+def surface_frame(sf: Surface) -> np.ndarray:
+    """to_world of a surface's unit rectangle: local x along ``u``, y along ``v`` (its pattern's
+    columns and rows), z its normal."""
+    return _axes(sf.centre_m, np.asarray(sf.u) * sf.half_size_m[0],
+                 np.asarray(sf.v) * sf.half_size_m[1], np.asarray(sf.normal))
+
+
+def surface_radiance(sf: Surface) -> np.ndarray:
+    """The surface's radiance texels (N × N × 3, W·sr⁻¹·m⁻²): its pattern times its level and
+    colour."""
+    from vlcsim.textures import surface_pattern
+
+    pattern = surface_pattern(sf.texture, width_m=2 * sf.half_size_m[0],
+                              height_m=2 * sf.half_size_m[1], period_m=sf.period_m,
+                              angle_deg=sf.angle_deg, dark=sf.dark, seed=sf.seed)
+    return (pattern[..., None] * sf.radiance * np.asarray(sf.rgb)).astype(np.float32)
+
+
+def surface_texture(sf: Surface) -> dict:
+    """The ``bitmap`` texture dict of a surface's radiance (linear, bilinear, clamped)."""
+    from vlcsim.variant import mitsuba
+
+    return {"type": "bitmap", "bitmap": mitsuba().Bitmap(surface_radiance(sf)), "raw": True,
+            "filter_type": "bilinear", "wrap_mode": "clamp"}
+
+
 def scene_dict(room: Room, view: View, camera: CameraPreset, *, spp: int, max_depth: int,
                rectangles: str = "mesh") -> dict:
     """The Mitsuba scene dict of ``room`` seen from ``view`` by ``camera`` (its image size).
@@ -744,6 +921,10 @@ def scene_dict(room: Room, view: View, camera: CameraPreset, *, spp: int, max_de
         m = _axes(o.centre_m, along * o.half_size_m[0], ez * o.half_size_m[1], n)
         d[f"opening{i}"] = _rectangle(f"opening{i}", m, rectangles, bsdf=_diffuse(0.0), emitter={
             "type": "area", "radiance": {"type": "rgb", "value": list(o.radiance_rgb)}})
+    for sf in room.surfaces:
+        d[f"surface_{sf.surface_id}"] = _rectangle(
+            f"surface_{sf.surface_id}", surface_frame(sf), rectangles, bsdf=_diffuse(0.0),
+            emitter={"type": "area", "radiance": surface_texture(sf)})
     position = pose[:3, 3]
     for e in room.emitters:
         shape, m = emitter_shape(e, position)
@@ -753,6 +934,156 @@ def scene_dict(room: Room, view: View, camera: CameraPreset, *, spp: int, max_de
                                           emitter=emitter) if shape == "rectangle" else \
             {"type": shape, "to_world": _transform(m), "bsdf": _diffuse(0.8), "emitter": emitter}
     return d
+
+
+# --- foreign objects in view (labels; geometry only, no render) --------------------------------
+
+#: Closest distance (m) in front of the camera an outline is kept to (the near plane).
+NEAR_M = 1e-3
+DISC_SIDES = 24
+
+
+def _outline(centre, u, v, half, disc: bool) -> np.ndarray:
+    """Outline (k × 3, world) of a rectangle or an ellipse spanned by unit ``u``, ``v``."""
+    if disc:
+        a = 2 * np.pi * np.arange(DISC_SIDES) / DISC_SIDES
+        local = np.c_[np.cos(a), np.sin(a)]
+    else:
+        local = np.array([(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)])
+    return (np.asarray(centre, np.float64) + local[:, :1] * half[0] * np.asarray(u)
+            + local[:, 1:] * half[1] * np.asarray(v))
+
+
+def room_objects(room: Room) -> list[dict]:
+    """The room's bright non-tag objects: foreign lights (class ``light``), openings
+    (``opening``: windows and lit doorways) and textured surfaces (``surface``), each with its
+    id, kind, centre, in-plane axes ``u``/``v`` (unit), half-sizes and outline (world, m)."""
+    out = []
+    for e in room.emitters:
+        if e.role != "foreign":
+            continue
+        m = _frame(e.centre_m, e.normal, e.half_size_m)
+        u, v = m[:3, 0] / e.half_size_m[0], m[:3, 1] / e.half_size_m[1]
+        out.append({"object_id": e.led_id, "class": "light", "kind": e.type, "centre_m": e.centre_m,
+                    "u": u, "v": v, "half_size_m": e.half_size_m,
+                    "outline": _outline(e.centre_m, u, v, e.half_size_m, FOREIGN[e.type][1] == "disk")})
+    ez = np.array([0.0, 0.0, 1.0])
+    for i, o in enumerate(room.openings):
+        u = np.array([0.0, 1.0, 0.0]) if o.wall[0] == "x" else np.array([1.0, 0.0, 0.0])
+        out.append({"object_id": f"O{i}", "class": "opening", "kind": o.kind, "centre_m": o.centre_m,
+                    "u": u, "v": ez, "half_size_m": o.half_size_m,
+                    "outline": _outline(o.centre_m, u, ez, o.half_size_m, False)})
+    for sf in room.surfaces:
+        out.append({"object_id": sf.surface_id, "class": "surface", "kind": sf.texture,
+                    "centre_m": sf.centre_m, "u": np.asarray(sf.u), "v": np.asarray(sf.v),
+                    "half_size_m": sf.half_size_m, "surface": sf,
+                    "outline": _outline(sf.centre_m, sf.u, sf.v, sf.half_size_m, False)})
+    return out
+
+
+def _clip(poly: np.ndarray, inside, cross) -> np.ndarray:
+    """Sutherland–Hodgman: ``poly`` (k × d) cut to where ``inside(p)`` holds; ``cross(a, b)``
+    is the point where edge a→b leaves or enters."""
+    out = []
+    for k in range(len(poly)):
+        a, b = poly[k - 1], poly[k]
+        if inside(b):
+            if not inside(a):
+                out.append(cross(a, b))
+            out.append(b)
+        elif inside(a):
+            out.append(cross(a, b))
+    return np.array(out).reshape(-1, poly.shape[1])
+
+
+def _hidden_by_box(room: Room, origin, target) -> bool:
+    """Whether a box cuts the segment origin → target (slab test), short of the target."""
+    o, d = np.asarray(origin, np.float64), np.asarray(target, np.float64) - origin
+    for b in room.boxes:
+        c, h = np.asarray(b.centre_m), np.asarray(b.half_size_m)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = (c - h - o) / d, (c + h - o) / d
+        lo = np.where(d == 0, np.where(np.abs(o - c) <= h, -np.inf, np.inf), np.minimum(t1, t2))
+        hi = np.where(d == 0, np.where(np.abs(o - c) <= h, np.inf, -np.inf), np.maximum(t1, t2))
+        near, far = float(np.max(lo)), float(np.min(hi))
+        if near <= far and far > 1e-9 and near < 1 - 1e-6:
+            return True
+    return False
+
+
+def objects_in_view(room: Room, world_from_camera, camera: CameraPreset) -> list[dict]:
+    """The room's bright non-tag objects (:func:`room_objects`) a pinhole ``camera`` at
+    ``world_from_camera`` (OpenCV axes) has in its frame, in the sensor's frame: those whose
+    outline, cut at the near plane, reaches into the frame. Each has ``centre_px`` (the projected
+    centre; None behind the camera), ``bbox_px`` ``[x0, y0, x1, y1)`` and ``area_px`` of the
+    outline's part in the frame, ``distance_m``, ``hidden`` (a box cuts the line of sight to its
+    centre) and ``in_view``: its centre in front of the camera, inside the frame and not hidden.
+    A surface adds its pattern and ``waves``: each fundamental wave vector of its pattern
+    (:func:`vlcsim.textures.pattern_waves`) mapped to the image at its centre (the projection's
+    Jacobian), as cycles per pixel along the readout (``readout_cycles_per_px`` ≥ 0: down the
+    sensor's rows) and along a row (``row_cycles_per_px``), and the line it puts in a row profile,
+    ``hz`` = readout cycles per row, folded to the row Nyquist, / τ_row (the fundamental; a
+    square pattern's odd harmonics lie at 3, 5, … times it). Occlusion is tested for boxes only
+    (the walls of the box room hide nothing on them)."""
+    from vlcsim.textures import pattern_waves
+
+    pose = np.asarray(world_from_camera, np.float64)
+    cam_from_world = np.linalg.inv(pose)
+    r, t = cam_from_world[:3, :3], cam_from_world[:3, 3]
+    fx, fy, cx, cy = camera.fx_px, camera.fy_px, camera.cx_px, camera.cy_px
+    w, h = camera.width, camera.height
+    frame = [(0, -0.5, 1), (0, w - 0.5, -1), (1, -0.5, 1), (1, h - 0.5, -1)]
+    out = []
+    for obj in room_objects(room):
+        p = obj["outline"] @ r.T + t
+        p = _clip(p, lambda q: q[2] >= NEAR_M,
+                  lambda a, b: a + (NEAR_M - a[2]) / (b[2] - a[2]) * (b - a))
+        uv = np.c_[fx * p[:, 0] / p[:, 2] + cx, fy * p[:, 1] / p[:, 2] + cy] if len(p) else p[:, :2]
+        for axis, edge, sign in frame:
+            if len(uv):
+                uv = _clip(uv, lambda q, a=axis, e=edge, s=sign: s * (q[a] - e) >= 0,
+                           lambda a_, b_, a=axis, e=edge: a_ + (e - a_[a]) / (b_[a] - a_[a]) * (b_ - a_))
+        c = r @ np.asarray(obj["centre_m"], np.float64) + t
+        front = bool(c[2] > NEAR_M)
+        centre = [float(fx * c[0] / c[2] + cx), float(fy * c[1] / c[2] + cy)] if front else None
+        inside = front and -0.5 <= centre[0] < w - 0.5 and -0.5 <= centre[1] < h - 0.5
+        if len(uv) < 3 and not inside:
+            continue
+        hidden = _hidden_by_box(room, pose[:3, 3], obj["centre_m"])
+        area = 0.5 * abs(float(np.dot(uv[:, 0], np.roll(uv[:, 1], -1))
+                               - np.dot(uv[:, 1], np.roll(uv[:, 0], -1)))) if len(uv) >= 3 else 0.0
+        # the pixels the outline's part in the frame reaches (a pixel's centre at integers)
+        bbox = [int(np.floor(uv[:, 0].min() + 0.5)), int(np.floor(uv[:, 1].min() + 0.5)),
+                min(int(np.floor(uv[:, 0].max() + 0.5)) + 1, w),
+                min(int(np.floor(uv[:, 1].max() + 0.5)) + 1, h)] if len(uv) >= 3 else None
+        rec = {"object_id": obj["object_id"], "class": obj["class"], "kind": obj["kind"],
+               "centre_m": [float(v) for v in obj["centre_m"]],
+               "distance_m": float(np.linalg.norm(np.asarray(obj["centre_m"]) - pose[:3, 3])),
+               "centre_px": centre, "bbox_px": bbox, "area_px": area, "hidden": hidden,
+               "in_view": bool(inside and not hidden)}
+        sf = obj.get("surface")
+        if sf is not None:
+            rec |= {"period_m": sf.period_m, "angle_deg": sf.angle_deg, "radiance": sf.radiance,
+                    "dark": sf.dark, "waves": []}
+            if front:   # the Jacobian d(x, y)/d(s, t) of the projection at the centre
+                jac = np.empty((2, 2))
+                for k, axis in enumerate((obj["u"], obj["v"])):
+                    dp = r @ np.asarray(axis, np.float64)
+                    jac[0, k] = fx * (dp[0] * c[2] - c[0] * dp[2]) / c[2] ** 2
+                    jac[1, k] = fy * (dp[1] * c[2] - c[1] * dp[2]) / c[2] ** 2
+                inv_t = np.linalg.inv(jac).T if abs(np.linalg.det(jac)) > 1e-12 else None
+                for wave in pattern_waves(sf.texture, period_m=sf.period_m, angle_deg=sf.angle_deg):
+                    if inv_t is None:
+                        continue
+                    k_row, k_readout = inv_t @ wave
+                    if k_readout < 0:   # k and −k are the same wave: readout component ≥ 0
+                        k_row, k_readout = -k_row, -k_readout
+                    folded = abs(k_readout - round(k_readout))
+                    rec["waves"].append({"readout_cycles_per_px": float(k_readout),
+                                         "row_cycles_per_px": float(k_row),
+                                         "hz": float(folded / camera.row_time_s)})
+        out.append(rec)
+    return out
 
 
 def led_infos(room: Room) -> list:

@@ -69,7 +69,8 @@ def ambient_off(scene: Scene, enabled: bool = True):
         if any(id(node) in leds for _, _, node, _ in params.properties.values()):
             continue
         for key in list(params.keys()):
-            if key.split(".")[0] in POWER_KEYS and not key.endswith("wavelengths"):
+            # (a texture's uv transform, e.g. a bitmap radiance's ``radiance.to_uv``, is no power)
+            if key.split(".")[0] in POWER_KEYS and not key.endswith(("wavelengths", "to_uv")):
                 value = dr.copy(params[key])  # ``params[key] = …`` writes in place
                 dr.eval(value)
                 saved.append((params, key, value))
