@@ -202,15 +202,15 @@ def assign(distance: np.ndarray, allowed: np.ndarray) -> list[tuple[int, int]]:
 def match_image(labels: dict, predictions: list[tuple]) -> dict:
     """Match one image's predictions to its target tags.
 
-    Returns ``{"tags": [{"tag", "true_positive", "error_px", "position_match", "id_correct"}],
-    "predictions": n, "true_positives": n}``: per target (in label order) whether a prediction
-    matched it (with the distance, px), and whether the position-only matching gave it a
-    prediction with the right id.
+    Returns ``{"tags": [{"tag", "true_positive", "error_px", "prediction", "position_match",
+    "id_correct"}], "predictions": n, "true_positives": n}``: per target (in label order)
+    whether a prediction matched it (with the distance, px, and that prediction's index), and
+    whether the position-only matching gave it a prediction with the right id.
     """
     tags = target_tags(labels)
     n, m = len(tags), len(predictions)
-    result = [{"tag": t, "true_positive": False, "error_px": None, "position_match": False,
-               "id_correct": False} for t in tags]
+    result = [{"tag": t, "true_positive": False, "error_px": None, "prediction": None,
+               "position_match": False, "id_correct": False} for t in tags]
     if n and m:
         truth = np.array([[float(v) for v in t["centroid_px"]] for t in tags])
         pred = np.array([p[2] for p in predictions])
@@ -219,6 +219,7 @@ def match_image(labels: dict, predictions: list[tuple]) -> dict:
         named = np.array([[identity_ok(p, t) for p in predictions] for t in tags])
         for i, j in assign(distance, near & named):
             result[i]["true_positive"], result[i]["error_px"] = True, float(distance[i, j])
+            result[i]["prediction"] = j
         for i, j in assign(distance, near):
             result[i]["position_match"], result[i]["id_correct"] = True, bool(named[i, j])
     return {"tags": result, "predictions": m,

@@ -100,7 +100,7 @@ def test_position_error_is_the_chain_pose():
     camera, timing, waveforms, radiance = compose_point(cfg, setup, point)
     chain = process_frame(radiance, camera=camera, exposure_s=timing.exposure_s,
                           waveforms=waveforms, seed=noise_seed(cfg, point),
-                          detect_options={"readout_axis": 0}, leds=setup.leds,
+                          detect_options={"readout_axis": 0, "decision": "snr"}, leds=setup.leds,
                           world_from_camera=setup.world_from_camera)
     assert chain.refined_centroids_px  # the refinement moves centroids at this point
     assert evaluate_point(cfg, setup, point)["position_error_m"] == chain.position_error_m

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from vlcsim.errors import ParameterError, check_int
 from vlcsim.report import (
+    detector_limits,
     ekf,
     ekf_improved,
     false_ids,
@@ -33,7 +34,8 @@ __all__ = ["ENTRIES", "SCALES", "Entry", "run_report", "select", "write_report"]
 
 #: Entry name → module (thesis order).
 ENTRIES = {m.NAME: m for m in (fig3_2, fig3_3, fig3_4, fig3_5, table3_1, snr_detection,
-                               imu_propagation, ekf, ekf_improved, false_ids, twin)}
+                               imu_propagation, ekf, ekf_improved, false_ids, twin,
+                               detector_limits)}
 
 
 def select(only=None) -> list[str]:

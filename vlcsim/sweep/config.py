@@ -56,7 +56,7 @@ SWEEP_KEYS = {"name", "scene", "camera", "width", "height", "led", "seed", "metr
 DETECT_KEYS = {"roi": ("blobs", "frame"), "window": ("rect", "hann", "hamming", "blackman"),
                "snr_threshold_db": None, "background_method": ("none", "highpass"),
                "detrend_degree": None, "threshold_fraction": None, "min_area_px": None,
-               "max_aspect": None}
+               "max_aspect": None, "decision": ("snr", "cfar")}
 TABLES = {"sweep", "fixed", "axes", "detect"}
 RANGE_KEYS = {"start", "stop", "num", "step", "log"}
 #: Most points a sweep may have (the store keeps ≈ 64 bytes per point and metric in memory-sized

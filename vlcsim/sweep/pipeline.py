@@ -27,6 +27,11 @@ from vlcsim.waveforms import tag_frequencies
 #: the configured threshold (SNR_THRESHOLD_DB by default) is taken afterwards.
 REPORT_ALL_DB = -300.0
 
+#: A sweep's detector runs the thesis's SNR rule: its metrics are SNR curves and decisions at
+#: ``snr_threshold_db``, taken after every candidate's SNR is reported (``detect.decision``
+#: ``"cfar"`` runs the CFAR rule instead, whose decisions do not depend on the threshold).
+SWEEP_DECISION = "snr"
+
 
 @dataclass(frozen=True)
 class GroupSetup:
@@ -178,7 +183,8 @@ def evaluate_point(config, setup: GroupSetup, point: dict) -> dict:
     result = process_frame(radiance, camera=camera, exposure_s=timing.exposure_s,
                            waveforms=waveforms, iso=point.get("iso"), seed=seed,
                            bayer=bool(point.get("bayer", False)),
-                           detect_options={"readout_axis": 0, **options},
+                           detect_options={"readout_axis": 0, "decision": SWEEP_DECISION,
+                                           **options},
                            snr_threshold_db=REPORT_ALL_DB, solve_pose=False)
     ctx = PointContext(config=config, point=point, setup=setup, camera=camera, timing=timing,
                        waveforms=waveforms, radiance=radiance, sensor=result.sensor,
