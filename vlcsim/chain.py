@@ -87,7 +87,8 @@ def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: flo
     waveforms : dict
         ``led_id → Waveform`` of the frame; the tag tones among them are the detector's candidates.
     detect_options, snr_threshold_db
-        Extra keyword arguments for :func:`vlcsim.detect.detect`, and its decision level (dB).
+        Extra keyword arguments for :func:`vlcsim.detect.detect` (its default decision is the
+        CFAR rule), and the decision level (dB) of its thesis rule (``decision="snr"``).
     leds : list of LedInfo, optional
         LEDs with their world positions (the map PnP solves against); their luminaires' outlines
         tell the detector which LEDs are rectangles (``detect(outlines=…)``).
