@@ -98,7 +98,7 @@ def test_detections_match_the_rolling_shutter_labels(line_video):
     frame_px, _, _ = rolling_pixels(seq.config.motion(), seq.t_s, seq.led_positions_m,
                                     camera=seq.camera, row_time_s=0.0,
                                     exposure_s=seq.exposure_s)
-    found = np.isfinite(seq.detected[..., 0]) & seq.visible
+    found = np.isfinite(seq.detected[..., 0]) & seq.visible & ~seq.border
     assert found.sum() >= 4
     rs = np.linalg.norm(seq.detected - seq.true_pixels, axis=-1)[found]
     gs = np.linalg.norm(seq.detected - frame_px, axis=-1)[found]

@@ -714,7 +714,7 @@ def _decide_cfar(raw, detrended, region: _Region, *, ids, freqs, timing, window,
         plain = model.fit(float(nu[i]))
         if strip_models is None:
             noise[i], fits[i] = None, plain
-        elif plain.floor_p_value <= FLOOR_LEVEL or tested is not None:
+        elif _above_floor(plain) or tested is not None:
             noise[i] = strip_noise(strip_models, strips[1], cycles_per_row=float(nu[i]))
             fits[i] = replace(model.fit(float(nu[i]), noise=noise[i], floor=False),
                               floor_p_value=plain.floor_p_value)
@@ -723,7 +723,7 @@ def _decide_cfar(raw, detrended, region: _Region, *, ids, freqs, timing, window,
         if tested is not None:
             tested[ids[i]] = fits[i].p_value
     order = sorted((i for i in fits if fits[i].p_value <= level
-                    and fits[i].floor_p_value <= FLOOR_LEVEL and snr[i] >= MIN_SNR_DB),
+                    and _above_floor(fits[i]) and snr[i] >= MIN_SNR_DB),
                    key=lambda i: (fits[i].p_value, -fits[i].statistic))
     chosen = []
     for i in order:
@@ -759,6 +759,11 @@ def _decide_cfar(raw, detrended, region: _Region, *, ids, freqs, timing, window,
               "frequency_sigma_hz": sigma / tau,
               "coherence": None if coh is None else coh.in_phase_share})
             for i, fit, sigma, coh in chosen]
+
+
+def _above_floor(fit) -> bool:
+    """Whether a fit passes the spectral-floor check (a profile too short for a floor does)."""
+    return fit.floor_p_value is None or fit.floor_p_value <= FLOOR_LEVEL
 
 
 def _subharmonic(model, fit, *, level, lo, noise) -> bool:

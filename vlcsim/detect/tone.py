@@ -72,6 +72,9 @@ FALSE_ALARM = 1e-3
 #: spectral floor: they are the tag's own lines, not broadband structure.
 FLOOR_HARMONICS = 7
 
+#: Fewest periodogram bins a spectral floor is estimated from (else there is no floor check).
+FLOOR_MIN_BINS = 8
+
 #: Level of the check that a line stands above its residual's spectral floor (per candidate):
 #: a check of structure, not the stated false-alarm rate (that is the main test's).
 FLOOR_LEVEL = 1e-2
@@ -94,7 +97,7 @@ class ToneFit:
     ``residual_variance`` RSS₁/(N − p₁), ``noise_variance`` the noise variance per row the test
     used (the residual's, or the column strips' estimate) with ``dof`` degrees of freedom,
     ``samples`` = N, ``floor_p_value`` the same test against the residual's spectral floor
-    (:func:`spectral_floor`; 1.0 where not computed).
+    (:func:`spectral_floor`; ``None`` where not computed, or too short a profile to have one).
     """
 
     cycles_per_row: float
@@ -109,7 +112,7 @@ class ToneFit:
     noise_variance: float
     dof: int
     samples: int
-    floor_p_value: float = 1.0
+    floor_p_value: float | None = None
 
     @property
     def amplitude_sigma(self) -> float:
@@ -241,11 +244,12 @@ class ToneModel:
         residual = rss1 / dof
         sigma2, dof = (residual, dof) if noise is None else (float(noise[0]), int(noise[1]))
         stat = extra / 2 / max(sigma2, 1e-300)
-        floor_p = 1.0
+        floor_p = None
         if floor:
-            f_var, f_dof = spectral_floor(r1, [nu * h for h in range(1, FLOOR_HARMONICS + 1)],
-                                          skip_bins=self.rank)
-            floor_p = _f_sf(extra / 2 / max(f_var, 1e-300), f_dof)
+            floor_noise = spectral_floor(r1, [nu * h for h in range(1, FLOOR_HARMONICS + 1)],
+                                         skip_bins=self.rank)
+            if floor_noise is not None:
+                floor_p = _f_sf(extra / 2 / max(floor_noise[0], 1e-300), floor_noise[1])
         a, b = float(coef[-2]), float(coef[-1])
         harm = coef[:-2].reshape(-1, 2)
         return ToneFit(cycles_per_row=nu, statistic=float(stat), p_value=_f_sf(stat, dof),
@@ -270,9 +274,10 @@ def tone_test(profile, *, cycles_per_row: float, degree: int = 3,
     return ToneModel(y, design, harmonics=harmonics).fit(cycles_per_row, noise=noise)
 
 
-def spectral_floor(residual, lines_cycles, *, skip_bins: int) -> tuple[float, int]:
+def spectral_floor(residual, lines_cycles, *, skip_bins: int) -> tuple[float, int] | None:
     """Noise variance per row from the median of a residual's periodogram, and its equivalent
-    degrees of freedom (for the F distribution of a test against it).
+    degrees of freedom (for the F distribution of a test against it); ``None`` where fewer than
+    :data:`FLOOR_MIN_BINS` bins remain (a blob of a few dozen rows has no floor to speak of).
 
     For white noise of variance σ² the ordinates ``|R_k|²`` are σ²N·χ²₂/2 and their median is
     σ²N·ln 2, so ``median/(N ln 2)`` estimates σ²; a few unmodelled lines do not move it (as in
@@ -287,9 +292,9 @@ def spectral_floor(residual, lines_cycles, *, skip_bins: int) -> tuple[float, in
     keep = (k >= max(skip_bins, 1)) & (k < n / 2)
     for nu in np.atleast_1d(lines_cycles):
         keep &= np.abs(k - fold(nu) * n) > 1.0
-    if keep.sum() < 4:
-        keep = (k >= 1) & (k < n / 2)
     m = int(keep.sum())
+    if m < FLOOR_MIN_BINS:
+        return None
     return float(np.median(power[keep]) / (n * np.log(2.0))), max(2, int(2 * m * np.log(2.0) ** 2))
 
 
