@@ -65,7 +65,6 @@ from vlcsim.detect.tone import (
     column_coherence,
     fit_frequency,
     frequency_crb,
-    harmonic_orders,
     nuisance,
     strip_noise,
 )
@@ -636,6 +635,8 @@ class _Region:
         counts = mask.sum(axis=1).astype(np.float64)
         rows = np.arange(counts.size) + 0.5
         lit = counts > 0
+        if lit.sum() < 4:
+            return counts  # too few rows for a fitted outline to tell anything apart
         quad = np.polynomial.polynomial.polyfit(rows[lit], counts[lit] ** 2, 2)
         smooth = np.sqrt(np.clip(np.polynomial.polynomial.polyval(rows, quad), 0.0, None))
         smooth[~lit] = 0.0
@@ -693,8 +694,8 @@ def _decide_cfar(raw, detrended, region: _Region, *, ids, freqs, timing, window,
     base = nuisance(n, degree=degree, outline=region.outline())
     level = candidate_level(false_alarm, len(freqs))
     lo = max(min_periods / n, tau / timing.frame_period_s)
-    if n - base.shape[1] - 2 * (len(harmonic_orders(float(nu.min()))) + 1) < 2:
-        return []
+    if n - base.shape[1] - 2 < 2:
+        return []  # no degrees of freedom left for the fundamental's test
     model = ToneModel(raw, base)
     strip_models = (None if strips is None else
                     [ToneModel(y, nuisance(n, degree=degree, outline=o))

@@ -180,6 +180,14 @@ class ToneModel:
         self.rank = self.basis.shape[1]
         self._last = self._solved = None
 
+    def orders(self, nu: float) -> list[int]:
+        """The nuisance harmonics at ``nu``: :func:`harmonic_orders`, less the highest ones
+        where the profile is too short to leave two degrees of freedom with them."""
+        orders = harmonic_orders(nu, self.harmonics)
+        while orders and self.samples - self.rank - 2 * (len(orders) + 1) < 2:
+            orders = orders[:-1]
+        return orders
+
     def _tones(self, nu: float, orders, raw=None) -> np.ndarray:
         """Envelope-weighted cos/sin columns at ``h·nu`` (h in ``orders``), nuisance removed
         (``raw``: those columns before both, from :func:`tone_columns`). The last ν's columns
@@ -214,7 +222,7 @@ class ToneModel:
 
     def residual_variance(self, nu: float) -> float:
         """RSS₁/(N − p₁) of the full model at ``nu`` (the frequency fit's objective)."""
-        x = self._tones(nu, harmonic_orders(nu, self.harmonics) + [1])
+        x = self._tones(nu, self.orders(nu) + [1])
         coef, _ = self._solve(x)
         r = self.y_residual - x @ coef
         return float(r @ r) / max(self.samples - self.rank - x.shape[1], 1)
@@ -223,7 +231,7 @@ class ToneModel:
         """The test at ``nu`` (cycles/row); ``noise = (variance, dof)`` replaces the residual's
         noise estimate; ``floor`` also tests against the residual's spectral floor."""
         nu = check_range("cycles_per_row", nu, 0.0, 0.5, low_open=True, high_open=True)
-        orders = harmonic_orders(nu, self.harmonics)
+        orders = self.orders(nu)
         x = self._tones(nu, orders + [1])
         dof = self.samples - self.rank - x.shape[1]
         if dof < 2:
@@ -315,7 +323,7 @@ def strip_noise(strips, weights, *, cycles_per_row: float) -> tuple[float, int] 
         return None
     nu = float(cycles_per_row)
     residuals, params = [], []
-    raw = tone_columns(strips[0].samples, nu, harmonic_orders(nu, strips[0].harmonics) + [1])
+    raw = tone_columns(strips[0].samples, nu, strips[0].orders(nu) + [1])
     for model in strips:
         x = model._tones(nu, None, raw)
         coef, _ = model._solve(x)

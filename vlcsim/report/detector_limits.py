@@ -111,7 +111,8 @@ def _tag_record(tag: dict, candidates: int) -> dict:
     return {"rows": strata.get("rows"), "periods": strata.get("periods"),
             "snr_db": strata.get("predicted_snr_db"), "distance_m": strata.get("distance_m"),
             "candidates": candidates,
-            "true_frequency_hz": wave.get("frequency_hz") if square else None}
+            "true_frequency_hz": (wave["frequency_hz"] * (1 + wave.get("frequency_error", 0.0))
+                                  if square else None)}
 
 
 def _binned(values, edges):
