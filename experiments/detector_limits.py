@@ -86,6 +86,9 @@ def main(argv=None) -> int:
               f"{_rate(h['recall_all'])}; frequency error ≥ 3 periods median {fe['median'] or 0:.4f} "
               f"p95 {fe['p95'] or 0:.4f} (≤ 0.5%: {fe['share_within_0.5%'] or 0:.3f}); false ids "
               f"{h['false_ids']}, frames with one {_rate(h['frames_with_false_id'])}")
+        print(f"       false ids by kind {h['false_ids_by_kind']}; misidentifications (foreign + "
+              f"wrong tag) {h['misidentifications']}, frames with one "
+              f"{_rate(h['frames_with_misidentification'])}")
     figure = plot(curve, rules, dataset.parent / "detector_limits.png")
     print(f"figure: {figure}")
     if args.json:

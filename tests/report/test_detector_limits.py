@@ -54,6 +54,11 @@ def _measured():
                      "frequency_error_snr": 0.01 if strong and i % 2 == 0 else None})
     frames = [{"foreign_count": k % 5, "candidates": 4, "false_ids_cfar": 0,
                "false_ids_snr": int(k % 5 == 4)} for k in range(25)]
+    for f in frames:
+        for rule in ("cfar", "snr"):
+            for kind in ("foreign", "wrong_tag", "near_tag", "surface"):
+                f[f"false_ids_{rule}_{kind}"] = f[f"false_ids_{rule}"] if kind == "surface" else 0
+        f["false_ids_snr_surface"], f["false_ids_snr_foreign"] = 0, f["false_ids_snr"]
     return {"tags": tags, "frames": frames, "false_alarm": 1e-3, "rules": ["cfar", "snr"]}
 
 
@@ -67,6 +72,7 @@ def test_headline_and_curves_count_what_they_say():
     assert head["cfar"]["frequency_error"]["share_within_0.5%"] == 1.0
     assert head["snr"]["frequency_error"]["share_within_0.5%"] == 0.0
     assert head["cfar"]["false_ids"] == 0 and head["snr"]["false_ids"] == 5
+    assert head["snr"]["misidentifications"] == 5 and head["snr"]["false_ids_by_kind"]["foreign"] == 5
     lo, hi = head["cfar"]["frames_with_false_id"]["low"], head["cfar"]["frames_with_false_id"]["high"]
     assert lo == 0.0 and 0.1 < hi < 0.15   # Wilson 95% of 0/25
     curve = curves(m)
@@ -79,3 +85,19 @@ def test_headline_and_curves_count_what_they_say():
     foreign = {e["foreign_objects"]: e for e in curve["false_ids_vs_foreign_objects"]}
     assert foreign["3+"]["frames"] == 10 and foreign["3+"]["snr"]["value"] == pytest.approx(0.5)
     assert foreign["0"]["cfar"]["value"] == 0.0
+
+
+def test_false_id_kinds_follow_the_labels():
+    from vlcsim.report.detector_limits import false_id_kind
+
+    labels = {"leds": [
+        {"role": "tag", "led_id": "T0", "channel": "C0", "centroid_px": [50.0, 50.0], "area_px": 100},
+        {"role": "foreign", "led_id": "F0", "centroid_px": [150.0, 50.0], "area_px": 100}],
+        "foreign_objects": [{"in_view": True, "bbox_px": [0, 150, 40, 190]}]}
+    def kind(x, y, led):
+        return false_id_kind(labels, {"led_id": led, "centroid_px": [x, y]})
+    assert kind(51.0, 50.0, "C1") == "wrong_tag"       # on the tag, another channel's id
+    assert kind(60.0, 50.0, "C0") == "near_tag"        # 10 px: within 4 radii (r = 2.8 → 3 px)
+    assert kind(150.0, 51.0, "C0") == "foreign"        # on a foreign light
+    assert kind(20.0, 170.0, "C0") == "foreign"        # inside a sign's box
+    assert kind(100.0, 120.0, "C0") == "surface"       # nowhere: the tag's light on a surface

@@ -92,6 +92,10 @@ def measure(dataset_dir, *, rules=tuple(RULES), progress: bool = False) -> dict:
                 "foreign_count": lab.get("foreign_count"),
                 "candidates": len(lab.get("candidates_hz") or {})})
             frame[f"false_ids_{rule}"] = len(dets) - matched["true_positives"]
+            used = {m["prediction"] for m in matched["tags"] if m["true_positive"]}
+            kinds = [false_id_kind(lab, d) for j, d in enumerate(dets) if j not in used]
+            for kind in FALSE_ID_KINDS:
+                frame[f"false_ids_{rule}_{kind}"] = kinds.count(kind)
             for k, m in enumerate(matched["tags"]):
                 t = m["tag"]
                 record = tags.setdefault((entry["image"], k), _tag_record(t, frame["candidates"]))
@@ -102,6 +106,47 @@ def measure(dataset_dir, *, rules=tuple(RULES), progress: bool = False) -> dict:
                                                      else abs(peak - true) / true)
     return {"tags": list(tags.values()), "frames": list(frames.values()),
             "false_alarm": FALSE_ALARM, "rules": list(rules)}
+
+
+#: What an unmatched detection lies on (:func:`false_id_kind`).
+FALSE_ID_KINDS = ("foreign", "wrong_tag", "near_tag", "surface")
+
+#: Radii of a tag (:func:`vlcsim.score.match_radius_px`) within which an unmatched detection
+#: with the tag's id counts as ``near_tag`` (its glow, a second blob of it, a cut edge).
+NEAR_RADII = 4.0
+
+
+def false_id_kind(labels: dict, detection: dict) -> str:
+    """What a detection that matched no target lies on: ``foreign`` (within a radius of a non-tag
+    LED, or inside a foreign object's box: a foreign light, opening or sign named as a tag),
+    ``wrong_tag`` (within a radius of a tag of another id: a misidentified tag), ``near_tag``
+    (within :data:`NEAR_RADII` of a tag of its own id: its glow, a split blob, a cut border) or
+    ``surface`` (none of these: a tag's light seen on a wall, a floor or in a reflection, which
+    carries that tag's tone — a wrong position, not a wrong id)."""
+    from vlcsim.score import match_radius_px
+
+    c = np.asarray(detection["centroid_px"], dtype=np.float64)
+    led_id = None if detection.get("led_id") is None else str(detection["led_id"])
+    own = False
+    for led in labels.get("leds", []):
+        p = led.get("centroid_px") or led.get("mask_centroid_px")
+        if p is None:
+            continue
+        d = float(np.hypot(*(np.asarray(p, dtype=np.float64) - c)))
+        r = match_radius_px(led)
+        if led.get("role") != "tag":
+            if d <= r:
+                return "foreign"
+            continue
+        same = led_id in {str(led.get("led_id")), str(led.get("channel"))}
+        if d <= r and not same:
+            return "wrong_tag"
+        own |= same and d <= NEAR_RADII * r
+    for obj in labels.get("foreign_objects", []):
+        box = obj.get("bbox_px")
+        if obj.get("in_view") and box and box[0] <= c[0] <= box[2] and box[1] <= c[1] <= box[3]:
+            return "foreign"
+    return "near_tag" if own else "surface"
 
 
 def _tag_record(tag: dict, candidates: int) -> dict:
@@ -190,7 +235,9 @@ def curves(measured: dict) -> dict:
 def headline(measured: dict) -> dict:
     """Per rule: recall of tags with ≥ 2.5 periods and predicted SNR ≥ 14 dB (Wilson 95%), the
     relative frequency error of the found square-wave tags with ≥ 3 periods (median, p90, p95,
-    share ≤ 0.5%), false ids (count; frames with one, Wilson 95%) over all frames."""
+    share ≤ 0.5%), false ids (count; frames with one, Wilson 95%) over all frames, by kind
+    (:func:`false_id_kind`), and the misidentifications among them (``foreign`` and
+    ``wrong_tag``: a wrong id, not a tag's light in a wrong place)."""
     tags, frames = measured["tags"], measured["frames"]
     strong = [t for t in tags if t["periods"] is not None and t["snr_db"] is not None
               and t["periods"] >= RECALL_PERIODS and t["snr_db"] >= RECALL_SNR_DB]
@@ -200,6 +247,8 @@ def headline(measured: dict) -> dict:
                   if t["periods"] is not None and t["periods"] >= FREQUENCY_PERIODS
                   and t[f"frequency_error_{rule}"] is not None]
         false = [f[f"false_ids_{rule}"] for f in frames]
+        misidentified = [f[f"false_ids_{rule}_foreign"] + f[f"false_ids_{rule}_wrong_tag"]
+                         for f in frames]
         out[rule] = {
             "recall_strong": wilson(sum(bool(t[f"found_{rule}"]) for t in strong), len(strong)),
             "recall_all": wilson(sum(bool(t[f"found_{rule}"]) for t in tags), len(tags)),
@@ -211,7 +260,12 @@ def headline(measured: dict) -> dict:
                 "share_within_0.5%": (float(np.mean(np.asarray(errors) <= 0.005))
                                       if errors else None)},
             "false_ids": int(sum(false)),
-            "frames_with_false_id": wilson(sum(v > 0 for v in false), len(frames))}
+            "frames_with_false_id": wilson(sum(v > 0 for v in false), len(frames)),
+            "false_ids_by_kind": {k: int(sum(f[f"false_ids_{rule}_{k}"] for f in frames))
+                                  for k in FALSE_ID_KINDS},
+            "misidentifications": int(sum(misidentified)),
+            "frames_with_misidentification": wilson(sum(v > 0 for v in misidentified),
+                                                    len(frames))}
     return out
 
 
@@ -321,7 +375,11 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
                 f"{h['frequency_error']['p90'] or 0:.4f}"),
             row(f"{rule}: frames with a false id, Wilson 95% upper bound", None,
                 h["frames_with_false_id"]["high"] or 0.0, "fraction",
-                f"{h['false_ids']} false ids over {head['frames']} frames"),
+                f"{h['false_ids']} false ids over {head['frames']} frames, by kind "
+                f"{h['false_ids_by_kind']}"),
+            row(f"{rule}: frames with a misidentification, Wilson 95% upper bound", None,
+                h["frames_with_misidentification"]["high"] or 0.0, "fraction",
+                f"{h['misidentifications']} wrong ids (on foreign objects or other tags)"),
         ]
     return Entry(NAME, TITLE, [figure], rows, command(NAME, scale, seed),
                  summary=f"{head['frames']} frames, {head['tags']} visible tags of a generated "
