@@ -145,6 +145,14 @@ def auto_downsample(shape) -> int:
     return max(1, int(min(shape[:2]) // 600))
 
 
+#: A blob whose bounding box covers more than this share of the frame is searched again at
+#: higher levels (:func:`_find_split`).
+OVERSIZED_FRACTION = 0.25
+
+#: The levels of that search, as fractions of the way from the box's median to its peak.
+SPLIT_FRACTIONS = (0.5, 0.75, 0.9)
+
+
 def find_blobs(gray, *, readout_axis: int = 0, threshold: float | None = None,
                threshold_fraction: float = 0.25, downsample: int | None = None,
                merge_gap_px: float = 16.0, min_area_px: float | None = None,
@@ -175,7 +183,9 @@ def find_blobs(gray, *, readout_axis: int = 0, threshold: float | None = None,
 
     Returns
     -------
-    list of Blob, largest first.
+    list of Blob, largest first. A blob whose box covers more than a quarter of the frame (a
+    bright room's walls joined with its LEDs) is replaced by the parts a higher level finds in
+    it (:func:`_find_split`).
     """
     gray = np.asarray(gray, dtype=np.float32)
     if gray.ndim != 2 or gray.size == 0:
@@ -191,10 +201,43 @@ def find_blobs(gray, *, readout_axis: int = 0, threshold: float | None = None,
     min_area = (max(4.0 * ds * ds, 1e-5 * h * w) if min_area_px is None
                 else check_non_negative("min_area_px", min_area_px, "px²"))
     if axis == 1:  # work in sensor orientation (rows along axis 0)
-        blobs = _find(np.ascontiguousarray(gray.T), threshold, threshold_fraction, ds, gap,
-                      min_area, min_rows, max_aspect)
+        blobs = _find_split(np.ascontiguousarray(gray.T), threshold, threshold_fraction, ds, gap,
+                            min_area, min_rows, max_aspect)
         return [b.transposed() for b in blobs]
-    return _find(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows, max_aspect)
+    return _find_split(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows,
+                       max_aspect)
+
+
+def _find_split(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows, max_aspect):
+    """:func:`_find`, then each blob whose box covers more than :data:`OVERSIZED_FRACTION` of
+    the frame searched again inside its box at higher levels (:data:`SPLIT_FRACTIONS` of the way
+    from the box's median to its peak), until its parts are smaller: in a bright room the
+    frame's own level joins lit walls and every LED into one region, whose row profile mixes
+    them all; the LEDs' cores stand above it. A blob that no level splits stays as it is."""
+    blobs = _find(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows, max_aspect)
+    limit = OVERSIZED_FRACTION * gray.size
+    out = []
+    for blob in blobs:
+        x0, y0, x1, y1 = blob.bbox_px
+        if (x1 - x0) * (y1 - y0) <= limit:
+            out.append(blob)
+            continue
+        crop = gray[y0:y1, x0:x1]
+        base, peak = float(np.median(crop)), float(crop.max())
+        masked = np.full_like(gray, base)
+        masked[y0:y1, x0:x1] = crop
+        parts = [blob]
+        for fraction in SPLIT_FRACTIONS:
+            found = _find(masked, base + fraction * (peak - base), threshold_fraction, ds, gap,
+                          min_area, min_rows, max_aspect)
+            if not found:
+                break
+            if all((b.bbox_px[2] - b.bbox_px[0]) * (b.bbox_px[3] - b.bbox_px[1]) <= limit
+                   for b in found):
+                parts = found
+                break
+        out += parts
+    return sorted(out, key=lambda b: -b.area_px)
 
 
 def _find(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows, max_aspect):

@@ -416,6 +416,8 @@ def column_coherence(strips, *, cycles_per_row: float, phase_rad: float) -> Cohe
             continue
         fit = model.fit(cycles_per_row, floor=False)
         c = np.asarray(fit.coefficients)
+        if not np.all(np.isfinite(fit.covariance)):
+            continue  # a degenerate strip (no light in it)
         vq, vr = float(v @ fit.covariance @ v), float(u @ fit.covariance @ u)
         if not (np.isfinite(vq) and vq > 0 and vr > 0):
             continue
