@@ -85,6 +85,7 @@ def test_headline_and_curves_count_what_they_say():
     foreign = {e["foreign_objects"]: e for e in curve["false_ids_vs_foreign_objects"]}
     assert foreign["3+"]["frames"] == 10 and foreign["3+"]["snr"]["value"] == pytest.approx(0.5)
     assert foreign["0"]["cfar"]["value"] == 0.0
+    assert foreign["3+"]["snr_misidentified"]["value"] == pytest.approx(0.5)
 
 
 def test_false_id_kinds_follow_the_labels():

@@ -17,7 +17,8 @@ the labels by :func:`vlcsim.score.match_image`. :func:`curves` then gives, per r
   ``η = A²/(2σ²) = 3·SNR/N``, the relative σ is ``1/(π·P·√SNR)`` (:func:`frequency_crb_relative`;
   its median error is 0.674 σ);
 - the false ids per frame against the foreign objects in view (the labels' ``foreign_count``),
-  with Garwood intervals; the ideal is none.
+  with Garwood intervals, all unmatched detections and the wrong ids among them
+  (:func:`false_id_kind`); the ideal is none.
 
 :func:`headline` gives the numbers the benchmark issue asks for: recall of tags with ≥ 2.5
 periods and predicted SNR ≥ 14 dB, the frequency error with ≥ 3 periods, false ids with the
@@ -227,6 +228,9 @@ def curves(measured: dict) -> dict:
                  "frames": len(members)}
         for rule in rules:
             entry[rule] = garwood(sum(f[f"false_ids_{rule}"] for f in members), len(members))
+            entry[f"{rule}_misidentified"] = garwood(
+                sum(f[f"false_ids_{rule}_foreign"] + f[f"false_ids_{rule}_wrong_tag"]
+                    for f in members), len(members))
         table.append(entry)
     out["false_ids_vs_foreign_objects"] = table
     return out
@@ -317,10 +321,14 @@ def plot(curve: dict, rules, path) -> Path:
     x = np.arange(len(table))
     for k, rule in enumerate(rules):
         colour, name = styles[rule]
-        v = [e[rule]["value"] for e in table]
-        ax.errorbar(x + 0.1 * k, v, yerr=[[e[rule]["value"] - e[rule]["low"] for e in table],
-                                          [e[rule]["high"] - e[rule]["value"] for e in table]],
-                    color=colour, marker="o", capsize=3, ls="none", label=name)
+        for key, marker, what in ((rule, "o", "all unmatched"),
+                                  (f"{rule}_misidentified", "s", "wrong ids")):
+            v = [e[key]["value"] for e in table]
+            ax.errorbar(x + 0.1 * k + (0.2 if marker == "s" else 0.0), v,
+                        yerr=[[e[key]["value"] - e[key]["low"] for e in table],
+                              [e[key]["high"] - e[key]["value"] for e in table]],
+                        color=colour, marker=marker, mfc="none" if marker == "s" else colour,
+                        capsize=3, ls="none", label=f"{name}: {what}")
     ax.set_xticks(x, [f"{e['foreign_objects']}\n({e['frames']} frames)" for e in table])
     ax.set_xlabel("foreign objects in view (lights, openings, signs)")
     ax.set_ylabel("false ids per frame (Garwood 95%)")
