@@ -193,8 +193,9 @@ def test_bad_cfar_parameters_are_refused():
         candidate_level(2.0, 3)
 
 
-def test_eq_3_6_snr_of_the_fixture_follows_its_closed_form():
-    # The 14 dB fixture above sets σ from SNR = A²N/(6σ_p²) (Hann); check that closed form.
+def test_eq_3_6_snr_follows_its_hann_closed_form():
+    # Eq. 3.6 on a Hann-windowed tone of amplitude A in white noise σ: SNR = A²N/(6σ²) + 1
+    # (what the limits' bounds take the labels' SNR to mean).
     rng = np.random.default_rng(1)
     n, amp, sigma = 64, 1.0, 0.6
     nu = 9.2 / n

@@ -55,6 +55,13 @@ def test_bad_distributions_are_one_line_errors(spec, kw, fragment):
     (("tags", "plan_hz"), [1000.0, -5.0], "generator.tags.plan_hz"),
     (("luminaires",), {"positions_m": [[1.0, 2.0]]}, "positions_m"),
     (("splits",), {"train": 0.5}, "generator.splits"),
+    (("surfaces", "count"), -1, "generator.surfaces.count"),
+    (("surfaces", "texture"), "plaid", "generator.surfaces.texture"),
+    (("surfaces", "period_m"), {"log": [0.0, 0.1]}, "generator.surfaces.period_m"),
+    (("surfaces", "colour"), "red", "generator.surfaces.colour"),
+    (("surfaces",), 3, "generator.surfaces"),
+    (("camera", "aim"), "down", "generator.camera.aim"),
+    (("camera", "across_tilt_deg"), [60.0, 150.0], "generator.camera.across_tilt_deg"),
 ])
 def test_bad_configs_name_the_key(path, value, fragment):
     raw = tiny_raw()

@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from vlcsim.errors import ParameterError
 from vlcsim.population.config import population_config_from_dict
 from vlcsim.population.rooms import (
     Box,
@@ -191,23 +190,3 @@ def test_labels_count_the_foreign_objects_in_view(tiny_dataset):
                 x0, y0, x1, y1 = o["bbox_px"]
                 assert 0 <= x0 < x1 <= lab["width"] and 0 <= y0 < y1 <= lab["height"]
     assert sum(lab["foreign_count"] for lab in labels) > 0 and classes
-
-
-@pytest.mark.parametrize(("path", "value", "fragment"), [
-    (("surfaces", "count"), -1, "generator.surfaces.count"),
-    (("surfaces", "texture"), "plaid", "generator.surfaces.texture"),
-    (("surfaces", "period_m"), {"log": [0.0, 0.1]}, "generator.surfaces.period_m"),
-    (("surfaces", "colour"), "red", "generator.surfaces.colour"),
-    (("surfaces",), 3, "generator.surfaces"),
-    (("camera", "aim"), "down", "generator.camera.aim"),
-    (("camera", "across_tilt_deg"), [60.0, 150.0], "generator.camera.across_tilt_deg"),
-])
-def test_bad_surface_and_aim_keys_are_one_line_errors(path, value, fragment):
-    raw = tiny_raw()
-    table = raw["generator"]
-    for key in path[:-1]:
-        table = table.setdefault(key, {})
-    table[path[-1]] = value
-    with pytest.raises(ParameterError) as err:
-        population_config_from_dict(raw)
-    assert fragment in str(err.value) and "\n" not in str(err.value)
