@@ -33,7 +33,9 @@ def written(config, tmp_path_factory):
 
 
 def _files(root):
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+    """The dataset's files (not the folder's lock and file record)."""
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file() and not p.name.startswith(".vlcsim")}
 
 
 def test_same_config_and_seed_give_identical_bytes(config, written, tmp_path):
@@ -142,7 +144,7 @@ def test_bad_dataset_configs(change, name):
 def test_rerun_with_other_config_is_refused(written):
     raw = copy.deepcopy(RAW)
     raw["dataset"]["seed"] = 4
-    with pytest.raises(ParameterError, match="same config"):
+    with pytest.raises(ParameterError, match="another config: pass --overwrite"):
         write_dataset(dataset_config_from_dict(raw), written)
     assert json.loads((written / "manifest.json").read_text())["seed"] == 3
 
@@ -162,3 +164,128 @@ def test_a_video_config_writes_a_video_dataset_that_validates(tmp_path, capsys):
     assert main(["dataset", "--validate", str(tmp_path / "v")]) == 1
     assert main(["dataset", str(cfg), "--out", str(tmp_path / "w"), "--workers", "2"]) == 2
     assert "--workers=2" in capsys.readouterr().err
+
+
+TINY = {"dataset": {"name": "tiny", "scene": "office", "camera": "generic640", "width": 160,
+                    "height": 120, "spp": 1, "seed": 7, "poses": 1, "images_per_pose": 2,
+                    "splits": {"train": 1.0}}}
+
+
+def _tiny(seed=7):
+    raw = copy.deepcopy(TINY)
+    raw["dataset"]["seed"] = seed
+    return dataset_config_from_dict(raw)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """A 2-image 160×120 dataset (seed 7) and a fresh one of seed 8."""
+    root = tmp_path_factory.mktemp("tiny")
+    write_dataset(_tiny(7), root / "seed7")
+    write_dataset(_tiny(8), root / "seed8")
+    return root / "seed7", root / "seed8"
+
+
+def test_a_run_into_a_folder_another_run_is_writing_is_refused(tmp_path):
+    """Two runs into one folder never interleave: the second finds the first's lock."""
+    from vlcsim.folders import FolderLock
+
+    out = tmp_path / "busy"
+    out.mkdir()
+    with FolderLock(out, "out"):
+        with pytest.raises(ParameterError, match=r"no other vlcsim run is writing \(pid \d+"):
+            write_dataset(_tiny(), out)
+    assert sorted(p.name for p in out.iterdir()) == [".vlcsim.lock"]
+
+
+def test_another_seed_is_refused_and_overwrite_replaces_every_file(tiny, tmp_path):
+    """A seed-8 run into a seed-7 dataset — complete, or interrupted before its manifest — is
+    refused (it would have kept the seed-7 images under a seed-8 manifest); with overwrite the
+    folder equals a fresh seed-8 run's."""
+    import shutil
+
+    seed7, seed8 = tiny
+    out = tmp_path / "ds"
+    shutil.copytree(seed7, out)
+    (out / "manifest.json").unlink()             # as if killed before the manifest
+    (out / "images" / "000001.png").unlink()
+    before = _files(out)
+    with pytest.raises(ParameterError, match="another config: pass --overwrite"):
+        write_dataset(_tiny(8), out)
+    assert _files(out) == before
+    write_dataset(_tiny(8), out, overwrite=True)
+    assert _files(out) == _files(seed8) and validate(out) == []
+    assert json.loads((out / "manifest.json").read_text())["seed"] == 8
+
+
+def test_a_folder_with_user_files_is_refused_naming_one(tmp_path):
+    out = tmp_path / "home"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    for overwrite in (False, True):
+        with pytest.raises(ParameterError, match="'notes.txt', which vlcsim did not write"):
+            write_dataset(_tiny(), out, overwrite=overwrite)
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]  # not even a lock file
+
+
+def _relabel(out, image_id, **changes):
+    """Change an image's labels and update the manifest's checksum of them (a forged dataset)."""
+    import hashlib
+
+    lab_path = out / "labels" / f"{image_id}.json"
+    lab = json.loads(lab_path.read_text())
+    lab.update(changes)
+    lab_path.write_text(json.dumps(lab))
+    manifest = json.loads((out / "manifest.json").read_text())
+    for e in manifest["images"]:
+        if e["id"] == image_id:
+            e["labels_sha256"] = hashlib.sha256(lab_path.read_bytes()).hexdigest()
+    (out / "manifest.json").write_text(json.dumps(manifest))
+
+
+@pytest.mark.parametrize("how", ["dotdot", "absolute", "symlink", "manifest"])
+def test_validate_never_follows_a_path_out_of_the_folder(tiny, tmp_path, monkeypatch, how):
+    """A label (or the manifest) naming a file outside the dataset, with its true checksum, is
+    a problem, and that file is never read."""
+    import hashlib
+    import shutil
+
+    from vlcsim import dataset
+
+    out = tmp_path / "ds"
+    shutil.copytree(tiny[0], out)
+    outside = tmp_path / "outside.png"  # a valid image of the right size, outside the folder
+    shutil.copy(out / "images" / "000000.png", outside)
+    sha = hashlib.sha256(outside.read_bytes()).hexdigest()
+    if how == "dotdot":
+        _relabel(out, "000000", image="../outside.png", image_sha256=sha)
+    elif how == "absolute":
+        _relabel(out, "000000", image=str(outside), image_sha256=sha)
+    elif how == "symlink":
+        (out / "images" / "000000.png").unlink()
+        (out / "images" / "000000.png").symlink_to(outside)
+    else:
+        shutil.copy(out / "labels" / "000000.json", tmp_path / "labels.json")
+        manifest = json.loads((out / "manifest.json").read_text())
+        manifest["images"][0]["labels"] = "../labels.json"
+        (out / "manifest.json").write_text(json.dumps(manifest))
+    read = []
+    real = dataset._sha256
+    monkeypatch.setattr(dataset, "_sha256", lambda p: read.append(p) or real(p))
+    problems = validate(out)
+    assert any("inside the folder" in p or "symlink" in p for p in problems), problems
+    assert all("\n" not in p for p in problems)
+    assert not [p for p in read if not p.resolve().is_relative_to(out.resolve())]
+
+
+def test_validate_reports_a_stale_file_the_manifest_does_not_list(tiny, tmp_path):
+    import shutil
+
+    out = tmp_path / "ds"
+    shutil.copytree(tiny[0], out)
+    assert validate(out) == []
+    shutil.copy(out / "images" / "000000.png", out / "images" / "000005.png")
+    (out / "exr").mkdir()
+    (out / "exr" / "000000.exr").write_bytes(b"an earlier exr = true run")
+    assert validate(out) == ["exr/000000.exr: not in the manifest (a stale or foreign file)",
+                             "images/000005.png: not in the manifest (a stale or foreign file)"]

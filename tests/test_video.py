@@ -150,3 +150,129 @@ def test_jpeg_video_saves_the_phone_jpeg_the_detector_read(tmp_path):
         VideoConfig(image_format="bmp")
     with pytest.raises(ParameterError, match="isp"):
         VideoConfig(isp="lumia1020")
+
+
+@pytest.fixture(scope="module")
+def three_frames(tmp_path_factory):
+    out = tmp_path_factory.mktemp("video") / "v3"
+    write_video(VideoConfig(frames=3, spp=1, seed=1), out)
+    return out
+
+
+def test_a_rerun_is_refused_unless_overwrite_which_leaves_no_stale_frame(three_frames, tmp_path):
+    """``--frames 2`` into a folder holding a 3-frame video: refused; with overwrite exactly the
+    previous run's files go first, so no stale frame 2 remains, and the video validates."""
+    import shutil
+
+    out = tmp_path / "v"
+    shutil.copytree(three_frames, out)
+    with pytest.raises(ParameterError, match="pass --overwrite"):
+        write_video(VideoConfig(frames=2, spp=1, seed=2), out)
+    assert validate(out) == []
+    write_video(VideoConfig(frames=2, spp=1, seed=2), out, overwrite=True)
+    assert sorted(p.name for p in (out / "frames").iterdir()) == ["000000.png", "000001.png"]
+    assert validate(out) == []
+    shutil.copy(three_frames / "frames" / "000002.png", out / "frames" / "000005.png")
+    assert validate(out) == ["frames/000005.png: not in the manifest (a stale or foreign file)"]
+
+
+def test_a_video_into_a_busy_or_foreign_folder_is_refused(tmp_path):
+    from vlcsim.folders import FolderLock
+
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    with FolderLock(busy), pytest.raises(ParameterError, match="no other vlcsim run"):
+        write_video(VideoConfig(frames=1, spp=1), busy)
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / "thesis.pdf").write_bytes(b"%PDF")
+    with pytest.raises(ParameterError, match="'thesis.pdf', which vlcsim did not write"):
+        write_video(VideoConfig(frames=1, spp=1), home, overwrite=True)
+    assert sorted(p.name for p in home.iterdir()) == ["thesis.pdf"]  # not even a lock file
+
+
+@pytest.mark.parametrize("table, name", [
+    ({"frames": "3"}, "video.frames"),
+    ({"frames": 2.5}, "video.frames"),
+    ({"frames": 0}, "video.frames"),
+    ({"exr": "no"}, "video.exr"),
+    ({"exr": 1}, "video.exr"),
+    ({"fps": True}, "video.fps"),
+    ({"fps": "10"}, "video.fps"),
+    ({"radiance_scale": float("nan")}, "video.radiance_scale"),
+    ({"exposure_s": -1e-3}, "video.exposure_s"),
+    ({"iso": "100"}, "video.iso"),
+    ({"walk_centre_m": [1.0]}, "video.walk_centre_m"),
+    ({"walk_centre_m": "2,2"}, "video.walk_centre_m"),
+    ({"walk_centre_m": [1.0, "x"]}, "video.walk_centre_m[1]"),
+    ({"walk_speed_m_s": 0}, "video.walk_speed_m_s"),
+    ({"scene": 3}, "video.scene"),
+    ({"camera": ["a"]}, "video.camera"),
+    ({"trajectory": 5}, "video.trajectory"),
+    ({"walk": "run"}, "video.walk"),
+    ({"image_format": ["png"]}, "video.image_format"),
+    ({"image_format": "jpg", "isp": 5}, "video.isp"),
+    ({"image_format": "jpg", "isp": "nokia3310"}, "video.isp"),
+    ({"noise": 3}, "video.noise"),
+    ({"noise": {"gyro": 1.0}}, "video.noise.gyro"),
+    ({"noise": {"mag_sigma_ut": "0.3"}}, "video.noise.mag_sigma_ut"),
+    ({"noise": {"mag_sigma_ut": -1.0}}, "video.noise.mag_sigma_ut"),
+    ({"colour": "red"}, "video.colour"),
+])
+def test_bad_video_tables_are_one_line_errors_naming_the_key(table, name):
+    with pytest.raises(ParameterError) as err:
+        VideoConfig.from_dict(table)
+    assert err.value.name == name and "\n" not in str(err.value)
+    assert "expected" in str(err.value)
+
+
+def test_good_video_tables_are_normalised():
+    cfg = VideoConfig.from_dict({"frames": 2.0, "fps": 5, "walk_centre_m": [1, 2], "exr": True,
+                                 "noise": {"mag_sigma_ut": 0}})
+    assert cfg.frames == 2 and isinstance(cfg.frames, int) and cfg.fps == 5.0
+    assert cfg.walk_centre_m == (1.0, 2.0) and cfg.exr is True and cfg.noise.mag_sigma_ut == 0
+
+
+def test_cli_bad_video_config_is_one_line_and_writes_nothing(tmp_path):
+    import subprocess
+    import sys
+
+    cfg = tmp_path / "v.toml"
+    cfg.write_text('[video]\nframes = 1\nspp = 1\nexr = "no"\n')
+    res = subprocess.run([sys.executable, "-m", "vlcsim.cli", "video", "--config", str(cfg),
+                          "--out", str(tmp_path / "v")], capture_output=True, text=True)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.stderr.strip().splitlines() == [res.stderr.strip()] and "video.exr" in res.stderr
+    assert not (tmp_path / "v").exists()
+
+
+@pytest.mark.parametrize("damage", ["list", "image_path", "no_camera", "sha_type"])
+def test_validate_malformed_labels_is_a_problem_not_a_traceback(three_frames, tmp_path, damage):
+    import hashlib
+    import shutil
+
+    from vlcsim.cli import main
+
+    out = tmp_path / "v"
+    shutil.copytree(three_frames, out)
+    manifest = json.loads((out / "manifest.json").read_text())
+    lab_path = out / "labels" / "000000.json"
+    if damage == "list":
+        lab_path.write_text("[1, 2]\n")
+    elif damage == "image_path":
+        lab = json.loads(lab_path.read_text())
+        lab["image"] = "../../../../../../etc/passwd"
+        lab_path.write_text(json.dumps(lab))
+    elif damage == "sha_type":
+        lab = json.loads(lab_path.read_text())
+        lab["width"] = "wide"
+        lab["image_sha256"] = ["not", "a", "hash"]
+        lab_path.write_text(json.dumps(lab))
+    else:
+        del manifest["camera"]
+    manifest["files"]["labels/000000.json"] = hashlib.sha256(lab_path.read_bytes()).hexdigest()
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    problems = validate(out)
+    assert problems and all("\n" not in p for p in problems)
+    assert not [p for p in problems if "not in the manifest" in p]  # frame 0 is not stale
+    assert main(["video", "--validate", str(out)]) == 1

@@ -17,7 +17,13 @@ Labels: ``leds`` (per LED: ``led_id``, ``mask_value``, ``waveform``, ``frequency
 ``exposure_s``, ``iso``, ``row_time_s``, ``t0_s``, ``seed`` (sensor noise), ``render_seed``,
 ``spp``, ``scene``, and the SHA-256 of every file of the image. Splits are fixed per pose (no
 pose is in two splits). Files are written atomically, labels last: an image is complete when its
-labels exist and the hashes match, so a rerun fills the gaps and leaves the rest untouched.
+labels exist and the hashes match, so a rerun of the same config fills the gaps and leaves the
+rest untouched.
+
+The folder is a :class:`vlcsim.folders.OutputFolder`: locked while a run writes it (a second run
+is refused), its files recorded before the first one is written; a folder holding another
+config's dataset is refused unless ``overwrite`` (which first removes exactly the recorded files
+of that run), and a folder holding a file vlcsim did not write is refused, naming it.
 """
 
 from __future__ import annotations
@@ -25,13 +31,21 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import numpy as np
 
-from vlcsim import __version__
 from vlcsim.errors import ParameterError
-from vlcsim.io import check_writable_folder
+from vlcsim.folders import (
+    OutputFolder,
+    Record,
+    Series,
+    config_key,
+    inside,
+    package_version,
+    unexpected_files,
+)
+from vlcsim.folders import provenance as folder_provenance
 from vlcsim.sweep.config import (
     check_iso_values,
     config_from_dict,
@@ -195,15 +209,30 @@ def _complete(out: Path, image: dict) -> bool:
         return False
     try:
         lab = json.loads(labels.read_text())
-        return all((out / lab[k]).is_file() and _sha256(out / lab[k]) == lab[k + "_sha256"]
-                   for k in ("image", "mask", "exr") if lab.get(k))
-    except (OSError, ValueError, KeyError, TypeError):
+        return all(inside(out, lab[k]).is_file() and _sha256(inside(out, lab[k]))
+                   == lab[k + "_sha256"] for k in ("image", "mask", "exr") if lab.get(k))
+    except (OSError, ValueError, KeyError, TypeError):  # (ParameterError is a ValueError)
         return False
 
 
+def dataset_record(config: DatasetConfig) -> Record:
+    """Every file a dataset of ``config`` may hold (its folder's record)."""
+    parts = [("images", "png"), ("masks", "png"), ("labels", "json")] + \
+        ([("exr", "exr")] if config.exr else [])
+    return Record(kind=FORMAT, key=config_key(config.raw), files=frozenset({"manifest.json"}),
+                  series=tuple(Series(f"{d}/{{}}.{ext}", (config.size,), width=6)
+                               for d, ext in parts))
+
+
 def write_dataset(config: DatasetConfig, out, *, progress: bool = False, workers: int | None = 0,
-                  scheduler=None, render_workers: bool | None = None) -> dict:
+                  scheduler=None, render_workers: bool | None = None,
+                  overwrite: bool = False) -> dict:
     """Write (or complete) the dataset in ``out``; returns the manifest.
+
+    ``out`` is locked while the run writes it. A folder holding a dataset of the same config is
+    completed (a rerun fills the gaps); one holding any other vlcsim output is refused unless
+    ``overwrite``, which first removes exactly that run's recorded files; a folder holding a
+    file vlcsim did not write is refused (one-line :class:`ParameterError` naming it).
 
     Runs on the sweep engine (:func:`vlcsim.sweep.run_groups`): one render group per pose, its
     images written by tasks in worker processes (``workers``, default 0: this process; ``None``:
@@ -211,22 +240,22 @@ def write_dataset(config: DatasetConfig, out, *, progress: bool = False, workers
     there are many (``render_workers``, as :func:`vlcsim.sweep.run_sweep`). Every image's
     parameters are drawn up front, so the bytes do not depend on where or in what order it ran.
     """
+    out = Path(out)
+    with OutputFolder(out, FORMAT, overwrite=overwrite,
+                      resume_key=config_key(config.raw)) as folder:
+        folder.start(dataset_record(config))
+        return _write_dataset(config, out, progress=progress, workers=workers,
+                              scheduler=scheduler, render_workers=render_workers)
+
+
+def _write_dataset(config: DatasetConfig, out: Path, *, progress, workers, scheduler,
+                   render_workers) -> dict:
     from tqdm import tqdm
 
     from vlcsim.sweep import auto_render_workers, run_groups
     from vlcsim.sweep.executors import make_executor
 
-    out = Path(out)
-    check_writable_folder(out, name="out")
     manifest_path = out / "manifest.json"
-    if manifest_path.is_file():
-        try:
-            old = json.loads(manifest_path.read_text())
-        except (OSError, ValueError):
-            old = None
-        if not isinstance(old, dict) or old.get("config") != config.raw:
-            raise ParameterError("out", str(out), "an empty folder or a dataset made by the same "
-                                 "config (its manifest.json differs)")
     images = plan_images(config)
     todo = [im for im in images if not _complete(out, im)]
     by_pose: dict = {}
@@ -276,10 +305,11 @@ def write_images(out: Path, config: DatasetConfig, handle, images: list) -> list
 
 
 def _provenance(variant) -> dict:
-    from vlcsim.sweep.store import _version
+    """vlcsim's version and git revision (:func:`vlcsim.folders.provenance`), Mitsuba's
+    version and the render variant."""
     from vlcsim.variant import choose_variant
 
-    return {"vlcsim_version": __version__, "mitsuba_version": _version("mitsuba"),
+    return {**folder_provenance(), "mitsuba_version": package_version("mitsuba"),
             "variant": variant or choose_variant()}
 
 
@@ -351,9 +381,11 @@ def read_manifest(folder: Path, fmt: str, version: int) -> tuple[dict | None, li
 
 def validate(path) -> list[str]:
     """Problems found in a dataset folder (empty list: intact). Checks the manifest, every
-    file's presence and SHA-256, that images decode at their labelled size, and the splits. A
-    manifest or label file with a missing key or a value of the wrong type is a problem, not a
-    crash."""
+    file's presence and SHA-256, that images decode at their labelled size, the splits, that
+    every path stays inside the folder (no ``..``, no absolute path, no symlink out of it: such
+    a path is a problem and is never read) and that the folder holds no file the manifest does
+    not list (a stale image of an earlier run). A manifest or label file with a missing key or a
+    value of the wrong type is a problem, not a crash."""
     out = Path(path)
     manifest, problems = read_manifest(out, FORMAT, VERSION)
     if problems:
@@ -370,40 +402,59 @@ def validate(path) -> list[str]:
             problems.append("manifest.json: splits do not list every image exactly once")
     except (KeyError, TypeError) as err:
         return [f"manifest.json: malformed image entry ({type(err).__name__}: {err})"]
+    expected = {"manifest.json"}
     for n, entry in enumerate(entries):
         try:
-            problems += _validate_entry(out, entry)
+            found = _validate_entry(out, entry, expected)
         except (KeyError, TypeError, AttributeError, ValueError) as err:
-            problems.append(f"manifest.json: image entry {n} malformed "
-                            f"({type(err).__name__}: {err})")
-    return problems
+            found = [f"manifest.json: image entry {n} malformed ({type(err).__name__}: {err})"]
+        problems += found
+        if found and isinstance(entry, dict):  # a damaged image's files: reported, not stale
+            i = entry.get("id")
+            expected.update({f"images/{i}.png", f"masks/{i}.png", f"exr/{i}.exr"})
+    return problems + unexpected_files(out, expected)
 
 
-def _validate_entry(out: Path, entry: dict) -> list[str]:
-    lab_path = out / entry["labels"]
+def _validate_entry(out: Path, entry: dict, expected: set) -> list[str]:
+    try:
+        lab_path = inside(out, entry["labels"], what="labels")
+    except ParameterError as err:
+        return [f"manifest.json: image {entry['id']}: {err}"]
+    expected.add(PurePosixPath(entry["labels"]).as_posix())
     if not lab_path.is_file():
         return [f"{entry['labels']}: missing"]
     if _sha256(lab_path) != entry["labels_sha256"]:
         return [f"{entry['labels']}: checksum mismatch (corrupted or modified)"]
     lab = json.loads(lab_path.read_text())
     return check_labelled_files(out, lab, ("image", "mask", "exr"), images=("image", "mask"),
-                                size=(lab["width"], lab["height"]))
+                                size=(lab["width"], lab["height"]), source=entry["labels"],
+                                expected=expected)
 
 
-def check_labelled_files(out: Path, lab: dict, keys, *, images, size: tuple) -> list[str]:
+def check_labelled_files(out: Path, lab: dict, keys, *, images, size: tuple,
+                         source: str = "labels", expected: set | None = None) -> list[str]:
     """Problems of the files a label names under ``keys`` (each with its ``<key>_sha256``):
-    missing, checksum mismatch, and for the ``images`` unreadable or not ``size`` (width,
-    height) pixels. Shared by datasets and videos."""
+    a path out of the folder (never read), missing, checksum mismatch, and for the ``images``
+    unreadable or not ``size`` (width, height) pixels. The paths named go to ``expected``.
+    Shared by datasets, populations and videos."""
     from vlcsim.io import read_image
 
+    if not isinstance(lab, dict):
+        return [f"{source}: malformed (not a JSON object)"]
     problems = []
     for k in keys:
         if not lab.get(k):
             continue
-        f = out / lab[k]
+        try:
+            f = inside(out, lab[k], what=k)
+        except ParameterError as err:
+            problems.append(f"{source}: {err}")
+            continue
+        if expected is not None:
+            expected.add(PurePosixPath(lab[k]).as_posix())
         if not f.is_file():
             problems.append(f"{lab[k]}: missing")
-        elif _sha256(f) != lab[k + "_sha256"]:
+        elif _sha256(f) != lab.get(k + "_sha256"):
             problems.append(f"{lab[k]}: checksum mismatch (corrupted or truncated)")
         elif k in images:
             try:
@@ -429,19 +480,20 @@ class Sample:
     def image(self) -> np.ndarray:
         from vlcsim.io import read_image
 
-        return read_image(self.root / self.labels["image"])
+        return read_image(inside(self.root, self.labels["image"], what="image"))
 
     @property
     def mask(self) -> np.ndarray:
         from vlcsim.io import read_image
 
-        return read_image(self.root / self.labels["mask"])
+        return read_image(inside(self.root, self.labels["mask"], what="mask"))
 
     @property
     def radiance(self) -> np.ndarray | None:
         from vlcsim.io import read_exr
 
-        return read_exr(self.root / self.labels["exr"])[0] if self.labels.get("exr") else None
+        return read_exr(inside(self.root, self.labels["exr"], what="exr"))[0] \
+            if self.labels.get("exr") else None
 
 
 def load(path, *, split: str | None = None, check: bool = True) -> list[Sample]:
@@ -456,5 +508,5 @@ def load(path, *, split: str | None = None, check: bool = True) -> list[Sample]:
     if split is not None and split not in manifest["splits"]:
         raise ParameterError("split", split, "one of " + ", ".join(manifest["splits"]))
     return [Sample(root=out, id=e["id"], split=e["split"],
-                   labels=json.loads((out / e["labels"]).read_text()))
+                   labels=json.loads(inside(out, e["labels"], what="labels").read_text()))
             for e in manifest["images"] if split is None or e["split"] == split]

@@ -37,13 +37,21 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import asdict, dataclass, field, replace
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from vlcsim.errors import ParameterError, check_choice, check_int, check_positive, check_range
+from vlcsim.errors import (
+    ParameterError,
+    check_choice,
+    check_int,
+    check_numbers,
+    check_range,
+    check_value,
+)
+from vlcsim.folders import OutputFolder, Record, Series, config_key, inside, unexpected_files
 from vlcsim.positioning import quaternion as jpl
 from vlcsim.positioning.geometry import FRONT_CAMERA, Extrinsics, distort, world_from_camera
 from vlcsim.positioning.imu import (
@@ -103,27 +111,12 @@ class SplineTrajectory:
 
 
 def read_trajectory(path) -> SplineTrajectory:
-    """A TUM (spaces) or EuRoC (commas, ns, w first) trajectory file."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise ParameterError("trajectory", str(path),
-                             f"a readable CSV file ({err.strerror})") from None
-    rows = [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
-    euroc = bool(rows) and "," in rows[0]
-    try:
-        data = np.array([[float(v) for v in (r.split(",") if euroc else r.split())] for r in rows])
-    except ValueError:
-        data = np.empty((0, 0))
-    if data.ndim != 2 or data.shape[0] < 4 or data.shape[1] < 8 or not np.all(np.isfinite(data)):
-        raise ParameterError("trajectory", str(path), "TUM 'timestamp tx ty tz qx qy qz qw' or "
-                             "EuRoC 'timestamp[ns],px,py,pz,qw,qx,qy,qz' rows (at least 4)")
-    if euroc:
-        t, pos, quat = data[:, 0] * 1e-9, data[:, 1:4], data[:, [5, 6, 7, 4]]
-    else:
-        t, pos, quat = data[:, 0], data[:, 1:4], data[:, 4:8]
-    return SplineTrajectory(t - t[0], pos, Rotation.from_quat(quat))
+    """A TUM (spaces) or EuRoC (commas, ns, w first) trajectory file, read and checked by
+    :func:`vlcsim.positioning.trajectory.read_trajectory_rows`."""
+    from vlcsim.positioning.trajectory import read_trajectory_rows
+
+    rows = read_trajectory_rows(path)
+    return SplineTrajectory(rows.t_s, rows.position_m, Rotation.from_quat(rows.quaternion_xyzw))
 
 
 def write_tum(path, t_s: np.ndarray, position_m: np.ndarray, world_from_body: np.ndarray) -> None:
@@ -183,34 +176,73 @@ class VideoConfig:
     isp: str | None = None
 
     def __post_init__(self):
-        check_int("width", self.width, 8, 4096)
-        check_int("height", self.height, 8, 4096)
-        check_int("spp", self.spp, 1, 4096)
-        check_range("fps", self.fps, 0.1, 1000.0, unit="Hz")
-        check_int("frames", self.frames, 1, 100_000)
-        check_range("start_s", self.start_s, 0.0, 1e5, unit="s")
-        check_positive("radiance_scale", self.radiance_scale)
-        check_int("blur_samples", self.blur_samples, 1, 64)
-        check_int("seed", self.seed, 0, 2**31 - 1)
-        check_range("imu_rate_hz", self.imu_rate_hz, 1.0, 10_000.0, unit="Hz")
+        """Every field type- and range-checked (one-line :class:`ParameterError` naming it);
+        numbers are stored as ``int``/``float``, the walk centre as a tuple."""
+        def put(name, value):
+            object.__setattr__(self, name, value)
+
+        def text(name, value, optional=False):
+            if not (value is None and optional) and (not isinstance(value, str) or not value):
+                raise ParameterError(name, value, "a non-empty string" + (" (or none)"
+                                                                          if optional else ""))
+
+        text("scene", self.scene)
+        text("camera", self.camera, optional=True)
+        text("trajectory", self.trajectory, optional=True)
+        text("walk", self.walk)
+        for name, low, high in (("width", 8, 4096), ("height", 8, 4096), ("spp", 1, 4096),
+                                ("frames", 1, 100_000), ("blur_samples", 1, 64),
+                                ("seed", 0, 2**31 - 1)):
+            put(name, check_value(name, getattr(self, name), "integer", low, high))
+        put("fps", check_value("fps", self.fps, "number", 0.1, 1000.0, unit="Hz"))
+        put("start_s", check_value("start_s", self.start_s, "number", 0.0, 1e5, unit="s"))
+        if self.exposure_s is not None:
+            put("exposure_s", check_value("exposure_s", self.exposure_s, "number", 0.0, 10.0,
+                                          unit="s", low_open=True))
+        if self.iso is not None:
+            put("iso", check_value("iso", self.iso, "number", 1.0, 1e6))
+        put("radiance_scale", check_value("radiance_scale", self.radiance_scale, "number", 0.0,
+                                          1e6, low_open=True))
+        put("walk_centre_m", tuple(check_numbers("walk_centre_m", self.walk_centre_m, 2,
+                                                 "number", -1e3, 1e3, unit="m")))
+        put("walk_speed_m_s", check_value("walk_speed_m_s", self.walk_speed_m_s, "number", 0.0,
+                                          100.0, unit="m/s", low_open=True))
+        put("imu_rate_hz", check_value("imu_rate_hz", self.imu_rate_hz, "number", 1.0, 10_000.0,
+                                       unit="Hz"))
+        if not isinstance(self.noise, ImuNoise):
+            raise ParameterError("noise", self.noise, "an ImuNoise (a [video.noise] table)")
+        if not isinstance(self.exr, bool):
+            raise ParameterError("exr", self.exr, "true or false")
         check_choice("image_format", self.image_format, IMAGE_FORMATS)
-        if self.isp is not None and self.image_format != "jpg":
-            raise ParameterError("isp", self.isp, "only with image_format='jpg' (the phone's ISP)")
+        if self.isp is not None:
+            from vlcsim.isp import ISP_PRESETS
+
+            text("isp", self.isp, optional=True)
+            if self.image_format != "jpg":
+                raise ParameterError("isp", self.isp, "only with image_format='jpg' (the phone's "
+                                     "ISP)")
+            check_choice("isp", self.isp, sorted(ISP_PRESETS))
         if self.trajectory is None and self.walk not in WALKS:
             raise ParameterError("walk", self.walk, "one of " + ", ".join(WALKS))
 
     @classmethod
     def from_dict(cls, raw: dict) -> VideoConfig:
-        """From a ``[video]`` table (TOML), unknown keys refused."""
+        """From a ``[video]`` table (TOML): unknown keys refused, every value type- and
+        range-checked (booleans must be TOML booleans); errors name ``video.KEY``."""
+        if not isinstance(raw, dict):
+            raise ParameterError("video", raw, "a [video] table")
         known = {f for f in cls.__dataclass_fields__ if f != "noise"}
         unknown = sorted(set(raw) - known - {"noise"})
         if unknown:
             raise ParameterError(f"video.{unknown[0]}", raw[unknown[0]], "one of " + ", ".join(
                 sorted(known | {"noise"})))
-        kw = {k: (tuple(v) if k == "walk_centre_m" else v) for k, v in raw.items() if k != "noise"}
+        kw = {k: v for k, v in raw.items() if k != "noise"}
         if "noise" in raw:
-            kw["noise"] = ImuNoise(**raw["noise"])
-        return cls(**kw)
+            kw["noise"] = _noise_from_dict(raw["noise"])
+        try:
+            return cls(**kw)
+        except ParameterError as err:
+            raise ParameterError(f"video.{err.name}", err.value, err.expected) from None
 
     def motion(self):
         """The body trajectory."""
@@ -219,6 +251,19 @@ class VideoConfig:
         if self.walk == "line":
             return line_walk(centre_m=self.walk_centre_m, speed_m_s=self.walk_speed_m_s)
         return handheld_walk(centre_m=self.walk_centre_m)
+
+
+def _noise_from_dict(raw) -> ImuNoise:
+    """An :class:`ImuNoise` from a ``[video.noise]`` table (unknown keys refused, each value a
+    finite number >= 0)."""
+    if not isinstance(raw, dict):
+        raise ParameterError("video.noise", raw, "a [video.noise] table")
+    fields = sorted(ImuNoise.__dataclass_fields__)
+    for k in raw:
+        if k not in fields:
+            raise ParameterError(f"video.noise.{k}", raw[k], "one of " + ", ".join(fields))
+    return ImuNoise(**{k: check_value(f"video.noise.{k}", v, "number", 0.0)
+                       for k, v in raw.items()})
 
 
 def loop_centres(runs: int, spread_m: float, *, centre_m=(2.0, 2.0), seed: int = 2026) -> list:
@@ -415,14 +460,38 @@ def _sha256(path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def write_video(config: VideoConfig, out, *, progress: bool = False) -> dict:
-    """Render the sequence into ``out`` (see the module docstring); returns the manifest."""
-    from vlcsim.dataset import _provenance
-    from vlcsim.io import atomic_path, check_writable_folder, write_exr, write_png
+def video_record(config: VideoConfig) -> Record:
+    """Every file a video of ``config`` may hold (its folder's record)."""
+    n = (config.frames,)
+    series = [Series(f"frames/{{}}.{config.image_format}", n, width=6),
+              Series("labels/{}.json", n, width=6)]
+    if config.exr:
+        series.append(Series("exr/{}.exr", n, width=6))
+    return Record(kind=FORMAT, key=config_key(asdict(config)),
+                  files=frozenset({"manifest.json", "imu.csv", "groundtruth.tum"}),
+                  series=tuple(series))
 
+
+def write_video(config: VideoConfig, out, *, progress: bool = False,
+                overwrite: bool = False) -> dict:
+    """Render the sequence into ``out`` (see the module docstring); returns the manifest.
+
+    ``out`` is locked while the run writes it (:class:`vlcsim.folders.OutputFolder`): a folder
+    holding a previous run's output is refused unless ``overwrite``, which — once the sequence
+    is rendered — first removes exactly that run's recorded files (so no stale frame of a longer
+    video remains); a folder holding a file vlcsim did not write is refused, naming it.
+    """
     out = Path(out)
-    check_writable_folder(out, name="out")
-    seq = render_sequence(config, progress=progress)
+    with OutputFolder(out, FORMAT, overwrite=overwrite) as folder:
+        seq = render_sequence(config, progress=progress)
+        folder.start(video_record(config))
+        return _write_video(config, out, seq)
+
+
+def _write_video(config: VideoConfig, out: Path, seq: Sequence) -> dict:
+    from vlcsim.dataset import _provenance
+    from vlcsim.io import atomic_path, write_exr, write_png
+
     files = {}
     for k, lab in enumerate(seq.labels):
         name = f"{k:06d}"
@@ -480,35 +549,53 @@ def _write_json(path, obj) -> None:
 
 def validate(path) -> list[str]:
     """Problems found in a video folder (empty: intact): manifest format/version, every listed
-    file present with its SHA-256, every frame image present with its checksum and size."""
+    file present with its SHA-256, every frame image present with its checksum and size, every
+    path inside the folder (no ``..``, no absolute path, no symlink out of it), and no file the
+    manifest does not list (a stale frame of a longer video). A malformed manifest or label file
+    is a problem, not a crash."""
     from vlcsim.dataset import read_manifest
 
     out = Path(path)
     manifest, problems = read_manifest(out, FORMAT, VERSION)
     if problems:
         return problems
-    files = manifest.get("files")
+    files, cam = manifest.get("files"), manifest.get("camera")
     if not isinstance(files, dict) or len([f for f in files if f.startswith("labels/")]) \
             != manifest.get("frames"):
         return ["manifest.json: malformed ('files' must list every frame's labels)"]
-    problems = []
+    if not isinstance(cam, dict) or not all(isinstance(cam.get(k), int) and cam[k] > 0
+                                            for k in ("width", "height")):
+        return ["manifest.json: malformed ('camera' must hold its width and height)"]
+    problems, expected = [], {"manifest.json"}
     for rel, sha in files.items():
-        f = out / rel
+        try:
+            f = inside(out, rel, what="file")
+        except ParameterError as err:
+            problems.append(f"manifest.json: {err}")
+            continue
+        expected.add(PurePosixPath(rel).as_posix())
+        frame = PurePosixPath(rel).stem if rel.startswith("labels/") else None
+        before = len(problems)
         if not f.is_file():
             problems.append(f"{rel}: missing")
         elif _sha256(f) != sha:
             problems.append(f"{rel}: checksum mismatch (corrupted or modified)")
-        elif rel.startswith("labels/"):
-            problems += _validate_frame(out, json.loads(f.read_text()), manifest)
-    return problems
+        elif frame is not None:
+            try:
+                problems += _validate_frame(out, json.loads(f.read_text()), cam, rel, expected)
+            except (KeyError, TypeError, AttributeError, ValueError) as err:
+                problems.append(f"{rel}: malformed ({type(err).__name__}: {err})")
+        if frame is not None and len(problems) > before:  # a damaged frame's files: not stale
+            expected.update({f"frames/{frame}.{x}" for x in IMAGE_FORMATS} | {f"exr/{frame}.exr"})
+    return problems + unexpected_files(out, expected)
 
 
-def _validate_frame(out: Path, lab: dict, manifest: dict) -> list[str]:
+def _validate_frame(out: Path, lab: dict, cam: dict, source: str, expected: set) -> list[str]:
     from vlcsim.dataset import check_labelled_files
 
-    cam = manifest["camera"]
     return check_labelled_files(out, lab, ("image", "exr"), images=("image",),
-                                size=(cam["width"], cam["height"]))
+                                size=(cam["width"], cam["height"]), source=source,
+                                expected=expected)
 
 
 # ----------------------------------------------------------------------------- evaluation

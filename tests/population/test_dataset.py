@@ -130,9 +130,58 @@ def test_validate_finds_a_modified_image(tiny_dataset, tmp_path):
 
 def test_a_non_empty_folder_is_refused(tiny_config, tmp_path):
     (tmp_path / "mine.txt").write_text("user data")
-    with pytest.raises(ParameterError, match="an empty or new folder"):
-        pd.write_population(tiny_config, tmp_path)
+    for overwrite in (False, True):
+        with pytest.raises(ParameterError, match="'mine.txt', which vlcsim did not write"):
+            pd.write_population(tiny_config, tmp_path, overwrite=overwrite)
     assert (tmp_path / "mine.txt").read_text() == "user data"
+
+
+def test_a_rerun_is_refused_unless_overwrite_which_removes_only_the_old_files(
+        tiny_config, tmp_path, monkeypatch):
+    """The folder mechanics without rendering: the first run's files are recorded; a rerun is
+    refused; with overwrite only the recorded files go (none of the first run's is left stale),
+    and a run holding the lock keeps every other run out."""
+    from vlcsim.folders import FolderLock
+
+    def fake(files):
+        def write(config, out, **kw):
+            for name in files:
+                (out / name).parent.mkdir(parents=True, exist_ok=True)
+                (out / name).write_text(name)
+            return {"fake": files}
+        return write
+
+    out = tmp_path / "pop"
+    monkeypatch.setattr(pd, "_write_population", fake(["manifest.json", "images/000000.jpg",
+                                                       "images/000001.jpg"]))
+    pd.write_population(tiny_config, out)
+    assert sorted(p.name for p in (out / "images").iterdir()) == ["000000.jpg", "000001.jpg"]
+    monkeypatch.setattr(pd, "_write_population", fake(["manifest.json", "images/000000.png"]))
+    with pytest.raises(ParameterError, match="pass --overwrite"):
+        pd.write_population(tiny_config, out)
+    assert pd.write_population(tiny_config, out, overwrite=True) == {
+        "fake": ["manifest.json", "images/000000.png"]}
+    assert sorted(p.name for p in (out / "images").iterdir()) == ["000000.png"]
+    assert not list(tmp_path.glob(".pop.partial-*"))
+    with FolderLock(out), pytest.raises(ParameterError, match="no other vlcsim run"):
+        pd.write_population(tiny_config, out, overwrite=True)
+
+
+def test_validate_reports_stale_files_and_paths_out_of_the_folder(tiny_dataset, tmp_path):
+    import shutil
+
+    root, _ = tiny_dataset
+    copy = tmp_path / "copy"
+    shutil.copytree(root, copy)
+    lab = json.loads((copy / "labels" / "000000.json").read_text())
+    shutil.copy(copy / lab["image"], copy / "images" / "999999.png")
+    assert pd.validate(copy) == ["images/999999.png: not in the manifest (a stale or foreign "
+                                 "file)"]
+    manifest = json.loads((copy / "manifest.json").read_text())
+    manifest["images"][0]["labels"] = "../../" + str(root / "labels" / "000000.json")
+    (copy / "manifest.json").write_text(json.dumps(manifest))
+    problems = pd.validate(copy)
+    assert any("inside the folder" in p for p in problems) and all("\n" not in p for p in problems)
 
 
 def test_card_lists_the_population(tiny_dataset):

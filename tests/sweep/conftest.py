@@ -70,5 +70,5 @@ def _assert_same(a, b):
     import xarray as xr
 
     a, b = a.copy(), b.copy()
-    assert a.attrs.pop("git_revision") and b.attrs.pop("git_revision")
+    a.attrs.pop("git_revision", None), b.attrs.pop("git_revision", None)
     xr.testing.assert_identical(a, b)

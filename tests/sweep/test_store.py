@@ -188,3 +188,58 @@ def test_lock_names_the_holder(tmp_path):
             StoreLock(tmp_path, "out.zarr")
     finally:
         lock.release()
+
+
+def test_resume_recomputes_a_chunk_that_decodes_but_fails_its_checksum(serial, make, tmp_path):
+    """A corrupted chunk that still decodes (another variable's valid bytes in its place) would
+    pass the decode and ``done`` checks; its recorded SHA-256 catches it and its points are
+    computed again, so no wrong value survives ``--resume``."""
+    import zarr
+
+    cfg = make(sweep={"chunk_points": 2})  # chunks (1, 2)
+    out = tmp_path / "flipped.zarr"
+    run_sweep(cfg, out, workers=0, progress=False)
+    chunk = out / "snr_db" / "c" / "1" / "0"
+    chunk.write_bytes((out / "contrast" / "c" / "1" / "0").read_bytes())
+    wrong = zarr.open_group(str(out))["snr_db"][1, :]
+    assert not np.array_equal(wrong, serial["snr_db"].values[1], equal_nan=True)  # decodes
+    with pytest.warns(UserWarning, match=r"SHA-256 \(first: snr_db chunk 1-0\)"):
+        writer = PointWriter(zarr.open_group(str(out), mode="r+"), cfg, resume=True)
+    writer.close()
+    assert writer.damaged == [("snr_db", "1-0")] and not writer.done[1].any()
+    recomputed = []
+    ds = run_sweep(cfg, out, workers=0, progress=False, resume=True,
+                   on_point=lambda i, m: recomputed.append(i)).load()
+    assert sorted(recomputed) == [(1, 0), (1, 1)]
+    for name in (*cfg.metrics, "noise_seed", "done"):
+        assert np.array_equal(ds[name].values, serial[name].values, equal_nan=True)
+
+
+def test_overwrite_removes_only_what_vlcsim_wrote(config, tmp_path):
+    """A forged marker beside a user's files, or a user's file put into a real store: --overwrite
+    (and --resume) refuse, naming the file, and delete nothing; a store of only recorded files
+    is replaced."""
+    forged = tmp_path / "forged"
+    forged.mkdir()
+    (forged / "keep.md").write_text("keep")
+    (forged / "zarr.json").write_text(json.dumps({"zarr_format": 3, "node_type": "group",
+                                                  "attributes": {"format": "vlcsim-sweep"}}))
+    assert is_sweep_store(forged)
+    for kwargs in ({"resume": True, "overwrite": False}, {"resume": False, "overwrite": True}):
+        with pytest.raises(ParameterError, match="holds 'keep.md', which vlcsim did not write"):
+            open_store(forged, config, **kwargs)
+    assert sorted(p.name for p in forged.iterdir()) == ["keep.md", "zarr.json"]  # no lock
+    assert (forged / "keep.md").read_text() == "keep"
+    real = tmp_path / "real.zarr"
+    _, lock = open_store(real, config, resume=False, overwrite=False)
+    lock.release()
+    (real / "snr_db" / "notes.txt").write_text("mine")
+    with pytest.raises(ParameterError, match="'snr_db/notes.txt'"):
+        open_store(real, config, resume=False, overwrite=True)
+    assert (real / "snr_db" / "notes.txt").read_text() == "mine" and is_sweep_store(real)
+    (real / "snr_db" / "notes.txt").unlink()
+    (real / "snr_db" / "c" / "0").mkdir(parents=True)
+    (real / "snr_db" / "c" / "0" / "0").write_bytes(b"a chunk")  # a recorded name: vlcsim's
+    _, lock = open_store(real, config, resume=False, overwrite=True)
+    lock.release()
+    assert not (real / "snr_db" / "c").exists() and is_sweep_store(real)

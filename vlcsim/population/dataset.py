@@ -30,13 +30,22 @@ import hashlib
 import json
 import math
 import time
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import numpy as np
 
-from vlcsim import __version__
 from vlcsim.errors import ParameterError
-from vlcsim.io import atomic_path, check_writable_folder
+from vlcsim.folders import (
+    OutputFolder,
+    Record,
+    config_key,
+    inside,
+    package_version,
+    scan,
+    unexpected_files,
+)
+from vlcsim.folders import provenance as folder_provenance
+from vlcsim.io import atomic_path
 from vlcsim.population.config import PopulationConfig
 from vlcsim.population.rooms import Room, View, draw_room, draw_views, load_room
 
@@ -534,36 +543,39 @@ def room_splits(config: PopulationConfig) -> list[str]:
 
 
 def write_population(config: PopulationConfig, out, *, progress: bool = False,
-                     scheduler=None, local_cluster: int = 0) -> dict:
-    """Write the population dataset to ``out`` (an empty folder); returns the manifest.
+                     scheduler=None, local_cluster: int = 0, overwrite: bool = False) -> dict:
+    """Write the population dataset to ``out``; returns the manifest.
 
     Rooms render in this process, or, one task per room, on a Dask cluster: ``scheduler`` (an
     address) or ``local_cluster`` (that many local worker processes, a Dask LocalCluster). Every
     draw depends on the seed and the room's index only, so the bytes do not depend on where a
-    room ran. The folder is built under a temporary name beside ``out`` and renamed when
-    complete.
+    room ran. ``out`` is locked for the whole run (:class:`vlcsim.folders.OutputFolder`): a
+    folder holding a file vlcsim did not write is refused (naming it), one holding a previous
+    run's output unless ``overwrite``. The dataset is built under a temporary name beside ``out``
+    and moved in when complete (``manifest.json`` last): an interrupted or failed run leaves
+    nothing half-written, and ``overwrite`` removes exactly the previous run's recorded files,
+    only then.
     """
     import os
     import shutil
 
     final = Path(out)
-    check_writable_folder(final, name="out")
-    if final.is_dir() and any(final.iterdir()):
-        raise ParameterError("out", str(final), "an empty or new folder for a population dataset")
-    # built under a temporary name beside it and renamed when complete: an interrupted or failed
-    # run leaves nothing half-written
-    out = final.parent / f".{final.name}.partial-{os.getpid()}"
-    shutil.rmtree(out, ignore_errors=True)
-    out.mkdir(parents=True)
-    try:
-        manifest = _write_population(config, out, progress=progress, scheduler=scheduler,
-                                     local_cluster=local_cluster)
-    except BaseException:
+    with OutputFolder(final, FORMAT, overwrite=overwrite) as folder:
+        out = final.parent / f".{final.name}.partial-{os.getpid()}"
         shutil.rmtree(out, ignore_errors=True)
-        raise
-    if final.is_dir():
-        final.rmdir()
-    out.rename(final)
+        out.mkdir(parents=True)
+        try:
+            manifest = _write_population(config, out, progress=progress, scheduler=scheduler,
+                                         local_cluster=local_cluster)
+            written = scan(out)
+            folder.start(Record(kind=FORMAT, key=config_key(config.raw),
+                                files=frozenset(written)))
+            tops = sorted({PurePosixPath(n).parts[0] for n in written} - {"manifest.json"})
+            for top in [*tops, "manifest.json"]:  # the manifest last: complete once it is there
+                os.rename(out / top, final / top)
+            out.rmdir()
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
     return manifest
 
 
@@ -628,42 +640,58 @@ def _write_population(config: PopulationConfig, out: Path, *, progress: bool, sc
 
 
 def _provenance() -> dict:
-    from vlcsim.sweep.store import _version
     from vlcsim.variant import mitsuba
 
-    return {"vlcsim_version": __version__, "mitsuba_version": _version("mitsuba"),
+    return {**folder_provenance(), "mitsuba_version": package_version("mitsuba"),
             "variant": mitsuba().variant()}
 
 
 def validate(path) -> list[str]:
     """Problems found in a population dataset folder (empty list: intact): the manifest, each
-    label file's SHA-256, and every image and mask present, unmodified and of the labelled size."""
-    from vlcsim.dataset import check_labelled_files, read_manifest
+    label file's SHA-256, every image and mask present, unmodified and of the labelled size,
+    every path inside the folder (no ``..``, no absolute path, no symlink out of it: never read)
+    and no file the manifest does not list (besides ``coco.json`` and the card)."""
+    from vlcsim.dataset import read_manifest
 
     out = Path(path)
     manifest, problems = read_manifest(out, FORMAT, VERSION)
     if problems:
         return problems
-    entries = manifest.get("images")
-    if not isinstance(entries, list):
-        return ["manifest.json: malformed ('images' must be a list)"]
+    entries, rooms = manifest.get("images"), manifest.get("rooms", [])
+    if not isinstance(entries, list) or not isinstance(rooms, list):
+        return ["manifest.json: malformed ('images' and 'rooms' must be lists)"]
+    expected = {"manifest.json", "coco.json", "card.md", "card.png"}
+    for n, room in enumerate(rooms):
+        try:
+            inside(out, room["record"], what="record")
+            expected.add(PurePosixPath(room["record"]).as_posix())
+        except (KeyError, TypeError, ValueError) as err:
+            problems.append(f"manifest.json: room entry {n} malformed ({err})")
     for n, entry in enumerate(entries):
         try:
-            lab_path = out / entry["labels"]
-            if not lab_path.resolve().is_relative_to(out.resolve()):
-                problems.append(f"manifest.json: image entry {n} points outside the dataset")
-            elif not lab_path.is_file():
-                problems.append(f"{entry['labels']}: missing")
-            elif _sha256(lab_path) != entry["labels_sha256"]:
-                problems.append(f"{entry['labels']}: checksum mismatch (corrupted or modified)")
-            else:
-                lab = json.loads(lab_path.read_text())
-                if any(not (out / lab[k]).resolve().is_relative_to(out.resolve())
-                       for k in ("image", "mask")):
-                    problems.append(f"{entry['labels']}: a file outside the dataset")
-                    continue
-                problems += check_labelled_files(out, lab, ("image", "mask"), images=("image", "mask"),
-                                                 size=(lab["width"], lab["height"]))
+            found = _validate_entry(out, entry, expected)
         except (KeyError, TypeError, AttributeError, ValueError) as err:
-            problems.append(f"manifest.json: image entry {n} malformed ({type(err).__name__}: {err})")
-    return problems
+            found = [f"manifest.json: image entry {n} malformed ({type(err).__name__}: {err})"]
+        problems += found
+        if found and isinstance(entry, dict):  # a damaged image's files: reported, not stale
+            i = entry.get("id")
+            expected.update({f"images/{i}.png", f"images/{i}.jpg", f"masks/{i}.png"})
+    return problems + unexpected_files(out, expected)
+
+
+def _validate_entry(out: Path, entry: dict, expected: set) -> list[str]:
+    from vlcsim.dataset import check_labelled_files
+
+    try:
+        lab_path = inside(out, entry["labels"], what="labels")
+    except ParameterError as err:
+        return [f"manifest.json: image {entry['id']}: {err}"]
+    expected.add(PurePosixPath(entry["labels"]).as_posix())
+    if not lab_path.is_file():
+        return [f"{entry['labels']}: missing"]
+    if _sha256(lab_path) != entry["labels_sha256"]:
+        return [f"{entry['labels']}: checksum mismatch (corrupted or modified)"]
+    lab = json.loads(lab_path.read_text())
+    return check_labelled_files(out, lab, ("image", "mask"), images=("image", "mask"),
+                                size=(lab["width"], lab["height"]), source=entry["labels"],
+                                expected=expected)

@@ -11,7 +11,7 @@ same code path. Planning is per group (the product of the render-level axes), an
 at most a few tasks per worker are in flight, so memory does not grow with the point count.
 
 >>> from vlcsim.sweep import load_config, run_sweep
->>> ds = run_sweep(load_config("experiments/example_sweep.toml"), "renders/example.zarr")
+>>> ds = run_sweep(load_config("vlcsim/data/example_sweep.toml"), "renders/example.zarr")
 """
 
 from __future__ import annotations

@@ -7,27 +7,30 @@ about ``[sweep] chunk_points`` points (default
 :data:`~vlcsim.sweep.config.CHUNK_POINTS`) in the order the engine finishes them (:func:`chunk_shape`), so a
 store holds O(points / 10⁴) files. Finished points go at once to a per-chunk journal
 (:class:`PointWriter`) and a chunk is written as a whole when its last point arrives, by the one
-process that holds the lock, so no two writers ever touch a chunk. A killed sweep keeps every
-point whose journal record is whole; a resumed one recomputes every other point, and every point
-of a chunk whose data are missing or unreadable. Attributes hold no timestamps and values are
-stored bit for bit: a resumed store equals an uninterrupted one.
+process that holds the lock, so no two writers ever touch a chunk; the SHA-256 of each of its
+files is then appended to ``.vlcsim-checksums``. A killed sweep keeps every point whose journal
+record is whole; a resumed one recomputes every other point, and every point of a chunk whose
+data are missing, unreadable or differ from their recorded checksum (a flipped byte that still
+decodes included). Attributes hold no timestamps and values are stored bit for bit: a resumed
+store equals an uninterrupted one.
 
 One writer at a time: the writer holds an exclusive ``flock`` on ``.vlcsim.lock`` inside the
-store (taken before the store appears under its name), so a second sweep into the same store —
-new, resumed or overwritten — is refused instead of interleaving its points. Only a store whose
-root attributes say ``format = "vlcsim-sweep"`` is ever resumed or overwritten.
+store (:class:`vlcsim.folders.FolderLock`, taken before the store appears under its name), so a
+second sweep into the same store — new, resumed or overwritten — is refused instead of
+interleaving its points. Only a store whose root attributes say ``format = "vlcsim-sweep"`` is
+ever resumed or overwritten, and only if every file in it is one vlcsim recorded at creation
+(``.vlcsim-files.json``, :class:`vlcsim.folders.Record`): ``--overwrite`` removes exactly those,
+so a forged ``zarr.json`` beside a user's files deletes nothing.
 """
 
 from __future__ import annotations
 
-import fcntl
-import importlib.metadata
+import hashlib
 import json
 import math
 import os
 import re
 import shutil
-import subprocess
 import tempfile
 import warnings
 import zlib
@@ -37,41 +40,33 @@ import numpy as np
 
 from vlcsim import __version__
 from vlcsim.errors import ParameterError
+from vlcsim.folders import (
+    BOOKKEEPING,
+    LOCK,
+    RECORD,
+    FolderLock,
+    Record,
+    Series,
+    foreign_files,
+    git_revision,
+    package_version,
+    read_record,
+    remove_owned,
+    scan,
+    write_record,
+)
 from vlcsim.io import atomic_path
 from vlcsim.sweep.config import CHUNK_POINTS, SweepConfig, sweep_camera
 from vlcsim.sweep.metrics import METRICS
 from vlcsim.sweep.parameters import PARAMETERS
 
 FORMAT = "vlcsim-sweep"
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3  # 3: file record and chunk checksums
 DONE = "done"
 SEED = "noise_seed"
-LOCK = ".vlcsim.lock"
 JOURNAL = ".vlcsim-journal"
+CHECKSUMS = ".vlcsim-checksums"
 _JOURNAL_NAME = re.compile(r"^(c|\d+(-\d+)*)\.bin$")
-
-
-def git_revision() -> str:
-    """Commit of the vlcsim checkout (``+dirty`` if tracked files are modified), or
-    ``"unknown"`` outside a git checkout."""
-    root = Path(__file__).resolve().parents[2]
-    try:
-        rev = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
-                             text=True, check=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    if not rev:
-        return "unknown"
-    status = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                            capture_output=True, text=True, timeout=10).stdout
-    return rev + ("+dirty" if status.strip() else "")
-
-
-def _version(package: str) -> str:
-    try:
-        return importlib.metadata.version(package)
-    except importlib.metadata.PackageNotFoundError:
-        return "not installed"
 
 
 def provenance(config: SweepConfig) -> dict:
@@ -80,8 +75,8 @@ def provenance(config: SweepConfig) -> dict:
 
     return {
         "format": FORMAT, "format_version": FORMAT_VERSION, "title": config.name,
-        "vlcsim_version": __version__, "mitsuba_version": _version("mitsuba"),
-        "drjit_version": _version("drjit"), "variant": choose_variant(),
+        "vlcsim_version": __version__, "mitsuba_version": package_version("mitsuba"),
+        "drjit_version": package_version("drjit"), "variant": choose_variant(),
         "git_revision": git_revision(), "seed": config.seed,
         "render_seed": config.fixed.get("render_seed", config.seed),
         "noise_seed_rule": "the 'seed' parameter if swept/fixed, else SeedSequence([seed, "
@@ -116,8 +111,7 @@ def create_store(path, config: SweepConfig) -> None:
         coords[name] = ((), np.array(value, dtype=object if p.kind == "str" else None),
                         {"units": p.unit, "long_name": p.description, "level": p.level,
                          "fixed": 1})
-    positions = [dims.index(k) for k in config.render_axes]
-    chunks = chunk_shape(shape, positions, config.chunk_points)
+    chunks, _ = store_chunks(config)
     data = {}
     for m in config.metrics:
         data[m] = (dims, da.full(shape, np.nan, chunks=chunks),
@@ -150,33 +144,38 @@ def is_sweep_store(path) -> bool:
     return Path(path).is_dir() and store_format(path) == FORMAT
 
 
-class StoreLock:
-    """An exclusive, non-blocking ``flock`` on ``<store>/.vlcsim.lock`` (holds the writer's pid).
-
-    The kernel drops the lock when the process dies, so a killed sweep never blocks the next.
-    """
+class StoreLock(FolderLock):
+    """The sweep's :class:`~vlcsim.folders.FolderLock` on ``<store>/.vlcsim.lock``: "expected a
+    store no other sweep is writing (pid N holds it)" while another holds it."""
 
     def __init__(self, store, out):
-        self.out = str(out)
-        self._fd = os.open(Path(store) / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(self._fd, 32, 0).decode(errors="replace").strip() or "?"
-            os.close(self._fd)
-            raise ParameterError("out", self.out, f"a store no other sweep is writing (pid "
-                                 f"{holder} holds it)") from None
-        os.ftruncate(self._fd, 0)
-        os.pwrite(self._fd, str(os.getpid()).encode(), 0)
+        super().__init__(store, "out", shown=out, what="store", writer="sweep")
 
-    def release(self) -> None:
-        if self._fd is not None:
-            os.close(self._fd)
-            self._fd = None
+
+def store_chunks(config: SweepConfig) -> tuple:
+    """``(chunk shape, chunk grid)`` of the store's variables."""
+    positions = [tuple(config.axes).index(k) for k in config.render_axes]
+    chunks = chunk_shape(tuple(config.shape), positions, config.chunk_points)
+    return chunks, tuple(-(-n // c) for n, c in zip(config.shape, chunks, strict=True))
+
+
+def store_record(path: Path, config: SweepConfig) -> Record:
+    """The files a store of ``config`` may hold: what :func:`create_store` wrote at ``path``,
+    every chunk file of the data variables, the checksum log and the journal folder."""
+    _, grid = store_chunks(config)
+    files = {n for n in scan(path) if n not in BOOKKEEPING} | {CHECKSUMS}
+    series = []
+    for name in (*config.metrics, SEED, DONE):
+        if grid:
+            series.append(Series(name + "/c/{}", grid))
+        else:
+            files.add(f"{name}/c")
+    return Record(kind=FORMAT, files=frozenset(files), series=tuple(series), private=(JOURNAL,))
 
 
 def _new_store(path: Path, config: SweepConfig) -> tuple:
-    """Create the store under a temporary name beside ``path``, lock it, rename it into place.
+    """Create the store under a temporary name beside ``path``, lock it, record its files and
+    rename it into place.
 
     Refused (one-line error) if ``path`` appeared meanwhile: the rename never replaces a folder
     that is not empty. Returns ``(group, lock)``.
@@ -185,6 +184,7 @@ def _new_store(path: Path, config: SweepConfig) -> tuple:
     try:
         create_store(tmp, config)  # (mode "w" empties the folder: the lock comes after)
         lock = StoreLock(tmp, path)
+        write_record(tmp, store_record(tmp, config))
         try:
             os.rename(tmp, path)
         except OSError:
@@ -223,11 +223,31 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
+def _check_owned(path: Path, action: str) -> Record:
+    """The store's record, if every file in it is one vlcsim recorded; else a one-line error
+    naming the first other file (nothing is touched)."""
+    record = read_record(path)
+    if record is not None and record.kind != FORMAT:
+        record = None
+    foreign = foreign_files(path, record)
+    if foreign or record is None:
+        more = f", and {len(foreign) - 1} more" if len(foreign) > 1 else ""
+        held = f"it holds {foreign[0]!r}, which vlcsim did not write{more}" if foreign \
+            else "it has no record of its files"
+        why = f"; no {RECORD}: made by an older vlcsim, or not by vlcsim" if record is None \
+            else ""
+        raise ParameterError("out", str(path), f"a vlcsim sweep store to {action} ({held}{why};"
+                             " remove or move it yourself)")
+    return record
+
+
 def open_store(path, config: SweepConfig, *, resume: bool, overwrite: bool) -> tuple:
     """Create the store (or reopen it with ``resume``, replace it with ``overwrite``).
 
     Returns ``(group, lock)``: the zarr group and the writer's :class:`StoreLock` (release it
-    when done). Every refusal is a one-line :class:`ParameterError` naming ``out``.
+    when done). Every refusal is a one-line :class:`ParameterError` naming ``out``. A store is
+    resumed or replaced only if it holds nothing but the files vlcsim recorded in it;
+    ``overwrite`` deletes exactly those.
     """
     path = Path(path)
     parent = path.parent
@@ -249,10 +269,15 @@ def open_store(path, config: SweepConfig, *, resume: bool, overwrite: bool) -> t
                                  if resume or overwrite else "a path that does not exist yet "
                                  "(or pass --resume / --overwrite for a vlcsim sweep store)")
         if resume:
+            _check_owned(path, "--resume")  # before the lock too: a refused folder gets no lock
             lock = StoreLock(path, path)
             try:
+                _check_owned(path, "--resume")
                 group = _open(path)
                 stored = json.dumps(group.attrs.get("config"), sort_keys=True)
+            except ParameterError:
+                lock.release()
+                raise
             except Exception as err:  # noqa: BLE001 - any decoding failure of a damaged store
                 lock.release()
                 raise ParameterError("out", str(path), f"an intact vlcsim sweep store "
@@ -266,13 +291,15 @@ def open_store(path, config: SweepConfig, *, resume: bool, overwrite: bool) -> t
         if not overwrite:
             raise ParameterError("out", str(path), "a path that does not exist yet (or pass "
                                  "--resume / --overwrite)")
+        _check_owned(path, "--overwrite")  # before the lock too: a refused folder gets no lock
         old = StoreLock(path, path)  # refuse to replace a store another sweep is writing
         try:
-            trash = Path(tempfile.mkdtemp(dir=parent, prefix=f".{path.name}.old-"))
-            os.rename(path, trash / "store")
+            remove_owned(path, _check_owned(path, "--overwrite"))
+            (path / RECORD).unlink(missing_ok=True)
+            (path / LOCK).unlink(missing_ok=True)
+            path.rmdir()  # only the recorded files were there: it is empty now
         finally:
             old.release()
-        shutil.rmtree(trash, ignore_errors=True)
         return _new_store(path, config)
     except PermissionError as err:
         raise ParameterError("out", str(path), f"a writable location ({err.strerror or err})") \
@@ -314,10 +341,13 @@ class PointWriter:
     ``add(results)`` appends each point (flat index, noise seed, metric values, CRC-32) to the
     journal of its chunk (``.vlcsim-journal/<chunk>.bin``) and to an in-memory buffer; when every
     point of a chunk is in, the chunk is written (metrics, seed, then ``done``) and its journal
-    deleted. With ``resume=True`` the store is scanned first: a chunk is *stored* when every
-    variable's chunk file is present, decodes and ``done`` is all 1 (else all its files are
-    deleted), and the intact journal records of the other chunks (a record cut short or garbled
-    by a kill is dropped) are loaded back. :attr:`done` marks the points stored either way.
+    deleted; the SHA-256 of each of the chunk's files goes to ``.vlcsim-checksums`` before the
+    journal is deleted. With ``resume=True`` the store is scanned first: a chunk is *stored* when
+    every variable's chunk file is present, has the SHA-256 recorded for it, decodes and
+    ``done`` is all 1 (else all its files are deleted and its points computed again — a chunk
+    that fails its checksum is also reported in a warning and in :attr:`damaged`), and the
+    intact journal records of the other chunks (a record cut short or garbled by a kill is
+    dropped) are loaded back. :attr:`done` marks the points stored either way.
     """
 
     def __init__(self, group, config: SweepConfig, *, resume: bool):
@@ -331,10 +361,13 @@ class PointWriter:
         self.buffers: dict = {}
         self._files: dict = {}
         self.done = np.zeros(self.shape, dtype=bool)
+        self.damaged: list = []  # (variable, chunk key) of chunks that failed their checksum
+        self.checksums: dict = {}  # (chunk key, variable) → SHA-256 of its stored bytes
         if resume:
             self._scan()
         else:
             self.journal.mkdir(exist_ok=True)
+            self._log = open(self.path / CHECKSUMS, "a")  # noqa: SIM115 - closed in close()
 
     def _region(self, coords: tuple) -> tuple:
         return tuple(slice(i * c, min((i + 1) * c, n))
@@ -343,24 +376,58 @@ class PointWriter:
     def _chunk_file(self, name: str, coords: tuple) -> Path:
         return (self.path / name / "c").joinpath(*map(str, coords))
 
-    def _intact(self, coords: tuple) -> bool:
-        region = self._region(coords)
+    @staticmethod
+    def _key(coords: tuple) -> str:
+        return "-".join(map(str, coords)) or "c"
+
+    def _intact(self, coords: tuple, recorded: dict) -> bool:
+        region, key = self._region(coords), self._key(coords)
         try:
             for name in (*self.metrics, SEED, DONE):
-                if not self._chunk_file(name, coords).is_file():
+                f = self._chunk_file(name, coords)
+                if not f.is_file() or (key, name) not in recorded:
+                    return False
+                if hashlib.sha256(f.read_bytes()).hexdigest() != recorded[key, name]:
+                    self.damaged.append((name, key))
                     return False
                 values = np.asarray(self.group[name][region])
             return bool((values == 1).all())
         except Exception:  # noqa: BLE001 - any decoding failure of a damaged chunk
             return False
 
+    def _read_checksums(self) -> dict:
+        """``{(chunk key, variable): sha256}`` from the log (later lines win; a line cut by a
+        kill or otherwise malformed is ignored)."""
+        recorded = {}
+        try:
+            lines = (self.path / CHECKSUMS).read_text(errors="replace").splitlines()
+        except OSError:
+            return recorded
+        for line in lines:
+            parts = line.split(" ")
+            if len(parts) == 3 and re.fullmatch(r"[0-9a-f]{64}", parts[2]):
+                recorded[parts[0], parts[1]] = parts[2]
+        return recorded
+
     def _scan(self) -> None:
+        recorded = self._read_checksums()
         for coords in np.ndindex(*self.grid):
-            if self._intact(coords):
+            if self._intact(coords, recorded):
                 self.done[self._region(coords)] = True
+                key = self._key(coords)
+                self.checksums.update({(key, n): recorded[key, n]
+                                       for n in (*self.metrics, SEED, DONE)})
             else:
                 for name in (*self.metrics, SEED, DONE):
                     self._chunk_file(name, coords).unlink(missing_ok=True)
+        if self.damaged:
+            name, key = self.damaged[0]
+            warnings.warn(f"{self.path}: {len(self.damaged)} chunk(s) differ from their recorded "
+                          f"SHA-256 (first: {name} chunk {key}); their points are computed again",
+                          stacklevel=3)
+        with atomic_path(self.path / CHECKSUMS) as tmp:  # only the intact chunks' lines
+            tmp.write_text("".join(f"{k} {n} {h}\n" for (k, n), h in self.checksums.items()))
+        self._log = open(self.path / CHECKSUMS, "a")  # noqa: SIM115 - closed in close()
         self.journal.mkdir(exist_ok=True)
         for file in sorted(self.journal.iterdir()):
             coords = tuple(int(x) for x in file.stem.split("-")) \
@@ -422,13 +489,21 @@ class PointWriter:
                 self.group[m][region] = values
             self.group[SEED][region] = buf["seed"]
             self.group[DONE][region] = np.ones(buf["filled"].shape, dtype=np.uint8)
+        key = self._key(coords)
+        lines = []
+        for name in (*self.metrics, SEED, DONE):
+            digest = hashlib.sha256(self._chunk_file(name, coords).read_bytes()).hexdigest()
+            self.checksums[key, name] = digest
+            lines.append(f"{key} {name} {digest}\n")
+        self._log.write("".join(lines))
+        self._log.flush()  # before the journal goes: a chunk without its checksums is redone
         f = self._files.pop(coords, None)
         if f is not None:
             f.close()
         self._journal_file(coords).unlink(missing_ok=True)
 
     def _journal_file(self, coords: tuple) -> Path:
-        return self.journal / (("-".join(map(str, coords)) or "c") + ".bin")
+        return self.journal / (self._key(coords) + ".bin")
 
     def add(self, results: list) -> None:
         """Store finished points ``[(index, {metric: value}, noise_seed), …]``."""
@@ -459,5 +534,6 @@ class PointWriter:
         for f in self._files.values():
             f.close()
         self._files.clear()
+        self._log.close()
         if not self.buffers and self.journal.is_dir() and not any(self.journal.iterdir()):
             self.journal.rmdir()

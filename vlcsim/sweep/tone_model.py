@@ -12,7 +12,7 @@ i.e. at ``n·ν mod 1`` with ``ν = f·τ_row``: when ``τ_exp ≲ τ_row`` the 
 suppresses the odd harmonics, and those with ``(n ∓ 1)·ν`` (nearly) an integer fold onto the
 fundamental (``n ± 1`` multiples of 1/ν), those with ``n·ν`` (nearly) an integer onto the mean
 level. The continuous-time fundamental ``(2/π)·sin(πD)·|sinc(f·τ_exp)|`` alone misses both
-(0.8–1.09 of the rendered tone depth in ``experiments/example_sweep.toml``).
+(0.8–1.09 of the rendered tone depth in ``vlcsim/data/example_sweep.toml``).
 
 Truncation: a square wave's ``g`` has total variation 2 per period, so ``|C_n| ≤ 1/(πn)``, and
 ``|sinc(x)| ≤ 1/(π|x|)``; the harmonics above ``N`` change any ``M(r)`` by at most
