@@ -19,9 +19,9 @@ import numpy as np
 from vlcsim.errors import (
     ParameterError,
     check_int,
-    check_non_negative,
-    check_positive,
+    check_numbers,
     check_range,
+    check_value,
 )
 from vlcsim.timing import RollingShutter
 
@@ -100,29 +100,29 @@ class CameraPreset:
     isp: dict | None = field(default=None, compare=False)
 
     def __post_init__(self):
-        for name in ("width", "height"):
-            object.__setattr__(self, name, check_int(name, getattr(self, name), 1))
-        for name in ("fx_px", "fy_px", "row_time_s", "exposure_s", "pixel_pitch_m", "f_number",
-                     "full_well_e", "base_iso"):
-            check_positive(name, getattr(self, name))
-        for name in ("blanking_s", "read_noise_e", "dark_current_e_per_s", "prnu", "dsnu_e",
-                     "row_noise_e", "column_fpn_e"):
-            check_non_negative(name, getattr(self, name))
-        check_range("lens_transmittance", self.lens_transmittance, 0, 1, low_open=True)
-        check_range("vignetting_corner", self.vignetting_corner, 0, 1, low_open=True)
-        qe = tuple(float(q) for q in np.ravel(self.quantum_efficiency))
-        if len(qe) != 3:
-            raise ParameterError("quantum_efficiency", self.quantum_efficiency,
-                                 "three values (R, G, B)")
-        for q in qe:
-            check_range("quantum_efficiency", q, 0, 1, low_open=True)
-        object.__setattr__(self, "quantum_efficiency", qe)
-        object.__setattr__(self, "distortion", tuple(float(d) for d in self.distortion))
-        object.__setattr__(self, "bit_depth", check_int("bit_depth", self.bit_depth, 1, 16))
+        # Every value type- and range-checked (check_value: no bools, strings, NaN or inf), so
+        # that a camera file's `cx_px = nan` or `width = "320"` is refused where it is read.
+        for name, kind, low, high, unit in CHECKS:
+            object.__setattr__(self, name, check_value(name, getattr(self, name), kind, low, high,
+                                                       unit=unit, low_open=low == 0 and name
+                                                       in POSITIVE))
+        for name in ("name", "source", "bayer_pattern"):
+            if not isinstance(getattr(self, name), str):
+                raise ParameterError(name, getattr(self, name), "a string")
+        if self.isp is not None and not isinstance(self.isp, dict):
+            raise ParameterError("isp", self.isp, "a table of ISP settings")
+        qe = check_numbers("quantum_efficiency", self.quantum_efficiency, 3, "number", 0, 1,
+                           low_open=True)
+        object.__setattr__(self, "quantum_efficiency", tuple(qe))
+        dist = check_numbers("distortion", self.distortion, 5, "number", -MAX_DISTORTION,
+                             MAX_DISTORTION)
+        object.__setattr__(self, "distortion", tuple(dist))
         check_range("black_level_dn", self.black_level_dn, 0, self.white_level_dn, high_open=True)
         check_range("max_iso", self.max_iso, self.base_iso, 1e6)
         if self.base_gain_dn_per_e is not None:
-            check_positive("base_gain_dn_per_e", self.base_gain_dn_per_e, "DN/e-")
+            object.__setattr__(self, "base_gain_dn_per_e", check_value(
+                "base_gain_dn_per_e", self.base_gain_dn_per_e, "number", 0, 1e6, unit="DN/e-",
+                low_open=True))
         if self.bayer_pattern not in BAYER_PATTERNS:
             raise ParameterError("bayer_pattern", self.bayer_pattern,
                                  "one of " + ", ".join(BAYER_PATTERNS))
@@ -279,6 +279,33 @@ class CameraPreset:
         return path
 
 
+#: Largest image side (px) of a camera (OpenCV's own bound on a decoded image's side).
+MAX_SIDE_PX = 2**20
+#: Largest magnitude of an OpenCV distortion coefficient accepted.
+MAX_DISTORTION = 1e6
+#: Type and range of every scalar of :class:`CameraPreset`: (field, kind, low, high, unit); a
+#: field in POSITIVE excludes its lower bound 0. Generous: they keep out nonsense (NaN, 1e300,
+#: a negative time), not unusual cameras (a sensor binned to one pixel keeps its frame period).
+CHECKS = (
+    ("width", "integer", 1, MAX_SIDE_PX, "px"), ("height", "integer", 1, MAX_SIDE_PX, "px"),
+    ("fx_px", "number", 0, 1e7, "px"), ("fy_px", "number", 0, 1e7, "px"),
+    ("cx_px", "number", -1e7, 1e7, "px"), ("cy_px", "number", -1e7, 1e7, "px"),
+    ("row_time_s", "number", 0, 1.0, "s"), ("exposure_s", "number", 0, 3600.0, "s"),
+    ("blanking_s", "number", 0, 3600.0, "s"), ("pixel_pitch_m", "number", 0, 1.0, "m"),
+    ("f_number", "number", 0, 1e3, ""), ("full_well_e", "number", 0, 1e15, "e-"),
+    ("read_noise_e", "number", 0, 1e12, "e-"), ("dark_current_e_per_s", "number", 0, 1e15, "e-/s"),
+    ("prnu", "number", 0, 1.0, ""), ("dsnu_e", "number", 0, 1e12, "e-"),
+    ("row_noise_e", "number", 0, 1e12, "e-"), ("column_fpn_e", "number", 0, 1e12, "e-"),
+    ("bit_depth", "integer", 1, 16, "bits"), ("black_level_dn", "number", 0, 2**16, "DN"),
+    ("base_iso", "number", 0, 1e6, ""), ("max_iso", "number", 0, 1e6, ""),
+    ("lens_transmittance", "number", 0, 1, ""), ("vignetting_corner", "number", 0, 1, ""),
+)
+POSITIVE = {"fx_px", "fy_px", "row_time_s", "exposure_s", "pixel_pitch_m", "f_number",
+            "full_well_e", "base_iso", "max_iso", "lens_transmittance", "vignetting_corner"}
+#: How many camera files a ``base = "…"`` chain may pass through.
+MAX_BASE_CHAIN = 8
+
+
 def _centred(width: int, height: int) -> dict:
     return {"width": width, "height": height, "cx_px": (width - 1) / 2, "cy_px": (height - 1) / 2}
 
@@ -352,8 +379,12 @@ CAMERA_FILE_SUFFIXES = (".toml", ".json")
 def get_preset(name: str) -> CameraPreset:
     """Look up a preset by name, or load a camera file (a path ending ``.toml``/``.json``,
     :func:`load_camera`); a clear error lists the known names."""
+    return _preset(name, ())
+
+
+def _preset(name, chain: tuple) -> CameraPreset:
     if str(name).lower().endswith(CAMERA_FILE_SUFFIXES):
-        return load_camera(name)
+        return load_camera(name, _chain=chain)
     if name not in PRESETS:
         raise ParameterError("camera", name, "one of " + ", ".join(sorted(PRESETS))
                              + " or a camera file (.toml, .json)")
@@ -368,40 +399,49 @@ def camera_file_suffix(path: Path) -> str:
     return suffix
 
 
-def load_camera(path) -> CameraPreset:
+def load_camera(path, *, _chain: tuple = ()) -> CameraPreset:
     """A camera from a ``.toml`` or ``.json`` file (:func:`camera_from_dict`); ``name`` defaults to
-    the file's stem. Unreadable files and bad values are one-line ``ParameterError``s."""
+    the file's stem. Unreadable files (a folder, a FIFO, a device, one over
+    :data:`vlcsim.io.MAX_INPUT_BYTES`), bad values and a ``base`` chain that comes back to a file
+    already in it (or passes through more than :data:`MAX_BASE_CHAIN` files) are one-line
+    ``ParameterError``s."""
     import json
 
-    from vlcsim.io import read_toml
+    from vlcsim.io import read_input_text, read_toml
 
     path = Path(path)
     suffix = camera_file_suffix(path)
+    key = path.resolve()
+    if key in _chain or len(_chain) >= MAX_BASE_CHAIN:
+        names = " -> ".join(p.name for p in (*_chain, key))
+        raise ParameterError("base", str(path), (
+            "a preset or a camera file not already in the base chain" if key in _chain else
+            f"a base chain of at most {MAX_BASE_CHAIN} camera files") + f" ({names})")
     if suffix == ".toml":
-        d = read_toml(path)
+        d = read_toml(path, kind="camera")
     else:
-        if not path.is_file():
-            raise FileNotFoundError(2, "No such file", str(path))
+        text = read_input_text(path, kind="camera")
         try:
-            d = json.loads(path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            d = json.loads(text, parse_constant=_refuse_constant)
+        except (json.JSONDecodeError, RecursionError) as err:
             raise ParameterError("camera", str(path), f"valid JSON ({err})") from None
+        except ParameterError as err:
+            raise ParameterError("camera", str(path), err.expected) from None
     if not isinstance(d, dict):
         raise ParameterError("camera", str(path), "a table of camera values")
-    return camera_from_dict(d, name=path.stem)
+    return camera_from_dict(d, name=path.stem, _chain=(*_chain, key))
+
+
+def _refuse_constant(word: str):
+    """JSON's non-standard NaN/Infinity: refused (a camera value must be a finite number)."""
+    raise ParameterError("camera", word, f"finite numbers in JSON (not {word})")
 
 
 def _numbers(name: str, value, count: tuple) -> list[float]:
-    try:
-        flat = [float(v) for v in np.ravel(np.asarray(value, dtype=np.float64))]
-    except (TypeError, ValueError):
-        flat = []
-    if len(flat) not in count:
-        raise ParameterError(name, value, f"{' or '.join(map(str, count))} numbers")
-    return flat
+    return check_numbers(name, value, count)
 
 
-def camera_from_dict(d: dict, *, name: str | None = None) -> CameraPreset:
+def camera_from_dict(d: dict, *, name: str | None = None, _chain: tuple = ()) -> CameraPreset:
     """A camera from a plain dict: the :class:`CameraPreset` fields, with these conveniences.
 
     - ``base = "<preset>"`` starts from a built-in preset (then any field may be given);
@@ -418,10 +458,13 @@ def camera_from_dict(d: dict, *, name: str | None = None) -> CameraPreset:
     values = {}
     base = d.pop("base", None)
     if base is not None:
-        values = {k: v for k, v in get_preset(str(base)).__dict__.items()
+        if not isinstance(base, str):
+            raise ParameterError("base", base, "a preset name or a camera file (.toml, .json)")
+        values = {k: v for k, v in _preset(base, _chain).__dict__.items()
                   if k in known and k != "name"}
     if "size" in d:
-        values["width"], values["height"] = (int(v) for v in _numbers("size", d.pop("size"), (2,)))
+        values["width"], values["height"] = check_numbers("size", d.pop("size"), 2, "integer", 1,
+                                                          MAX_SIDE_PX)
     for key in ("K", "camera_matrix"):
         if key in d:
             k = _numbers(key, d.pop(key), (9,))
@@ -444,9 +487,6 @@ def camera_from_dict(d: dict, *, name: str | None = None) -> CameraPreset:
         raise ParameterError("camera", missing[0], "a value (or base = a preset name)")
     if values.get("isp") is not None and not isinstance(values["isp"], dict):
         raise ParameterError("isp", values["isp"], "a table of ISP settings")
-    for key in ("quantum_efficiency", "distortion"):
-        if key in values:
-            values[key] = tuple(np.ravel(values[key]).tolist())
     try:
         return CameraPreset(**values)
     except TypeError as err:

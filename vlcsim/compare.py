@@ -427,7 +427,9 @@ def jpeg_quality(path) -> dict:
                      18, 22, 37, 56, 68, 109, 103, 77, 24, 35, 55, 64, 81, 104, 113, 92,
                      49, 64, 78, 87, 103, 121, 120, 101, 72, 92, 95, 98, 112, 100, 103, 99],
                     dtype=np.float64)
-    with Image.open(path) as im:
+    from vlcsim.io import input_file
+
+    with Image.open(input_file(path, kind="image")) as im:
         if im.format != "JPEG":
             raise ParameterError("image", str(path), "a JPEG file")
         table = np.asarray(im.quantization[0], dtype=np.float64)

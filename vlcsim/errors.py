@@ -76,3 +76,92 @@ def _as_float(name: str, value) -> float:
     if isinstance(value, bool) or not _is_number(value) or not math.isfinite(float(value)):
         raise ParameterError(name, value, "a finite number")
     return float(value)
+
+
+def is_real(value) -> bool:
+    """Whether ``value`` is a real number: an int or float (NumPy's too), not a bool or a string."""
+    import numbers
+
+    import numpy as np
+
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def check_value(name: str, value, kind: str = "number", low: float | None = None,
+                high: float | None = None, *, unit: str = "", low_open: bool = False,
+                high_open: bool = False):
+    """``value`` as a float (``kind="number"``) or an int (``kind="integer"``, integral floats
+    such as ``320.0`` included) if it is a finite real number in the interval, else a
+    :class:`ParameterError` naming ``name``, the value and the allowed range.
+
+    Stricter than :func:`check_range`: a bool, a string (even ``"320"``), NaN and ±inf are
+    refused. ``low``/``high`` of None leave that side open-ended.
+    """
+    if kind not in ("number", "integer"):
+        raise ValueError(f"kind={kind!r}: expected 'number' or 'integer'")
+    what = "a finite number" if kind == "number" else "an integer"
+    lb, hb = ("(" if low_open else "["), (")" if high_open else "]")
+    if low is not None and high is not None:
+        what += f" in {lb}{_bound(low)}, {_bound(high)}{hb}"
+    elif low is not None:
+        what += f" {'>' if low_open else '>='} {_bound(low)}"
+    elif high is not None:
+        what += f" {'<' if high_open else '<='} {_bound(high)}"
+    what += f" {unit}" if unit else ""
+    if not is_real(value) or not math.isfinite(float(value)):
+        raise ParameterError(name, value, what)
+    if kind == "integer":
+        if not float(value).is_integer():
+            raise ParameterError(name, value, what)
+        v = int(value)
+    else:
+        v = float(value)
+    if low is not None and not (v > low if low_open else v >= low):
+        raise ParameterError(name, value, what)
+    if high is not None and not (v < high if high_open else v <= high):
+        raise ParameterError(name, value, what)
+    return v
+
+
+def _bound(x) -> str:
+    """A bound as written: integers below 10⁷ in full (``1048576``), others as ``%g``."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e7 else f"{x:g}"
+
+
+def check_finite_number(name: str, value, unit: str = "") -> float:
+    """``float(value)`` if it is a finite real number (not a bool or string), else an error."""
+    return check_value(name, value, "number", unit=unit)
+
+
+def check_numbers(name: str, value, counts, kind: str = "number", low: float | None = None,
+                  high: float | None = None, *, unit: str = "", low_open: bool = False,
+                  high_open: bool = False) -> list:
+    """The numbers of a list (nested lists of equal length flattened row by row: ``K`` as
+    ``[[fx, 0, cx], …]``) if there are ``counts`` (an int or a tuple of allowed counts) of
+    them and each passes :func:`check_value`; else a one-line error naming ``name``."""
+    counts = (counts,) if isinstance(counts, int) else tuple(counts)
+    expected = f"{' or '.join(map(str, counts))} numbers"
+    flat = _flatten(value)
+    if flat is None or len(flat) not in counts:
+        raise ParameterError(name, value, expected + (f" ({unit})" if unit else ""))
+    return [check_value(f"{name}[{i}]", v, kind, low, high, unit=unit, low_open=low_open,
+                        high_open=high_open) for i, v in enumerate(flat)]
+
+
+def _flatten(value) -> list | None:
+    """Items of a list/tuple/array, nested rows of one length flattened; None if ragged or not
+    a list."""
+    import numpy as np
+
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if not isinstance(value, (list, tuple)):
+        return None
+    if all(isinstance(v, (list, tuple, np.ndarray)) for v in value) and value:
+        rows = [_flatten(v) for v in value]
+        if any(r is None for r in rows) or len({len(r) for r in rows}) != 1:
+            return None
+        return [x for r in rows for x in r]
+    if any(isinstance(v, (list, tuple, dict, np.ndarray)) for v in value):
+        return None
+    return list(value)

@@ -12,14 +12,21 @@ entities), substitutes the parameters and checks them before Mitsuba sees them �
 declared type, LEDs with ids and non-negative radiance, files inside the scene's folder, no
 ``<include>``/``<path>``, one ``vlc_rolling_shutter`` sensor and a ``box`` reconstruction filter.
 Every problem is a one-line :class:`~vlcsim.errors.ParameterError` naming the file.
+
+The bundled scenes are package data (``vlcsim/data/scenes``, found with :mod:`importlib.resources`),
+so they are there wherever vlcsim is installed. Their procedural textures are generated on first
+use into ``textures/`` beside them or, where the package's folder is read-only, into the user's
+cache (``$XDG_CACHE_HOME/vlcsim/scenes/textures``, default ``~/.cache``).
 """
 
 from __future__ import annotations
 
 import math
+import os
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 import defusedxml
@@ -32,11 +39,12 @@ from vlcsim.luminaire import KEYS as LUMINAIRE_KEYS
 from vlcsim.luminaire import Luminaire, from_properties, read_beam_file
 from vlcsim.plugins import led_textures, register_plugins, rolling_shutter_class
 from vlcsim.plugins.textures.vlc_led import waveform_spec_from_properties
-from vlcsim.textures import ensure_textures
+from vlcsim.textures import ensure_textures, resolve_scene_files
 from vlcsim.variant import mitsuba
 from vlcsim.waveforms import Waveform, waveform_from_dict
 
-SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
+#: The bundled scenes' folder (package data; a real folder: Mitsuba reads files by path).
+SCENES_DIR = Path(resources.files("vlcsim") / "data" / "scenes")
 TEXTURES_DIR = SCENES_DIR / "textures"
 MAX_DEPTH = 64
 _FORBIDDEN = {"include": "no <include> (scene files are self-contained)",
@@ -46,7 +54,7 @@ _PARAM = re.compile(r"\$(\w+)")
 
 
 def bundled_scenes() -> dict[str, Path]:
-    """Name → path of the scenes shipped in ``scenes/``."""
+    """Name → path of the scenes shipped with the package (:data:`SCENES_DIR`)."""
     return {p.stem: p for p in sorted(SCENES_DIR.glob("*.xml"))}
 
 
@@ -357,8 +365,9 @@ def load_scene(scene, *, camera: CameraPreset, spp: int = 16, max_depth: int = 4
                                  "VLCSIM_VARIANT=llvm_ad_spectral or cuda_ad_spectral)")
         _make_spectral(root, spectral, {led.led_id: led.luminaire for led in leds})
     register_plugins(mi)
-    ensure_textures(TEXTURES_DIR)
-    mi_scene = _mitsuba_load(mi, path, root)
+    textures_root = bundled_textures()
+    bundled = path.resolve().parent == SCENES_DIR.resolve()
+    mi_scene = _mitsuba_load(mi, path, root, textures_root if bundled else None)
     kinds = {s.get("id"): s.get("type") for s in root.iter("shape")}
     sensor, textures, with_geometry = _attach(mi, mi_scene, leds, kinds, path, spectral)
     return Scene(name=path.stem, path=path, camera=camera, spp=spp, mi_scene=mi_scene,
@@ -463,11 +472,28 @@ def _outline_m(mi, shape, kind: str) -> np.ndarray | None:
     return (np.c_[local, np.zeros(len(local)), np.ones(len(local))] @ to_world.T)[:, :3]
 
 
-def _mitsuba_load(mi, path: Path, root: ET.Element):
-    """Mitsuba scene from the checked XML; Mitsuba's own complaints become one-line errors."""
+def bundled_textures() -> Path:
+    """The folder whose ``textures/`` holds the bundled scenes' textures, written if missing:
+    :data:`SCENES_DIR`, or the user's cache folder where the package's folder is read-only."""
+    try:
+        ensure_textures(TEXTURES_DIR)
+        return SCENES_DIR
+    except OSError:  # an installed package in a read-only place
+        cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+        ensure_textures(cache / "vlcsim" / "scenes" / "textures")
+        return cache / "vlcsim" / "scenes"
+
+
+def _mitsuba_load(mi, path: Path, root: ET.Element, textures_root: Path | None = None):
+    """Mitsuba scene from the checked XML; Mitsuba's own complaints become one-line errors.
+    ``textures_root``: a second folder to look relative file names up in (after the scene's)."""
+    # Every file name made absolute here, in the scene's real folder (where _check looked) and
+    # then textures_root: Mitsuba's resolver would fall back on the working directory.
+    folders = [path.resolve().parent] + ([textures_root] if textures_root is not None else [])
+    root = resolve_scene_files(root, folders, scene=path)
     resolver = mi.file_resolver()
     saved = [resolver[i] for i in range(len(resolver))]
-    resolver.prepend(str(path.parent))  # relative texture paths, as load_file would resolve them
+    resolver.prepend(str(path.resolve().parent))
     try:
         # optimize=False: Mitsuba's shape merging orders shapes (hence emitter sampling and every
         # random draw) differently from one process to the next; without it renders are

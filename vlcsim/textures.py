@@ -57,6 +57,47 @@ def ensure_textures(directory) -> None:
     write_png(target, np.round(encoded * 65535).astype(np.uint16))
 
 
+def resolve_scene_files(root, folders, *, scene):
+    """A copy of the scene XML ``root`` whose file names (``<string name="filename">``,
+    ``<spectrum filename=…>``) are absolute: each relative name is looked up in ``folders`` in
+    order (the scene file's real folder, symlinks followed, then the bundled textures' folder)
+    and must resolve, symlinks included, to a regular file inside the folder it was found in.
+
+    Mitsuba is then given only those paths: without them it would look a missing file up in the
+    working directory, and beside a symlinked scene rather than where it was checked. A name
+    found nowhere, an absolute one and one leading outside are one-line errors naming ``scene``.
+    """
+    import copy
+    import os
+
+    from vlcsim.errors import ParameterError
+
+    folders = [Path(f).resolve() for f in folders]
+    root = copy.deepcopy(root)
+
+    def resolve(name: str) -> str:
+        if not name or Path(name).is_absolute():
+            raise ParameterError("scene", str(scene), f"files inside the scene's folder "
+                                 f"{folders[0]}, not {name!r}")
+        for folder in folders:
+            candidate = folder / name
+            if os.path.lexists(candidate):
+                real = candidate.resolve()
+                if not real.is_relative_to(folder) or not real.is_file():
+                    raise ParameterError("scene", str(scene), f"files inside the scene's folder "
+                                         f"{folder}, not {name!r} (it leads to {real})")
+                return str(real)
+        raise ParameterError("scene", str(scene), f"files inside the scene's folder {folders[0]} "
+                             f"(no file {name!r} there)")
+
+    for el in root.iter():
+        if el.tag == "string" and el.get("name") == "filename":
+            el.set("value", resolve(el.get("value") or ""))
+        elif el.tag == "spectrum" and el.get("filename") is not None:
+            el.set("filename", resolve(el.get("filename")))
+    return root
+
+
 # --- textured bright surfaces of the populations (backlit signs, lightboxes, lit posters) ---------
 
 #: Texels along each side of a surface's pattern (fixed: the texture's size is then no part of

@@ -16,8 +16,15 @@ from vlcsim.errors import ParameterError
 
 
 def register(sub) -> None:
-    p = sub.add_parser("calibrate-readout",
-                       help="measure the row time τ_row from photos of tags at known frequencies")
+    p = sub.add_parser(
+        "calibrate-readout",
+        help="measure the row time τ_row from photos of tags at known frequencies",
+        description="Measure a camera's row readout time (τ_row) from photos of LED tags "
+        "flickering at known frequencies, one photo per frequency: the band spacing in each "
+        "photo is fitted against the frequencies. Optionally writes a camera file with the "
+        "measured τ_row.",
+        epilog="example:\n  vlcsim calibrate-readout tag_1k.png tag_2k.png tag_3k.png "
+        "--frequencies-hz 1000,2000,3000 --camera iphone6")
     p.add_argument("images", nargs="+", help="one photo per frequency (PNG/JPEG/TIFF)")
     p.add_argument("--frequencies-hz", required=True,
                    help="comma-separated tag frequency of each image, in order (Hz)")
@@ -52,6 +59,13 @@ def run(args) -> int:
     if len(freqs) != len(args.images):
         raise ParameterError("--frequencies-hz", args.frequencies_hz,
                              f"one frequency per image ({len(args.images)})")
+    seen = {}
+    for path in args.images:
+        key = Path(path).resolve()
+        if key in seen:
+            raise ParameterError("images", path, "a different photo for each frequency (image "
+                                 f"{len(seen) + 1} is the file of image {seen[key] + 1})")
+        seen[key] = len(seen)
     crop = parse_crop(args.crop_px)
     if args.out is not None:
         camera_file_suffix(Path(args.out))  # a bad name is refused before any work

@@ -11,7 +11,13 @@ import sys
 
 
 def register(sub) -> None:
-    p = sub.add_parser("compare", help="compare LED blob statistics of a real and a simulated image")
+    p = sub.add_parser(
+        "compare", help="compare LED blob statistics of a real and a simulated image",
+        description="Measure every LED blob in a real photo and in a simulated frame (blob "
+        "diameters, band period, duty cycle, bright and dark levels, contrast, SNR) and print "
+        "them side by side.",
+        epilog="example:\n  vlcsim compare photo.jpg render.png --camera lumia1020 "
+        "--candidates-hz 2000,2500,3000 --montage pair.png")
     p.add_argument("real", help="real photo (PNG/JPEG/TIFF)")
     p.add_argument("sim", help="simulated frame (PNG/JPEG/TIFF)")
     p.add_argument("--camera", required=True, help="camera preset (see 'vlcsim cameras')")
@@ -28,6 +34,15 @@ def run(args) -> int:
     from vlcsim.compare import compare, format_table, montage
     from vlcsim.io import print_json, read_image, write_png
 
+    if args.montage is not None:  # before any work: a folder or a .txt is no PNG to write
+        from pathlib import Path
+
+        from vlcsim.commands.render import check_output
+        from vlcsim.errors import ParameterError
+
+        if Path(args.montage).suffix.lower() != ".png":
+            raise ParameterError("--montage", args.montage, "a path ending in .png")
+        check_output(Path(args.montage), "--montage")
     camera = get_preset(args.camera)
     candidates = parse_frequencies(args.candidates_hz)
     real_image = read_image(args.real, name="real")

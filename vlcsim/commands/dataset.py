@@ -16,11 +16,21 @@ import sys
 
 
 def register(sub) -> None:
-    p = sub.add_parser("dataset", help="write or validate a labelled synthetic dataset")
+    p = sub.add_parser(
+        "dataset", help="write or validate a labelled synthetic dataset",
+        description="Render a labelled synthetic dataset described by a TOML config: images with "
+        "LED ids, centroids and camera poses (a [dataset] table), a rendered video of a moving "
+        "phone (a [video] table) or a benchmark population of generated rooms (a [generator] "
+        "table). An interrupted run is completed by running it again. With --validate, check a "
+        "dataset's files instead (exit status 1 on a problem).",
+        epilog="examples:\n  vlcsim dataset office.toml --out datasets/office\n"
+        "  vlcsim dataset --validate datasets/office")
     p.add_argument("config", nargs="?", help="dataset config (TOML), e.g. "
                    "experiments/dataset_office.toml")
     p.add_argument("--out", help="dataset folder (default: datasets/<config name>)")
     p.add_argument("--validate", metavar="DIR", help="validate the dataset in DIR and exit")
+    p.add_argument("--overwrite", action="store_true", help="replace the vlcsim output in --out "
+                   "(only the files its run recorded are removed)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: "
                    "one per core; 0 runs in this process)")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786): images on the "
@@ -58,7 +68,7 @@ def run(args) -> int:
     if args.workers is not None and not 0 <= args.workers <= 1024:
         raise ParameterError("--workers", args.workers, "an integer in [0, 1024]")
     manifest = write_dataset(config, out, progress=not args.no_progress, workers=args.workers,
-                             scheduler=args.scheduler)
+                             scheduler=args.scheduler, overwrite=args.overwrite)
     counts = {k: len(v) for k, v in manifest["splits"].items()}
     say(f"{out}: {len(manifest['images'])} images, splits " +
           ", ".join(f"{k} {n}" for k, n in counts.items()))
@@ -84,7 +94,8 @@ def _population(args, raw: dict, say) -> int:
     config = population_config_from_dict(raw)
     out = Path(args.out) if args.out else Path("datasets") / config.name
     manifest = write_population(config, out, progress=not args.no_progress and not args.json,
-                                scheduler=args.scheduler, local_cluster=args.local_cluster or 0)
+                                scheduler=args.scheduler, local_cluster=args.local_cluster or 0,
+                                overwrite=args.overwrite)
     cost = manifest["cost"]
     counts = {k: len(v) for k, v in manifest["splits"].items()}
     say(f"{out}: {len(manifest['images'])} images of {len(manifest['rooms'])} rooms in "
@@ -131,7 +142,8 @@ def _video(args, raw: dict, say) -> int:
         raise ParameterError("video", raw["video"], "a [video] table")
     config = VideoConfig.from_dict(raw["video"])
     out = Path(args.out) if args.out else Path("datasets") / Path(args.config).stem
-    manifest = write_video(config, out, progress=not args.no_progress and not args.json)
+    manifest = write_video(config, out, progress=not args.no_progress and not args.json,
+                           overwrite=args.overwrite)
     say(f"{out}: a {manifest['frames']}-frame video (vlcsim-video v{manifest['version']})")
     if args.json:
         print_json({"dataset": str(out), "format": manifest["format"],

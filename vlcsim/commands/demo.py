@@ -1,30 +1,41 @@
 """``vlcsim demo``: the README's main job — the whole chain on the bundled default scene.
 
 render (office, single-pass) → sensor → detector → PnP position against the ground truth, then a
-small frequency × exposure sweep (``experiments/example_sweep.toml``) and its plots.
+small frequency × exposure sweep (the packaged ``vlcsim/data/example_sweep.toml``) and its plots.
 """
 
 from __future__ import annotations
 
 import functools
 import sys
+from importlib import resources
 from pathlib import Path
 
 DEFAULT_SCENE = "office"
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="run the whole chain on the default scene (README main job)")
-    p.add_argument("--out-dir", default="renders", help="output folder")
-    p.add_argument("--scene", default=DEFAULT_SCENE)
-    p.add_argument("--camera", default="iphone6")
-    p.add_argument("--width", type=int, default=640)
-    p.add_argument("--spp", type=int, default=16)
-    p.add_argument("--exposure-s", type=float, default=1 / 8000)
-    p.add_argument("--iso", type=float, default=None)
-    p.add_argument("--seed", type=int, default=0)
+    p = sub.add_parser(
+        "demo", help="run the whole chain on the default scene, then a small sweep",
+        description="Run the whole chain on the bundled office scene: render a rolling-shutter "
+        "frame, expose it with the camera's sensor model, detect the LEDs by frequency and solve "
+        "the camera's position against the scene's ground truth; then run a small frequency x "
+        "exposure sweep and plot it. Everything is written into --out-dir.",
+        epilog="example:\n  vlcsim demo --out-dir demo")
+    p.add_argument("--out-dir", default="renders", help="output folder (default: renders)")
+    p.add_argument("--scene", default=DEFAULT_SCENE,
+                   help=f"bundled scene name or scene .xml file (default: {DEFAULT_SCENE})")
+    p.add_argument("--camera", default="iphone6",
+                   help="camera preset (see 'vlcsim cameras') or camera file (default: iphone6)")
+    p.add_argument("--width", type=int, default=640, help="image width in pixels (default: 640)")
+    p.add_argument("--spp", type=int, default=16, help="samples per pixel (default: 16)")
+    p.add_argument("--exposure-s", type=float, default=1 / 8000,
+                   help="exposure time per row in s (default: 1/8000)")
+    p.add_argument("--iso", type=float, default=None, help="ISO (default: the camera's base ISO)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the render and the sensor noise")
     p.add_argument("--no-sweep", action="store_true", help="skip the example sweep")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true",
+                   help="print a JSON summary as the only stdout (the progress goes to stderr)")
     p.set_defaults(func=run)
 
 
@@ -37,6 +48,12 @@ def run(args) -> int:
     # With --json, stdout carries only the JSON document; the narration goes to stderr.
     say = functools.partial(print, file=sys.stderr if args.json else sys.stdout, flush=True)
     camera = resolve_camera(args.camera, args.width)
+    # The render command's bound, before any work (a loaded scene skips render()'s own check).
+    from vlcsim.errors import check_int
+    from vlcsim.render import MAX_SPP
+    from vlcsim.render.limits import check_memory
+
+    check_memory(camera, check_int("spp", args.spp, 1, MAX_SPP))
     say(f"[1/4] render {args.scene} at {camera.width}x{camera.height}, {args.spp} spp, "
           f"exposure {args.exposure_s:g} s (camera {camera.name}, row time "
           f"{camera.row_time_s * 1e6:.2f} us)")
@@ -79,10 +96,10 @@ def run(args) -> int:
 def _sweep(out: Path, say) -> str:
     from vlcsim.sweep import run_sweep
 
-    config = Path(__file__).resolve().parents[2] / "experiments" / "example_sweep.toml"
     store = out / "example_sweep.zarr"
-    say(f"[4/4] sweep {config.name} -> {store}")
-    run_sweep(config, store, resume=True)
+    with resources.as_file(resources.files("vlcsim") / "data" / "example_sweep.toml") as config:
+        say(f"[4/4] sweep {config.name} -> {store}")
+        run_sweep(config, store, resume=True)
     try:
         from vlcsim.plots import plot_result
     except ImportError:

@@ -31,8 +31,17 @@ def register(sub) -> None:
     from vlcsim.detect.tone import FALSE_ALARM
     from vlcsim.score import DETECTORS
 
-    p = sub.add_parser("detect", help="detect LED ids (tag frequencies) and centroids in an image "
-                       "(or every image of a dataset)")
+    p = sub.add_parser(
+        "detect", help="detect LED ids (tag frequencies) and centroids in an image "
+        "(or every image of a dataset)",
+        description="Find the LEDs in a rolling-shutter photo and identify each by the frequency "
+        "of its bands: id, frequency, SNR and centroid per LED. An image smaller than the "
+        "camera's sensor is taken as the whole view, scaled down; a crop must say so with "
+        "--crop-px. With --dataset, run a detector on every image of a benchmark dataset and "
+        "write its predictions for 'vlcsim score'; with --check-plan, check a set of tag "
+        "frequencies for a camera instead.",
+        epilog="examples:\n  vlcsim detect office.png --camera iphone6 --candidates-hz 600,900,1200,1500\n"
+        "  vlcsim detect --dataset bench --out predictions.json")
     p.add_argument("image", nargs="?", help="PNG/JPEG/TIFF frame from a rolling-shutter camera "
                    "(not with --check-plan or --dataset)")
     p.add_argument("--camera",
@@ -62,7 +71,7 @@ def register(sub) -> None:
                    help="blobs: visible LEDs; frame: tags seen on a lit surface")
     p.add_argument("--check-plan", action="store_true",
                    help="check the --candidates-hz plan for the camera instead (main lobes, "
-                        "row-folded harmonics; vlcsim.detect.plans)")
+                        "row-folded harmonics)")
     p.add_argument("--exposure-s", type=float, help="with --check-plan: exposure (s)")
     p.add_argument("--width", type=int,
                    help="with --check-plan: the image width the camera is binned to (px)")

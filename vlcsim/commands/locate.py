@@ -16,7 +16,14 @@ from vlcsim.errors import ParameterError
 
 
 def register(sub) -> None:
-    p = sub.add_parser("locate", help="locate a photo against a map of LEDs (detect → PnP → pose)")
+    p = sub.add_parser(
+        "locate", help="locate a photo against a map of LEDs (detect → PnP → pose)",
+        description="Find the camera's position and orientation from one photo of LEDs whose "
+        "positions and frequencies are in a map: the LEDs are detected, then the pose is solved "
+        "(PnP with three or more LEDs; with one or two, --gravity and the height or heading are "
+        "needed). Every pose that explains the photo about equally well is printed, each with "
+        "its position uncertainty.",
+        epilog="example:\n  vlcsim locate photo.jpg --camera lumia1020 --map leds.toml")
     p.add_argument("image", help="PNG/JPEG/TIFF frame from a rolling-shutter camera")
     p.add_argument("--camera", required=True,
                    help="camera preset (see 'vlcsim cameras') or camera file (.toml, .json)")
@@ -36,15 +43,19 @@ def register(sub) -> None:
 
 
 def parse_vector(text: str | None, name: str):
-    """``"0,0,9.8"`` → ``[0.0, 0.0, 9.8]`` (None stays None)."""
+    """``"0,0,9.8"`` → ``[0.0, 0.0, 9.8]`` (None stays None); three finite numbers, not all
+    zero (a direction: a zero reading has none)."""
+    import math
+
     if text is None:
         return None
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         values = []
-    if len(values) != 3:
-        raise ParameterError(name, text, "three comma-separated numbers GX,GY,GZ")
+    if len(values) != 3 or not all(map(math.isfinite, values)) or not any(values):
+        raise ParameterError(name, text, "three comma-separated finite numbers GX,GY,GZ, not all "
+                             "zero")
     return values
 
 

@@ -11,7 +11,12 @@ import sys
 
 
 def register(sub) -> None:
-    p = sub.add_parser("plot", help="plot a sweep result (Zarr store) to PNG files")
+    p = sub.add_parser(
+        "plot", help="plot a sweep result (Zarr store) to PNG files",
+        description="Plot a result written by 'vlcsim sweep': heatmaps over two swept "
+        "parameters (with the detection threshold's contour) and frequency-response curves, as "
+        "PNG files.",
+        epilog="example:\n  vlcsim plot renders/example_sweep.zarr --out-dir plots")
     p.add_argument("result", help="Zarr store written by 'vlcsim sweep'")
     p.add_argument("--out-dir", default="renders", help="folder for the PNG files (renders/)")
     p.add_argument("--prefix", help="file-name prefix (default: the sweep's name)")

@@ -45,8 +45,13 @@ def integer(text: str) -> float:
 
 def register(subparsers) -> None:
     """Add the ``position`` subcommand."""
-    p = subparsers.add_parser("position", help="EKF positioning Monte Carlo (one LED + IMU)",
-                              description=__doc__.splitlines()[0])
+    p = subparsers.add_parser(
+        "position", help="EKF positioning Monte Carlo (one LED + IMU)",
+        description="Monte Carlo of positioning with one LED and the phone's IMU (an extended "
+        "Kalman filter): simulated walks, with the LED's image position either projected with "
+        "pixel noise or detected in rendered videos; prints the position errors and the "
+        "filter's consistency (NEES).",
+        epilog="example:\n  vlcsim position --trials 20 --duration-s 60 --plots plots")
     p.add_argument("--trials", type=integer, default=50)
     p.add_argument("--duration-s", type=float, default=120.0)
     p.add_argument("--seed", type=int, default=0)

@@ -16,7 +16,13 @@ WAVEFORM_CHOICES = ("square", "sine", "constant", "ook")
 
 
 def register(sub) -> None:
-    p = sub.add_parser("render", help="render a rolling-shutter frame of a scene")
+    p = sub.add_parser(
+        "render", help="render a rolling-shutter frame of a scene",
+        description="Render one rolling-shutter frame of a scene: every sensor row sees the "
+        "flickering LEDs during its own exposure window. The output's extension picks what is "
+        "written: .exr the linear radiance (with a PNG preview), .png the camera sensor's "
+        "image, .jpg the phone's processed JPEG.",
+        epilog="example:\n  vlcsim render office --out office.png --width 640 --exposure-s 1.25e-4")
     p.add_argument("scene", help="bundled scene name (see 'vlcsim scenes') or a scene .xml file")
     p.add_argument("--out", required=True, help="output .exr (linear radiance) or .png (camera)")
     p.add_argument("--strategy", default="single-pass",
@@ -122,12 +128,15 @@ def parse_pose(value: str):
 
     expected = ("16 comma-separated numbers (row-major 4x4, last row 0,0,0,1) or a JSON file "
                 "holding that matrix")
+    from vlcsim.io import read_input_text
+
     path = Path(value)
+    is_file = path.suffix.lower() == ".json"  # a regular file within the bound, or an error
+    text = read_input_text(path, kind="json", name="--world-from-camera") if is_file else value
     try:
-        numbers = json.loads(path.read_text()) if path.suffix.lower() == ".json" and path.is_file() \
-            else [float(v) for v in value.split(",")]
+        numbers = json.loads(text) if is_file else [float(v) for v in value.split(",")]
         m = np.asarray(numbers, dtype=np.float64).reshape(4, 4)
-    except (ValueError, TypeError, OSError):
+    except (ValueError, TypeError, RecursionError):
         raise ParameterError("--world-from-camera", value, expected) from None
     if not np.all(np.isfinite(m)) or not np.allclose(m[3], (0, 0, 0, 1)) or \
             not np.allclose(m[:3, :3] @ m[:3, :3].T, np.eye(3), atol=1e-6) or \

@@ -1,4 +1,4 @@
-"""``vlcsim report [--tiny|--quick|--full] --out DIR [--only NAME,…] [--seed N] [--json]``.
+"""``vlcsim report [--tiny|--quick|--full] --out DIR [--only NAME,…] [--seed N] [--photos DIR] [--json]``.
 
 Runs the thesis's chapter 3 and 4 items (:mod:`vlcsim.report`) and writes ``DIR/index.md``
 (every figure, the table "quantity | thesis | vlcsim | difference", the command regenerating
@@ -14,8 +14,15 @@ from vlcsim.errors import ParameterError
 
 
 def register(sub) -> None:
-    p = sub.add_parser("report", help="reproduce the thesis's chapter 3–4 results as a report",
-                       description=__doc__.splitlines()[0])
+    p = sub.add_parser(
+        "report", help="reproduce the thesis's chapter 3–4 results as a report",
+        description="Reproduce the figures and tables of the thesis's chapters 3 and 4 with the "
+        "simulator and write a report: DIR/index.md (every figure, the table of thesis and "
+        "simulated numbers, the command that regenerates each entry) and DIR/report.json. The "
+        "'twin' entry compares against real Luxapose photos and is skipped, with a note, "
+        "when none are found.",
+        epilog="examples:\n  vlcsim report --quick --out report\n"
+        "  vlcsim report --full --only twin --photos ~/luxapose --out report")
     scale = p.add_mutually_exclusive_group()
     for name, text in (("tiny", "smallest, for tests"), ("quick", "minutes here (default)"),
                        ("full", "thesis-sized runs")):
@@ -25,6 +32,10 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="output folder (index.md, report.json, PNGs)")
     p.add_argument("--only", default=None, help="comma-separated entry names (default: all)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random draw")
+    p.add_argument("--photos", metavar="DIR", default=None,
+                   help="folder of the real Luxapose photos for the twin entry (default: "
+                        "$VLCSIM_REAL_PHOTOS, else the checkout's ../shared/real/luxapose where "
+                        "it exists; without photos the entry is a note)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON document")
 
 
@@ -35,6 +46,8 @@ def run(args) -> int:
     from vlcsim.report import run_report, select, write_report
 
     select(args.only)  # bad names fail before any work
+    if args.photos is not None and not Path(args.photos).is_dir():
+        raise ParameterError("--photos", args.photos, "an existing folder of the real photos")
     out = Path(args.out)
     existing = next((q for q in (out, *out.parents) if q.exists()), Path("."))
     if not existing.is_dir():
@@ -43,7 +56,8 @@ def run(args) -> int:
     def say(text):
         print(f"vlcsim report: {text}", file=sys.stderr, flush=True)
 
-    entries = run_report(out, scale=args.scale, only=args.only, seed=args.seed, progress=say)
+    entries = run_report(out, scale=args.scale, only=args.only, seed=args.seed, progress=say,
+                         photos=args.photos)
     index, data = write_report(entries, out, scale=args.scale, seed=args.seed)
     say(f"wrote {index} and {data} ({sum(e.seconds for e in entries):.1f} s)")
     if args.json:

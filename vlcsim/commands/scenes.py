@@ -4,7 +4,12 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    p = sub.add_parser("scenes", help="list bundled scenes (name, path, LED ids and frequencies)")
+    p = sub.add_parser(
+        "scenes", help="list bundled scenes (name, path, LED ids and frequencies)",
+        description="List the scenes that ship with vlcsim: name, file and each LED's id, "
+        "waveform and frequency. Commands that take a scene accept these names or a path to "
+        "a scene .xml file.",
+        epilog="example:\n  vlcsim scenes --json > scenes.json")
     p.add_argument("--json", action="store_true", help="print one JSON list")
     p.set_defaults(func=run)
 

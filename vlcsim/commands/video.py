@@ -28,7 +28,13 @@ def _centre(text: str) -> tuple:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("video", help="render a moving phone's video with IMU and ground truth")
+    p = sub.add_parser(
+        "video", help="render a moving phone's video with IMU and ground truth",
+        description="Render a rolling-shutter video of a phone moving through a scene (a "
+        "trajectory file, or a simulated walk), with its IMU stream, per-frame labels and the "
+        "ground-truth poses. With --validate, check a video folder instead (exit status 1 on a "
+        "problem).",
+        epilog="example:\n  vlcsim video office --walk loop --frames 30 --fps 10 --out walk")
     p.add_argument("scene", nargs="?", default="office")
     p.add_argument("--out", help="output folder")
     p.add_argument("--config", help="TOML file with a [video] table (replaces the options)")
@@ -52,6 +58,8 @@ def register(sub) -> None:
     p.add_argument("--isp", default=None, help="ISP preset for jpg (default: the camera's, else "
                    "neutral)")
     p.add_argument("--validate", metavar="DIR", help="validate the video in DIR and exit")
+    p.add_argument("--overwrite", action="store_true", help="replace the vlcsim output in --out "
+                   "(only the files its run recorded are removed)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
@@ -84,7 +92,8 @@ def run(args) -> int:
                              isp=args.isp)
     if config.trajectory is not None:
         config.motion()  # a bad trajectory file is refused before any rendering
-    manifest = write_video(config, args.out, progress=not args.no_progress and not args.json)
+    manifest = write_video(config, args.out, progress=not args.no_progress and not args.json,
+                           overwrite=args.overwrite)
     detected = sum(len(json.loads((Path(args.out) / f).read_text())["detections"])
                    for f in manifest["files"] if f.startswith("labels/"))
     say(f"{args.out}: {manifest['frames']} frames, {detected} detections")

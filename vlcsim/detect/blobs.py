@@ -152,6 +152,27 @@ OVERSIZED_FRACTION = 0.25
 #: The levels of that search, as fractions of the way from the box's median to its peak.
 SPLIT_FRACTIONS = (0.5, 0.75, 0.9)
 
+#: With the default threshold the frame is searched at up to this many levels: after the
+#: frame's own level, again at ``threshold_fraction`` of the brightest pixel left outside the
+#: blobs found so far (:func:`_find_levels`).
+MAX_LEVELS = 4
+
+#: A further level is searched only while the brightest pixel left stands at least
+#: NOISE_SIGMAS·σ (the frame's pixel noise) and MIN_PEAK_FRACTION of the frame's peak above the
+#: median.
+NOISE_SIGMAS = 8.0
+MIN_PEAK_FRACTION = 1 / 32
+
+#: With the default threshold a blob is kept only when solid, as an emitter's image is: its
+#: filled mask's median width across the readout axis at least MIN_WIDTH_PX and its share of
+#: its bounding box at least MIN_FILL. The search also finds chains of lit specks on dim walls
+#: (a render's fireflies, JPEG-smeared noise, merged along the readout axis), which carry the
+#: tones of the light falling on them: on the 2016-frame benchmark population those that the
+#: detector identified were a median 2.5 px wide and filled 0.21 of their box; the tags it found
+#: 26 px and 0.69, 98% of them passing both.
+MIN_WIDTH_PX = 3.0
+MIN_FILL = 0.2
+
 
 def find_blobs(gray, *, readout_axis: int = 0, threshold: float | None = None,
                threshold_fraction: float = 0.25, downsample: int | None = None,
@@ -201,11 +222,99 @@ def find_blobs(gray, *, readout_axis: int = 0, threshold: float | None = None,
     min_area = (max(4.0 * ds * ds, 1e-5 * h * w) if min_area_px is None
                 else check_non_negative("min_area_px", min_area_px, "px²"))
     if axis == 1:  # work in sensor orientation (rows along axis 0)
-        blobs = _find_split(np.ascontiguousarray(gray.T), threshold, threshold_fraction, ds, gap,
-                            min_area, min_rows, max_aspect)
+        blobs = _find_levels(np.ascontiguousarray(gray.T), threshold, threshold_fraction, ds, gap,
+                             min_area, min_rows, max_aspect)
         return [b.transposed() for b in blobs]
-    return _find_split(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows,
-                       max_aspect)
+    return _find_levels(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows,
+                        max_aspect)
+
+
+def _find_levels(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows, max_aspect):
+    """:func:`_find_split` at the frame's level, then (default threshold only: the blobs that
+    are :func:`_solid`) again on the
+    rest of the frame, at ``threshold_fraction`` of its brightest pixel, up to
+    :data:`MAX_LEVELS` levels: one frame holds LEDs whose images differ by a factor of ten or
+    more (a small bright downlight beside a large dim panel, a far LED behind a dark lens), and
+    a level set by the brightest leaves the dimmer ones unseen. The blobs found so far, grown by
+    ``gap`` (one band period: their bands and glow), are set to the median before each search.
+    A level is searched while that pixel (3×3 mean of the downsampled frame, so that no single
+    noisy pixel sets it) stands :data:`NOISE_SIGMAS` σ and :data:`MIN_PEAK_FRACTION` of the
+    frame's peak above the median (σ: the spread of the frame's darkest 90%, its noise in a
+    dark frame and its walls' variation in a lit one; a difference-based estimate reads 0 on
+    an 8-bit frame whose dark parts are quantized flat)."""
+    import cv2
+
+    found = _find_split(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows,
+                        max_aspect)
+    if threshold is not None:
+        return found
+    blobs = [b for b in found if _solid(b)]
+    if not found:
+        return blobs
+    small = _downsampled(gray, ds)
+    median = float(np.median(small[::2, ::2]))
+    sample = small[::2, ::2]
+    sigma = float(sample[sample <= np.percentile(sample, 90)].std())
+    floor = median + max(NOISE_SIGMAS * sigma, MIN_PEAK_FRACTION * (float(small.max()) - median))
+    work, grow, masked = gray.copy(), int(np.ceil(gap)), []
+    for _ in range(1, MAX_LEVELS):
+        for b in found:
+            x0, y0, x1, y1 = b.bbox_px
+            box = (max(0, x0 - grow), max(0, y0 - grow), x1 + grow, y1 + grow)
+            work[box[1]:box[3], box[0]:box[2]] = median
+            masked.append((box, max(2 * ds, x1 - x0, y1 - y0)))
+        peak = float(cv2.blur(_downsampled(work, ds), (3, 3)).max())
+        if peak <= floor:
+            break
+        found = _find_split(work, median + threshold_fraction * (peak - median),
+                            threshold_fraction, ds, gap, min_area, min_rows, max_aspect)
+        if not found:
+            break
+        # A part within one blob's size of a masked box is the halo of a blob found before (a
+        # bright LED's glow and its reflections reach past one band period), not an LED.
+        blobs += [b for b in found if _solid(b) and not any(_touches(b.bbox_px, m, margin)
+                                                             for m, margin in masked)]
+    return sorted(blobs, key=lambda b: -b.area_px)
+
+
+def _touches(box, other, margin: int) -> bool:
+    """Whether two ``(x0, y0, x1, y1)`` boxes come within ``margin`` px of each other."""
+    return (box[0] <= other[2] + margin and other[0] <= box[2] + margin
+            and box[1] <= other[3] + margin and other[1] <= box[3] + margin)
+
+
+def _solid(blob: Blob) -> bool:
+    """Whether a blob passes :data:`MIN_WIDTH_PX` and :data:`MIN_FILL` (rows along
+    axis 0)."""
+    widths = blob.mask.sum(axis=1)
+    return (float(np.median(widths[widths > 0])) >= MIN_WIDTH_PX
+            and float(blob.mask.mean()) >= MIN_FILL)
+
+
+def _downsampled(gray, ds):
+    """The image the search thresholds: ``gray`` cropped to a multiple of ``ds > 1`` and
+    box-averaged by it (``INTER_AREA``); at ``ds = 1``, the median of each pixel and its two
+    neighbours along its row.
+
+    Bands run along the rows, so that median keeps every band and every LED at least two
+    pixels wide, and removes what is narrower: isolated bright pixels (a render's fireflies, hot
+    pixels, impulse noise on a dim wall), which the merge along the readout axis would otherwise
+    chain into tall thin blobs that carry a lit surface's tones. Box-averaging already spreads
+    them (and a median after it would clip an LED's short end rows, moving its centroid).
+    (A 3-wide median is three ``min``/``max`` passes; ``scipy.ndimage.median_filter`` computes
+    the same, ten times slower.)
+    """
+    import cv2
+
+    if ds > 1:
+        sh, sw = gray.shape[0] // ds, gray.shape[1] // ds
+        return cv2.resize(gray[:sh * ds, :sw * ds], (sw, sh), interpolation=cv2.INTER_AREA)
+    if gray.shape[1] < 3:
+        return gray
+    a, b, c = gray[:, :-2], gray[:, 1:-1], gray[:, 2:]
+    out = gray.copy()
+    out[:, 1:-1] = np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
+    return out
 
 
 def _find_split(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows, max_aspect):
@@ -246,8 +355,7 @@ def _find(gray, threshold, threshold_fraction, ds, gap, min_area, min_rows, max_
 
     h, w = gray.shape
     sh, sw = h // ds, w // ds
-    small = gray if ds == 1 else cv2.resize(gray[:sh * ds, :sw * ds], (sw, sh),
-                                            interpolation=cv2.INTER_AREA)
+    small = _downsampled(gray, ds)
     median = float(np.median(small[::2, ::2]))  # the background level
     if threshold is None:
         peak = float(small.max())

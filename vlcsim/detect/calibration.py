@@ -17,6 +17,10 @@ from vlcsim.detect.background import detrend
 from vlcsim.detect.spectrum import WINDOWS, find_peak, prepare
 from vlcsim.errors import ParameterError, check_int, check_positive
 
+#: A fitted τ_row must exceed this many standard errors, and lie below MAX_ROW_TIME_S (s).
+SIGNIFICANCE = 3.0
+MAX_ROW_TIME_S = 1.0
+
 
 @dataclass(frozen=True)
 class RowTimeFit:
@@ -61,6 +65,17 @@ def fit_row_time(frequencies_hz, peak_cycles_per_row) -> RowTimeFit:
         raise ParameterError("frequencies_hz", f.tolist(),
                              "at least 3 distinct frequencies, one peak each")
     fit = scipy.stats.linregress(f, nu)
+    slope, stderr = float(fit.slope), float(fit.stderr)
+    # ν = f·τ_row rises with f: a slope that is not clearly positive (frequencies given out of
+    # order, one photo for every frequency) is no readout time, however well the line fits.
+    if not (np.isfinite(slope) and slope > 0 and not slope <= SIGNIFICANCE * stderr):
+        margin = f" by more than {SIGNIFICANCE:g} standard errors ({SIGNIFICANCE * stderr:.3g} s)" \
+            if np.isfinite(stderr) and stderr > 0 else ""
+        raise ParameterError("row_time_s", slope, f"a readout time above 0{margin}: the peaks "
+                             "must rise with the tag frequency (check the order of the "
+                             "frequencies and that each photo shows its own tag)")
+    if slope > MAX_ROW_TIME_S:
+        raise ParameterError("row_time_s", slope, f"a readout time <= {MAX_ROW_TIME_S:g} s per row")
     return RowTimeFit(row_time_s=float(fit.slope), stderr_s=float(fit.stderr),
                       intercept_cycles=float(fit.intercept), r_value=float(fit.rvalue),
                       frequencies_hz=tuple(f.tolist()), peak_cycles_per_row=tuple(nu.tolist()))

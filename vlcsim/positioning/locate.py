@@ -38,9 +38,11 @@ import numpy as np
 import scipy.optimize
 
 from vlcsim.camera import CameraPreset
-from vlcsim.errors import ParameterError, check_positive
+from vlcsim.errors import ParameterError, check_numbers, check_value
 from vlcsim.positioning.static import (
+    MIN_SEPARATION_M,
     PNP_METHODS,
+    check_distinct_leds,
     solve_position_known_orientation,
     solve_position_one_led_height,
 )
@@ -70,33 +72,64 @@ class MapLed:
     size_m: float | None = None
 
 
+#: Bounds of a map's values: coordinates (m), tag frequency (Hz), LED size (m); two LEDs must be
+#: MIN_SEPARATION_M apart (closer ones are one point to PnP, which then fails).
+MAX_COORDINATE_M = 1e6
+MAX_FREQUENCY_HZ = 1e6
+MAX_SIZE_M = 100.0
+MAP_KEYS = ("id", "frequency_hz", "position_m", "size_m")
+
+
 def load_map(path) -> list[MapLed]:
-    """The LEDs of a map file (TOML, ``[[led]]`` tables; see the module doc)."""
+    """The LEDs of a map file (TOML, ``[[led]]`` tables; see the module doc).
+
+    The file is read through :func:`vlcsim.io.read_toml` (a regular file within
+    ``MAX_INPUT_BYTES["map"]``). Every value is type- and range-checked
+    (:func:`vlcsim.errors.check_value`); ids must be distinct strings or integers, frequencies
+    distinct (the detector tells LEDs apart by frequency: of two ids on one frequency one would
+    be dropped) and LEDs at least :data:`MIN_SEPARATION_M` apart. Each problem is a one-line
+    :class:`ParameterError` naming the entry.
+    """
     from vlcsim.io import read_toml
 
-    data = read_toml(path)
+    data = read_toml(path, kind="map")
     entries = data.get("led")
     if not isinstance(entries, list) or not entries:
         raise ParameterError("map", str(path), "[[led]] tables with id, frequency_hz, position_m")
-    leds, seen = [], set()
+    leds: list[MapLed] = []
     for i, e in enumerate(entries):
         if not isinstance(e, dict) or not {"id", "frequency_hz", "position_m"} <= set(e):
             raise ParameterError(f"led[{i}]", e, "id, frequency_hz and position_m")
-        unknown = set(e) - {"id", "frequency_hz", "position_m", "size_m"}
+        unknown = set(e) - set(MAP_KEYS)
         if unknown:
-            raise ParameterError(f"led[{i}]", sorted(unknown)[0], "id, frequency_hz, position_m, "
-                                 "size_m")
-        led_id = str(e["id"])
-        if led_id in seen:
-            raise ParameterError(f"led[{i}].id", led_id, "an id used once")
-        seen.add(led_id)
-        pos = np.asarray(e["position_m"], dtype=np.float64).ravel()
-        if pos.size != 3 or not np.all(np.isfinite(pos)):
-            raise ParameterError(f"led[{i}].position_m", e["position_m"], "[x, y, z] in metres")
+            raise ParameterError(f"led[{i}]", sorted(unknown)[0], ", ".join(MAP_KEYS))
+        raw_id = e["id"]
+        if isinstance(raw_id, bool) or not isinstance(raw_id, (str, int)) or str(raw_id) == "":
+            raise ParameterError(f"led[{i}].id", raw_id, "a non-empty string or an integer")
+        led_id = str(raw_id)
+        frequency = check_value(f"led[{i}].frequency_hz", e["frequency_hz"], "number", 0,
+                                MAX_FREQUENCY_HZ, unit="Hz", low_open=True)
+        position = np.array(check_numbers(f"led[{i}].position_m", e["position_m"], 3, "number",
+                                          -MAX_COORDINATE_M, MAX_COORDINATE_M, unit="m"))
         size = e.get("size_m")
-        leds.append(MapLed(led_id, check_positive(f"led[{i}].frequency_hz", e["frequency_hz"], "Hz"),
-                           tuple(pos.tolist()),
-                           None if size is None else check_positive(f"led[{i}].size_m", size, "m")))
+        if size is not None:
+            size = check_value(f"led[{i}].size_m", size, "number", 0, MAX_SIZE_M, unit="m",
+                               low_open=True)
+        for other in leds:
+            if other.led_id == led_id:
+                raise ParameterError(f"led[{i}].id", led_id, "an id used once")
+            if other.frequency_hz == frequency:
+                raise ParameterError(f"led[{i}].frequency_hz", frequency,
+                                     f"a frequency no other LED uses (LEDs {other.led_id!r} and "
+                                     f"{led_id!r} both use {frequency:g} Hz; the detector tells "
+                                     "LEDs apart by frequency)")
+            gap = float(np.linalg.norm(position - np.asarray(other.position_m)))
+            if gap < MIN_SEPARATION_M:
+                raise ParameterError(f"led[{i}].position_m", position.tolist(),
+                                     f"a position at least {MIN_SEPARATION_M * 1e3:g} mm from every "
+                                     f"other LED's (LEDs {other.led_id!r} and {led_id!r} are "
+                                     f"{gap * 1e3:.3g} mm apart)")
+        leds.append(MapLed(led_id, frequency, tuple(position.tolist()), size))
     return leds
 
 
@@ -260,6 +293,8 @@ def locate(detections, led_positions_m: dict, camera: CameraPreset, *, gravity=N
     ``centroid_sigma_px``: the centroids' σ (px) for each solution's position covariance: one
     number for every LED and axis, or ``{led_id: σ}`` / ``{led_id: (σ_x, σ_y)}``.
     """
+    if gravity is not None:
+        _gravity(gravity)  # a zero or non-finite reading is refused whatever the LED count
     known = [(str(i), c) for i, c in detections if str(i) in led_positions_m]
     if not known:
         raise ParameterError("detections", [i for i, _ in detections],
@@ -268,6 +303,9 @@ def locate(detections, led_positions_m: dict, camera: CameraPreset, *, gravity=N
     sigma = sigma_array(centroid_sigma_px, ids)
     img = np.array([c for _, c in known], dtype=np.float64).reshape(-1, 2)
     obj = np.array([led_positions_m[i] for i in ids], dtype=np.float64).reshape(-1, 3)
+    if not np.all(np.isfinite(img)):
+        raise ParameterError("detections", list(ids), "finite centroids (px)")
+    check_distinct_leds(obj, ids)
     k, dist = camera.camera_matrix, np.asarray(camera.distortion, dtype=np.float64)
     if len(ids) >= 3:
         methods = ["p3p"] if len(ids) == 3 else (

@@ -62,6 +62,28 @@ def _is_coplanar(points: np.ndarray, tol_m: float = 1e-6) -> bool:
     return bool(np.linalg.svd(centred, compute_uv=False)[-1] <= tol_m * max(1.0, len(points)))
 
 
+#: Least distance (m) between two LEDs given to a solver: closer ones are one point to PnP, on
+#: which OpenCV's solvers fail an assertion.
+MIN_SEPARATION_M = 1e-3
+
+
+def check_distinct_leds(led_positions_m, ids=None, *, name: str = "led_positions_m") -> None:
+    """Refuse LED positions that are not finite or lie closer than :data:`MIN_SEPARATION_M`
+    (a one-line error naming both LEDs, by ``ids`` where given, else by index)."""
+    obj = np.asarray(led_positions_m, dtype=np.float64).reshape(-1, 3)
+    ids = list(range(len(obj))) if ids is None else list(ids)
+    if not np.all(np.isfinite(obj)):
+        raise ParameterError(name, obj.tolist(), "finite LED positions (m)")
+    for a in range(len(obj)):
+        for b in range(a):
+            gap = float(np.linalg.norm(obj[a] - obj[b]))
+            if gap < MIN_SEPARATION_M:
+                raise ParameterError(name, {ids[b]: obj[b].tolist(), ids[a]: obj[a].tolist()},
+                                     f"LEDs at least {MIN_SEPARATION_M * 1e3:g} mm apart (these "
+                                     f"two are {gap * 1e3:.3g} mm apart: PnP needs distinct "
+                                     "points)")
+
+
 def _candidates_ippe(obj, img, k, dist):
     _, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, k, dist, flags=cv2.SOLVEPNP_IPPE)
     return list(zip(rvecs, tvecs, strict=True))
@@ -93,6 +115,9 @@ def solve_pnp(image_points_px, led_positions_m, camera: CameraPreset, *,
     if len(obj) != len(img) or len(obj) < 3:
         raise ParameterError("led_positions_m", len(obj), f"≥ 3 LEDs matching the {len(img)} "
                              "image points")
+    check_distinct_leds(obj)
+    if not np.all(np.isfinite(img)):
+        raise ParameterError("image_points_px", img.tolist(), "finite centroids (px)")
     if method == "auto":
         method = "p3p" if len(obj) == 3 else ("ippe" if _is_coplanar(obj) else "sqpnp")
     check_choice("method", method, tuple(PNP_METHODS))

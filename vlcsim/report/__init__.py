@@ -9,6 +9,7 @@ rows), each atomically.
 
 from __future__ import annotations
 
+import inspect
 import json
 import time
 from pathlib import Path
@@ -52,8 +53,11 @@ def select(only=None) -> list[str]:
 
 
 def run_report(out_dir, *, scale: str = "quick", only=None, seed: int = 0,
-               progress=None) -> list[Entry]:
-    """Run the selected entries into ``out_dir``; ``progress(text)`` is told of each."""
+               progress=None, photos=None) -> list[Entry]:
+    """Run the selected entries into ``out_dir``; ``progress(text)`` is told of each (and of an
+    entry that did not run, in one line: why). ``photos``: the folder of the real Luxapose photos
+    for the entries that compare against them (``twin``; default
+    :func:`vlcsim.report.twin.photos_folder`'s)."""
     check_scale(scale)
     seed = check_int("seed", seed, 0, 2**31 - 1)
     names = select(only)
@@ -64,11 +68,15 @@ def run_report(out_dir, *, scale: str = "quick", only=None, seed: int = 0,
         if progress:
             progress(f"[{i}/{len(names)}] {name}: {ENTRIES[name].TITLE} …")
         t0 = time.perf_counter()
-        entry = ENTRIES[name].run(scale, out_dir, seed)
+        module = ENTRIES[name]
+        extra = {"photos": photos} if "photos" in inspect.signature(module.run).parameters else {}
+        entry = module.run(scale, out_dir, seed, **extra)
         entry.seconds = time.perf_counter() - t0
         _check_rows(entry)
         entries.append(entry)
-        if progress:
+        if progress and is_note(entry):
+            progress(f"[{i}/{len(names)}] {name}: {entry.rows[0]['note']}")
+        elif progress:
             progress(f"[{i}/{len(names)}] {name}: {len(entry.rows)} rows, "
                      f"{len(entry.figures)} figures, {entry.seconds:.1f} s")
     return entries

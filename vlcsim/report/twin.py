@@ -1,6 +1,7 @@
 """The ``luxapose_rig`` twin against the real Luxapose photos, per LED (issue 10 "What it must show").
 
-For each photo in :data:`REAL` (``../shared/real/luxapose/`` beside the repository), in the
+For each photo in the photos folder (:func:`photos_folder`: ``vlcsim report --photos DIR``, else
+``$VLCSIM_REAL_PHOTOS``, else :data:`REAL`, the checkout's ``../shared/real/luxapose/``), in the
 sensor's orientation (the portrait photo is rotated by 90°: a rotation, so PnP and the render stay
 consistent; only the readout direction's sign, hence the band phase, is lost):
 
@@ -24,6 +25,8 @@ each criterion and how many criteria hold; without the photos it returns one not
 
 from __future__ import annotations
 
+import os
+import shlex
 import time
 import warnings
 from pathlib import Path
@@ -36,7 +39,10 @@ from vlcsim.report.entry import Entry, command, pick, row
 NAME = "twin"
 TITLE = "Beyond the thesis — the luxapose_rig twin against the real Luxapose photos, per LED"
 
+#: The photos' folder beside a checkout (``../shared/real/luxapose``): the default where it exists.
 REAL = Path(__file__).resolve().parents[3] / "shared" / "real" / "luxapose"
+#: The environment variable naming the photos' folder (``vlcsim report --photos DIR`` wins).
+PHOTOS_ENV = "VLCSIM_REAL_PHOTOS"
 PHOTOS = ("small_blob.jpg", "2014-02-27--18-15-03-62.jpg")
 
 FREQS = {"2000": 2000.0, "2500": 2500.0, "3000": 3000.0, "3500": 3500.0, "4000": 4000.0}
@@ -75,6 +81,16 @@ def passes(kind: str, tol: float, real: float, sim: float) -> bool:
     if kind == "code":
         return abs(sim - real) <= (3.0 if real < 20 else tol * real)
     return abs(sim - real) <= tol
+
+
+def photos_folder(photos=None) -> Path | None:
+    """The folder of the real photos: ``photos`` (``vlcsim report --photos DIR``), else
+    ``$VLCSIM_REAL_PHOTOS``, else :data:`REAL` where it exists (``None`` then: no photos)."""
+    if photos:
+        return Path(photos)
+    if os.environ.get(PHOTOS_ENV):
+        return Path(os.environ[PHOTOS_ENV])
+    return REAL if REAL.is_dir() else None
 
 
 def photos_in(folder=REAL) -> list[str]:
@@ -326,28 +342,39 @@ def rows_of(name: str, res: dict, spp: int) -> list:
     return out
 
 
-def run(scale: str, out_dir, seed: int = 0) -> Entry:
+def run(scale: str, out_dir, seed: int = 0, *, photos=None) -> Entry:
     """Per LED, real vs twin: ``tiny`` the 4000 Hz LED of small_blob.jpg at 2 spp, ``quick`` every
     LED of small_blob.jpg (4 spp), ``full`` every photo in the folder (:func:`photos_in`; 4 spp,
     the median of :data:`DRAWS` jitter draws; a photo the twin cannot pose is a row of 0 LEDs
-    compared that says why); one note row without the photos."""
-    photos, leds, spp, draws = pick(scale, (PHOTOS[:1], {"4000"}, 2, 1), (PHOTOS[:1], None, 4, 1),
-                                    (photos_in(REAL), None, 4, DRAWS))
-    cmd = command(NAME, scale, seed)
-    if not REAL.is_dir():
+    compared that says why); one note row without the photos. ``photos``: their folder
+    (default :func:`photos_folder`'s)."""
+    folder = photos_folder(photos)
+    cmd = command(NAME, scale, seed) + (f" --photos {shlex.quote(str(photos))}" if photos else "")
+    names = photos_in(folder) if folder is not None and folder.is_dir() else []
+    names, leds, spp, draws = pick(scale, (PHOTOS[:1], {"4000"}, 2, 1), (PHOTOS[:1], None, 4, 1),
+                                   (names, None, 4, DRAWS))
+    missing = [n for n in names if folder is None or not (folder / n).is_file()]
+    if not names or missing:
+        if folder is None:
+            where = f"the photos are absent (no {REAL})"
+        elif not folder.is_dir():
+            where = f"the photos folder {folder} is absent"
+        else:
+            where = f"the photos are absent (no {', '.join(missing) or 'JPEG'} in {folder})"
         note = {"quantity": "real Luxapose photos", "thesis": None, "vlcsim": None, "unit": "",
-                "difference": None, "note": f"not run: the photos folder {REAL} is absent"}
+                "difference": None, "note": f"not run: {where}; give vlcsim report --photos DIR "
+                                            f"or set {PHOTOS_ENV}"}
         return Entry(NAME, TITLE, [], [note], cmd, summary="the real photos are absent")
     rows = []
-    for name in photos:
+    for name in names:
         try:
-            res = twin_photo(name, folder=REAL, spp=spp, seed=1 + seed, leds=leds, draws=draws)
+            res = twin_photo(name, folder=folder, spp=spp, seed=1 + seed, leds=leds, draws=draws)
         except ParameterError as err:  # fewer than three LEDs, another camera's aspect ratio, …
             rows.append(row(f"{name}: LEDs compared", None, 0.0, "LEDs", f"not posed: {err}"))
             continue
         rows += rows_of(name, res, spp)
     return Entry(NAME, TITLE, [], rows, cmd,
-                 summary=f"{', '.join(photos)}; LEDs {'4000 Hz' if leds else 'all detected'}, {spp} spp, "
+                 summary=f"{', '.join(names)}; LEDs {'4000 Hz' if leds else 'all detected'}, {spp} spp, "
                          f"median of {draws} driver-jitter draw(s), "
                          f"lumia1020 at {EXPOSURE_S * 1e6:.2f} µs (two rows), ISO 100, Bayer raw → ISP "
                          "→ JPEG q 95")

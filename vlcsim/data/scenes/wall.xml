@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="utf-8"?>
-<!-- wall: a wall papered with horizontal stripes (scenes/textures/wallpaper-v3.png, made by vlcsim.textures) whose
+<!-- wall: a wall papered with horizontal stripes (textures/wallpaper-v3.png, made by vlcsim.textures) whose
      spatial frequency falls near the tag in the row spectrum (thesis Fig. 3.4: 800 Hz tag, ~290 Hz pattern);
      one 800 Hz LED panel on the ceiling between the camera and the wall, out of view, lights it; the camera
      faces the wall fronto-parallel from 1.0 m. Optional uniform ambient light ($ambient, W sr^-1 m^-2). -->
