@@ -18,7 +18,7 @@ band alone with squares made the far-off-axis views' bands 1.4–1.7× too brigh
 beam exponent ``n`` (three LEDs are seen in both photos, at different θ) and each LED's
 intensity (cd). The least squares has shallow local minima, so it starts from each of
 :data:`LOG_LEVEL_STARTS` and keeps the lowest. The shape is 1.6 × the fitted scale (the skirt is
-0.3 % of the core there). Prints the scene parameters (``scenes/luxapose_rig.xml`` holds them).
+0.3 % of the core there). Prints the scene parameters (``vlcsim/data/scenes/luxapose_rig.xml`` holds them).
 """
 
 from __future__ import annotations
