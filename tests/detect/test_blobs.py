@@ -230,3 +230,56 @@ def test_a_mapped_rectangle_takes_the_mask_centroid_where_an_ellipse_fits_its_ro
     assert along(rect) < 0.2 < 0.5 < along(plain)
     with pytest.raises(ParameterError, match="outlines"):
         detect(img, camera=cam, candidates_hz=[f], outlines={0: "hexagon"})
+
+
+def _two_leds_frame(dim_level, *, seed=0):
+    """A bright downlight and a dim banded panel-sized disc, 8-bit, in a dark room."""
+    cam = get_preset("iphone6").scaled(320)
+    f = 1 / (12 * cam.row_time_s)
+    leds = [DiscLed((80.0, 60.0), 8.0, Square(f)), DiscLed((220.0, 150.0), 30.0, Square(1.3 * f),
+                                                           level=dim_level)]
+    frame = band_frame(cam, leds=leds, exposure_s=0.3 / f, ambient=0.004, noise_sigma=0.002,
+                       seed=seed)
+    return to_uint8(frame, white=1.0), leds
+
+
+@pytest.mark.parametrize("dim_level", [0.03, 0.05])
+def test_a_dim_led_beside_a_bright_one_is_found_at_a_further_level(dim_level):
+    # The frame's level, a quarter of the way from its median to the bright LED's peak, is above
+    # the dim LED's whole image: only the search at a level set by what is left finds it.
+    img, (bright, dim) = _two_leds_frame(dim_level)
+    median = float(np.median(img))
+    x, y = map(int, dim.centre_px)
+    assert img[y - 31:y + 32, x - 31:x + 32].max() < median + 0.25 * (img.max() - median)
+    blobs = find_blobs(img, merge_gap_px=12)
+    centres = sorted(tuple(np.round(b.centroid_px)) for b in blobs)
+    assert len(blobs) == 2, centres
+    found = min(blobs, key=lambda b: np.hypot(*np.subtract(b.centroid_px, dim.centre_px)))
+    assert np.hypot(*np.subtract(found.centroid_px, dim.centre_px)) < 1.5
+    # A given threshold is one level: the dim LED stays unseen.
+    assert len(find_blobs(img, merge_gap_px=12, threshold=median + 0.25 * (img.max() - median))) == 1
+
+
+def test_specks_on_a_dark_wall_make_no_blob():
+    # Isolated bright pixels (a render's fireflies, hot pixels) that the merge along the readout
+    # axis would chain into tall thin blobs are not an emitter's image.
+    img, _ = _two_leds_frame(0.05)
+    rng = np.random.default_rng(3)
+    specks = img.copy()
+    ys, xs = rng.integers(0, img.shape[0], 400), rng.integers(0, 140, 400)
+    specks[ys, xs] = 40
+    blobs = find_blobs(specks, merge_gap_px=12)
+    assert len(blobs) == 2
+    assert all(b.bbox_px[0] > 20 or b.area_px > 150 for b in blobs)
+
+
+def test_a_bright_leds_glow_is_not_a_second_led():
+    # A wide dim halo around the bright LED (lens glow) reaches past its band period: it is the
+    # blob's halo, masked with it, not an LED of its own.
+    img, (bright, _) = _two_leds_frame(0.05)
+    yy, xx = np.mgrid[:img.shape[0], :img.shape[1]]
+    r = np.hypot(xx - bright.centre_px[0], yy - bright.centre_px[1])
+    halo = np.where((r > 22) & (r < 34), 30.0, 0.0)
+    glowing = np.clip(img + halo, 0, 255).astype(np.uint8)
+    blobs = find_blobs(glowing, merge_gap_px=12)
+    assert len(blobs) == 2

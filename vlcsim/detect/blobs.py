@@ -28,6 +28,11 @@ ending, at each end along the readout axis, between the lit extent and one dark 
 frame's border) the centroid is the geometric centroid of the filled mask (the thesis uses the
 contour's centroid), which can then be off by up to half a dark band along the readout axis.
 
+With the default threshold the search runs at several levels (:func:`_find_levels`): a dim
+LED beside a bright one lies below the frame's level, so the rest of the frame is searched again
+at a level set by its own brightest pixel; every blob must be solid (:func:`_solid`), as an
+emitter's image is, which chains of lit specks on a dim wall are not.
+
 Where the edges along the readout axis can be (:func:`readout_edges`): once the tag frequency is
 known, so is the band period ``P = 1/(f·τ_row)`` rows; the blob's own interior dark bands give the
 bands' phase (where lit bands start and end) and their dark length. An end of the blob whose
