@@ -15,7 +15,6 @@ import pytest
 from vlcsim.camera import get_preset
 from vlcsim.errors import ParameterError
 from vlcsim.luminaire import (
-    K_M,
     MIN_COS,
     Beam,
     Luminaire,
@@ -112,7 +111,10 @@ def test_cd_to_radiance_and_flux_of_a_lambertian_disc():
 
 
 def test_luminous_efficacy_ratio_from_first_principles():
-    """κ = 683·∫S·V dλ / mean channel, with V(λ) and the SPD summed on a 1 nm grid here."""
+    """κ = 683·∫S·V dλ / mean channel, with V(λ) and the SPD summed on a 1 nm grid here.
+
+    683 lm/W is written here, not taken from the module: the SI value (the candela's definition,
+    K_cd = 683 lm/W at 540 THz), so a wrong constant in :mod:`vlcsim.luminaire` fails."""
     import colour
 
     from vlcsim.spectral import SpectralCamera
@@ -122,7 +124,7 @@ def test_luminous_efficacy_ratio_from_first_principles():
     spd = np.interp(wl, cam.spd().wavelengths, cam.spd().values)
     vl = colour.colorimetry.SDS_LEFS_PHOTOPIC["CIE 1924 Photopic Standard Observer"]
     v = np.interp(wl, vl.wavelengths, vl.values)
-    expected = K_M * np.trapezoid(spd * v, wl) / cam.unit_response().mean()
+    expected = 683.0 * np.trapezoid(spd * v, wl) / cam.unit_response().mean()
     assert luminance_per_channel_radiance(DEFAULT_LED, DEFAULT_CAMERA) == pytest.approx(expected,
                                                                                         rel=5e-3)
 

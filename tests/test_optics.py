@@ -3,6 +3,7 @@ cv2.projectPoints, blooming charge conservation, and the PSF-before-rows order."
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -50,6 +51,35 @@ def test_airy_encircled_energy_follows_rayleigh():
         inside = k[np.hypot(x, y) * scale <= zero].sum() * kept
         closed = 1 - scipy.special.j0(zero) ** 2 - scipy.special.j1(zero) ** 2
         assert inside == pytest.approx(closed, abs=0.03)
+
+
+def test_airy_kernel_keeps_the_rayleigh_encircled_energy_at_its_cut(monkeypatch):
+    """Cut at the sixth dark ring (x = j₁,₆ = 19.616, the default), the kernel's own samples
+    before renormalization hold 1 − J₀(x)² − J₁(x)² = 0.9676 of the Airy pattern's whole flux
+    4π/s² (s = π·pitch/(λN), x per px; ∫₀^∞ J₁(x)²/x dx = 1/2), and the docstring says so."""
+    cam = get_preset("lumia1020")
+    seen = {}
+    radial = optics._radial_kernel
+
+    def spy(profile, radius_px, **kwargs):
+        def recorded(r):
+            seen.update(r=r, values=profile(r), radius_px=radius_px)
+            return seen["values"]
+
+        return radial(recorded, radius_px, **kwargs)
+
+    monkeypatch.setattr(optics, "_radial_kernel", spy)
+    k = optics.airy_psf(f_number=8.0, wavelength_m=540e-9, pixel_pitch_m=cam.pixel_pitch_m)
+    scale = np.pi * cam.pixel_pitch_m / (540e-9 * 8.0)
+    cut = scipy.special.jn_zeros(1, 6)[-1]
+    assert seen["radius_px"] * scale == pytest.approx(cut, rel=1e-12)
+    inside = seen["values"] * (seen["r"] <= seen["radius_px"])
+    kept = inside.sum() * (k.size / seen["r"].size) / (4 * np.pi / scale**2)   # px² per sample
+    closed = 1 - scipy.special.j0(cut) ** 2 - scipy.special.j1(cut) ** 2
+    assert closed == pytest.approx(0.9676, abs=5e-5)
+    assert kept == pytest.approx(closed, abs=1e-6)
+    stated = re.search(r"\((0\.\d+) for six rings", optics.airy_psf.__doc__)
+    assert float(stated.group(1)) == pytest.approx(kept, abs=5e-5)
 
 
 def test_reflect_border_conserves_flux_constant_border_loses_exactly_the_spill():

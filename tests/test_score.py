@@ -65,7 +65,13 @@ def write_population(root, frames, images=None, splits=None):
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(lab))
         img = images[k] if images is not None else np.zeros((lab["height"], lab["width"]), np.uint8)
-        write_png(root / lab["image"], img)
+        if lab["image"].endswith(".png"):
+            write_png(root / lab["image"], img)
+        else:  # a JPEG frame, as the population writes with jpeg_quality
+            import cv2
+
+            (root / lab["image"]).parent.mkdir(parents=True, exist_ok=True)
+            assert cv2.imwrite(str(root / lab["image"]), img)
         entries.append({"id": lab["id"], "room": lab["room"],
                         "split": splits[k] if splits else "test",
                         "labels": f"labels/{lab['id']}.json",

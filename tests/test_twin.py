@@ -227,6 +227,20 @@ def test_jitter_draws_are_judged_at_their_median():
     assert len(set(seeds.values())) == 5  # each driver its own table
 
 
+def test_dark_code_criterion_is_3_codes_below_20_and_15_percent_above():
+    """The dark patch's criterion (issue 10): below 20 codes within 3 codes, so a dark level off
+    by 1 code passes and one off by 5 fails (either way); from 20 codes on within 15 %."""
+    kind, tol = {name: (k, t) for name, k, t in twin.CRITERIA}["dark_code"]
+    assert (kind, tol) == ("code", 0.15)
+    for real in (0.0, 4.0, 12.0, 19.0):
+        assert twin.passes(kind, tol, real, real + 1.0) and twin.passes(kind, tol, real, real - 1.0)
+        assert twin.passes(kind, tol, real, real + 3.0)
+        assert not twin.passes(kind, tol, real, real + 5.0)
+        assert not twin.passes(kind, tol, real, real - 5.0)
+    assert twin.passes(kind, tol, 100.0, 114.0) and not twin.passes(kind, tol, 100.0, 84.0)
+    assert not twin.passes(kind, tol, 12.0, float("nan"))
+
+
 def test_twin_script_json_keeps_every_photo_under_its_name(tmp_path, monkeypatch, capsys):
     """experiments/twin_luxapose.py --json: one entry per photo (by default every JPEG in the
     photos folder), keyed by the photo's name and holding that photo's LEDs (a µs metric's label

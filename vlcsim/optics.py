@@ -148,7 +148,7 @@ def airy_psf(*, f_number: float, wavelength_m: float, pixel_pitch_m: float,
     """Airy pattern ``(2·J₁(x)/x)²``, ``x = π·r/(λ·N)``, cut after ``rings`` dark rings.
 
     The kept share of the flux is Rayleigh's encircled energy ``1 − J₀(x)² − J₁(x)²`` at the cut
-    (0.990 for six rings) before renormalization.
+    (0.9676 for six rings, ``1 − J₀(j₁,₆)²`` with ``j₁,₆ = 19.616``) before renormalization.
     """
     f_number = check_positive("f_number", f_number)
     wavelength_m = check_positive("wavelength_m", wavelength_m, "m")

@@ -91,12 +91,19 @@ def test_transition_with_bias_states_matches_a_numerical_jacobian():
     phi = fl.transition(rot[None], sk[None], yk[None], np.array([0.01]), dim,
                         0.5 * (rot + rot1)[None])[0]
     # The bias blocks are first order: Φ_θ,bg, Φ_v,ba (size h = 1e-2) within 1e-7 (the mid
-    # rotation here comes from the true, not the noisy, rate); Φ_v,bg (size g h²/2 = 5e-4)
-    # within 0.2% (9.5e-7).
+    # rotation here comes from the true, not the noisy, rate).
     assert np.allclose(phi[:, :9], num[:, :9], rtol=0, atol=1e-9)
     assert np.allclose(phi[0:3, 9:12], num[0:3, 9:12], rtol=0, atol=1e-7)
     assert np.allclose(phi[6:9, 12:15], num[6:9, 12:15], rtol=0, atol=1e-7)
-    assert np.allclose(phi, num, rtol=0, atol=1.2e-6)
+    # Every 3×3 block within 0.5% of its own size (the numerical block's largest entry), a zero
+    # block within 1e-9: the small blocks Φ_v,bg (size 5.6e-4), Φ_p,ba (h²/2 = 5e-5) and Φ_p,bg
+    # (size 1.9e-6) are off by 0.17%, 0.03% and 0.17%, so a 1% error in any block fails. (An
+    # absolute tolerance would pass a 50% error in Φ_p,bg.)
+    for i in range(0, dim, 3):
+        for j in range(0, dim, 3):
+            expected = num[i:i + 3, j:j + 3]
+            error = np.abs(phi[i:i + 3, j:j + 3] - expected).max()
+            assert error <= 5e-3 * np.abs(expected).max() + 1e-9, (i, j, error)
 
 
 @pytest.mark.parametrize("scale", [2.0, 0.5])
@@ -340,3 +347,65 @@ def test_pixel_locking_rule_fuses_a_still_led_once_per_hold_and_a_moving_one_alw
     assert still_run.used.sum() == 3 and still_run.held.sum() == n_frames - 3
     assert np.flatnonzero(still_run.used[0]).tolist() == [0, 10, 20]
     assert moving_run.used.sum() == n_frames and moving_run.held.sum() == 0
+
+
+def _at_rest(n_samples=400):
+    """A phone at rest at t = 0 (the walk's start), its ideal IMU and a 9-state covariance."""
+    truth = handheld_walk(start_ramp_s=100.0).sample(np.zeros(1))
+    accel = -jpl.to_matrix(truth.quaternion)[0] @ np.array([0.0, 0.0, -9.80665])
+    imu = fl.Imu(np.zeros((1, n_samples, 3)), np.broadcast_to(accel, (1, n_samples, 3)), 100.0,
+                 1e-3, 1e-4)
+    cov = np.diag(np.repeat([1e-3, 0.01, 0.01], 3) ** 2)[None]
+    return truth, imu, cov
+
+
+def test_rolling_shutter_update_time_is_the_rows_mid_exposure(monkeypatch):
+    """Row v of a frame stamped t_f (exposure start of row 0) is exposed over [t_f + v·τ_row,
+    t_f + v·τ_row + τ_exp]: the filter updates each LED at the middle of that window,
+    t_f + v·τ_row + τ_exp/2 (τ_exp = 4 ms here, so dropping τ_exp/2 is 2 ms off)."""
+    truth, imu, cov = _at_rest()
+    times = []
+    original = fl.led_update
+
+    def spy(state, *args, **kwargs):
+        times.append(state.t_s.copy())
+        return original(state, *args, **kwargs)
+
+    monkeypatch.setattr(fl, "led_update", spy)
+    stamps, rows, exposure = np.array([0.1, 0.3]), np.array([400.5, 100.25]), 4e-3
+    pixels = np.stack([np.full(2, CAMERA.cx_px), rows], -1)[None, None].repeat(2, 1)
+    frames = fl.Frames(stamps, pixels, np.array([[0.3, 0.2, 2.8], [0.0, 0.0, 2.8]]), CAMERA,
+                       CAMERA.row_time_s, exposure, 1.0)
+    fl.run(fl.initial_state(truth.quaternion, truth.position_m, truth.velocity_m_s, cov), imu,
+           frames, options=fl.FilterOptions(estimate_biases=False, gate_probability=None))
+    expected = stamps[:, None] + np.sort(rows) * CAMERA.row_time_s + exposure / 2   # row order
+    assert np.allclose(np.concatenate(times), expected.ravel(), rtol=0, atol=1e-12)
+
+
+def test_gate_threshold_is_the_chi2_quantile_of_an_image_point():
+    """An LED's centroid has 2 degrees of freedom: the gate accepts it iff its NIS ≤
+    χ²⁻¹(level; 2). At levels just below and just above χ²(NIS; 2) it is gated and accepted;
+    another dof moves the threshold past the NIS at one of them (4 dof: χ²⁻¹ = 8.3 > NIS = 5)."""
+    from scipy.stats import chi2
+
+    truth, _, cov = _at_rest()
+    led = np.array([0.3, 0.2, 2.8])
+    state = fl.initial_state(truth.quaternion, truth.position_m, truth.velocity_m_s, cov)
+    z = fl._led_model(state, led[None], None, fl.FRONT_CAMERA)[0][0]
+    frames = fl.Frames(np.zeros(1), np.zeros((1, 1, 1, 2)), led[None], CAMERA, 0.0, 0.0, 1.0)
+
+    def update(level, offset_px):
+        pixel = np.array([[CAMERA.fx_px * z[0] + CAMERA.cx_px + offset_px,
+                           CAMERA.fy_px * z[1] + CAMERA.cy_px]])
+        opts = fl.FilterOptions(estimate_biases=False, gate_probability=level,
+                                update_iterations=1)
+        _, nis, ok = fl.led_update(state, led, pixel, np.ones(1, bool), frames=frames, imu=None,
+                                   options=opts)
+        return float(nis[0]), bool(ok[0])
+
+    # Scale the offset so that the NIS is 5 (it is quadratic in the offset).
+    offset = 1.0 * np.sqrt(5.0 / update(None, 1.0)[0])
+    nis = update(None, offset)[0]
+    assert nis == pytest.approx(5.0, rel=1e-9)
+    assert update(chi2.cdf(0.999 * nis, 2), offset) == (pytest.approx(nis), False)
+    assert update(chi2.cdf(1.001 * nis, 2), offset) == (pytest.approx(nis), True)

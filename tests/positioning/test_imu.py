@@ -13,6 +13,7 @@ from vlcsim.positioning.imu import (
     Trajectory,
     handheld_walk,
     ideal_imu,
+    rolling_pixels,
     simulate_camera,
     simulate_imu,
 )
@@ -91,6 +92,23 @@ def test_camera_frames_visibility_blocking_and_pixel_noise():
     err = frames.pixels[:, :10, 0] - frames.true_pixels[:10, 0]
     assert np.std(err) == pytest.approx(2.0, rel=0.03)   # 8000 draws: 1 SE = 0.8%
     assert np.isnan(frames.pixels[:, 12]).all()
+
+
+def test_rolling_shutter_led_time_is_its_rows_mid_exposure():
+    """Row v of a frame starting at t_f is exposed over [t_f + v·τ_row, t_f + v·τ_row + τ_exp]:
+    each LED is seen at the middle, t_f + v·τ_row + τ_exp/2. A phone at rest, so the rows do
+    not depend on the times: LED 0 on the camera's axis (row c_y), LED 1 off it."""
+    z = SinusoidSum()
+    still = Trajectory(z, z, SinusoidSum(1.2), z, z, z)
+    cam = get_preset("generic640")
+    starts, row_time, exposure = np.array([0.0, 0.1, 0.25]), 3e-5, 4e-3
+    px, times, _ = rolling_pixels(still, starts, [[0.0, 0.06, 2.8], [0.3, -0.4, 2.8]], camera=cam,
+                                  row_time_s=row_time, exposure_s=exposure)
+    assert np.allclose(px[:, 0], [cam.cx_px, cam.cy_px], rtol=0, atol=1e-9)
+    rows = px[..., 1]
+    assert 0 < rows.min() and rows.max() < cam.height - 1 and np.ptp(rows[0]) > 50
+    expected = starts[:, None] + rows * row_time + exposure / 2
+    assert np.allclose(times, expected, rtol=0, atol=1e-12)
 
 
 def test_bad_inputs_raise_parameter_error():
