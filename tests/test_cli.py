@@ -171,6 +171,7 @@ def test_every_json_command_is_listed():
     assert with_json == set(JSON_COMMANDS)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(JSON_COMMANDS))
 def test_json_stdout_is_exactly_one_document(name, work):
     r = vlcsim(*JSON_COMMANDS[name](work), "--json", cwd=work)
@@ -185,6 +186,7 @@ def test_human_table_goes_to_stderr_with_json():
     assert "generic640" in names and "τ_row" in r.stderr and "generic640" in r.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("json_flag", [[], ["--json"]])
 def test_closed_pipe_exits_quietly(json_flag):
     # `vlcsim cameras | head -0`: the reader has gone before the first write.
@@ -218,6 +220,7 @@ def _fixed(parser, args):
     return parser
 
 
+@pytest.mark.slow
 def test_interrupt_is_one_line_and_exit_130():
     p = subprocess.Popen([sys.executable, "-m", "vlcsim.cli", "position", "--trials", "20",
                           "--duration-s", "600"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -229,6 +232,7 @@ def test_interrupt_is_one_line_and_exit_130():
     assert err.strip() == "vlcsim position: interrupted", err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv, name", [
     (["position", "--duration-s", "-5"], "duration_s"),
     (["position", "--sigma-angle0-rad", "-1e-3"], "sigma_angle0_rad"),
@@ -248,6 +252,7 @@ def test_parser_accepts_scientific_negative_values():
     assert args.duration_s == -150.0 and args.seed == -3
 
 
+@pytest.mark.slow
 def test_plots_into_a_file_is_one_line_exit_2(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")

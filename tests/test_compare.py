@@ -107,6 +107,7 @@ def test_compare_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("vlcsim compare: error: real=")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not REAL.is_dir(), reason="real photos not available")
 def test_real_small_blob_has_five_leds_with_the_photo_statistics():
     img = read_image(REAL / "small_blob.jpg")

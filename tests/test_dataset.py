@@ -45,6 +45,7 @@ def test_same_config_and_seed_give_identical_bytes(config, written, tmp_path):
     assert all(a[k] == b[k] for k in a)
 
 
+@pytest.mark.slow
 def test_worker_processes_rendering_give_identical_bytes(config, written, tmp_path):
     """The same engine as sweeps: both poses rendered in two worker processes (Dr.Jit at one
     thread each) and the images written there; the files equal the in-process run's."""

@@ -94,6 +94,7 @@ def test_background_of_another_size(tmp_path, frame, capsys):
              "background=")
 
 
+@pytest.mark.slow
 def test_json_is_the_only_stdout_and_survives_a_closed_pipe(frame):
     cmd = [sys.executable, "-m", "vlcsim.cli", "detect", str(frame[0]), "--camera", "iphone6",
            "--candidates-hz", "500,1000", "--json"]

@@ -80,6 +80,7 @@ def test_memory_message_gives_the_largest_allowed_size():
         * (allowed + 1)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("trials, duration_s, leds", [(20, 10.0, 1), (4, 40.0, 1), (20, 10.0, 9)])
 def test_memory_estimate_bounds_the_measured_peak(trials, duration_s, leds):
     """The estimate is an upper bound of the traced peak, and not a loose one (measured 0.7×)."""

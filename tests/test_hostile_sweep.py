@@ -56,6 +56,7 @@ def assert_refused(res, name: str | None = None):
         assert name in lines[0], lines[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("table, values, name", [
     ("axes", {"exposure_s": {"start": 1e-4, "stop": 1e-3, "num": 3, "log": "no"}},
      "axes.exposure_s.log"),
@@ -78,6 +79,7 @@ def test_bad_sweep_configs_are_refused_before_anything_is_written(tmp_path, tabl
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_scene_without_modulated_led_is_refused_by_check(tmp_path):
     from vlcsim.scene import scene_path
 
@@ -96,6 +98,7 @@ def test_scene_without_modulated_led_is_refused_by_check(tmp_path):
     assert not (tmp_path / "r.zarr").exists()
 
 
+@pytest.mark.slow
 def test_non_utf8_toml_and_bad_output_paths(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_bytes(b"[sweep]\nname = \"\xff\xfe\"\n")
@@ -125,6 +128,7 @@ def test_read_only_output_folder(tmp_path):
         ro.chmod(0o755)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("table, values, name", [
     ("dataset", {"exr": "no"}, "dataset.exr"),
     ("dataset", {"width": "80"}, "dataset.width"),
@@ -138,6 +142,7 @@ def test_bad_dataset_configs(tmp_path, table, values, name):
     assert not (tmp_path / "ds").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("manifest", [
     {"format": "vlcsim-dataset", "version": 1, "images": [{"id": "0"}], "splits": {"a": ["0"]}},
     {"format": "vlcsim-dataset", "version": 1, "images": "all", "splits": {}},
@@ -165,6 +170,7 @@ def store(tmp_path_factory):
     return cfg, root / "r.zarr"
 
 
+@pytest.mark.slow
 def test_overwrite_and_resume_refuse_what_is_not_a_vlcsim_store(store, tmp_path):
     cfg, _ = store
     docs = tmp_path / "docs"
@@ -181,6 +187,7 @@ def test_overwrite_and_resume_refuse_what_is_not_a_vlcsim_store(store, tmp_path)
     assert_refused(vlcsim("sweep", cfg, "--out", garbage, "--resume"), "vlcsim sweep store")
 
 
+@pytest.mark.slow
 def test_resume_with_a_garbage_chunk_recomputes_it(store, tmp_path):
     import shutil
 
@@ -198,6 +205,7 @@ def test_resume_with_a_garbage_chunk_recomputes_it(store, tmp_path):
     assert a["done"].values.all()
 
 
+@pytest.mark.slow
 def test_plot_refuses_foreign_and_broken_stores(store, tmp_path):
     import zarr
 
@@ -223,6 +231,7 @@ def test_plot_refuses_foreign_and_broken_stores(store, tmp_path):
     assert res.returncode == 0 and json.loads(res.stdout)["result"] == str(out)
 
 
+@pytest.mark.slow
 def test_check_json_is_one_document(store):
     cfg, _ = store
     res = vlcsim("sweep", cfg, "--check", "--json")
@@ -238,6 +247,7 @@ def _expected_seeds(raw: dict) -> np.ndarray:
     return np.array([noise_seed(cfg, cfg.point(i)) for i in np.ndindex(*cfg.shape)])
 
 
+@pytest.mark.slow
 def test_concurrent_writers_into_one_new_store(tmp_path):
     """Two sweeps (seeds 1 and 2) into the same new --out: one writes the whole store, the other
     is refused; no point of the store comes from the refused config."""
@@ -280,6 +290,7 @@ def _gone(pid: int) -> bool:
         return True
 
 
+@pytest.mark.slow
 def test_sigkilled_sweep_leaves_no_process_and_no_temporary(tmp_path):
     """SIGKILL the parent of a 2-worker sweep: its workers (and the resource tracker) end with
     it; the next sweep removes the dead one's temporary folder."""

@@ -274,6 +274,7 @@ print(json.dumps({"mean": float(frame.radiance.mean()), "variant": frame.metadat
 """
 
 
+@pytest.mark.slow
 def test_rgb_and_spectral_render_the_same_luminance(tmp_path):
     """An LED of 20 cd filling the view: the RGB render's channel mean is L₀ = L_v/κ, and the
     spectral render (llvm_ad_spectral, its own process) reads the same within 1 %."""

@@ -215,6 +215,7 @@ sys.exit(cli.main(["scenes"]))
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("moment, line", [("start-up", "vlcsim: interrupted"),
                                           ("command", "vlcsim scenes: interrupted")])
 def test_ctrl_c_is_one_line_and_exit_130(moment, line):
@@ -231,6 +232,7 @@ def test_a_second_ctrl_c_ends_the_process_at_once_and_quietly():
     assert r.stderr == "vlcsim: interrupted\n"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("unbuffered", [False, True])
 @pytest.mark.parametrize("argv", [["scenes", "--json"], ["--help"], ["--version"]])
 def test_closed_stdout_exits_quietly(argv, unbuffered):
@@ -246,6 +248,7 @@ def test_closed_stdout_exits_quietly(argv, unbuffered):
     assert err == "" and status in ((0, 1) if unbuffered and argv[0].startswith("--") else (1,))
 
 
+@pytest.mark.slow
 def test_pipe_into_head_is_quiet():
     r = subprocess.run(["bash", "-c", f'"{sys.executable}" -m vlcsim.cli scenes --json | head -c1; '
                         'echo " ${PIPESTATUS[0]}"'], capture_output=True, text=True, timeout=120)

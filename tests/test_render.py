@@ -45,6 +45,7 @@ def test_row_ratio_equals_analytic_window_mean(wall):
     assert np.mean(z**2) < 2.0  # z-scores are consistent with pure Monte Carlo noise
 
 
+@pytest.mark.slow
 def test_three_strategies_agree(wall):
     """(b) single-pass, basis and row-by-row agree within Monte Carlo error, row by row."""
     frames = {s: render(wall, spp=8, seed=10 + i, exposure_s=EXPOSURE_S, strategy=s)
@@ -57,6 +58,7 @@ def test_three_strategies_agree(wall):
         assert np.mean(z**2) < 2.0, name
 
 
+@pytest.mark.slow
 def test_row_by_row_agrees_with_single_pass_with_several_emitters():
     """Office (four LEDs and a window): row-by-row matches single-pass row by row (Dr.Jit's frozen
     replay of the row renderer got most rows wrong here)."""
@@ -140,6 +142,7 @@ def edge_columns(image):
     return np.array(cols)
 
 
+@pytest.mark.slow
 def test_moving_camera_shears_a_vertical_edge(tmp_path):
     """(e) a camera translating sideways during readout shears a vertical edge by
     fx·v·Δt/Z pixels between the first and last row (edge 2 m away)."""
@@ -200,6 +203,7 @@ def run_cli(*args):
                           text=True)
 
 
+@pytest.mark.slow
 def test_cli_render_writes_exr_with_metadata(tmp_path):
     out = tmp_path / "wall.exr"
     r = run_cli("render", "wall_plain", "--out", str(out), "--width", "80", "--spp", "2",
@@ -230,6 +234,7 @@ def test_cli_render_writes_exr_with_metadata(tmp_path):
     (["--waveform", "ook", "--bits", "10a1", "--symbol-rate-hz", "500"], "bits"),
     (["--iso", "-5", "--out-png"], "iso"),
 ])
+@pytest.mark.slow
 def test_cli_bad_input_is_one_line_exit_2_and_no_output(tmp_path, args, name):
     out = tmp_path / ("bad.png" if "--out-png" in args else "bad.exr")
     args = [a for a in args if a != "--out-png"]
@@ -239,6 +244,7 @@ def test_cli_bad_input_is_one_line_exit_2_and_no_output(tmp_path, args, name):
     assert not any(tmp_path.iterdir())
 
 
+@pytest.mark.slow
 def test_cli_unknown_scene_and_bad_suffix(tmp_path):
     r = run_cli("render", "nosuchscene", "--out", str(tmp_path / "a.exr"))
     assert r.returncode == 2 and "scene" in r.stderr and len(r.stderr.splitlines()) == 1
@@ -302,6 +308,7 @@ def spectral_renders(tmp_path_factory):
     return {k: np.array(v) if k != "variant" else v for k, v in out.items()}
 
 
+@pytest.mark.slow
 def test_spectral_render_reads_the_declared_level_of_an_led_in_view(spectral_renders):
     """The same LED in a spectral variant: its raw RGB channels average to V = 300, with the
     channel ratios of ∫L(λ)·λ·s_c(λ)dλ (colour-science SPD and sensitivities)."""
@@ -337,6 +344,7 @@ for strategy in ("single-pass", "row-by-row"):
 """
 
 
+@pytest.mark.slow
 def test_same_seed_gives_the_same_bytes_in_another_process():
     """Scene loading must not reorder emitters between processes (Mitsuba's shape merging did),
     and row-by-row must not depend on a frozen function's replay (Dr.Jit's dr.freeze did)."""
@@ -347,6 +355,7 @@ def test_same_seed_gives_the_same_bytes_in_another_process():
     assert len(runs[0].stdout.split()) == 4
 
 
+@pytest.mark.slow
 def test_row_by_row_same_seed_same_bytes_in_one_process(wall):
     a = render(wall, spp=8, seed=9, strategy="row-by-row", exposure_s=EXPOSURE_S).radiance
     b = render(wall, spp=8, seed=9, strategy="row-by-row", exposure_s=EXPOSURE_S).radiance
@@ -413,6 +422,7 @@ def test_strategies_are_a_mapping_of_functions():
     assert all(callable(f) for f in STRATEGIES.values())
 
 
+@pytest.mark.slow
 def test_cli_png_is_the_sensor_model_applied_to_the_exr(tmp_path):
     from vlcsim.io import read_image
     from vlcsim.render import resolve_camera

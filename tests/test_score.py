@@ -444,6 +444,7 @@ def vlcsim(*args) -> subprocess.CompletedProcess:
                           capture_output=True, text=True)
 
 
+@pytest.mark.slow
 def test_detect_dataset_then_score_json_is_one_document(banded, tmp_path):
     out = tmp_path / "pred.json"
     r = vlcsim("detect", "--dataset", banded, "--out", out, "--json", "--no-progress")

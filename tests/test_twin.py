@@ -47,6 +47,7 @@ def _vlcsim(*args):
                           text=True, cwd=ROOT)
 
 
+@pytest.mark.slow
 def test_render_cli_pose_jpeg_and_raw(tmp_path):
     """--world-from-camera puts the LEDs where cv2.projectPoints does; a .jpg goes through the
     camera's ISP (lumia1020: q 95); --raw writes the mosaic and its sidecar."""
@@ -80,6 +81,7 @@ def test_render_cli_pose_jpeg_and_raw(tmp_path):
     assert side["black_level_dn"] == cam.black_level_dn
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("value", ["1,2,3", "1,0,0,0,0,1,0,0,0,0,1,0,0,0,0,2"])
 def test_bad_pose_is_one_line(value, tmp_path):
     r = _vlcsim("render", "luxapose_rig", "--width", "160", "--world-from-camera", value,
@@ -88,6 +90,7 @@ def test_bad_pose_is_one_line(value, tmp_path):
     assert not (tmp_path / "x.png").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not (REAL / "small_blob.jpg").is_file(), reason="real photos absent")
 def test_twin_window_has_the_real_band_period():
     """At the PnP pose of small_blob.jpg, the 4000 Hz LED's native-timing window: the band
@@ -106,6 +109,7 @@ def test_twin_window_has_the_real_band_period():
     assert sim_blob.period_px == pytest.approx(real_blob.period_px, rel=0.02)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not (REAL / "small_blob.jpg").is_file(), reason="real photos absent")
 def test_a_resized_photo_is_posed_and_compared_at_its_own_scale(tmp_path):
     """small_blob.jpg resized to half (pixel-area averaging): the PnP pose is the full-size one
@@ -128,6 +132,7 @@ def test_a_resized_photo_is_posed_and_compared_at_its_own_scale(tmp_path):
     assert x0 + w <= 3856 and y0 + h <= 2176
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not (REAL / "small_blob.jpg").is_file(), reason="real photos absent")
 def test_twin_band_edges_rise_as_fast_as_the_photos():
     """Over small_blob.jpg's five LEDs, the median 20 → 80 % rise of the band edges

@@ -38,6 +38,7 @@ def test_env_variant_wins_and_bad_names_are_refused():
     assert bad.returncode != 0 and "VLCSIM_VARIANT='nonsense_rgb'" in bad.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env", [{"VLCSIM_VARIANT": "scalar_rgb"},
                                  {"DRJIT_LIBLLVM_PATH": "/nonexistent/libLLVM-19.so"}])
 def test_cli_variant_problems_are_one_line_exit_2(tmp_path, env):

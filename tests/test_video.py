@@ -77,6 +77,7 @@ def line_video():
                                        walk_centre_m=(2.0, 1.7), start_s=3.0))
 
 
+@pytest.mark.slow
 def test_frames_start_at_k_tau_frame_and_rows_see_their_own_pose(line_video):
     seq = line_video
     assert np.allclose(seq.t_s, 3.0 + np.arange(10) / 10.0, rtol=0, atol=1e-12)
@@ -129,6 +130,7 @@ def test_rendered_detections_drive_the_filter(line_video):
     assert s["detected_fraction_of_visible"] > 0.3
 
 
+@pytest.mark.slow
 def test_jpeg_video_saves_the_phone_jpeg_the_detector_read(tmp_path):
     """``image_format="jpg"``: every frame is the ISP's JPEG; decoding the saved file gives back
     the image the detector read, the LEDs are still found in it, and the video validates."""
@@ -233,6 +235,7 @@ def test_good_video_tables_are_normalised():
     assert cfg.walk_centre_m == (1.0, 2.0) and cfg.exr is True and cfg.noise.mag_sigma_ut == 0
 
 
+@pytest.mark.slow
 def test_cli_bad_video_config_is_one_line_and_writes_nothing(tmp_path):
     import subprocess
     import sys

@@ -101,6 +101,7 @@ RIG_LEDS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not (REAL / "small_blob.jpg").is_file(), reason="real photos not available")
 @pytest.mark.parametrize(("name", "axis", "at_least"), [
     ("small_blob.jpg", 0, 3),  # measured 3 of 5: the 3000 and 3500 Hz LEDs are swapped

@@ -17,6 +17,7 @@ def _detect(name, capsys, *extra):
     return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "axis", "expected"), [
     ("small_blob.jpg", 0, {2000, 2500, 3000, 3500, 4000}),
     ("2014-02-27--18-15-03-62.jpg", 1, {3000, 3500, 4000}),
@@ -34,6 +35,7 @@ def test_every_led_found_once_at_its_frequency(name, axis, expected, capsys):
         assert abs(f - true) < 250
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "expected"), [
     ("small_blob.jpg", {2000, 3000, 4000}),
     ("2014-02-27--18-15-03-62.jpg", {3000, 4000}),

@@ -50,6 +50,7 @@ def _tag_rows(f_hz, rows, phase=0.4, exposure_s=2e-4, depth=0.5):
     return 1 - depth + depth * m[100:100 + rows] / m.max()
 
 
+@pytest.mark.slow
 def test_f_statistic_false_alarm_rate_matches_its_level_over_1e4_noise_only_blobs():
     # Noise-only blobs: 8 column strips × 60 rows of white noise on a flat light. The strips'
     # noise estimate makes F ~ F(2, dof) exactly; the rate of p <= α over 10⁴ draws lies in its
@@ -151,6 +152,7 @@ def test_fitted_frequency_is_within_its_cramer_rao_sigma():
     assert abs(np.mean(errors)) < 0.3 * bound
 
 
+@pytest.mark.slow
 def test_noise_only_discs_test_at_its_level_and_false_ids_at_most_nominal():
     # Unmodulated discs in noise through the whole detector: the test's p-values (before the
     # checks) fall below α at the rate α — the disc's outline is a nuisance regressor, so its

@@ -26,6 +26,7 @@ def _labels(root: Path) -> list[dict]:
     return load_population(root)[1]
 
 
+@pytest.mark.slow
 def test_the_same_seed_gives_the_same_bytes(tiny_dataset, tiny_config, tmp_path):
     root, manifest = tiny_dataset
     again = pd.write_population(tiny_config, tmp_path / "again")
@@ -250,6 +251,7 @@ def test_predicted_snr_matches_the_detector_statistic_on_simulated_noise():
         assert np.mean(measured) == pytest.approx(predicted, abs=1.5), fill
 
 
+@pytest.mark.slow
 def test_dataset_command_writes_a_population_from_a_generator_config(tmp_path):
     import subprocess
     import sys
@@ -277,6 +279,7 @@ def test_dataset_command_writes_a_population_from_a_generator_config(tmp_path):
     assert not (tmp_path / "bad").exists()
 
 
+@pytest.mark.slow
 def test_a_moving_view_labels_each_led_where_its_rows_saw_it(tiny_config):
     """A phone moving at 3 m/s and 90°/s: each LED's label is its centre at the pose of the
     moment its own rows were exposed, and the one-pass render of the moving camera (that LED
@@ -339,6 +342,7 @@ def test_a_moving_view_labels_each_led_where_its_rows_saw_it(tiny_config):
     assert checked >= 2
 
 
+@pytest.mark.slow
 def test_rooms_of_the_same_structure_reuse_their_kernels(tmp_path):
     """Rooms that differ in sizes, positions, levels and materials but not in their counts of
     shapes and emitters by kind (panels, a window and a textured surface included: rectangle

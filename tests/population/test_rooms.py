@@ -23,6 +23,7 @@ def test_the_same_seed_draws_the_same_room_and_views(tiny_config):
     assert draw_room(other, 1).to_dict() != a.to_dict()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["office", "corridor", "shop", "hall", "atrium"])
 def test_every_kind_draws_a_room_in_its_ranges_with_a_safe_plan(kind):
     config = population_config_from_dict({"generator": {"kinds": kind, "seed": 5,
@@ -103,6 +104,7 @@ def test_a_luminaire_given_in_lumens_emits_that_flux():
         assert 800 <= drawn[led.led_id].flux_lm <= 1200 and drawn[led.led_id].intensity_cd is None
 
 
+@pytest.mark.slow
 def test_analytic_and_mesh_rectangles_render_the_same_light(tiny_config):
     """The two ways of building rectangle emitters (meshes share kernels across rooms) give the
     same basis images of the panels, to Monte Carlo noise."""

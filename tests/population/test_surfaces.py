@@ -56,6 +56,7 @@ def config():
     return population_config_from_dict(tiny_raw())
 
 
+@pytest.mark.slow
 def test_the_defaults_draw_textured_surfaces_views_across_and_more_foreign_objects():
     config = population_config_from_dict({"generator": {"seed": 3, "rooms": 12}})
     rooms = [draw_room(config, i) for i in range(12)]

@@ -118,6 +118,7 @@ def biased():
                                    blocked_s=()))
 
 
+@pytest.mark.slow
 def test_biases_are_recovered_within_3_sigma(biased):
     s = biased.summary
     assert s["bias_within_3sigma_fraction"] >= 0.97
@@ -138,6 +139,7 @@ LINE = replace(BASE, led_positions_m=GRID, walk="line", pixel_sigma_px=0.5, bloc
                row_time_s=CAMERA.row_time_s, exposure_s=1e-3, filter="improved")
 
 
+@pytest.mark.slow
 def test_rolling_shutter_timing_beats_the_frame_time_at_1_m_s():
     """generic640 (33 ms readout), 4 LEDs at 0.5 px, 1 m/s: the frame-time model misplaces an LED
     by up to 33 mm of travel; after 10 s its max error is 3× the RS model's (68 vs 21 mm), its
@@ -151,12 +153,14 @@ def test_rolling_shutter_timing_beats_the_frame_time_at_1_m_s():
     assert rolling["gated_fraction"] < 0.005 < frame["gated_fraction"]
 
 
+@pytest.mark.slow
 def test_time_offset_is_recovered():
     s = run_monte_carlo(replace(LINE, time_offset_s=0.02, estimate_time_offset=True,
                                 trials=8)).summary
     assert s["time_offset_error_rmse_s"] < 3 * s["final_time_offset_sigma_s"] < 0.01
 
 
+@pytest.mark.slow
 def test_gating_rejects_a_wrong_id():
     """A frame whose LED pixels belong to another LED (a false id) is gated, not absorbed."""
     _, imu, frame_truth, frames, (q0, p0, v0, c0) = _inputs()
@@ -177,6 +181,7 @@ def test_gating_rejects_a_wrong_id():
     assert np.all(jump(open_) > 10 * jump(gated))
 
 
+@pytest.mark.slow
 def test_one_led_yaw_sigma_grows_and_a_second_led_or_the_magnetometer_bounds_it():
     """Initial angle σ 20 mrad: with one LED the yaw σ stays near its prior (19.8 → 17.7 mrad:
     only the 0.1 m position prior, seen from 0.55 m, says anything about yaw), a second LED 1.2 m

@@ -149,6 +149,7 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert "--gravity='1,2': expected three" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not REAL.is_dir(), reason="real photos not available")
 def test_locate_a_real_rig_photo(capsys):
     assert main(["locate", str(REAL / "small_blob.jpg"), "--camera", "lumia1020", "--map",

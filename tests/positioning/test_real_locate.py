@@ -41,6 +41,7 @@ def _nearest(out, position):
                                                                           position)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(RECORDED))
 def test_the_real_fixes_hold_within_their_sigma(name, capsys):
     out = _locate(name, capsys)
@@ -64,6 +65,7 @@ def test_the_real_fixes_hold_within_their_sigma(name, capsys):
     assert out["position_m"] in [s["position_m"] for s in out["solutions"]]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(README))
 def test_the_readme_positions_lie_within_three_sigma(name, capsys):
     """Within 3σ of the fix nearest them: the small_blob fix's residuals (18 px RMS, χ² ≈ 7000

@@ -145,6 +145,7 @@ def test_roi_and_rois_together_are_refused(led_view):
         render(led_view, roi=WINDOW, rois=[WINDOW])
 
 
+@pytest.mark.slow
 def test_cli_roi_writes_the_window_and_refuses_a_bad_one(tmp_path):
     out = tmp_path / "w.exr"
     base = [sys.executable, "-m", "vlcsim.cli", "render", "office", "--width", "160", "--spp", "1",

@@ -16,6 +16,9 @@ from vlcsim.camera import get_preset
 from vlcsim.cli import main
 from vlcsim.report import ENTRIES, twin
 
+#: The tests here share one report build (about 30 s): the module is the slow tier as a whole.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):

@@ -24,6 +24,7 @@ def test_emva_analysis_recovers_an_exact_linear_camera():
     assert res["saturation_capacity_e"] == pytest.approx(eta * u_p[7], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_evaluate_recovers_the_configured_sensor():
     res = evaluate(camera_name="iphone6", size=64, steps=30)
     # reached here: 0.7 %, 0.6 %, 1.0 %, 1.8 % (at most 1.3 % and 1.8 % over seeds 1, 2, 1288)

@@ -6,6 +6,8 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 BENCH = Path(__file__).resolve().parents[2] / "experiments" / "bench_scale.py"
 
 
@@ -16,6 +18,7 @@ def _bench():
     return module
 
 
+@pytest.mark.slow
 def test_thousand_points_few_files_and_identical_resume(tmp_path):
     bench = _bench()
     ref = tmp_path / "ref.zarr"

@@ -15,11 +15,13 @@ from vlcsim.sweep.executors import TEMP_PREFIX, LocalExecutor, clean_stale_temp
 from vlcsim.sweep.pipeline import prepare_group
 
 
+@pytest.mark.slow
 def test_local_processes_match_serial(serial, config, tmp_path, assert_same):
     local = run_sweep(config, tmp_path / "local.zarr", workers=2, progress=False).load()
     assert_same(local, serial)
 
 
+@pytest.mark.slow
 def test_render_groups_in_worker_processes_match_serial(raw_config, tmp_path):
     """Three render groups (camera_dx_m axis) rendered in two worker processes, each Dr.Jit limited to
     cores/2 threads: the store equals the in-process run's, point for point."""
@@ -47,6 +49,7 @@ def test_dask_cluster_without_mitsuba_is_refused(monkeypatch):
             executors.DaskExecutor(cluster.scheduler_address)
 
 
+@pytest.mark.slow
 def test_local_workers_never_import_mitsuba(serial, config):
     """Local runs render in this process; a worker computes points with numpy/OpenCV only."""
     executor = LocalExecutor(1)
@@ -63,6 +66,7 @@ def test_local_workers_never_import_mitsuba(serial, config):
     assert metrics == {m: float(serial[m].values[index]) for m in config.metrics}
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_matches_local(serial, config, tmp_path, assert_same):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,

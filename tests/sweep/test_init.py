@@ -39,6 +39,7 @@ def test_task_chunks_are_guided_and_cover_every_point():
     assert sizes == sorted(sizes, reverse=True)
 
 
+@pytest.mark.slow
 def test_interrupted_sweep_resumes_to_identical_store(serial, config, tmp_path, make,
                                                       assert_same):
     out = tmp_path / "resume.zarr"
@@ -85,6 +86,7 @@ def _toml(raw) -> str:
     return "\n".join(lines) + "\n"
 
 
+@pytest.mark.slow
 def test_killed_cli_sweep_resumes(tmp_path, raw_config, assert_same):
     """SIGKILL a running ``vlcsim sweep`` after some points are journalled, then --resume."""
     import zarr

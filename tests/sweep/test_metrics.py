@@ -36,6 +36,7 @@ def _context(cfg, nu, exposure_rows, duty, ambient):
                         threshold_db=14.0, seed=0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("nu", [1 / 4, 1 / 3, 1 / 5, 2 / 5, 0.1234567, 0.3141592])
 @pytest.mark.parametrize("exposure_rows", [0.3, 1.0, 2.2])
 @pytest.mark.parametrize("duty, ambient", [(0.5, 0.0), (0.3, 1.5)])

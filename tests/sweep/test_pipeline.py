@@ -4,10 +4,12 @@ a pose axis gives PnP position errors."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from vlcsim.sweep import compute_point, config_from_dict, run_sweep
 
 
+@pytest.mark.slow
 def test_sweep_equals_points_computed_one_by_one(serial, config):
     for index in [(0, 0), (2, 1)]:
         single = compute_point(config, index)
@@ -16,6 +18,7 @@ def test_sweep_equals_points_computed_one_by_one(serial, config):
                 np.isnan(single[m]) and np.isnan(serial[m].values[index])), m
 
 
+@pytest.mark.slow
 def test_bayer_sensor_option_reaches_the_sensor(tmp_path, make):
     """``bayer`` (a sensor-level switch): the stored contrast is the tone depth of the raw
     mosaic from apply_sensor(bayer=True); both modes see the band contrast of the model."""
@@ -42,6 +45,7 @@ def test_bayer_sensor_option_reaches_the_sensor(tmp_path, make):
     assert values[False] != values[True]
 
 
+@pytest.mark.slow
 def test_pose_axis_gives_position_error(tmp_path):
     """Office ceiling, camera moved: four LEDs detected, the PnP fix lands near the true pose."""
     cfg = config_from_dict({

@@ -162,6 +162,7 @@ def test_only_vlcsim_stores_are_resumed_or_replaced(config, tmp_path, setup):
     assert (out.read_text() if setup == "file" else (out / "keep.md").read_text()) == "keep"
 
 
+@pytest.mark.slow
 def test_resume_recomputes_points_whose_data_went_missing(serial, make, tmp_path):
     """done = 1 but a metric chunk deleted or garbled: that chunk's points are computed again."""
     import zarr
@@ -190,6 +191,7 @@ def test_lock_names_the_holder(tmp_path):
         lock.release()
 
 
+@pytest.mark.slow
 def test_resume_recomputes_a_chunk_that_decodes_but_fails_its_checksum(serial, make, tmp_path):
     """A corrupted chunk that still decodes (another variable's valid bytes in its place) would
     pass the decode and ``done`` checks; its recorded SHA-256 catches it and its points are

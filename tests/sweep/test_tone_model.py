@@ -16,6 +16,7 @@ from vlcsim.waveforms import Sine, Square
 ROW_S = 1 / 30 / 60  # 60 rows per 1/30 s
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("nu", [0.25, 1 / 3, 0.2, 0.4, 0.1234567])
 @pytest.mark.parametrize("exposure_rows", [0.3, 1.0, 2.2])
 @pytest.mark.parametrize("waveform", [
