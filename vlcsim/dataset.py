@@ -403,19 +403,29 @@ def validate(path) -> list[str]:
     except (KeyError, TypeError) as err:
         return [f"manifest.json: malformed image entry ({type(err).__name__}: {err})"]
     expected = {"manifest.json"}
-    for n, entry in enumerate(entries):
-        try:
-            found = _validate_entry(out, entry, expected)
-        except (KeyError, TypeError, AttributeError, ValueError) as err:
-            found = [f"manifest.json: image entry {n} malformed ({type(err).__name__}: {err})"]
-        problems += found
-        if found and isinstance(entry, dict):  # a damaged image's files: reported, not stale
-            i = entry.get("id")
-            expected.update({f"images/{i}.png", f"masks/{i}.png", f"exr/{i}.exr"})
+    problems += validate_entries(out, entries, expected, files=("image", "mask", "exr"),
+                                 damaged=("images/{}.png", "masks/{}.png", "exr/{}.exr"))
     return problems + unexpected_files(out, expected)
 
 
-def _validate_entry(out: Path, entry: dict, expected: set) -> list[str]:
+def validate_entries(out: Path, entries, expected: set, *, files: tuple, damaged: tuple) -> list:
+    """Problems of a manifest's image entries: each entry's labels file (inside ``out``, its
+    checksum) and the ``files`` its labels name (:func:`check_labelled_files`). Every file
+    checked is added to ``expected``, and so are the ``damaged`` names (formatted with the
+    image id) of an entry with a problem: reported, not also listed as stale."""
+    problems = []
+    for n, entry in enumerate(entries):
+        try:
+            found = _validate_entry(out, entry, expected, files)
+        except (KeyError, TypeError, AttributeError, ValueError) as err:
+            found = [f"manifest.json: image entry {n} malformed ({type(err).__name__}: {err})"]
+        problems += found
+        if found and isinstance(entry, dict):
+            expected.update(name.format(entry.get("id")) for name in damaged)
+    return problems
+
+
+def _validate_entry(out: Path, entry: dict, expected: set, files: tuple) -> list[str]:
     try:
         lab_path = inside(out, entry["labels"], what="labels")
     except ParameterError as err:
@@ -426,7 +436,7 @@ def _validate_entry(out: Path, entry: dict, expected: set) -> list[str]:
     if _sha256(lab_path) != entry["labels_sha256"]:
         return [f"{entry['labels']}: checksum mismatch (corrupted or modified)"]
     lab = json.loads(lab_path.read_text())
-    return check_labelled_files(out, lab, ("image", "mask", "exr"), images=("image", "mask"),
+    return check_labelled_files(out, lab, files, images=("image", "mask"),
                                 size=(lab["width"], lab["height"]), source=entry["labels"],
                                 expected=expected)
 

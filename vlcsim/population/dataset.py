@@ -34,7 +34,6 @@ from pathlib import Path, PurePosixPath
 
 import numpy as np
 
-from vlcsim.errors import ParameterError
 from vlcsim.folders import (
     OutputFolder,
     Record,
@@ -651,7 +650,7 @@ def validate(path) -> list[str]:
     label file's SHA-256, every image and mask present, unmodified and of the labelled size,
     every path inside the folder (no ``..``, no absolute path, no symlink out of it: never read)
     and no file the manifest does not list (besides ``coco.json`` and the card)."""
-    from vlcsim.dataset import read_manifest
+    from vlcsim.dataset import read_manifest, validate_entries
 
     out = Path(path)
     manifest, problems = read_manifest(out, FORMAT, VERSION)
@@ -667,31 +666,6 @@ def validate(path) -> list[str]:
             expected.add(PurePosixPath(room["record"]).as_posix())
         except (KeyError, TypeError, ValueError) as err:
             problems.append(f"manifest.json: room entry {n} malformed ({err})")
-    for n, entry in enumerate(entries):
-        try:
-            found = _validate_entry(out, entry, expected)
-        except (KeyError, TypeError, AttributeError, ValueError) as err:
-            found = [f"manifest.json: image entry {n} malformed ({type(err).__name__}: {err})"]
-        problems += found
-        if found and isinstance(entry, dict):  # a damaged image's files: reported, not stale
-            i = entry.get("id")
-            expected.update({f"images/{i}.png", f"images/{i}.jpg", f"masks/{i}.png"})
+    problems += validate_entries(out, entries, expected, files=("image", "mask"),
+                                 damaged=("images/{}.png", "images/{}.jpg", "masks/{}.png"))
     return problems + unexpected_files(out, expected)
-
-
-def _validate_entry(out: Path, entry: dict, expected: set) -> list[str]:
-    from vlcsim.dataset import check_labelled_files
-
-    try:
-        lab_path = inside(out, entry["labels"], what="labels")
-    except ParameterError as err:
-        return [f"manifest.json: image {entry['id']}: {err}"]
-    expected.add(PurePosixPath(entry["labels"]).as_posix())
-    if not lab_path.is_file():
-        return [f"{entry['labels']}: missing"]
-    if _sha256(lab_path) != entry["labels_sha256"]:
-        return [f"{entry['labels']}: checksum mismatch (corrupted or modified)"]
-    lab = json.loads(lab_path.read_text())
-    return check_labelled_files(out, lab, ("image", "mask"), images=("image", "mask"),
-                                size=(lab["width"], lab["height"]), source=entry["labels"],
-                                expected=expected)
