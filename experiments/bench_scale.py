@@ -17,145 +17,54 @@ default: 10³, 10⁴, 10⁵ points, resume at 10⁵, cluster at 10⁴, 10⁴ ima
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
-import resource
 import shutil
-import signal
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from vlcsim.sweep.scale import (  # noqa: E402
+    child_parser,
+    data_files,
+    killed_and_resumed,
+    report_child,
+    run_child,
+    store_files,
+    sweep_child,
+)
 
 HERE = Path(__file__).resolve()
+#: The dataset child runs this script (a dataset is a later stage than :mod:`vlcsim.sweep.scale`).
+DATASET_CHILD = (sys.executable, str(HERE))
 
 
-def sweep_raw(points: int, chunk_points: int | None = None) -> dict:
-    """The benchmark sweep with ``points`` points (a multiple of 20)."""
-    sweep = {"name": f"scale{points}", "scene": "wall_plain", "camera": "generic640",
-             "width": 32, "height": 24, "led": "tag", "seed": 1,
-             "metrics": ["detected", "snr_db", "contrast"]}
-    if chunk_points:
-        sweep["chunk_points"] = chunk_points
-    return {"sweep": sweep,
-            "fixed": {"spp": 1, "iso": 100, "frequency_hz": 200.0},
-            "axes": {"camera_dx_m": [0.0, 0.05],
-                     "exposure_s": {"start": 1e-4, "stop": 1e-3, "num": 10},
-                     "seed": {"start": 0, "stop": points // 20, "step": 1}},
-            "detect": {"roi": "frame"}}
+def dataset_child(args) -> None:
+    """Write the benchmark dataset here and print its timings and peak RSS as JSON."""
+    from vlcsim.dataset import dataset_config_from_dict, write_dataset
 
-
-def child(args) -> None:
-    """Run one sweep (or dataset) here and print its timings and peak RSS as JSON."""
     start = time.perf_counter()
-    first = []
-    if args.child == "dataset":
-        from vlcsim.dataset import dataset_config_from_dict, write_dataset
-
-        cfg = dataset_config_from_dict({
-            "dataset": {"name": "scale", "scene": "wall_plain", "camera": "generic640",
-                        "width": 80, "height": 60, "spp": 1, "seed": 1,
-                        "poses": max(1, args.points // 100), "images_per_pose": 100,
-                        "splits": {"train": 0.8, "test": 0.2}},
-            "randomize": {"exposure_s": [1e-4, 1e-3], "iso": [100, 400]}})
-        write_dataset(cfg, args.out, workers=args.workers)
-    else:
-        from vlcsim.sweep import config_from_dict, run_sweep
-
-        cfg = config_from_dict(sweep_raw(args.points, args.chunk_points))
-        scheduler = None
-        if args.child == "cluster":
-            import distributed
-
-            cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                               dashboard_address=None)
-            scheduler = cluster.scheduler_address
-        run_sweep(cfg, args.out, scheduler=scheduler, workers=args.workers, resume=args.resume,
-                  progress=False, on_point=lambda i, m: first or first.append(time.perf_counter()))
-        if scheduler is not None:
-            cluster.close()
-    end = time.perf_counter()
-    me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    print(json.dumps({"wall_s": end - start, "steady_s": end - first[0] if first else None,
-                      "rss_mib": me / 1024, "worker_rss_mib": kids / 1024}))
-
-
-def run_child(kind: str, points: int, out: Path, *extra) -> dict:
-    cmd = [sys.executable, str(HERE), "--child", kind, "--points", str(points), "--out", str(out),
-           *map(str, extra)]
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    if res.returncode != 0:
-        raise SystemExit(f"bench_scale: {kind} {points} failed:\n{res.stderr[-3000:]}")
-    return json.loads(res.stdout.strip().splitlines()[-1])
-
-
-def store_files(path: Path) -> tuple[int, int]:
-    files = [p for p in path.rglob("*") if p.is_file()]
-    return len(files), sum(p.stat().st_size for p in files)
-
-
-def data_files(path: Path) -> dict:
-    """``{relative path: bytes}`` of every chunk file (the data, not the provenance metadata)."""
-    return {str(p.relative_to(path)): p.read_bytes() for p in sorted(path.rglob("*"))
-            if p.is_file() and len(p.relative_to(path).parts) > 1
-            and p.relative_to(path).parts[1] == "c"}
-
-
-def stored_points(path: Path, metrics: int) -> int:
-    """Points journalled or in written chunks (what a resume would keep)."""
-    import zarr
-
-    from vlcsim.sweep.store import JOURNAL, _journal_dtype
-
-    try:
-        done = int(np.asarray(zarr.open_group(str(path), mode="r")["done"][...]).sum())
-        journal = path / JOURNAL
-        if journal.is_dir():
-            done += sum(p.stat().st_size for p in journal.iterdir()) // _journal_dtype(metrics).itemsize
-        return done
-    except (FileNotFoundError, KeyError, ValueError):
-        return 0
-
-
-def killed_and_resumed(points: int, reference: Path, tmp: Path, *extra) -> dict:
-    """SIGKILL a sweep once half of its points are stored, resume it, compare with ``reference``."""
-    out = tmp / f"killed{points}.zarr"
-    cmd = [sys.executable, str(HERE), "--child", "sweep", "--points", str(points), "--out", str(out),
-           *map(str, extra)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    stored = 0
-    while proc.poll() is None:
-        time.sleep(0.2)
-        stored = stored_points(out, 3)
-        if stored >= points // 2:
-            os.kill(proc.pid, signal.SIGKILL)
-            break
-    proc.wait()
-    run_child("sweep", points, out, "--resume", *extra)
-    a, b = data_files(out), data_files(reference)
-    return {"killed_at": stored, "points": points, "identical": a == b and len(a) > 0,
-            "chunk_files": len(a)}
+    cfg = dataset_config_from_dict({
+        "dataset": {"name": "scale", "scene": "wall_plain", "camera": "generic640",
+                    "width": 80, "height": 60, "spp": 1, "seed": 1,
+                    "poses": max(1, args.points // 100), "images_per_pose": 100,
+                    "splits": {"train": 0.8, "test": 0.2}},
+        "randomize": {"exposure_s": [1e-4, 1e-3], "iso": [100, 400]}})
+    write_dataset(cfg, args.out, workers=args.workers)
+    report_child(start, [])
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = child_parser(__doc__, kinds=("sweep", "cluster", "dataset"))
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--full", action="store_true")
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--child", choices=["sweep", "cluster", "dataset"], help=argparse.SUPPRESS)
-    ap.add_argument("--points", type=int, help=argparse.SUPPRESS)
-    ap.add_argument("--out", help=argparse.SUPPRESS)
-    ap.add_argument("--resume", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--workers", type=int, default=None, help=argparse.SUPPRESS)
-    ap.add_argument("--chunk-points", type=int, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        child(args)
+        (dataset_child if args.child == "dataset" else sweep_child)(args)
         return
     sizes = [10**3, 10**4] if args.quick else [10**3, 10**4, 10**5]
     if args.full:
@@ -184,7 +93,7 @@ def main() -> None:
         cl.update(points=cluster_size, points_per_s=cluster_size / cl["wall_s"], identical=cl_same)
         print(f"LocalCluster (2 workers) {cluster_size} points: {cl['points_per_s']:.1f} points/s "
               f"end to end, identical to local: {cl_same}", file=sys.stderr)
-        ds = run_child("dataset", images, tmp / "dataset")
+        ds = run_child("dataset", images, tmp / "dataset", command=DATASET_CHILD)
         files, size = store_files(tmp / "dataset")
         ds.update(images=images, files=files, bytes=size, images_per_s=images / ds["wall_s"])
         print(f"dataset {images} images: {files} files {size / 1e6:.1f} MB "

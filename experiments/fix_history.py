@@ -57,7 +57,7 @@ for path in sys.argv[3:]:
     kw = {}
     if inspect.signature(detect).parameters["background_method"].default == "division":
         kw["background_method"] = "none"   # the early default needed a background frame
-    best = {}
+    best = {}  # vlcsim.detect.select.strongest_per_id, written out: old revisions lack it
     for d in detect(read_image(path), camera="lumia1020", candidates_hz=freqs, **kw):
         if d.led_id not in best or d.snr_db > best[d.led_id].snr_db:
             best[d.led_id] = d

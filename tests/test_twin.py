@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import pytest
 
+from vlcsim.errors import ParameterError
 from vlcsim.report import twin
 from vlcsim.scene import list_leds, parse_leds
 
@@ -246,33 +247,28 @@ def test_dark_code_criterion_is_3_codes_below_20_and_15_percent_above():
     assert not twin.passes(kind, tol, 12.0, float("nan"))
 
 
-def test_twin_script_json_keeps_every_photo_under_its_name(tmp_path, monkeypatch, capsys):
-    """experiments/twin_luxapose.py --json: one entry per photo (by default every JPEG in the
-    photos folder), keyed by the photo's name and holding that photo's LEDs (a µs metric's label
-    once overwrote the name: both photos landed under one key, the last metric's). ``twin_photo``
-    is stubbed: no render, no photos needed."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("twin_luxapose", ROOT / "experiments" / "twin_luxapose.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-
+def test_twin_photos_keeps_every_photo_under_its_name(tmp_path, monkeypatch):
+    """``twin.twin_photos`` (experiments/twin_luxapose.py's loop): one entry per photo (by
+    default every JPEG in the photos folder), keyed by the photo's name and holding that photo's
+    LEDs (a µs metric's label once overwrote the name: both photos landed under one key, the last
+    metric's). ``twin_photo`` is stubbed: no render, no photos needed."""
     def fake(name, **_):
         e = {"real": 3e-5, "sim": 2e-5, "pass": None}
         return {"pose": np.eye(4), "detected": [name[:4]],
                 "leds": {name[:4]: {"window": [0, 0, 16, 16], "render_s": 0.0, "edge_width_s": e,
                                     "snr_db": {"real": 30.0, "sim": 29.0, "pass": True}}}}
 
-    monkeypatch.setattr(script, "twin_photo", fake)
-    monkeypatch.setattr(script, "REAL", tmp_path)
-    assert script.main(["--json"]) == 2  # the photos are absent: a one-line error
+    monkeypatch.setattr(twin, "twin_photo", fake)
+    with pytest.raises(ParameterError, match="photos folder"):  # the photos are absent
+        twin.resolve_photos(folder=tmp_path)
     for name in (*twin.PHOTOS, "other.jpg"):
         (tmp_path / name).touch()
-    capsys.readouterr()
-    assert script.main(["--json"]) == 0
-    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    lines = []
+    out = json.loads(json.dumps(twin.twin_photos(twin.resolve_photos(folder=tmp_path),
+                                                 say=lines.append)))
     assert list(out["photos"]) == [*twin.PHOTOS, "other.jpg"]  # every JPEG there, bundled first
     assert all(list(out["photos"][n]["leds"]) == [n[:4]] for n in out["photos"])
     assert (out["criteria_met"], out["criteria_total"]) == (3, 3)
-    assert script.main([str(tmp_path / "other.jpg"), "--json"]) == 0  # any photo of the rig
-    assert list(json.loads(capsys.readouterr().out.strip().splitlines()[-1])["photos"]) == ["other.jpg"]
+    assert lines[-1] == "criteria met: 3 of 3"
+    one = twin.resolve_photos([tmp_path / "other.jpg"], folder=tmp_path)  # any photo of the rig
+    assert list(twin.twin_photos(one, say=lines.append)["photos"]) == ["other.jpg"]

@@ -46,6 +46,7 @@ from vlcsim.folders import (
     unexpected_files,
 )
 from vlcsim.folders import provenance as folder_provenance
+from vlcsim.render.limits import MAX_SPP
 from vlcsim.sweep.config import (
     check_iso_values,
     config_from_dict,
@@ -118,7 +119,7 @@ def dataset_config_from_dict(raw: dict) -> DatasetConfig:
         else:
             x = p.check(f"randomize.{k}", v)
             randomize[k] = (x, x)
-    spp = strict_int("dataset.spp", ds.get("spp", 8), 1, 4096)
+    spp = strict_int("dataset.spp", ds.get("spp", 8), 1, MAX_SPP)
     seed = strict_int("dataset.seed", ds.get("seed", 0), 0, 2**31 - 1)
     poses = strict_int("dataset.poses", ds.get("poses", 1), 1, MAX_IMAGES)
     per_pose = strict_int("dataset.images_per_pose", ds.get("images_per_pose", 1), 1, MAX_IMAGES)

@@ -178,6 +178,8 @@ class VideoConfig:
     def __post_init__(self):
         """Every field type- and range-checked (one-line :class:`ParameterError` naming it);
         numbers are stored as ``int``/``float``, the walk centre as a tuple."""
+        from vlcsim.render.limits import MAX_SPP
+
         def put(name, value):
             object.__setattr__(self, name, value)
 
@@ -190,7 +192,7 @@ class VideoConfig:
         text("camera", self.camera, optional=True)
         text("trajectory", self.trajectory, optional=True)
         text("walk", self.walk)
-        for name, low, high in (("width", 8, 4096), ("height", 8, 4096), ("spp", 1, 4096),
+        for name, low, high in (("width", 8, 4096), ("height", 8, 4096), ("spp", 1, MAX_SPP),
                                 ("frames", 1, 100_000), ("blur_samples", 1, 64),
                                 ("seed", 0, 2**31 - 1)):
             put(name, check_value(name, getattr(self, name), "integer", low, high))

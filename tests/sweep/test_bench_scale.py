@@ -1,26 +1,15 @@
-"""experiments/bench_scale.py's logic at 10³ points: a store of few files, and a sweep SIGKILLed
-at 50% resumes to chunk files byte-identical with the uninterrupted run's."""
+"""vlcsim.sweep.scale (experiments/bench_scale.py's logic) at 10³ points: a store of few files,
+and a sweep SIGKILLed at 50% resumes to chunk files byte-identical with the uninterrupted run's."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-BENCH = Path(__file__).resolve().parents[2] / "experiments" / "bench_scale.py"
-
-
-def _bench():
-    spec = importlib.util.spec_from_file_location("bench_scale", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from vlcsim.sweep import scale as bench
 
 
 @pytest.mark.slow
 def test_thousand_points_few_files_and_identical_resume(tmp_path):
-    bench = _bench()
     ref = tmp_path / "ref.zarr"
     run = bench.run_child("sweep", 1000, ref, "--chunk-points", "200")
     files, _ = bench.store_files(ref)

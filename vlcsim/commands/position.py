@@ -117,6 +117,7 @@ def _rendered(args, cfg):
     """Render ``cfg.trials`` office videos, each its own loop (:func:`vlcsim.video.loop_centres`),
     and filter their detections with the measured centroid σ across/along the readout axis."""
     from vlcsim.errors import check_int
+    from vlcsim.render.limits import MAX_SPP
     from vlcsim.video import (
         VideoConfig,
         centroid_errors,
@@ -125,7 +126,7 @@ def _rendered(args, cfg):
         render_sequence,
     )
 
-    spp = check_int("spp", args.spp, 1, 4096)
+    spp = check_int("spp", args.spp, 1, MAX_SPP)
     frames = max(1, int(round(cfg.duration_s * 10)))
     seqs = [render_sequence(VideoConfig(frames=frames, spp=spp, seed=cfg.seed + 1000 * r,
                                         walk_centre_m=centre), keep_images=False)

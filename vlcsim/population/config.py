@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vlcsim.errors import ParameterError, check_choice
+from vlcsim.render.limits import MAX_SPP
 from vlcsim.sweep.config import known_keys
 from vlcsim.sweep.parameters import strict_bool, strict_int
 
@@ -384,7 +385,7 @@ def population_config_from_dict(raw: dict) -> PopulationConfig:
     return PopulationConfig(
         raw=raw, name=name, seed=strict_int("generator.seed", g.get("seed", 0), 0, 2**31 - 1),
         rooms=rooms, views_per_room=views, images_per_view=per_view,
-        spp=strict_int("generator.spp", g.get("spp", 4), 1, 4096),
+        spp=strict_int("generator.spp", g.get("spp", 4), 1, MAX_SPP),
         max_depth=strict_int("generator.max_depth", g.get("max_depth", 3), 1, 64),
         max_emitters=strict_int("generator.max_emitters", g.get("max_emitters", 16), 1, MAX_EMITTERS),
         rectangles=check_choice("generator.rectangles", g.get("rectangles", "mesh"), RECTANGLES),

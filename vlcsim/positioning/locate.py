@@ -417,14 +417,12 @@ def locate_photo(image, leds, camera: CameraPreset, *, gravity=None,
     for :func:`~vlcsim.detect.detect` (experiments: ``threshold_fraction``, ``merge_gap_px``)."""
     from vlcsim.detect import detect, resolve_camera
     from vlcsim.detect.background import to_gray
+    from vlcsim.detect.select import strongest_per_id
 
     dets = detect(image, camera=camera, candidates_hz={m.led_id: m.frequency_hz for m in leds},
                   crop_px=crop_px, **(detect_options or {}))
     used, axis = resolve_camera(np.shape(image), camera, gray=to_gray(image), crop_px=crop_px)
-    best = {}
-    for d in dets:
-        if d.led_id not in best or d.snr_db > best[d.led_id].snr_db:
-            best[d.led_id] = d
+    best = strongest_per_id(dets)
     if not best:
         raise ParameterError("image", name, "a photo showing LEDs of the map (none detected)")
     result = locate([(k, d.centroid_px) for k, d in best.items()],

@@ -40,7 +40,7 @@ from vlcsim.render.binning import DEFAULT_ROW_BINNING, ROW_BINNING, binned_means
 from vlcsim.render.frames import RADIANCE_UNIT, Basis, Frame, basis_stack, compose
 from vlcsim.render.launch import Window, block_seed, channels
 from vlcsim.render.launch import progress as progress_bar
-from vlcsim.render.limits import check_frame_start, check_memory
+from vlcsim.render.limits import MAX_SPP, check_frame_start, check_memory
 from vlcsim.render.strategies import STATIC_ONLY, STRATEGIES, basis_images
 from vlcsim.scene import Scene, load_scene, parse_leds, scene_path
 from vlcsim.timing import RollingShutter
@@ -55,7 +55,6 @@ __all__ = ["render", "render_basis", "compose", "basis_stack", "row_means", "row
 DEFAULT_CAMERA = "iphone6"
 DEFAULT_SPP = 16
 DEFAULT_MAX_DEPTH = 4
-MAX_SPP = 1 << 16
 ROI_SEED_BLOCK = 1 << 16  # launch-seed block of ROI 0 of ``rois=`` (see :func:`roi_seed`)
 
 Pose = Callable[[float], np.ndarray]

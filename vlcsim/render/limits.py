@@ -22,6 +22,12 @@ BYTES_PER_PIXEL = 96  # film block (5 float32), developed image, NumPy copies an
 BYTES_PER_IMAGE_PIXEL = 12  # one more float32 RGB image held (basis images and their stack)
 BYTES_PER_SAMPLE = 64  # wavefront state of one sample in a launch (sampler, ray, throughput)
 T_FRAME_MAX_ROWS = 2**28  # |frame start| ≤ 2^28·τ_row (see the module docstring)
+#: The one bound on samples per pixel, checked by :func:`vlcsim.render.render` and by every
+#: command and config that takes an spp (sweeps, datasets, populations, videos). It is what the
+#: render path accepts; memory is bounded separately (:func:`check_memory`, a launch is at most
+#: ``max(2²⁴, W·spp)`` samples). The 4096 that configs and ``position`` once used was only a
+#: convenience, not a limit of the renderer.
+MAX_SPP = 1 << 16
 
 
 def available_bytes() -> int:

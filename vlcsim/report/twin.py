@@ -119,12 +119,11 @@ def solve_pose(image, camera, leds) -> tuple[np.ndarray, list]:
     (:func:`pick_p3p`). With more LEDs the solution is unique.
     """
     from vlcsim.detect import detect
+    from vlcsim.detect.select import strongest_per_id
     from vlcsim.positioning.static import solve_pose_from_detections
 
-    strongest = {}
-    for d in detect(image, camera=camera, candidates_hz=FREQS):
-        if d.led_id not in strongest or d.snr_db > strongest[d.led_id].snr_db:
-            strongest[d.led_id] = d  # a split blob or a reflection: each LED is seen once
+    # a split blob or a reflection: each LED is seen once
+    strongest = strongest_per_id(detect(image, camera=camera, candidates_hz=FREQS))
     found = list(strongest.values())
     if len(found) < 3:
         raise TooFewLedsError("detected rig LEDs", sorted(strongest),
@@ -378,3 +377,60 @@ def run(scale: str, out_dir, seed: int = 0, *, photos=None) -> Entry:
                          f"median of {draws} driver-jitter draw(s), "
                          f"lumia1020 at {EXPOSURE_S * 1e6:.2f} µs (two rows), ISO 100, Bayer raw → ISP "
                          "→ JPEG q 95")
+
+
+def resolve_photos(paths=(), *, folder=None, quick: bool = False) -> list[Path]:
+    """The photos to twin: ``paths``, else every JPEG in ``folder`` (default :data:`REAL`,
+    :data:`PHOTOS` first; ``quick``: the first of them only). :class:`ParameterError` where
+    there are none or one is missing."""
+    folder = REAL if folder is None else Path(folder)
+    paths = [Path(p) for p in paths] or [folder / n for n in
+                                         (PHOTOS[:1] if quick else photos_in(folder))]
+    if not paths:
+        raise ParameterError("photos folder", str(folder), "JPEGs of the rig there")
+    missing = [str(p) for p in paths if not p.is_file()]
+    if missing:
+        raise ParameterError("photos", missing, "existing photo files")
+    return paths
+
+
+def twin_photos(paths, *, params=None, spp: int = 4, draws: int = DRAWS, seed: int = 1,
+                say=print) -> dict:
+    """:func:`twin_photo` on each photo of ``paths``, reported per LED through ``say``.
+
+    Returns ``{"photos": {name: {"pose", "leds"} or {"error"}}, "params", "spp",
+    "criteria_met", "criteria_total"}``, each photo under its file name (the second of two
+    photos of one name under its path). A photo the twin cannot pose (:class:`TooFewLedsError`)
+    is an ``error`` entry and the others go on; a :class:`ParameterError` (e.g. an unknown scene
+    parameter) propagates.
+    """
+    result = {"photos": {}, "params": params, "spp": spp}
+    met = total = 0
+    for path in map(Path, paths):
+        name = path.name if path.name not in result["photos"] else str(path)
+        try:
+            res = twin_photo(path.name, folder=path.parent, params=params, spp=spp, seed=seed,
+                             draws=draws)
+        except TooFewLedsError as err:
+            say(f"{name}: skipped: {err}")
+            result["photos"][name] = {"error": str(err)}
+            continue
+        pose = res["pose"]
+        say(f"{name}: camera at {np.round(pose[:3, 3], 3).tolist()} m, {len(res['detected'])} LEDs")
+        for led_id, entry in res["leds"].items():
+            x0, y0, w, h = entry["window"]
+            say(f"  LED {led_id} Hz, window {w}×{h} at ({x0}, {y0}), render {entry['render_s']:.1f} s")
+            for metric, e in entry.items():
+                if isinstance(e, dict):
+                    mark = "" if e["pass"] is None else ("  pass" if e["pass"] else "  MISS")
+                    k, label = (1e6, metric[:-2] + "_us") if metric.endswith("_s") else (1, metric)
+                    spread = (f"  [{k * np.nanmin(e['sim_draws']):.3f}, {k * np.nanmax(e['sim_draws']):.3f}]"
+                              if np.isfinite(e.get("sim_draws", [np.nan])).any() else "")
+                    say(f"    {label:<16} real {k * e['real']:9.3f}   sim {k * e['sim']:9.3f}"
+                        f"{spread}{mark}")
+            met += sum(1 for e in entry.values() if isinstance(e, dict) and e["pass"])
+            total += sum(1 for e in entry.values() if isinstance(e, dict) and e["pass"] is not None)
+        result["photos"][name] = {"pose": pose.tolist(), "leds": res["leds"]}
+    say(f"criteria met: {met} of {total}")
+    result["criteria_met"], result["criteria_total"] = met, total
+    return result

@@ -178,13 +178,11 @@ def position_error_m(ctx) -> float:
     fewer than :data:`vlcsim.chain.MIN_LEDS_FOR_PNP` LEDs.
     """
     from vlcsim.chain import MIN_LEDS_FOR_PNP, solve_refined_pose
+    from vlcsim.detect.select import strongest_per_id
 
     mapped = {led.led_id: led for led in ctx.setup.leds if led.centre_m is not None}
-    best = {}
-    for d in ctx.detections:
-        if d.snr_db >= ctx.threshold_db and d.led_id in mapped and (
-                d.led_id not in best or d.snr_db > best[d.led_id].snr_db):
-            best[d.led_id] = d
+    best = strongest_per_id(d for d in ctx.detections
+                            if d.snr_db >= ctx.threshold_db and d.led_id in mapped)
     if len(best) < MIN_LEDS_FOR_PNP:
         return float("nan")
     truth = ctx.setup.world_from_camera

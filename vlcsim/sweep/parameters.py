@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 from vlcsim.errors import ParameterError, check_int
+from vlcsim.render.limits import MAX_SPP
 
 
 def strict_int(name: str, value, low: int, high: int | None = None) -> int:
@@ -28,8 +29,8 @@ def strict_bool(name: str, value) -> bool:
     return value
 
 
-#: Upper bounds that keep every stage finite and its work bounded (float32 radiance, render time).
-MAX_SPP = 4096
+#: Upper bounds that keep every stage finite and its work bounded (float32 radiance, render time);
+#: spp's is the renderer's :data:`~vlcsim.render.limits.MAX_SPP`.
 MAX_AMBIENT_SCALE = 1e6
 MAX_ISO = 1e6
 MAX_SHIFT_M = 1e3
