@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 from vlcsim.errors import ParameterError
 from vlcsim.positioning.imu import handheld_walk, ideal_imu
 from vlcsim.video import (
+    KEPT_BYTES_PER_PIXEL,
     VideoConfig,
     camera_pose,
     evaluate_sequences,
@@ -279,3 +280,14 @@ def test_validate_malformed_labels_is_a_problem_not_a_traceback(three_frames, tm
     assert problems and all("\n" not in p for p in problems)
     assert not [p for p in problems if "not in the manifest" in p]  # frame 0 is not stale
     assert main(["video", "--validate", str(out)]) == 1
+
+
+def test_a_sequence_that_cannot_be_held_in_memory_is_refused_before_rendering(monkeypatch):
+    # Every frame is kept (radiance float32 + 8-bit image) until the sequence is written: a
+    # frame count whose frames exceed the memory available is refused, naming the most that fit.
+    import vlcsim.render.limits as limits
+
+    monkeypatch.setattr(limits, "available_bytes", lambda: 100 * 160 * 120 * KEPT_BYTES_PER_PIXEL)
+    monkeypatch.setattr("vlcsim.scene.load_scene", lambda *a, **k: pytest.fail("rendered"))
+    with pytest.raises(ParameterError, match=r"frames=101: .*at most 100\)"):
+        render_sequence(VideoConfig(frames=101, spp=2, seed=1))

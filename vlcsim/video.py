@@ -366,6 +366,24 @@ def _timing(cam, cfg: VideoConfig):
     return cam.rolling_shutter(exposure_s=cfg.exposure_s, blanking_s=frame_s - readout)
 
 
+#: Bytes a kept frame holds per pixel until the sequence is written: its float32 RGB radiance
+#: and its 8-bit RGB image (a JPEG's bytes are smaller than the latter).
+KEPT_BYTES_PER_PIXEL = 3 * 4 + 3 * 2
+
+
+def check_sequence_memory(camera, frames: int) -> None:
+    """Refuse a sequence whose kept frames (:data:`KEPT_BYTES_PER_PIXEL` each pixel, the whole
+    sequence held until it is written) would not fit in the memory available now."""
+    from vlcsim.render.limits import available_bytes
+
+    need, have = frames * camera.width * camera.height * KEPT_BYTES_PER_PIXEL, available_bytes()
+    if need > have:
+        raise ParameterError("frames", frames, f"a sequence whose frames fit in memory ({frames} "
+                             f"frames of {camera.width}x{camera.height} need about "
+                             f"{need / 2**30:.3g} GiB, {have / 2**30:.3g} GiB available; "
+                             f"at most {int(have // (camera.width * camera.height * KEPT_BYTES_PER_PIXEL))})")
+
+
 def render_sequence(config: VideoConfig, *, keep_images: bool = True,
                     progress: bool = False) -> Sequence:
     """Render, expose and detect every frame; simulate the IMU (see the module docstring)."""
@@ -383,6 +401,8 @@ def render_sequence(config: VideoConfig, *, keep_images: bool = True,
     if isinstance(motion, SplineTrajectory) and motion.span_s[1] < cfg.start_s + duration:
         raise ParameterError("frames", cfg.frames, f"at most {int(motion.span_s[1] * cfg.fps)} "
                              f"at {cfg.fps:g} fps (the trajectory lasts {motion.span_s[1]:g} s)")
+    if keep_images:
+        check_sequence_memory(cam, cfg.frames)
     start = cfg.start_s
     scene = load_scene(cfg.scene, camera=cam, spp=cfg.spp, motion_blur=cfg.blur_samples > 1)
     leds = [led for led in scene.leds if led.centre_m is not None]
