@@ -133,9 +133,11 @@ def contrast_model(ctx) -> float:
     """Sampled model of the tone depth: :func:`tone_depth` of ``ā + b̄·M(r)``.
 
     ``M(r)`` is the swept LED's row sequence from its harmonic series
-    (:func:`vlcsim.sweep.tone_model.sampled_row_means`: the square wave convolved with the
-    exposure box, sampled at the rows, so the harmonics that alias onto the fundamental or the
-    mean level are counted); ``b̄`` is the swept LED's basis image and ``ā`` everything else
+    (:func:`vlcsim.sweep.tone_model.sampled_row_means`: the square wave at its actual frequency
+    f·(1 + frequency_error) convolved with the exposure box, sampled at the rows, so the
+    harmonics that alias onto the fundamental or the mean level are counted; a jittered or
+    RC-edged tag's own exact window means, the render's, so there the metric checks only the
+    basis images); ``b̄`` is the swept LED's basis image and ``ā`` everything else
     (other LEDs at their mean level, ambient) averaged over the measured region. Exact for a
     region whose basis images are uniform along the rows; NaN for a waveform that is neither a
     square nor a sine.
@@ -200,7 +202,8 @@ METRICS: dict[str, Metric] = {
                                 "tone depth of the swept LED in the noise-free radiance"),
     "contrast_model": Metric(contrast_model, "1",
                              "sampled model of the tone depth (aliased harmonics of the "
-                             "box-filtered square wave)"),
+                             "box-filtered square wave; exact window means of jittered or "
+                             "RC-edged tags)"),
     "saturated_fraction": Metric(saturated_fraction, "1", "fraction of raw values at white level"),
     "position_error_m": Metric(position_error_m, "m", "PnP camera position error"),
 }

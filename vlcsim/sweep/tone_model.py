@@ -17,6 +17,14 @@ level. The continuous-time fundamental ``(2/π)·sin(πD)·|sinc(f·τ_exp)|`` a
 Truncation: a square wave's ``g`` has total variation 2 per period, so ``|C_n| ≤ 1/(πn)``, and
 ``|sinc(x)| ≤ 1/(π|x|)``; the harmonics above ``N`` change any ``M(r)`` by at most
 ``2/(π²·f·τ_exp·N)`` (:func:`truncation_bound`).
+
+``f`` is the frequency the LED runs at, ``frequency_hz·(1 + frequency_error)``
+(:func:`actual_frequency_hz`), not the channel the detector is given: an oscillator offset moves
+the tone off the candidate, and the metric evaluated at the candidate sees that. A square wave
+with edge jitter (``jitter_s``, one seeded table of edge displacements) or first-order edges
+(``rise_tau_s``/``fall_tau_s``) has no series here (:func:`has_series`): its row means are the
+waveform's own exact window means (:meth:`vlcsim.waveforms.Waveform.mean`, the same realisation of
+the jitter as the render's), so the model is exact for every tag waveform.
 """
 
 from __future__ import annotations
@@ -34,19 +42,38 @@ MAX_HARMONICS = 2**16
 _CHUNK = 4096
 
 
+def actual_frequency_hz(waveform) -> float:
+    """The frequency the LED runs at (Hz): ``frequency_hz·(1 + frequency_error)`` for a square
+    wave, ``frequency_hz`` for a sine; ``frequency_hz`` stays the detector's candidate."""
+    return float(waveform.frequency_hz) * (1.0 + float(getattr(waveform, "frequency_error", 0.0)))
+
+
+def has_series(waveform) -> bool:
+    """Whether :func:`harmonic_coefficients` describes the waveform: a sine, or a square wave
+    without edge jitter and first-order edges (any ``frequency_error``, linear ``rise_s``/``fall_s``)."""
+    if isinstance(waveform, Sine):
+        return True
+    return isinstance(waveform, Square) and not (
+        waveform.jitter_s or waveform.rise_tau_s or waveform.fall_tau_s)
+
+
 def harmonic_coefficients(waveform, n: np.ndarray) -> np.ndarray:
     """Fourier coefficients ``C_n`` (complex, n ≥ 1) of one period ``g(u)`` of the waveform.
 
     Square: the trapezoid ``0 → 1`` over the rise ``[0, ρ]``, on until ``D``, ``1 → 0`` over the
-    fall ``[D, D + φ]`` (``ρ = rise_s·f``, ``φ = fall_s·f``), each linear piece integrated in
-    closed form. Sine ``½(1 + depth·sin 2πu)``: ``C_1 = depth/(4i)``, no other harmonic.
+    fall ``[D, D + φ]`` (``ρ = rise_s·f``, ``φ = fall_s·f``, ``f`` = :func:`actual_frequency_hz`),
+    each linear piece integrated in closed form. Sine ``½(1 + depth·sin 2πu)``: ``C_1 = depth/(4i)``,
+    no other harmonic. A TypeError for any other waveform, and for a square wave with jitter or
+    first-order edges (:func:`has_series`).
     """
     n = np.asarray(n, dtype=np.float64)
     if isinstance(waveform, Sine):
         return np.where(n == 1, waveform.depth / 4j, 0j)
-    if not isinstance(waveform, Square):
-        raise TypeError(f"no harmonic model for a {type(waveform).__name__} waveform")
-    f, duty = waveform.frequency_hz, waveform.duty
+    if not has_series(waveform):
+        raise TypeError(f"no harmonic model for a {type(waveform).__name__} waveform"
+                        + (" with edge jitter or first-order edges"
+                           if isinstance(waveform, Square) else ""))
+    f, duty = actual_frequency_hz(waveform), waveform.duty
     rise, fall = waveform.rise_s * f, waveform.fall_s * f
     u = np.array([0.0, rise, duty, duty + fall, 1.0])
     v = np.array([0.0, 1.0, 1.0, 0.0, 0.0])
@@ -82,9 +109,13 @@ def sampled_row_means(waveform, row_start_s, exposure_s: float, *,
 
     ``row_start_s`` are the rows' exposure starts (s); ``harmonics`` defaults to
     :func:`harmonic_count`. Summed in blocks of 4096 harmonics (memory ``rows × 4096`` complex).
+    A waveform without a series (:func:`has_series`: jitter, first-order edges) gives its exact
+    window means :meth:`~vlcsim.waveforms.Waveform.mean` (``harmonics`` unused).
     """
     t = np.asarray(row_start_s, dtype=np.float64)
-    f = float(waveform.frequency_hz)
+    if isinstance(waveform, Square) and not has_series(waveform):
+        return waveform.mean(t, t + exposure_s)
+    f = actual_frequency_hz(waveform)
     count = harmonic_count(f, exposure_s) if harmonics is None else int(harmonics)
     if isinstance(waveform, Sine):
         count = 1
