@@ -1,5 +1,6 @@
 """The phone ISP against closed forms: tone-curve inverse, identity white balance and colour matrix,
-denoise factor, JPEG round-trip error by quality, raw files, and the lumia1020 dark patch."""
+denoise factor, JPEG round-trip error by quality, raw files, the dither's first two moments, and
+the lumia1020 dark patch (and its continuity in the digital gain)."""
 
 from __future__ import annotations
 
@@ -130,6 +131,8 @@ def test_settings_reject_bad_values():
         isp.IspSettings(wb_gains=(1, 0, 1))
     with pytest.raises(ParameterError, match="chroma_subsampling"):
         isp.IspSettings(chroma_subsampling="4:1:1")
+    with pytest.raises(ParameterError, match="dither"):
+        isp.IspSettings(dither="tpdf")
     with pytest.raises(ParameterError, match="isp"):
         isp.get_isp("nokia")
 
@@ -152,6 +155,50 @@ def test_lumia1020_dark_frame_matches_the_photos_dark_patch():
     assert 0.1 < gray.std() < 0.45
     mean = img.reshape(-1, 3).mean(0)
     assert mean[1] > mean[0] and mean[1] > mean[2]
+
+
+def _lumia1020_dark_std(gain: float) -> float:
+    """Gray std (codes) of a seeded 256×256 lumia1020 dark frame (60 µs, base ISO) through the
+    lumia1020 ISP at ``exposure_gain`` ``gain`` and its JPEG, as ``compare_real.py`` measures it."""
+    from vlcsim.camera import get_preset
+    from vlcsim.detect.background import to_gray
+    from vlcsim.sensor import apply_sensor
+
+    cam = get_preset("lumia1020").cropped(256, 256)
+    out = apply_sensor(np.zeros((256, 256, 3), np.float32), camera=cam, exposure_s=60e-6,
+                       bayer=True, output="raw", seed=1)
+    s = replace(isp.get_isp("lumia1020"), exposure_gain=gain)
+    _, img = isp.phone_jpeg(out.raw_dn, settings=s, black_level_dn=out.black_level_dn,
+                            white_level_dn=out.white_level_dn, bayer_pattern=cam.bayer_pattern)
+    return float(to_gray(img).std())
+
+
+def test_lumia1020_dark_std_is_continuous_in_the_digital_gain():
+    """Issue 21: undithered, the integer raw DN near black map to a few codes and one of them
+    crossing a half code made the dark std jump (0.03 / 0.28 / 0.55 codes at 14.5 / 14.75 / 15.5).
+    With the dither, ±2 % of gain moves it by under 10 %."""
+    gain = isp.get_isp("lumia1020").exposure_gain
+    ref = _lumia1020_dark_std(gain)
+    assert ref > 0.1
+    for factor in (0.98, 1.02):
+        assert _lumia1020_dark_std(gain * factor) / ref == pytest.approx(1.0, abs=0.10)
+
+
+@pytest.mark.parametrize("level", [0.0, 0.3, 7.5, 40.02, 254.8, 255.0])
+def test_rpdf_dither_makes_the_mean_code_the_value_before_rounding(level):
+    """Rectangular dither of one code: E[code] = y and var = frac(y)·(1 − frac(y)); black and
+    full scale are left exact."""
+    raw = np.full((128, 128, 3), level, np.float32)
+    s = isp.IspSettings(tone=isp.ToneCurve(1.0, 1.0, None), dither="rpdf")
+    out = isp.develop(raw, settings=s, black_level_dn=0, white_level_dn=255).astype(float)
+    frac = level - np.floor(level)
+    n = out.size
+    assert out.mean() == pytest.approx(level, abs=4 * np.sqrt(frac * (1 - frac) / n) + 1e-9)
+    assert out.var() == pytest.approx(frac * (1 - frac), abs=0.01)
+    again = isp.develop(raw, settings=s, black_level_dn=0, white_level_dn=255)
+    np.testing.assert_array_equal(out, again)  # reproducible: seeded from the raw data
+    other = isp.develop(raw, settings=s, black_level_dn=0, white_level_dn=255, dither_seed=7)
+    assert other.mean() == pytest.approx(level, abs=4 * np.sqrt(frac * (1 - frac) / n) + 1e-9)
 
 
 def test_a_noisy_frame_that_outgrows_pillows_buffer_still_encodes():

@@ -15,8 +15,17 @@ Pipeline (:func:`develop`), after :func:`vlcsim.sensor.apply_sensor` (``output="
    range σ of ``denoise_range`` in relative linear units; ``"none"``);
 5. **tone curve** (:class:`ToneCurve`) to display values in [0, 1], × 255;
 6. **sharpen** (unsharp mask on the display values: ``y + amount·(y − G_σ * y)``);
-7. round and clip to uint8. :func:`encode_jpeg` then writes the JPEG (Pillow, libjpeg's
-   quality scale and chroma subsampling).
+7. **dither** (``"rpdf"``: uniform noise of one code width added before rounding, where the
+   value is inside (0, 255); ``"none"``), then round and clip to uint8. :func:`encode_jpeg` then
+   writes the JPEG (Pillow, libjpeg's quality scale and chroma subsampling).
+
+Why dither: the raw DN are integers, and near black a few DN steps are all the noise there is
+(read noise ≈ 0.9 DN), so without dither the 8-bit code is a step function of a handful of
+levels: a level crossing a half code flips a fifth of the pixels at once and the dark-patch std
+jumps with ``exposure_gain`` (lumia1020: 0.03 → 0.28 → 0.55 codes at 14.5 → 14.75 → 15.5).
+Rectangular dither of one code width (non-subtractive, Schuchman's condition) makes the mean code
+equal to the value before rounding, E[code] = y, and adds frac(y)·(1 − frac(y)) to its variance,
+so both are continuous in every ISP parameter.
 
 Files (:func:`write_raw`, :func:`write_jpeg`): a DNG-like raw is a 16-bit PNG of the mosaic plus
 a JSON sidecar (``<name>.json``: black/white level, CFA pattern, white-balance gains, colour
@@ -38,6 +47,8 @@ from vlcsim.errors import ParameterError, check_choice, check_int, check_non_neg
 DEMOSAIC_METHODS = ("bilinear", "ea")
 #: Denoising methods of :func:`develop`.
 DENOISE_METHODS = ("none", "gaussian", "bilateral")
+#: Dither before the 8-bit rounding (:func:`develop`).
+DITHER_METHODS = ("none", "rpdf")
 #: JPEG chroma subsampling names → Pillow's ``subsampling`` argument.
 SUBSAMPLING = {"4:4:4": 0, "4:2:2": 1, "4:2:0": 2}
 _PATTERNS = ("RGGB", "BGGR", "GRBG", "GBRG")
@@ -107,6 +118,9 @@ class IspSettings:
         bilateral filter, its range σ (relative linear units).
     sharpen_amount, sharpen_sigma_px : float
         Unsharp mask: amount (0 = off) and blur σ (px).
+    dither : str
+        :data:`DITHER_METHODS`: ``"rpdf"`` adds uniform noise in [−½, ½) code before rounding
+        (values at or beyond 0 and 255 are left alone, so black and clipped whites stay exact).
     demosaic : str
         :data:`DEMOSAIC_METHODS`.
     jpeg_quality : int
@@ -127,6 +141,7 @@ class IspSettings:
     denoise_range: float = 0.05
     sharpen_amount: float = 0.0
     sharpen_sigma_px: float = 1.0
+    dither: str = "none"
     demosaic: str = "bilinear"
     jpeg_quality: int = 95
     chroma_subsampling: str = "4:2:0"
@@ -153,6 +168,7 @@ class IspSettings:
         check_positive("denoise_range", self.denoise_range)
         check_non_negative("sharpen_amount", self.sharpen_amount)
         check_positive("sharpen_sigma_px", self.sharpen_sigma_px, "px")
+        check_choice("dither", self.dither, DITHER_METHODS)
         check_choice("demosaic", self.demosaic, DEMOSAIC_METHODS)
         object.__setattr__(self, "jpeg_quality", check_int("jpeg_quality", self.jpeg_quality, 1, 100))
         check_choice("chroma_subsampling", self.chroma_subsampling, tuple(SUBSAMPLING))
@@ -195,8 +211,18 @@ def denoise_std_factor(sigma_px: float) -> float:
     return float(np.sum(gaussian_kernel_1d(sigma_px) ** 2))
 
 
+def _dither_rng(raw: np.ndarray, seed: int | None) -> np.random.Generator:
+    """The dither's generator: ``seed``, else one drawn from the raw data (CRC-32), so a frame
+    develops the same every time and distinct frames get independent dither."""
+    import zlib
+
+    if seed is None:
+        seed = zlib.crc32(np.ascontiguousarray(raw).view(np.uint8).ravel())
+    return np.random.default_rng(check_int("dither_seed", seed, 0))
+
+
 def develop(raw, *, settings: IspSettings, black_level_dn: float, white_level_dn: float,
-            bayer_pattern: str | None = None) -> np.ndarray:
+            bayer_pattern: str | None = None, dither_seed: int | None = None) -> np.ndarray:
     """The phone's 8-bit RGB picture (H×W×3 uint8) from raw DN.
 
     Parameters
@@ -208,6 +234,8 @@ def develop(raw, *, settings: IspSettings, black_level_dn: float, white_level_dn
         The sensor's black level and white level (DN), e.g. from ``SensorOutput``.
     bayer_pattern : str, optional
         CFA layout of a mosaic (``"RGGB"`` …).
+    dither_seed : int, optional
+        Seed of the ``"rpdf"`` dither (default: one drawn from ``raw``'s bytes).
     """
     import cv2
 
@@ -237,6 +265,10 @@ def develop(raw, *, settings: IspSettings, black_level_dn: float, white_level_dn
     y = settings.tone(x) * 255.0
     if settings.sharpen_amount > 0:
         y = y + settings.sharpen_amount * (y - _gaussian_blur(y, settings.sharpen_sigma_px))
+    if settings.dither == "rpdf":
+        u = _dither_rng(raw, dither_seed).random(y.shape, dtype=np.float32) - np.float32(0.5)
+        u[(y <= 0) | (y >= 255)] = 0
+        y += u
     return np.clip(np.rint(y), 0, 255).astype(np.uint8)
 
 
@@ -280,10 +312,12 @@ def decode_jpeg(data: bytes) -> np.ndarray:
 
 
 def phone_jpeg(raw, *, settings: IspSettings, black_level_dn: float, white_level_dn: float,
-               bayer_pattern: str | None = None) -> tuple[bytes, np.ndarray]:
+               bayer_pattern: str | None = None,
+               dither_seed: int | None = None) -> tuple[bytes, np.ndarray]:
     """:func:`develop` then :func:`encode_jpeg` with the settings' quality: (bytes, decoded)."""
     rgb = develop(raw, settings=settings, black_level_dn=black_level_dn,
-                  white_level_dn=white_level_dn, bayer_pattern=bayer_pattern)
+                  white_level_dn=white_level_dn, bayer_pattern=bayer_pattern,
+                  dither_seed=dither_seed)
     data = encode_jpeg(rgb, quality=settings.jpeg_quality, subsampling=settings.chroma_subsampling)
     return data, decode_jpeg(data)
 
@@ -355,15 +389,17 @@ ISP_PRESETS: dict[str, IspSettings] = {
     # offsets (−0.0356, +0.0341, +0.0057) (the green black), LED ratios R/G 0.891, B/G 1.088;
     # the white balance turns those ratios into gains for an LED of equal R, G, B radiance seen
     # by the lumia1020 sensor preset (raw response ∝ QE·λ: 0.904, 1, 0.689 of G).
-    # exposure_gain: the digital gain at which a simulated dark frame of the lumia1020 sensor
-    # preset (60 µs, ISO 100) through these settings has the photos' dark-patch gray std (0.23
-    # codes; simulated 0.93 ± 0.28, real 1.02 ± 0.23). It trades off with the preset's read
-    # noise and sits just above a rounding threshold (14.25 gives 1.00 ± 0.03, 15 gives 1.10 ± 0.55).
+    # exposure_gain: chosen undithered as the digital gain at which a simulated dark frame of the
+    # lumia1020 sensor preset (60 µs, ISO 100) had the photos' dark-patch gray std (simulated
+    # 0.93 ± 0.28, real 1.02 ± 0.23), on a rounding step (14.25 gave 1.00 ± 0.03, 15 gave
+    # 1.10 ± 0.55). dither="rpdf" removes the step (issue 21): 14.5 / 14.75 / 15.5 now give
+    # 1.040 ± 0.290 / 1.043 ± 0.301 / 1.058 ± 0.336. The photos' std alone would pick 13.25
+    # (1.02 ± 0.23); 14.75 is kept because the twin's LED fit was made at it.
     "lumia1020": IspSettings(
         wb_gains=(0.986, 1.0, 1.5799), exposure_gain=14.75,
         tone=ToneCurve(gamma=2.2, power=3.661, knee=0.9418),
         black_offset=(-0.0356, 0.0341, 0.0057), denoise="none", sharpen_amount=0.0,
-        demosaic="bilinear", jpeg_quality=95, chroma_subsampling="4:2:0",
+        dither="rpdf", demosaic="bilinear", jpeg_quality=95, chroma_subsampling="4:2:0",
         source="calibrated on the Luxapose Lumia 1020 photos (small_blob.jpg, "
                "2014-02-27--18-15-03-62.jpg) by experiments/compare_real.py --calibrate"),
 }
