@@ -124,3 +124,101 @@ def test_cameras_command_json_list(capsys):
         p = PRESETS[name]
         assert (d["width"], d["height"], d["row_time_s"]) == (p.width, p.height, p.row_time_s)
         assert d["frame_period_s"] == pytest.approx(p.frame_period_s)
+
+
+# --- Integration window: how a requested exposure becomes the rows' window (issue 21) ---
+
+def _rounding(rule: str, **kw) -> CameraPreset:
+    return dataclasses.replace(get_preset("generic640"), row_time_s=10e-6, exposure_rounding=rule,
+                               **kw)
+
+
+@pytest.mark.parametrize("rule, requested, window", [
+    ("none", 28.5e-6, 28.5e-6), ("floor", 28.5e-6, 20e-6), ("nearest", 28.5e-6, 30e-6),
+    ("nearest", 24.9e-6, 20e-6), ("nearest", 25e-6, 30e-6), ("floor", 30e-6, 30e-6),
+    ("floor", 3e-6, 10e-6), ("nearest", 3e-6, 10e-6),  # at least one row
+])
+def test_integration_time_rounds_to_whole_rows(rule, requested, window):
+    cam = _rounding(rule)
+    assert cam.integration_time_s(requested) == pytest.approx(window, rel=1e-12)
+    # idempotent: a window already whole rows stays that window
+    assert cam.integration_time_s(cam.integration_time_s(requested)) == \
+        pytest.approx(window, rel=1e-12)
+    timing = cam.rolling_shutter(exposure_s=requested)
+    assert timing.exposure_s == pytest.approx(window, rel=1e-12)
+    assert timing.to_dict()["requested_exposure_s"] == requested
+
+
+def test_whole_rows_follow_a_row_time_override_and_the_native_step():
+    cam = _rounding("floor")
+    assert cam.rolling_shutter(exposure_s=28.5e-6, row_time_s=7e-6).exposure_s == \
+        pytest.approx(28e-6)
+    assert _rounding("floor", exposure_step_s=4e-6).integration_time_s(28.5e-6) == \
+        pytest.approx(28e-6)
+    # a binned preset keeps integrating whole native rows (its own τ_row is 27 native rows)
+    lumia = get_preset("lumia1020")
+    small = lumia.scaled(160)
+    assert small.exposure_step_s == lumia.row_time_s
+    assert small.integration_time_s(60e-6) == pytest.approx(2 * lumia.row_time_s, rel=1e-12)
+    assert lumia.cropped(64, 48).integration_time_s(60e-6) == lumia.integration_time_s(60e-6)
+    # other cameras are unchanged: no step recorded, the request is the window
+    assert get_preset("iphone6").scaled(160).exposure_step_s is None
+    assert get_preset("iphone6").scaled(160).rolling_shutter(exposure_s=61e-6).exposure_s == 61e-6
+
+
+def test_lumia1020_integrates_two_rows_at_its_exif_exposure():
+    lumia = get_preset("lumia1020")
+    assert lumia.exposure_s == 60e-6 and lumia.exposure_rounding == "floor"
+    assert "band edges" in lumia.source
+    assert lumia.integration_time_s() == 2 / 47.54e3  # 42.07 µs, bit for bit the twin's window
+    assert lumia.integration_time_s() == pytest.approx(42.07e-6, abs=0.01e-6)
+    assert {p.exposure_rounding for n, p in PRESETS.items() if n != "lumia1020"} == {"none"}
+
+
+@pytest.mark.parametrize("changes, name", [
+    ({"exposure_rounding": "ceil"}, "exposure_rounding"),
+    ({"exposure_rounding": None}, "exposure_rounding"),
+    ({"exposure_rounding": 1}, "exposure_rounding"),
+    ({"exposure_step_s": 0.0}, "exposure_step_s"), ({"exposure_step_s": -1e-6}, "exposure_step_s"),
+    ({"exposure_step_s": float("nan")}, "exposure_step_s"),
+    ({"exposure_step_s": "1e-5"}, "exposure_step_s"),
+])
+def test_bad_exposure_rounding_is_refused(changes, name):
+    with pytest.raises(ParameterError) as err:
+        dataclasses.replace(get_preset("generic640"), **changes)
+    assert err.value.name == name and "\n" not in str(err.value)
+
+
+def test_camera_file_sets_the_rounding(tmp_path):
+    from vlcsim.camera import load_camera
+
+    path = tmp_path / "cam.toml"
+    path.write_text('base = "generic640"\nexposure_rounding = "nearest"\n')
+    cam = load_camera(path)
+    assert cam.exposure_rounding == "nearest"
+    assert cam.integration_time_s(1.6 * cam.row_time_s) == pytest.approx(2 * cam.row_time_s)
+    assert load_camera(cam.to_file(tmp_path / "again.json")) == cam
+    path.write_text('base = "generic640"\nexposure_rounding = "round"\n')
+    with pytest.raises(ParameterError, match="exposure_rounding"):
+        load_camera(path)
+
+
+def test_sensor_integrates_the_cameras_window():
+    from vlcsim.sensor import NoiseSwitches, apply_sensor
+
+    crop = get_preset("lumia1020").cropped(16, 8)
+    radiance = np.full((8, 16, 3), 0.01, np.float32)
+    kw = dict(camera=crop, noise=NoiseSwitches.off(), output="linear", falloff=False)
+    asked = apply_sensor(radiance, exposure_s=60e-6, **kw)
+    window = apply_sensor(radiance, exposure_s=crop.integration_time_s(60e-6), **kw)
+    assert asked.exposure_s == window.exposure_s == pytest.approx(42.07e-6, abs=0.01e-6)
+    np.testing.assert_array_equal(asked.electrons, window.electrons)
+    # a frame rendered for the request carries the window; either exposure is accepted with it
+    from types import SimpleNamespace
+
+    timing = crop.rolling_shutter(exposure_s=60e-6).to_dict()
+    frame = SimpleNamespace(radiance=radiance, metadata={"timing": timing})
+    for exposure in (None, 60e-6, timing["exposure_s"]):
+        assert apply_sensor(frame, exposure_s=exposure, **kw).exposure_s == asked.exposure_s
+    with pytest.raises(ParameterError, match="exposure_s"):
+        apply_sensor(frame, exposure_s=70e-6, **kw)

@@ -23,7 +23,7 @@ from vlcsim.errors import (
     check_range,
     check_value,
 )
-from vlcsim.timing import RollingShutter
+from vlcsim.timing import EXPOSURE_ROUNDINGS, RollingShutter, integration_window_s
 
 BAYER_PATTERNS = ("RGGB", "BGGR", "GRBG", "GBRG")
 #: Representative wavelength of the R, G, B channels (m); sets the photon energy h·c₀/λ.
@@ -63,6 +63,16 @@ class CameraPreset:
         Highest ISO accepted (default 6400); the sensor takes ISO in ``[base_iso, max_iso]``.
     bayer_pattern : str
         Colour-filter layout used when the sensor is asked for a mosaic (``bayer=True``).
+    exposure_rounding : str
+        How the sensor turns a requested exposure into its integration window
+        (:meth:`integration_time_s`, :data:`vlcsim.timing.EXPOSURE_ROUNDINGS`): ``"none"`` (the
+        default) integrates for the request; ``"floor"``/``"nearest"`` for a whole number (≥ 1)
+        of line periods, the request truncated/rounded, as a CMOS sensor whose integration time
+        is programmed in lines.
+    exposure_step_s : float, optional
+        The line period the integration time is counted in; ``None`` means ``row_time_s``.
+        :meth:`scaled` sets it to the full sensor's τ_row (a binned row still integrates whole
+        native lines).
     isp : dict, optional
         The phone's ISP settings as read from a camera file (kept as given; not compared).
     """
@@ -97,6 +107,8 @@ class CameraPreset:
     base_gain_dn_per_e: float | None = None
     bayer_pattern: str = "RGGB"
     max_iso: float = 6400.0
+    exposure_rounding: str = "none"
+    exposure_step_s: float | None = None
     isp: dict | None = field(default=None, compare=False)
 
     def __post_init__(self):
@@ -106,7 +118,7 @@ class CameraPreset:
             object.__setattr__(self, name, check_value(name, getattr(self, name), kind, low, high,
                                                        unit=unit, low_open=low == 0 and name
                                                        in POSITIVE))
-        for name in ("name", "source", "bayer_pattern"):
+        for name in ("name", "source", "bayer_pattern", "exposure_rounding"):
             if not isinstance(getattr(self, name), str):
                 raise ParameterError(name, getattr(self, name), "a string")
         if self.isp is not None and not isinstance(self.isp, dict):
@@ -123,6 +135,13 @@ class CameraPreset:
             object.__setattr__(self, "base_gain_dn_per_e", check_value(
                 "base_gain_dn_per_e", self.base_gain_dn_per_e, "number", 0, 1e6, unit="DN/e-",
                 low_open=True))
+        if self.exposure_step_s is not None:
+            object.__setattr__(self, "exposure_step_s", check_value(
+                "exposure_step_s", self.exposure_step_s, "number", 0, 1.0, unit="s",
+                low_open=True))
+        if self.exposure_rounding not in EXPOSURE_ROUNDINGS:
+            raise ParameterError("exposure_rounding", self.exposure_rounding,
+                                 "one of " + ", ".join(EXPOSURE_ROUNDINGS))
         if self.bayer_pattern not in BAYER_PATTERNS:
             raise ParameterError("bayer_pattern", self.bayer_pattern,
                                  "one of " + ", ".join(BAYER_PATTERNS))
@@ -184,17 +203,34 @@ class CameraPreset:
         """τ_frame = height·τ_row + blanking (s)."""
         return self.height * self.row_time_s + self.blanking_s
 
+    def integration_time_s(self, requested_s: float | None = None, *,
+                           row_time_s: float | None = None) -> float:
+        """The window (s) the rows integrate when ``requested_s`` (default: the preset's
+        ``exposure_s``) is asked for: :attr:`exposure_rounding` applied in whole line periods
+        (:attr:`exposure_step_s`, else ``row_time_s``, else the preset's τ_row;
+        :func:`vlcsim.timing.integration_window_s`). Idempotent: a window already that long
+        is returned unchanged."""
+        requested = self.exposure_s if requested_s is None else requested_s
+        line = self.exposure_step_s
+        if line is None:
+            line = self.row_time_s if row_time_s is None else row_time_s
+        return integration_window_s(requested, line_time_s=line, rounding=self.exposure_rounding)
+
     def rolling_shutter(self, *, exposure_s: float | None = None, row_time_s: float | None = None,
                         blanking_s: float | None = None, t0_s: float = 0.0) -> RollingShutter:
         """The preset's timing as a :class:`RollingShutter`; ``None`` keeps the preset's value.
 
         The one place where a camera's timing is built: rendering, sweeps and the detector use it.
+        ``exposure_s`` is the exposure asked for; the timing's window is
+        :meth:`integration_time_s` of it (``requested_exposure_s`` keeps the request).
         """
+        requested = self.exposure_s if exposure_s is None else exposure_s
+        row_time = self.row_time_s if row_time_s is None else row_time_s
+        window = self.integration_time_s(requested, row_time_s=row_time)
         return RollingShutter(
-            rows=self.height, columns=self.width,
-            row_time_s=self.row_time_s if row_time_s is None else row_time_s,
-            exposure_s=self.exposure_s if exposure_s is None else exposure_s,
-            blanking_s=self.blanking_s if blanking_s is None else blanking_s, t0_s=t0_s)
+            rows=self.height, columns=self.width, row_time_s=row_time, exposure_s=window,
+            blanking_s=self.blanking_s if blanking_s is None else blanking_s, t0_s=t0_s,
+            requested_exposure_s=requested)
 
     def scaled(self, width: int, height: int | None = None) -> CameraPreset:
         """The same camera binned/resampled to ``width``×``height`` pixels.
@@ -222,7 +258,10 @@ class CameraPreset:
                                  f"'{self.name}')")
         bx, by = 1 / sx, 1 / sy
         n = bx * by
-        return replace(self, width=width, height=height, fx_px=self.fx_px * sx,
+        step = {} if self.exposure_rounding == "none" else {
+            "exposure_step_s": self.row_time_s if self.exposure_step_s is None
+            else self.exposure_step_s}
+        return replace(self, **step, width=width, height=height, fx_px=self.fx_px * sx,
                        fy_px=self.fy_px * sy, cx_px=(self.cx_px + 0.5) * sx - 0.5,
                        cy_px=(self.cy_px + 0.5) * sy - 0.5,
                        row_time_s=self.row_time_s / sy,
@@ -347,16 +386,26 @@ PRESETS: dict[str, CameraPreset] = {
         # 7712×4352, row rate 47.54 kHz, Zf = 5620 px; EXIF exposure 60 µs, ISO 100.
         # Nokia spec: f/2.2, 1.12 µm pixels, ISO 100–4000. Sensor noise: typical 1.12 µm BSI
         # values (estimates).
+        # Integration window: whole rows, the request truncated (exposure_rounding="floor"), so
+        # the EXIF 60 µs (2.85 rows) integrates for 2 rows = 42.07 µs. Evidence: the real photos'
+        # band edges rise from 20 % to 80 % of the swing in 1.35 ± 0.02 rows (gray codes,
+        # unclipped bands, 8 views; experiments/twin_luxapose.py); the twin through the same
+        # sensor → ISP → JPEG rises in 1.53 rows at 60 µs and 1.36 rows at 2 rows, and 3 rows
+        # ("nearest") would rise slower still. A CMOS sensor whose coarse integration time alone
+        # is programmed integrates whole line periods.
         CameraPreset(name="lumia1020", **_centred(7712, 4352), fx_px=5620.0, fy_px=5620.0,
                      row_time_s=1 / 47.54e3, exposure_s=60e-6, pixel_pitch_m=1.12e-6,
                      f_number=2.2, lens_transmittance=0.9, vignetting_corner=0.8,
                      quantum_efficiency=(0.4, 0.5, 0.4), full_well_e=3500.0,
                      read_noise_e=2.5, dark_current_e_per_s=20.0, prnu=0.01, dsnu_e=0.5,
                      row_noise_e=0.5, column_fpn_e=0.3, bit_depth=10, black_level_dn=64.0,
-                     base_iso=100.0, max_iso=4000.0,
+                     base_iso=100.0, max_iso=4000.0, exposure_rounding="floor",
                      source="Luxapose, lab11/vlc-localization processing/phones/cameras/"
                             "lumia_1020_back.py; Nokia Lumia 1020 spec (f/2.2, 1.12 µm); "
-                            "sensor noise: typical values (estimates)"),
+                            "sensor noise: typical values (estimates); integration in whole "
+                            "rows, truncated (EXIF 60 µs → 2 rows = 42.07 µs: the real photos' "
+                            "band edges rise 20–80 % in 1.35 ± 0.02 rows, the twin's in 1.36 "
+                            "at 2 rows and 1.53 at 60 µs)"),
         # Generic VGA webcam-class camera: 60° horizontal FoV, 30 fps frame period; 3 µm
         # pixels, f/2.0, 8-bit ADC with black level 16 (typical webcam values, estimates).
         CameraPreset(name="generic640", **_centred(640, 480), fx_px=554.26, fy_px=554.26,

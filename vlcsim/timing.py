@@ -2,15 +2,50 @@
 
 Row ``r`` of frame ``k`` exposes over ``[t0 + k·τ_frame + r·τ_row, … + τ_exp]``, with the frame
 period ``τ_frame = rows·τ_row + blanking``. All times are float64 seconds.
+
+A sensor need not integrate for exactly the exposure it is asked for: many CMOS sensors program
+their integration time in whole line periods (:func:`integration_window_s`, chosen per camera by
+``CameraPreset.exposure_rounding``); ``τ_exp`` here is the window the rows integrate.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import math
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from vlcsim.errors import ParameterError, check_int, check_non_negative, check_positive
+from vlcsim.errors import (
+    ParameterError,
+    check_choice,
+    check_int,
+    check_non_negative,
+    check_positive,
+)
+
+#: How a sensor turns a requested exposure into its integration window (:func:`integration_window_s`).
+EXPOSURE_ROUNDINGS = ("none", "floor", "nearest")
+#: Relative slack of the whole-line count, so that a window already n lines long stays n lines
+#: (the rule is idempotent: rounding an effective window again gives it back).
+_LINE_SLACK = 1e-9
+
+
+def integration_window_s(requested_s: float, *, line_time_s: float, rounding: str = "none") -> float:
+    """The integration window (s) a sensor uses for a requested exposure ``requested_s``.
+
+    ``rounding`` is a key of :data:`EXPOSURE_ROUNDINGS`: ``"none"`` integrates for exactly the
+    request; ``"floor"`` and ``"nearest"`` for a whole number ``n ≥ 1`` of line periods
+    ``line_time_s`` (the request truncated or rounded half up to whole lines), as a CMOS sensor
+    whose integration time is programmed in lines only (its coarse integration time).
+    """
+    requested_s = check_positive("exposure_s", requested_s, "s")
+    check_choice("exposure_rounding", rounding, EXPOSURE_ROUNDINGS)
+    if rounding == "none":
+        return requested_s
+    line_time_s = check_positive("row_time_s", line_time_s, "s")
+    lines = requested_s / line_time_s
+    n = math.floor(lines * (1 + _LINE_SLACK)) if rounding == "floor" else math.floor(lines + 0.5)
+    return max(1, n) * line_time_s
 
 
 @dataclass(frozen=True)
@@ -29,6 +64,9 @@ class RollingShutter:
         Vertical blanking added to ``rows·row_time_s`` to give the frame period (s).
     t0_s : float
         Exposure start of row 0 of frame 0 (s).
+    requested_exposure_s : float, optional
+        The exposure asked for, where the sensor rounded it to ``exposure_s``
+        (:meth:`vlcsim.camera.CameraPreset.integration_time_s`); ``None``: the same.
     """
 
     rows: int
@@ -37,6 +75,7 @@ class RollingShutter:
     exposure_s: float
     blanking_s: float = 0.0
     t0_s: float = 0.0
+    requested_exposure_s: float | None = field(default=None, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "rows", check_int("rows", self.rows, 1))
@@ -48,6 +87,9 @@ class RollingShutter:
         if not np.isfinite(t0):
             raise ParameterError("t0_s", self.t0_s, "a finite number of seconds")
         object.__setattr__(self, "t0_s", t0)
+        if self.requested_exposure_s is not None:
+            object.__setattr__(self, "requested_exposure_s", check_positive(
+                "requested_exposure_s", self.requested_exposure_s, "s"))
         if self.exposure_s > self.frame_period_s:
             raise ParameterError("exposure_s", self.exposure_s,
                                  f"a value in (0, {self.frame_period_s:g}] s (the frame period "
@@ -92,5 +134,9 @@ class RollingShutter:
         return np.asarray(frequency_hz, dtype=np.float64) * self.row_time_s
 
     def to_dict(self) -> dict:
-        """Plain-dict form (for metadata), including the derived frame period."""
-        return {**asdict(self), "frame_period_s": self.frame_period_s}
+        """Plain-dict form (for metadata), including the derived frame period;
+        ``requested_exposure_s`` is the exposure asked for (``exposure_s`` where not rounded)."""
+        d = asdict(self)
+        if d["requested_exposure_s"] is None:
+            d["requested_exposure_s"] = self.exposure_s
+        return {**d, "frame_period_s": self.frame_period_s}

@@ -30,7 +30,9 @@ def register(sub) -> None:
     p.add_argument("--camera", default="iphone6", help="camera preset (see 'vlcsim cameras')")
     p.add_argument("--width", type=int, help="image width in pixels (preset scaled)")
     p.add_argument("--height", type=int, help="image height in pixels (preset scaled)")
-    p.add_argument("--exposure-s", type=float, help="exposure time per row (s)")
+    p.add_argument("--exposure-s", type=float,
+                   help="exposure time per row (s) asked of the camera; one that integrates whole "
+                   "rows (lumia1020) rounds it, and the output reports both")
     p.add_argument("--row-time-s", type=float, help="row readout time τ_row (s)")
     p.add_argument("--blanking-s", type=float, help="vertical blanking per frame (s)")
     p.add_argument("--t0-s", type=float, default=0.0, help="exposure start of row 0 of frame 0 (s)")
@@ -317,8 +319,10 @@ def run(args) -> int:
                                    ("scene", "strategy", "spp", "seed", "variant", "timing",
                                     "frame_index")}}
     t = frame.metadata["timing"]
+    asked = t.get("requested_exposure_s", t["exposure_s"])
+    requested = "" if asked == t["exposure_s"] else f" (requested {asked:g} s)"
     message = (f"wrote {out} ({camera.width}x{camera.height}, {args.strategy}, {args.spp} spp, "
-               f"exposure {t['exposure_s']:g} s, row time {t['row_time_s']:g} s, "
+               f"exposure {t['exposure_s']:g} s{requested}, row time {t['row_time_s']:g} s, "
                f"frame {args.frame_index})")
     if args.json:
         print(message, file=sys.stderr)

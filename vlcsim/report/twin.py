@@ -13,8 +13,9 @@ consistent; only the readout direction's sign, hence the band phase, is lost):
    cropped preset (native pixels, focal length and τ_row, principal point moved) whose row 0 is
    sensor row ``y0``, so its exposure starts at ``t0 = y0·τ_row`` — the native timing without
    rendering the 33 MP frame;
-3. sensor (lumia1020, ISO 100, Bayer raw, exposed for :data:`EXPOSURE_S`: two row times, not the
-   EXIF 60 µs, see there) → the lumia1020 ISP → JPEG (q 95, 4:2:0);
+3. sensor (lumia1020, ISO 100, Bayer raw, asked for the EXIF :data:`REQUESTED_EXPOSURE_S`,
+   60 µs, which the camera model integrates as :data:`EXPOSURE_S`, two row times, see there)
+   → the lumia1020 ISP → JPEG (q 95, 4:2:0);
 4. measure the same window of the real photo and of the twin with :func:`vlcsim.compare.measure`
    (all five candidates, as in the whole photo) and judge each LED by :data:`CRITERIA`.
 
@@ -33,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vlcsim.camera import get_preset
 from vlcsim.errors import ParameterError
 from vlcsim.report.entry import Entry, command, pick, row
 
@@ -46,14 +48,18 @@ PHOTOS_ENV = "VLCSIM_REAL_PHOTOS"
 PHOTOS = ("small_blob.jpg", "2014-02-27--18-15-03-62.jpg")
 
 FREQS = {"2000": 2000.0, "2500": 2500.0, "3000": 3000.0, "3500": 3500.0, "4000": 4000.0}
-#: Row integration window (s): two row times of the lumia1020 (42.07 µs), not the EXIF 1/16667 s
-#: (60 µs = 2.85 rows). The photos' band edges rise from 20 % to 80 % of the swing in 1.35 ± 0.02
-#: rows (gray codes, unclipped bands, 8 views); the twin's through the same sensor → ISP → JPEG in
-#: 1.53 rows at 60 µs and 1.36 at two rows (a CMOS sensor integrates for whole row times when only
-#: its coarse integration time is programmed; 60 µs truncates to two). The shorter window passes
+#: The exposure asked of the camera: the photos' EXIF 1/16667 s (60 µs), the lumia1020 preset's.
+REQUESTED_EXPOSURE_S = get_preset("lumia1020").exposure_s
+#: Row integration window (s), from the camera model: the lumia1020 preset integrates whole rows,
+#: truncated (``exposure_rounding="floor"``), so the EXIF 60 µs (2.85 rows) gives two row times,
+#: 42.07 µs (:meth:`vlcsim.camera.CameraPreset.integration_time_s`). The evidence: the photos'
+#: band edges rise from 20 % to 80 % of the swing in 1.35 ± 0.02 rows (gray codes, unclipped
+#: bands, 8 views); the twin's through the same sensor → ISP → JPEG in 1.53 rows at 60 µs and
+#: 1.36 at two rows (a CMOS sensor integrates for whole row times when only its coarse
+#: integration time is programmed; 60 µs truncates to two). The shorter window passes
 #: the jittered edges' high frequencies (its sinc's first null moves from 0.35 to 0.5 cycles per
 #: row): the photos' broadband spectral floor (docs/optics_isp.md).
-EXPOSURE_S = 2 / 47.54e3
+EXPOSURE_S = get_preset("lumia1020").integration_time_s(REQUESTED_EXPOSURE_S)
 ISO = 100.0
 
 #: Driver-jitter draws whose median is the twin's value in the full report and the experiment.
@@ -187,13 +193,13 @@ def render_window(scene_params, pose, camera, win, *, spp: int, seed: int):
     at = dict(zip(("cam_x", "cam_y", "cam_z"), (f"{v:.6f}" for v in np.asarray(pose)[:3, 3]), strict=True))
     scene = load_scene("luxapose_rig", camera=crop, spp=spp, max_depth=1,
                        params={**at, **scene_params})
-    frame = render(scene, exposure_s=EXPOSURE_S, t0_s=y0 * camera.row_time_s, seed=seed,
+    frame = render(scene, exposure_s=REQUESTED_EXPOSURE_S, t0_s=y0 * camera.row_time_s, seed=seed,
                    camera_pose=lambda _t: pose)
     seconds = time.perf_counter() - t
     # Lens fall-off of the full sensor, cut to the window: the sensor's own fall-off normalizes
     # the vignetting by the image's corner, which for a cropped preset is the crop's corner.
     falloff = lens_falloff(camera)[y0:y0 + h, x0:x0 + w, None]
-    out = apply_sensor(frame.radiance * falloff, camera=crop, exposure_s=EXPOSURE_S, iso=ISO,
+    out = apply_sensor(frame.radiance * falloff, camera=crop, exposure_s=REQUESTED_EXPOSURE_S, iso=ISO,
                        seed=seed, bayer=True, output="raw", falloff=False)
     _, rgb = phone_jpeg(out.raw_dn, settings=get_isp("lumia1020"), black_level_dn=out.black_level_dn,
                         white_level_dn=out.white_level_dn, bayer_pattern=crop.bayer_pattern)

@@ -149,8 +149,10 @@ def apply_sensor(radiance, *, camera: CameraPreset, exposure_s: float | None = N
         Intrinsics and sensor parameters (the preset the frame was rendered with; use
         ``preset.scaled(w)`` for small renders).
     exposure_s : float, optional
-        Exposure time (s) of a bare array: required there. With a Frame, leave it out (or pass
-        the frame's own exposure); a different value is refused.
+        Exposure time (s) of a bare array: required there; the sensor integrates
+        ``camera.integration_time_s(exposure_s)`` (the request rounded to whole rows where the
+        camera does). With a Frame, leave it out (or pass the exposure it was rendered with,
+        requested or effective); a different value is refused.
     iso : float, optional
         ISO speed in ``[camera.base_iso, camera.max_iso]``; default ``camera.base_iso``. Sets
         K = K_base·iso/base_iso, with K_base = (white − black)/full_well unless the preset
@@ -172,7 +174,7 @@ def apply_sensor(radiance, *, camera: CameraPreset, exposure_s: float | None = N
     falloff : bool
         Apply the ``v(θ)·cos⁴θ`` lens fall-off.
     """
-    radiance, exposure_s = _radiance_and_exposure(radiance, exposure_s)
+    radiance, exposure_s = _radiance_and_exposure(radiance, exposure_s, camera)
     options = _check_options(camera, exposure_s, iso, seed, noise, output, bit_depth_out, gamma,
                              sensor_seed, bayer)
     radiance = check_image("radiance", radiance, camera)
@@ -198,8 +200,9 @@ def expose_photons(photons, *, camera: CameraPreset, exposure_s: float | None = 
     return _expose(photons, np.ones(3, np.float32), falloff=False, **options)
 
 
-def _radiance_and_exposure(radiance, exposure_s):
-    """The radiance array and its exposure (s): a Frame's own, or the explicit one."""
+def _radiance_and_exposure(radiance, exposure_s, camera=None):
+    """The radiance array and its exposure (s): a Frame's own, or the explicit one (which must
+    give the Frame's window through ``camera``'s :meth:`~CameraPreset.integration_time_s`)."""
     if not (hasattr(radiance, "radiance") and hasattr(radiance, "metadata")):
         if exposure_s is None:
             raise ParameterError("exposure_s", None, "the exposure (s) the radiance was rendered "
@@ -210,7 +213,10 @@ def _radiance_and_exposure(radiance, exposure_s):
     except (KeyError, TypeError, ValueError):
         raise ParameterError("radiance", type(radiance).__name__,
                              "a Frame with metadata['timing']['exposure_s']") from None
-    if exposure_s is not None and not math.isclose(float(exposure_s), own, rel_tol=1e-12):
+    window = exposure_s
+    if exposure_s is not None and isinstance(camera, CameraPreset):
+        window = camera.integration_time_s(exposure_s)
+    if exposure_s is not None and not math.isclose(float(window), own, rel_tol=1e-12):
         raise ParameterError("exposure_s", exposure_s,
                              f"None or the frame's own exposure {own!r} s (a Frame carries it)")
     return radiance.radiance, own
@@ -224,7 +230,8 @@ def _check_options(camera, exposure_s, iso, seed, noise, output, bit_depth_out, 
     if exposure_s is None:
         raise ParameterError("exposure_s", None, "the exposure time (s): the sensor does not "
                              "assume the preset's")
-    exposure_s = check_positive("exposure_s", exposure_s, "s")
+    # The window the sensor integrates: the request rounded as the camera does (idempotent).
+    exposure_s = camera.integration_time_s(check_positive("exposure_s", exposure_s, "s"))
     iso = camera.check_iso(camera.base_iso if iso is None else iso)
     seed = check_int("seed", seed, 0)
     sensor_seed = default_sensor_seed(camera) if sensor_seed is None else sensor_seed
