@@ -17,13 +17,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-import cv2
 import numpy as np
 
 from vlcsim.camera import CameraPreset
 from vlcsim.detect import Detection, detect
 from vlcsim.detect.blobs import fit_extent
 from vlcsim.detect.spectrum import SNR_THRESHOLD_DB
+from vlcsim.positioning.geometry import project_points
 from vlcsim.positioning.static import PoseSolution, solve_pose_from_detections
 from vlcsim.render import Frame, render
 from vlcsim.scene import Scene, load_scene
@@ -163,11 +163,8 @@ def projected_extent_px(led, world_from_camera: np.ndarray, camera: CameraPreset
     (``centre_m ± size_m/2``, world axes) projected by the camera at ``world_from_camera`` (4×4):
     its extent, and where its centre's image lies from the middle of that extent (perspective)."""
     corners = led.centre_m + led.size_m / 2 * (2 * np.array(list(np.ndindex(2, 2, 2))) - 1)
-    cam_from_world = np.linalg.inv(world_from_camera)
-    rvec, _ = cv2.Rodrigues(cam_from_world[:3, :3])
-    uv, _ = cv2.projectPoints(np.vstack([corners, led.centre_m]), rvec, cam_from_world[:3, 3],
-                              camera.camera_matrix, np.asarray(camera.distortion, dtype=np.float64))
-    coord = uv.reshape(-1, 2)[:, 1 - axis]
+    uv, _ = project_points(np.vstack([corners, led.centre_m]), world_from_camera, camera)
+    coord = uv[:, 1 - axis]
     low, high = coord[:-1].min(), coord[:-1].max()
     return float(high - low), float(coord[-1] - (low + high) / 2)
 

@@ -236,6 +236,7 @@ def _footprint_px(led, emitter, pose: np.ndarray, camera) -> int:
     import cv2
 
     from vlcsim.population.rooms import _style
+    from vlcsim.positioning.geometry import project_points
 
     if led.outline_m is None:
         return 0
@@ -244,12 +245,9 @@ def _footprint_px(led, emitter, pose: np.ndarray, camera) -> int:
         style = _style(emitter)
         if style["skirt_level"] > 0:
             outline = led.centre_m + style["edge"] * (outline - led.centre_m)
-    cam_from_world = np.linalg.inv(pose)
-    p = outline @ cam_from_world[:3, :3].T + cam_from_world[:3, 3]
-    if np.any(p[:, 2] <= 0):
+    uv, depth = project_points(outline, pose, camera, lens=False)
+    if np.any(depth <= 0):
         return 0
-    uv = np.c_[camera.fx_px * p[:, 0] / p[:, 2] + camera.cx_px,
-               camera.fy_px * p[:, 1] / p[:, 2] + camera.cy_px]
     canvas = np.zeros((camera.height, camera.width), np.uint8)
     cv2.fillPoly(canvas, [np.round(uv * 16).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=4)
     return int(canvas.sum())

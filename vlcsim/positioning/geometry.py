@@ -115,6 +115,29 @@ def project(points_camera_m: np.ndarray, camera: CameraPreset) -> np.ndarray:
     return distort(normalized, camera)
 
 
+def project_points(points_world_m: np.ndarray, world_from_camera: np.ndarray,
+                   camera: CameraPreset, *, lens: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """``(pixels (N, 2), depth_m (N,))`` of world points (N, 3) seen from ``world_from_camera``.
+
+    The one pinhole projection of world points: camera frame ``inv(world_from_camera)``, then
+    ``u = fx X/Z + cx``, ``v = fy Y/Z + cy`` with :func:`distort`'s lens model, or without it
+    (``lens=False``: the renderer's undistorted pinhole). ``depth_m`` is the camera-frame ``Z``;
+    a point with ``depth_m <= 0`` is behind the camera and its pixel (the mirror image, or inf at
+    ``Z = 0``) means nothing.
+    """
+    camera_from_world = np.linalg.inv(np.asarray(world_from_camera, dtype=np.float64))
+    points = np.asarray(points_world_m, dtype=np.float64).reshape(-1, 3)
+    cam = points @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
+    z = cam[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if lens:
+            pixels = distort(cam[:, :2] / z[:, None], camera)
+        else:
+            pixels = np.stack([camera.fx_px * cam[:, 0] / z + camera.cx_px,
+                               camera.fy_px * cam[:, 1] / z + camera.cy_px], -1)
+    return pixels, z
+
+
 def undistort(pixels: np.ndarray, camera: CameraPreset) -> np.ndarray:
     """Normalized image coordinates of pixel positions (..., 2), via ``cv2.undistortPoints``."""
     pixels = np.asarray(pixels, dtype=np.float64)

@@ -31,6 +31,7 @@ from vlcsim.camera import get_preset
 from vlcsim.detect import detect
 from vlcsim.detect.plans import check_plan, suggest_plan
 from vlcsim.detect.spectrum import SNR_THRESHOLD_DB
+from vlcsim.positioning.geometry import project_points
 from vlcsim.report.entry import Entry, command, pick, row
 from vlcsim.waveforms import PWM, Square, is_tag
 
@@ -99,16 +100,13 @@ def interference_source(width: int = 640, spp: int = 4, seed: int = 0, pose_coun
     out = []
     for pose in poses(scene)[:pose_count]:
         basis = render_basis(scene, spp=spp, seed=seed, world_from_camera=pose)
-        camera_from_world = np.linalg.inv(pose)
         centres = {}
         for led in scene.leds:
             if not is_tag(led.waveform):
                 continue
-            p = camera_from_world @ np.r_[led.centre_m, 1.0]
-            uv = cam.camera_matrix @ p[:3]
-            u, v = uv[0] / uv[2], uv[1] / uv[2]
-            if p[2] > 0:  # every tag in front: one cut by the border is matched too
-                centres[led.led_id] = (float(u), float(v))
+            (uv,), (depth,) = project_points(led.centre_m, pose, cam, lens=False)
+            if depth > 0:  # every tag in front: one cut by the border is matched too
+                centres[led.led_id] = (float(uv[0]), float(uv[1]))
         out.append((basis, centres))
     return cam, scene, out
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from vlcsim.camera import CameraPreset
+from vlcsim.positioning.geometry import project_points
 
 
 def project_leds(leds, world_from_camera: np.ndarray, camera: CameraPreset) -> dict:
@@ -13,17 +14,14 @@ def project_leds(leds, world_from_camera: np.ndarray, camera: CameraPreset) -> d
     The renderer is an undistorted pinhole, so no lens distortion is applied. The box bounds the
     projected corners of the LED's world bounding box (x0, y0, x1, y1), clipped to the image.
     """
-    camera_from_world = np.linalg.inv(world_from_camera)
     out = {}
     for led in leds:
         half = np.asarray(led.size_m) / 2
         corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
         pts = np.vstack([led.centre_m, led.centre_m + corners * half])
-        cam = pts @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
-        front = bool(np.all(cam[:, 2] > 1e-9))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = camera.fx_px * cam[:, 0] / cam[:, 2] + camera.cx_px
-            v = camera.fy_px * cam[:, 1] / cam[:, 2] + camera.cy_px
+        pixels, depth = project_points(pts, world_from_camera, camera, lens=False)
+        u, v = pixels[:, 0], pixels[:, 1]
+        front = bool(np.all(depth > 1e-9))
         box = None
         if front:
             x0, x1 = np.clip([u[1:].min(), u[1:].max() + 1], 0, camera.width)
