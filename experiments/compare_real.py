@@ -89,7 +89,7 @@ def calibrate(levels, dark, target_std: float) -> dict:
     wb = tuple(float(r / s) for r, s in zip(fit["ratio"], response, strict=True))
     base = IspSettings(wb_gains=wb, tone=ToneCurve(fit["gamma"], fit["power"], fit["knee"]),
                        black_offset=fit["black_offset"], jpeg_quality=95,
-                       chroma_subsampling="4:2:0")
+                       chroma_subsampling="4:2:0", dither="rpdf")  # as the lumia1020 preset
     scan = []
     for gain in np.arange(1.0, 24.01, 0.25):
         mean, std = dark_frame_stats(replace(base, exposure_gain=float(gain)))
