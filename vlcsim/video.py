@@ -367,7 +367,7 @@ def _timing(cam, cfg: VideoConfig):
 
 
 #: Bytes a kept frame holds per pixel until the sequence is written: its float32 RGB radiance
-#: and its 8-bit RGB image (a JPEG's bytes are smaller than the latter).
+#: (12), its 8-bit RGB image (3) and, for a JPEG video, the phone's JPEG (at most 3 more).
 KEPT_BYTES_PER_PIXEL = 3 * 4 + 3 * 2
 
 
