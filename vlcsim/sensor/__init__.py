@@ -45,12 +45,14 @@ from vlcsim.sensor.radiometry import (
 )
 from vlcsim.sensor.samplers import GAUSSIAN_SHOT_MIN_E, standard_normal
 
-__all__ = ["GAUSSIAN_SHOT_MIN_E", "OUTPUTS", "NoiseSwitches", "SensorOutput", "apply_sensor",
+__all__ = ["ENGINES", "GAUSSIAN_SHOT_MIN_E", "OUTPUTS", "NoiseSwitches", "SensorOutput", "apply_sensor",
            "decode_image", "encode_linear", "expose_photons", "lens_falloff",
            "photons_per_radiance", "radiance_to_photons"]
 
 #: Samples per block of the pipeline: its int64 temporaries (512 KiB) stay in the L2 cache.
 _BLOCK_SAMPLES = 2 ** 16
+#: The sensor's implementations: the numpy reference and the fused Dr.Jit kernel.
+ENGINES = ("numpy", "drjit")
 #: A full well no charge reaches (blooming collects the charge unclipped first).
 _NO_WELL_E = float(np.finfo(np.float32).max) / 4
 
@@ -136,7 +138,8 @@ def apply_sensor(radiance, *, camera: CameraPreset, exposure_s: float | None = N
                  iso: float | None = None, seed: int = 0, noise: NoiseSwitches | None = None,
                  output: str = "gamma", bit_depth_out: int = 8, gamma: float = 2.2,
                  sensor_seed: int | None = None, bayer: bool = False,
-                 falloff: bool = True) -> SensorOutput:
+                 falloff: bool = True, engine: str = "numpy",
+                 origin_px: tuple[int, int] | None = None) -> SensorOutput:
     """Turn rendered linear radiance into a camera image.
 
     Parameters
@@ -173,11 +176,19 @@ def apply_sensor(radiance, *, camera: CameraPreset, exposure_s: float | None = N
         Sample one colour per pixel through ``camera.bayer_pattern`` and demosaic (OpenCV).
     falloff : bool
         Apply the ``v(θ)·cos⁴θ`` lens fall-off.
+    engine : {"numpy", "drjit"}
+        ``"numpy"``: the reference sensor (blocks of rows, one seeded ``Generator``).
+        ``"drjit"``: the same model as one fused kernel on the render's Dr.Jit backend
+        (:mod:`vlcsim.sensor.kernel`; counter-based draws, other values in the same
+        distribution; no blooming).
+    origin_px : (int, int), optional
+        ``engine="drjit"`` only: the radiance is the window of the sensor whose top-left pixel
+        is (row, column) ``origin_px``; it gets exactly the values that the full frame has there.
     """
     radiance, exposure_s = _radiance_and_exposure(radiance, exposure_s, camera)
     options = _check_options(camera, exposure_s, iso, seed, noise, output, bit_depth_out, gamma,
-                             sensor_seed, bayer)
-    radiance = check_image("radiance", radiance, camera)
+                             sensor_seed, bayer, engine, origin_px)
+    radiance = check_image("radiance", radiance, camera, options["origin_px"])
     check_values("radiance", radiance)
     scale = photons_per_radiance(camera, options["exposure_s"]).astype(np.float32)
     return _expose(radiance, scale, falloff=falloff, **options)
@@ -186,7 +197,8 @@ def apply_sensor(radiance, *, camera: CameraPreset, exposure_s: float | None = N
 def expose_photons(photons, *, camera: CameraPreset, exposure_s: float | None = None,
                    iso: float | None = None, seed: int = 0, noise: NoiseSwitches | None = None,
                    output: str = "gamma", bit_depth_out: int = 8, gamma: float = 2.2,
-                   sensor_seed: int | None = None, bayer: bool = False) -> SensorOutput:
+                   sensor_seed: int | None = None, bayer: bool = False,
+                   engine: str = "numpy", origin_px: tuple[int, int] | None = None) -> SensorOutput:
     """The sensor from mean photons per pixel on (the EMVA 1288 input ``μ_p``) to the image.
 
     Same parameters as :func:`apply_sensor`, with ``photons`` (H×W×3 or H×W, photons per pixel
@@ -194,8 +206,8 @@ def expose_photons(photons, *, camera: CameraPreset, exposure_s: float | None = 
     (required) only sets the dark signal here.
     """
     options = _check_options(camera, exposure_s, iso, seed, noise, output, bit_depth_out, gamma,
-                             sensor_seed, bayer)
-    photons = check_image("photons", photons, camera)
+                             sensor_seed, bayer, engine, origin_px)
+    photons = check_image("photons", photons, camera, options["origin_px"])
     check_values("photons", photons)
     return _expose(photons, np.ones(3, np.float32), falloff=False, **options)
 
@@ -223,7 +235,7 @@ def _radiance_and_exposure(radiance, exposure_s, camera=None):
 
 
 def _check_options(camera, exposure_s, iso, seed, noise, output, bit_depth_out, gamma,
-                   sensor_seed, bayer) -> dict:
+                   sensor_seed, bayer, engine="numpy", origin_px=None) -> dict:
     """Validated keyword arguments of :func:`_expose` (ISO and sensor seed from the camera)."""
     if not isinstance(camera, CameraPreset):
         raise ParameterError("camera", camera, "a CameraPreset (vlcsim.camera.get_preset)")
@@ -246,19 +258,48 @@ def _check_options(camera, exposure_s, iso, seed, noise, output, bit_depth_out, 
     if bayer and not noise.quantization:
         raise ParameterError("noise.quantization", False,
                              "True when bayer=True (OpenCV demosaics integer raw only)")
+    check_choice("engine", engine, ENGINES)
+    if origin_px is not None:
+        if engine != "drjit":
+            raise ParameterError("origin_px", origin_px, "None with engine='numpy' (only the "
+                                 "counter-based drjit sensor draws a window alone)")
+        if not isinstance(origin_px, (tuple, list)) or len(origin_px) != 2:
+            raise ParameterError("origin_px", origin_px, "a (row, column) pair of pixels")
+        origin_px = (check_int("origin_px[0]", origin_px[0], 0, camera.height - 1),
+                     check_int("origin_px[1]", origin_px[1], 0, camera.width - 1))
     return dict(camera=camera, exposure_s=exposure_s, iso=iso, seed=seed, noise=noise,
                 output=output, bit_depth_out=bit_depth_out, gamma=gamma,
-                sensor_seed=sensor_seed, bayer=bool(bayer))
+                sensor_seed=sensor_seed, bayer=bool(bayer), engine=engine, origin_px=origin_px)
 
 
 def _expose(source: np.ndarray, factor: np.ndarray, *, camera, exposure_s, iso, seed, noise,
-            output, bit_depth_out, gamma, sensor_seed, bayer, falloff) -> SensorOutput:
+            output, bit_depth_out, gamma, sensor_seed, bayer, falloff, engine,
+            origin_px) -> SensorOutput:
     """The pipeline on validated input: ``photons = source · factor[channel]`` (· fall-off).
 
-    Works in blocks of rows of about :data:`_BLOCK_SAMPLES` samples (they stay in the CPU
-    cache), with preallocated float32 scratch buffers: the same numbers in the same order for a
-    given seed, whatever the image.
+    The numpy engine works in blocks of rows of about :data:`_BLOCK_SAMPLES` samples (they stay
+    in the CPU cache), with preallocated float32 scratch buffers: the same numbers in the same
+    order for a given seed, whatever the image.
     """
+    settings = dict(camera=camera.name, exposure_s=exposure_s, iso=iso,
+                    gain_dn_per_e=camera.gain_dn_per_e(iso), black_level_dn=camera.black_level_dn,
+                    white_level_dn=camera.white_level_dn, seed=seed, sensor_seed=sensor_seed,
+                    output=output, bit_depth_out=bit_depth_out, gamma=gamma, bayer=bayer,
+                    noise=noise)
+    if engine == "drjit":
+        from vlcsim.sensor.kernel import expose_kernel
+
+        out = expose_kernel(source, factor, camera=camera, exposure_s=exposure_s, iso=iso,
+                            seed=seed, noise=noise, output=output, bit_depth_out=bit_depth_out,
+                            gamma=gamma, sensor_seed=sensor_seed, bayer=bayer, falloff=falloff,
+                            origin_px=origin_px or (0, 0))
+        image = out["image"]
+        if image is None:
+            planar = demosaic(out["raw_dn"], camera.bayer_pattern) if bayer else out["raw_dn"]
+            image = encode(planar, output=output, black=camera.black_level_dn,
+                           white=camera.white_level_dn, bits=bit_depth_out, gamma=gamma)
+        return SensorOutput(image=image, raw_dn=out["raw_dn"], electrons=out["electrons"],
+                            **settings)
     height, width = camera.height, camera.width
     mono = source.ndim == 2
     if bayer and mono:
@@ -332,11 +373,7 @@ def _expose(source: np.ndarray, factor: np.ndarray, *, camera, exposure_s, iso, 
         planar = demosaic(raw_dn, camera.bayer_pattern) if bayer else raw_dn
         image = encode(planar, output=output, black=black, white=white, bits=bit_depth_out,
                        gamma=gamma)
-    return SensorOutput(image=image, raw_dn=raw_dn, electrons=electrons, camera=camera.name,
-                        exposure_s=exposure_s, iso=iso, gain_dn_per_e=gain,
-                        black_level_dn=black, white_level_dn=white, seed=seed,
-                        sensor_seed=sensor_seed, output=output, bit_depth_out=bit_depth_out,
-                        gamma=gamma, bayer=bayer, noise=noise)
+    return SensorOutput(image=image, raw_dn=raw_dn, electrons=electrons, **settings)
 
 
 @functools.lru_cache(maxsize=2)

@@ -30,7 +30,7 @@ QUANTITIES = ("gain_dn_per_e", "read_noise_e", "dark_signal_e", "saturation_capa
 
 
 def acquire(camera: CameraPreset, *, iso: float, exposures_s, photon_rate_per_s: float,
-            seed: int) -> dict:
+            seed: int, engine: str = "numpy") -> dict:
     """Mean and temporal variance of bright and dark frame pairs per exposure.
 
     Parameters
@@ -46,6 +46,8 @@ def acquire(camera: CameraPreset, *, iso: float, exposures_s, photon_rate_per_s:
     seed : int
         Seed of the first frame; frame ``k`` of pair ``j`` (bright 0, dark 1) at step ``i`` uses
         ``seed + 4·i + 2·j + k``.
+    engine : {"numpy", "drjit"}
+        The sensor implementation (:func:`vlcsim.sensor.expose_photons`).
 
     Returns
     -------
@@ -61,7 +63,7 @@ def acquire(camera: CameraPreset, *, iso: float, exposures_s, photon_rate_per_s:
         for j, photons in enumerate((u_p, 0.0)):
             frames = [expose_photons(np.full(shape, photons, np.float32), camera=camera,
                                      exposure_s=t, iso=iso, seed=seed + 4 * i + 2 * j + k,
-                                     output="raw").raw_dn for k in range(2)]
+                                     output="raw", engine=engine).raw_dn for k in range(2)]
             pairs.append(frames)
         for key, frames in (("u_y", pairs[0]), ("u_ydark", pairs[1])):
             a, b = (f.astype(np.float64) for f in frames)
@@ -123,7 +125,8 @@ def expected_saturation_capacity_e(camera: CameraPreset, *, iso: float, dark_e: 
 
 
 def evaluate(*, camera_name: str = "iphone6", iso: float | None = None, size: int = 256,
-             steps: int = 60, t_max_s: float = 1.0, seed: int = 1288) -> dict:
+             steps: int = 60, t_max_s: float = 1.0, seed: int = 1288,
+             engine: str = "numpy") -> dict:
     """Acquire, evaluate, and compare with the configured values.
 
     Parameters
@@ -141,6 +144,8 @@ def evaluate(*, camera_name: str = "iphone6", iso: float | None = None, size: in
         Longest exposure (s); the light saturates the sensor at 80 % of it.
     seed : int
         Seed of the first frame (see :func:`acquire`).
+    engine : {"numpy", "drjit"}
+        The sensor implementation.
 
     Returns
     -------
@@ -161,12 +166,14 @@ def evaluate(*, camera_name: str = "iphone6", iso: float | None = None, size: in
     # Light level: saturation at 80 % of the longest exposure (green channel QE: mono sensor).
     rate = sat_e / camera.quantum_efficiency[1] / (0.8 * t_max_s)
     coarse = np.linspace(t_max_s / steps, t_max_s, steps)
-    d = acquire(camera, iso=iso, exposures_s=coarse, photon_rate_per_s=rate, seed=seed)
+    d = acquire(camera, iso=iso, exposures_s=coarse, photon_rate_per_s=rate, seed=seed,
+                engine=engine)
     # Refine around the coarse variance maximum (data-driven, as an operator would).
     k = int(np.argmax(d["s2_y"]))
     fine = np.linspace(coarse[max(k - 1, 0)], coarse[min(k + 1, steps - 1)], 18)[1:-1]
     exposures = np.sort(np.concatenate([coarse, fine]))
-    d = acquire(camera, iso=iso, exposures_s=exposures, photon_rate_per_s=rate, seed=seed)
+    d = acquire(camera, iso=iso, exposures_s=exposures, photon_rate_per_s=rate, seed=seed,
+                engine=engine)
     ours = emva_analysis(d)
     t_sat = d["texp_s"][int(np.argmax(d["s2_y"]))]
     configured = {"gain_dn_per_e": gain,

@@ -83,14 +83,21 @@ def radiance_to_photons(radiance, *, camera: CameraPreset, exposure_s: float,
     return photons
 
 
-def check_image(name: str, a, camera: CameraPreset) -> np.ndarray:
-    """``a`` as float32 H×W or H×W×3 of the camera's size (an H×W×1 becomes H×W)."""
+def check_image(name: str, a, camera: CameraPreset, origin_px: tuple | None = None) -> np.ndarray:
+    """``a`` as float32 H×W or H×W×3 of the camera's size (an H×W×1 becomes H×W), or a window
+    of the sensor that starts at pixel (row, column) ``origin_px`` and fits inside it."""
     a = np.asarray(a, dtype=np.float32)
     if a.ndim == 3 and a.shape[2] == 1:
         a = a[..., 0]
     if not (a.ndim == 2 or (a.ndim == 3 and a.shape[2] == 3)):
         raise ParameterError(name, f"array of shape {a.shape}", "H×W or H×W×3")
-    if a.shape[:2] != (camera.height, camera.width):
+    if origin_px is not None:
+        rows, cols = camera.height - origin_px[0], camera.width - origin_px[1]
+        if not (1 <= a.shape[0] <= rows and 1 <= a.shape[1] <= cols):
+            raise ParameterError(name, f"array of shape {a.shape}",
+                                 f"a window of at most {rows}×{cols} pixels from origin_px "
+                                 f"{tuple(origin_px)} (camera '{camera.name}')")
+    elif a.shape[:2] != (camera.height, camera.width):
         raise ParameterError(name, f"array of shape {a.shape}",
                              f"{camera.height}×{camera.width} (camera '{camera.name}'; use "
                              "camera.scaled(width, height))")
