@@ -37,12 +37,12 @@ SENSORS = {"rgb": "RGB at every pixel", "bayer": "Bayer mosaic, demosaiced (baye
 
 
 def config(n: int, spp: int, width: int, height: int, *, bayer: bool = False,
-           camera: str = "generic640"):
+           camera: str = "generic640", engine: str = "numpy"):
     from vlcsim.sweep import config_from_dict
 
     return config_from_dict({
         "sweep": {"name": "bench_sweep", "scene": "wall", "camera": camera, "width": width,
-                  "height": height, "led": "tag", "seed": 0,
+                  "height": height, "led": "tag", "seed": 0, "sensor_engine": engine,
                   "metrics": ["detected", "snr_db", "contrast"]},
         "fixed": {"spp": spp, "iso": 100, **({"bayer": True} if bayer else {})},
         "axes": {"frequency_hz": {"start": 200, "stop": 2000, "num": n},
@@ -91,14 +91,14 @@ def _cpu_s() -> float:
 
 
 def measure(*, n: int, width: int, height: int, spp: int, sensor: str, naive_points: int,
-            camera: str = "generic640",
+            camera: str = "generic640", engine: str = "numpy",
             workers: int | None) -> dict:
     """Run the sweep end to end, then time the naive path on ``naive_points`` points."""
     from vlcsim.sweep import run_sweep
     from vlcsim.sweep.config import sweep_camera
     from vlcsim.sweep.pipeline import load_cached_scene
 
-    cfg = config(n, spp, width, height, bayer=sensor == "bayer", camera=camera)
+    cfg = config(n, spp, width, height, bayer=sensor == "bayer", camera=camera, engine=engine)
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         stamps = []
@@ -128,7 +128,8 @@ def measure(*, n: int, width: int, height: int, spp: int, sensor: str, naive_poi
     first = stamps.index(next(t for t in stamps if t > stamps[0]))
     steady_pps = (len(stamps) - first) / (stamps[-1] - stamps[first - 1])
     return {"points": points, "width": width, "height": height, "spp": spp, "scene": cfg.scene,
-            "sensor": sensor, "sensor_model": SENSORS[sensor], "sweep_s": sweep_s,
+            "sensor": sensor, "sensor_model": SENSORS[sensor], "sensor_engine": engine,
+            "sweep_s": sweep_s,
             "sweep_cpu_s": cpu_s, "load_average_1min_before": load,
             "points_per_second": points / sweep_s, "steady_points_per_second": steady_pps,
             "time_to_first_point_s": stamps[0] - sweep_start,
@@ -138,11 +139,11 @@ def measure(*, n: int, width: int, height: int, spp: int, sensor: str, naive_poi
             "detected_fraction": float(ds["detected"].mean())}
 
 
-def _measure_in_subprocess(argv, spp: int, sensor: str) -> dict:
+def _measure_in_subprocess(argv, spp: int, sensor: str, engine: str) -> dict:
     argv = list(sys.argv[1:] if argv is None else argv)
     rest, skip = [], False
-    for a in argv:  # drop --spp/--sensor values, then give one of each
-        if a in ("--spp", "--sensor"):
+    for a in argv:  # drop --spp/--sensor/--sensor-engine values, then give one of each
+        if a in ("--spp", "--sensor", "--sensor-engine"):
             skip = True
         elif skip and not a.startswith("--"):
             continue
@@ -150,7 +151,7 @@ def _measure_in_subprocess(argv, spp: int, sensor: str) -> dict:
             skip = False
             rest.append(a)
     cmd = [sys.executable, __file__, *[a for a in rest if a != "--json"], "--json",
-           "--spp", str(spp), "--sensor", sensor]
+           "--spp", str(spp), "--sensor", sensor, "--sensor-engine", engine]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
     return json.loads(out.strip().splitlines()[-1])["runs"][0]
 
@@ -165,6 +166,8 @@ def main(argv=None) -> int:
                     help="samples per pixel (both paths); several values are measured in turn")
     ap.add_argument("--sensor", choices=[*SENSORS, "both"], default="rgb",
                     help="sensor model of both paths (default rgb: apply_sensor's default)")
+    ap.add_argument("--sensor-engine", choices=["numpy", "drjit", "both"], default="numpy",
+                    help="sensor implementation of both paths (vlcsim.sensor.ENGINES)")
     ap.add_argument("--naive-points", type=int, default=3)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--camera", default="generic640", help="camera preset (default generic640)")
@@ -177,20 +180,24 @@ def main(argv=None) -> int:
 
         w, h = get_preset(args.camera).width, get_preset(args.camera).height
     sensors = list(SENSORS) if args.sensor == "both" else [args.sensor]
-    combos = [(spp, sensor) for spp in args.spp for sensor in sensors]
+    engines = ["numpy", "drjit"] if args.sensor_engine == "both" else [args.sensor_engine]
+    combos = [(spp, sensor, engine) for spp in args.spp for sensor in sensors
+              for engine in engines]
     if len(combos) == 1:
         runs = [measure(n=n, width=w, height=h, spp=args.spp[0], sensor=sensors[0],
-                        naive_points=args.naive_points, workers=args.workers, camera=args.camera)]
+                        naive_points=args.naive_points, workers=args.workers, camera=args.camera,
+                        engine=engines[0])]
     else:  # each in a fresh process, so every row pays the same cold start (imports, scene)
-        runs = [_measure_in_subprocess(argv, spp, sensor) for spp, sensor in combos]
+        runs = [_measure_in_subprocess(argv, *combo) for combo in combos]
 
     print(f"sweep: {n}×{n} = {n * n} points (frequency × exposure) at {w}×{h}, scene wall, "
           f"{os.cpu_count()} cores")
-    head = (f"{'spp':>4s}  {'sensor':6s} {'end to end':>10s} {'points/s':>9s} {'first pt':>9s} "
+    head = (f"{'spp':>4s}  {'sensor':6s} {'engine':6s} {'end to end':>10s} {'points/s':>9s} {'first pt':>9s} "
             f"{'steady/s':>9s} {'CPU':>7s} {'naive/pt':>9s} {'speed-up':>9s} {'|ΔSNR|':>7s}")
     print(head)
     for r in runs:
-        print(f"{r['spp']:4d}  {r['sensor']:6s} {r['sweep_s']:9.2f}s {r['points_per_second']:9.1f} "
+        print(f"{r['spp']:4d}  {r['sensor']:6s} {r['sensor_engine']:6s} {r['sweep_s']:9.2f}s "
+              f"{r['points_per_second']:9.1f} "
               f"{r['time_to_first_point_s']:8.2f}s {r['steady_points_per_second']:9.1f} "
               f"{r['sweep_cpu_s']:6.1f}s {r['naive_s_per_point']:8.3f}s "
               f"{r['speedup_vs_naive']:8.1f}× {r['max_snr_difference_db_naive_vs_basis']:5.2f}dB")
@@ -202,7 +209,7 @@ def main(argv=None) -> int:
     top = runs[0]
     print(f"  load average before the first sweep: {top['load_average_1min_before']:.2f} "
           "(other work on the machine slows every figure)")
-    print(f"targets (first row): ≥ 50 points/s {'met' if top['points_per_second'] >= 50 else 'not met'}"
+    print(f"targets (first row): ≥ 150 points/s {'met' if top['points_per_second'] >= 150 else 'not met'}"
           f", ≥ 100× naive {'met' if top['speedup_vs_naive'] >= 100 else 'not met'}")
     if args.json:
         print_json({**top, "runs": runs})

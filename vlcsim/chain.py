@@ -77,7 +77,8 @@ def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: flo
                   detect_options: dict | None = None,
                   snr_threshold_db: float = SNR_THRESHOLD_DB, leds=None,
                   world_from_camera: np.ndarray | None = None,
-                  solve_pose: bool = True, isp=None) -> ChainResult:
+                  solve_pose: bool = True, isp=None,
+                  sensor_engine: str = "numpy") -> ChainResult:
     """Expose ``radiance`` (W·sr⁻¹·m⁻², (H, W, C)), detect its tags and solve the camera pose.
 
     Parameters
@@ -99,17 +100,19 @@ def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: flo
     isp : vlcsim.isp.IspSettings, optional
         Develop the Bayer raw into the phone's JPEG (:func:`vlcsim.isp.phone_jpeg`) and detect
         on the decoded JPEG, as on a phone's photo (``bayer`` is then implied).
+    sensor_engine : {"numpy", "drjit"}
+        The sensor implementation (:func:`vlcsim.sensor.apply_sensor`'s ``engine``).
     """
     jpeg = developed = None
     if isp is None:
         sensed = apply_sensor(radiance, camera=camera, exposure_s=exposure_s, iso=iso, seed=seed,
-                              bayer=bayer)
+                              bayer=bayer, engine=sensor_engine)
         image = sensed.image
     else:
         from vlcsim.isp import phone_jpeg
 
         sensed = apply_sensor(radiance, camera=camera, exposure_s=exposure_s, iso=iso, seed=seed,
-                              output="raw", bayer=True)
+                              output="raw", bayer=True, engine=sensor_engine)
         jpeg, developed = phone_jpeg(sensed.raw_dn, settings=isp, bayer_pattern=camera.bayer_pattern,
                                      black_level_dn=sensed.black_level_dn,
                                      white_level_dn=sensed.white_level_dn)

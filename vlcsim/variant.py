@@ -9,6 +9,7 @@ Dr.Jit is imported and passed to it through ``DRJIT_LIBLLVM_PATH``.
 from __future__ import annotations
 
 import ctypes.util
+import functools
 import glob
 import os
 import re
@@ -99,3 +100,19 @@ def mitsuba():
                                + " (vlcsim's plugins need a JIT variant)")
         mi.set_variant(variant)
     return mi
+
+
+@functools.cache
+def drjit_backend():
+    """The Dr.Jit backend module of the variant (``drjit.llvm`` or ``drjit.cuda``), without
+    importing Mitsuba when it is not loaded yet (the sensor kernel needs Dr.Jit alone). Chosen
+    once per process, like the variant."""
+    import sys
+
+    mi = sys.modules.get("mitsuba")
+    variant = mi.variant() if mi is not None and mi.variant() is not None else choose_variant()
+    if variant.startswith("llvm_") and "drjit" not in sys.modules:
+        _prepare_llvm()
+    import drjit as dr
+
+    return dr.cuda if variant.startswith("cuda_") else dr.llvm

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -31,7 +32,7 @@ from vlcsim.errors import ParameterError
 from vlcsim.sensor.cfa import CFA_CHANNEL
 from vlcsim.sensor.radiometry import GREEN, cached_lens_falloff
 from vlcsim.sensor.samplers import GAUSSIAN_SHOT_MIN_E
-from vlcsim.variant import mitsuba
+from vlcsim.variant import drjit_backend
 
 #: Philox counter_1 of each stream: fixed patterns (key ``sensor_seed``) and temporal noise.
 STREAM_PRNU, STREAM_DSNU, STREAM_COLUMN, STREAM_PIXEL, STREAM_ROW = 0, 1, 2, 3, 4
@@ -40,18 +41,11 @@ _POISSON_MAX = 128
 _KEY_FIXED = 1288 << 32  # keeps the fixed-pattern keys apart from the frame seeds
 
 
-def backend():
-    """The Dr.Jit backend module of the active Mitsuba variant (``drjit.llvm`` or ``drjit.cuda``)."""
-    import drjit as dr
-
-    return dr.cuda if mitsuba().variant().startswith("cuda") else dr.llvm
-
-
 def _uniforms24(words):
     """Uniforms on the 24-bit grid: ``(w >> 8 + ½)·2⁻²⁴`` ∈ (0, 1) (exact in float32)."""
     import drjit as dr
 
-    m = backend()
+    m = drjit_backend()
     return [dr.fma(m.Float(w >> 8), 2.0 ** -24, 2.0 ** -25) for w in words]
 
 
@@ -68,7 +62,7 @@ def _fixed_normal(sensor_seed: int, stream: int, index):
     """One standard normal per element of ``index`` for a fixed-pattern stream."""
     import drjit as dr
 
-    m = backend()
+    m = drjit_backend()
     rng = m.Philox4x32(dr.opaque(m.UInt64, _KEY_FIXED | sensor_seed), index, m.UInt(stream))
     w = rng.next_uint32x4()
     u = _uniforms24([w[0], w[1]])
@@ -79,7 +73,7 @@ def _indices(shape: tuple, origin_px: tuple, full_width: int):
     """(element index in the full sensor, row, column, channel) of a window's elements."""
     import drjit as dr
 
-    m = backend()
+    m = drjit_backend()
     h, w = shape[:2]
     c = shape[2] if len(shape) == 3 else 1
     k = dr.arange(m.UInt, h * w * c)
@@ -96,7 +90,7 @@ def _fixed_maps(camera: CameraPreset, sensor_seed: int, shape: tuple, origin_px:
     """Evaluated (gain, offset_e) arrays of a window, or None for a map that is all 1 / 0."""
     import drjit as dr
 
-    m = backend()
+    m = drjit_backend()
     index, row, col, _ = _indices(shape, origin_px, camera.width)
     gain = None
     if prnu and camera.prnu > 0:
@@ -117,27 +111,11 @@ def _fixed_maps(camera: CameraPreset, sensor_seed: int, shape: tuple, origin_px:
     return gain, offset
 
 
-def _row_offsets(camera: CameraPreset, seed: int):
-    """This frame's row offsets (e⁻), one per sensor row (evaluated), or None."""
-    import drjit as dr
-
-    m = backend()
-    if camera.row_noise_e <= 0:
-        return None
-    rng = m.Philox4x32(dr.opaque(m.UInt64, seed), dr.arange(m.UInt, camera.height),
-                       m.UInt(STREAM_ROW))
-    w = rng.next_uint32x4()
-    u = _uniforms24([w[0], w[1]])
-    row = camera.row_noise_e * _normal_pair(u[0], u[1])[0]
-    dr.eval(row)
-    return row
-
-
 def _poisson(lam, u, active):
     """Poisson(λ) counts by inversion of the uniform ``u`` (float32 CDF), where ``active``."""
     import drjit as dr
 
-    m = backend()
+    m = drjit_backend()
     p = dr.exp(-lam)
 
     def step(k, p, cdf):
@@ -151,6 +129,92 @@ def _poisson(lam, u, active):
     return k
 
 
+@dataclass(frozen=True)
+class _Layout:
+    """What the traced kernel depends on besides its input arrays (one recording per layout)."""
+
+    shape: tuple
+    origin_px: tuple
+    full_size: tuple  # the sensor's (height, width)
+    cfa: tuple | None  # image channel of each cell of the 2×2 Bayer block, or None
+    shot: bool
+    quantization: bool
+    lut_bits: int | None  # bits of the encoding table applied in the kernel, or None
+    gain: bool
+    offset: bool
+    rows: bool
+    near_full_e: float  # Gaussian clip regime from here (6 shot σ below the full well)
+
+
+def _core(layout: _Layout, flat, qe, cfa, gain, offset, table, params, seed):
+    """The sensor's arithmetic on device arrays: ``params`` holds dark e⁻, read e⁻, full well
+    e⁻, gain DN/e⁻, black (+½ when quantizing) DN, white DN, row-noise e⁻."""
+    import drjit as dr
+
+    m = drjit_backend()
+    dark, read, full, k_gain, black, white, row_sigma = (
+        dr.gather(m.Float, params, i) for i in range(7))
+    index, row, col, channel = _indices(layout.shape, layout.origin_px, layout.full_size[1])
+    if layout.cfa is not None:  # the pattern's channel of each pixel, from its sensor parity
+        c = dr.gather(m.UInt, cfa, (row & 1) * 2 + (col & 1))
+        pixel = (row - layout.origin_px[0]) * layout.shape[1] + (col - layout.origin_px[1])
+        lam = dr.gather(m.Float, flat, pixel * 3 + c) * dr.gather(m.Float, qe, c)
+    else:
+        lam = flat * dr.gather(m.Float, qe, channel)
+    if layout.gain:
+        lam = lam * gain
+    lam = lam + dark
+    rng = m.Philox4x32(seed, index, m.UInt(STREAM_PIXEL))
+    words = rng.next_uint32x4()
+    u1, u2, u3 = _uniforms24([words[0], words[1], words[2]])
+    z1, z2 = _normal_pair(u1, u2)
+    if layout.shot:
+        small = lam < GAUSSIAN_SHOT_MIN_E
+        bulk = lam + dr.sqrt(lam + read * read) * z1  # shot and read noise in one draw
+        clipped = dr.clip(lam + dr.sqrt(lam) * z1, 0.0, full) + read * z2
+        counts = _poisson(lam, u3, small) + read * z2
+        electrons = dr.select(small, counts, dr.select(lam >= layout.near_full_e, clipped, bulk))
+    else:
+        electrons = dr.minimum(lam, full) + read * z1
+    if layout.offset:
+        electrons = electrons + offset
+    if layout.rows:  # this frame's row offsets: one draw per sensor row, keyed by the seed
+        rows = dr.arange(m.UInt, layout.full_size[0])
+        w = m.Philox4x32(seed, rows, m.UInt(STREAM_ROW)).next_uint32x4()
+        u = _uniforms24([w[0], w[1]])
+        row_e = row_sigma * _normal_pair(u[0], u[1])[0]
+        dr.eval(row_e)
+        electrons = electrons + dr.gather(m.Float, row_e, row)
+    dn = dr.clip(dr.fma(electrons, k_gain, black), 0.0, white)
+    raw = m.UInt(dn) if layout.quantization else dn  # truncation of x + ½: round to nearest
+    if layout.lut_bits is None:
+        return electrons, raw, None
+    kind = m.UInt8 if layout.lut_bits == 8 else m.UInt
+    return electrons, raw, dr.gather(kind, table, raw)
+
+
+@functools.lru_cache(maxsize=16)
+def _frozen(layout: _Layout):
+    """The kernel of one layout, traced once and replayed (``dr.freeze``): the per-call cost
+    is the launch, not the Python tracing of some 300 operations."""
+    import drjit as dr
+
+    def kernel(*arrays):
+        return _core(layout, *arrays)
+
+    return dr.freeze(kernel)
+
+
+@functools.lru_cache(maxsize=4)
+def _device_lut(output: str, black: float, white: int, bits: int, gamma: float):
+    """The encoding table (:func:`vlcsim.sensor.encoding.lut`) as a device array."""
+    from vlcsim.sensor.encoding import lut
+
+    m = drjit_backend()
+    table = lut(output, black, white, bits, gamma)
+    return m.UInt8(table) if bits == 8 else m.UInt(table.astype(np.uint32))
+
+
 def expose_kernel(source: np.ndarray, factor: np.ndarray, *, camera: CameraPreset,
                   exposure_s: float, iso: float, seed: int, noise, output: str,
                   bit_depth_out: int, gamma: float, sensor_seed: int, bayer: bool,
@@ -161,11 +225,7 @@ def expose_kernel(source: np.ndarray, factor: np.ndarray, *, camera: CameraPrese
     ``origin_px`` (row, column) of the full sensor. Returns ``electrons``, ``raw_dn`` and
     ``image`` (None unless the kernel encodes it: quantized, no Bayer, not raw) as numpy arrays.
     """
-    import drjit as dr
-
-    from vlcsim.sensor.encoding import lut
-
-    m = backend()
+    m = drjit_backend()
     if noise.blooming:
         raise ParameterError("noise.blooming", True, "False with engine='drjit' (blooming "
                              "spills along whole columns: use engine='numpy')")
@@ -175,65 +235,30 @@ def expose_kernel(source: np.ndarray, factor: np.ndarray, *, camera: CameraPrese
         raise ParameterError("radiance", f"shape {source.shape}", "H×W×3 when bayer=True")
     shape = (h, w) if (mono or bayer) else (h, w, 3)
     qe = np.asarray(camera.quantum_efficiency, np.float64) * np.asarray(factor, np.float64)
-    index, row, col, channel = _indices(shape, origin_px, camera.width)
-    flat = m.Float(np.ascontiguousarray(source, np.float32).reshape(-1))
-    if bayer:  # the pattern's channel of each pixel, from its full-sensor (row, column) parity
-        chan = np.array([CFA_CHANNEL[c] for c in camera.bayer_pattern], np.uint32)
-        c = dr.gather(m.UInt, m.UInt(chan), (row & 1) * 2 + (col & 1))
-        pixel = (row - origin_px[0]) * w + (col - origin_px[1])
-        lam = dr.gather(m.Float, flat, pixel * 3 + c) * dr.gather(m.Float, m.Float(qe), c)
-    elif mono:
-        lam = flat * dr.opaque(m.Float, qe[GREEN])
-    else:
-        lam = flat * dr.gather(m.Float, m.Float(qe), channel)
     gain_map, offsets = _fixed_maps(camera, sensor_seed, shape, tuple(origin_px), noise.prnu,
                                     noise.dsnu, noise.column, falloff)
-    if gain_map is not None:
-        lam = lam * gain_map
-    if noise.dark_current:
-        lam = lam + dr.opaque(m.Float, camera.dark_current_e_per_s * exposure_s)
-
-    read = dr.opaque(m.Float, camera.read_noise_e if noise.read else 0.0)
-    full = dr.opaque(m.Float, camera.full_well_e)
-    rng = m.Philox4x32(dr.opaque(m.UInt64, seed), index, m.UInt(STREAM_PIXEL))
-    words = rng.next_uint32x4()
-    u1, u2, u3 = _uniforms24([words[0], words[1], words[2]])
-    z1, z2 = _normal_pair(u1, u2)
-    if noise.shot:
-        small = lam < GAUSSIAN_SHOT_MIN_E
-        near_full = lam >= camera.full_well_e - 6.0 * math.sqrt(camera.full_well_e)
-        bulk = lam + dr.sqrt(lam + read * read) * z1  # shot and read noise in one draw
-        clipped = dr.clip(lam + dr.sqrt(lam) * z1, 0.0, full) + read * z2
-        counts = _poisson(lam, u3, small) + read * z2
-        electrons = dr.select(small, counts, dr.select(near_full, clipped, bulk))
-    else:
-        electrons = dr.minimum(lam, full) + read * z1
-    if offsets is not None:
-        electrons = electrons + offsets
-    row_e = _row_offsets(camera, seed) if noise.row else None
-    if row_e is not None:
-        electrons = electrons + dr.gather(m.Float, row_e, row)
-
-    black, white = camera.black_level_dn, camera.white_level_dn
-    dn = electrons * dr.opaque(m.Float, camera.gain_dn_per_e(iso)) + dr.opaque(
-        m.Float, black + (0.5 if noise.quantization else 0.0))
-    dn = dr.clip(dn, 0.0, float(white))
-    raw = m.UInt(dn) if noise.quantization else dn  # truncation of x + ½: round to nearest
     encode_now = noise.quantization and not bayer and output != "raw"
-    image = None
-    if encode_now:
-        table = lut(output, black, white, bit_depth_out, gamma)
-        kind = m.UInt8 if table.dtype == np.uint8 else m.UInt
-        image = dr.gather(kind, kind(table.astype(np.uint8 if kind is m.UInt8 else np.uint32)),
-                          raw)
-        dr.eval(electrons, raw, image)
-    else:
-        dr.eval(electrons, raw)
-    out = {"electrons": electrons.numpy().reshape(shape),
-           "raw_dn": raw.numpy().reshape(shape).astype(np.uint16 if noise.quantization
+    black, white = camera.black_level_dn, camera.white_level_dn
+    layout = _Layout(
+        shape=shape, origin_px=tuple(origin_px), full_size=(camera.height, camera.width),
+        cfa=tuple(CFA_CHANNEL[c] for c in camera.bayer_pattern) if bayer else None,
+        shot=noise.shot, quantization=noise.quantization,
+        lut_bits=bit_depth_out if encode_now else None, gain=gain_map is not None,
+        offset=offsets is not None, rows=noise.row and camera.row_noise_e > 0,
+        near_full_e=camera.full_well_e - 6.0 * math.sqrt(camera.full_well_e))
+    params = m.Float([camera.dark_current_e_per_s * exposure_s if noise.dark_current else 0.0,
+                      camera.read_noise_e if noise.read else 0.0, camera.full_well_e,
+                      camera.gain_dn_per_e(iso), black + (0.5 if noise.quantization else 0.0),
+                      float(white), camera.row_noise_e])
+    qe = m.Float([qe[GREEN]] if mono else qe)
+    table = _device_lut(output, black, white, bit_depth_out, gamma) if encode_now else m.UInt8(0)
+    flat = m.Float(np.ascontiguousarray(source, np.float32).reshape(-1))
+    cfa = m.UInt(layout.cfa if bayer else 0)
+    electrons, raw, image = _frozen(layout)(
+        flat, qe, cfa, gain_map if gain_map is not None else m.Float(0.0),
+        offsets if offsets is not None else m.Float(0.0), table, params, m.UInt64(seed))
+    return {"electrons": electrons.numpy().reshape(shape),
+            "raw_dn": raw.numpy().reshape(shape).astype(np.uint16 if noise.quantization
                                                         else np.float32, copy=False),
-           "image": None}
-    if image is not None:
-        out["image"] = image.numpy().reshape(shape).astype(
-            np.uint8 if bit_depth_out == 8 else np.uint16, copy=False)
-    return out
+            "image": None if image is None else image.numpy().reshape(shape).astype(
+                np.uint8 if bit_depth_out == 8 else np.uint16, copy=False)}

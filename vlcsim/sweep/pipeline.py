@@ -185,7 +185,8 @@ def evaluate_point(config, setup: GroupSetup, point: dict) -> dict:
                            bayer=bool(point.get("bayer", False)),
                            detect_options={"readout_axis": 0, "decision": SWEEP_DECISION,
                                            **options},
-                           snr_threshold_db=REPORT_ALL_DB, solve_pose=False)
+                           snr_threshold_db=REPORT_ALL_DB, solve_pose=False,
+                           sensor_engine=config.sensor_engine)
     ctx = PointContext(config=config, point=point, setup=setup, camera=camera, timing=timing,
                        waveforms=waveforms, radiance=radiance, sensor=result.sensor,
                        detections=result.detections, seed=seed,
