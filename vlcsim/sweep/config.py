@@ -10,6 +10,7 @@ A config has four tables::
     height = 60
     led = "tag"                   # the LED whose waveform frequency_hz/duty/phase_rad change
     seed = 0                      # base seed: render seed and per-point sensor-noise seeds
+    sensor_engine = "numpy"       # optional: "drjit" runs the sensor as one Dr.Jit kernel
     metrics = ["detected", "snr_db", "contrast"]
 
     [fixed]                       # parameters held constant (SI units in the names)
@@ -41,6 +42,7 @@ import numpy as np
 from vlcsim.camera import CameraPreset
 from vlcsim.errors import ParameterError, check_choice
 from vlcsim.io import read_toml
+from vlcsim.sensor import ENGINES
 from vlcsim.sweep.metrics import METRICS, default_metrics
 from vlcsim.sweep.parameters import (
     PARAMETERS,
@@ -52,7 +54,7 @@ from vlcsim.sweep.parameters import (
 from vlcsim.waveforms import tag_frequencies
 
 SWEEP_KEYS = {"name", "scene", "camera", "width", "height", "led", "seed", "metrics", "max_depth",
-              "chunk_points"}
+              "chunk_points", "sensor_engine"}
 DETECT_KEYS = {"roi": ("blobs", "frame"), "window": ("rect", "hann", "hamming", "blackman"),
                "snr_threshold_db": None, "background_method": ("none", "highpass"),
                "detrend_degree": None, "threshold_fraction": None, "min_area_px": None,
@@ -85,6 +87,7 @@ class SweepConfig:
     detect: dict = field(default_factory=dict)
     max_depth: int = 4
     chunk_points: int = CHUNK_POINTS
+    sensor_engine: str = "numpy"
 
     @property
     def shape(self) -> tuple:
@@ -121,7 +124,9 @@ class SweepConfig:
                           "led": self.led, "seed": self.seed, "metrics": list(self.metrics),
                           "max_depth": self.max_depth,
                           **({"chunk_points": self.chunk_points}
-                             if self.chunk_points != CHUNK_POINTS else {})},
+                             if self.chunk_points != CHUNK_POINTS else {}),
+                          **({"sensor_engine": self.sensor_engine}
+                             if self.sensor_engine != "numpy" else {})},
                 "fixed": dict(self.fixed), "axes": {k: list(v) for k, v in self.axes.items()},
                 "detect": dict(self.detect)}
 
@@ -195,6 +200,8 @@ def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
     max_depth = strict_int("sweep.max_depth", sweep.get("max_depth", 4), 1, 64)
     chunk_points = strict_int("sweep.chunk_points", sweep.get("chunk_points", CHUNK_POINTS), 1,
                               2**24)
+    sensor_engine = sweep.get("sensor_engine", "numpy")
+    check_choice("sweep.sensor_engine", sensor_engine, ENGINES)
 
     led = sweep.get("led", leds_per_scene[0][0].led_id if leds_per_scene[0] else None)
     for s, leds in zip(resolved, leds_per_scene, strict=True):
@@ -241,7 +248,7 @@ def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
     cfg = SweepConfig(name=name, scene=scene, camera=camera,
                       width=width, height=height, led=led, seed=seed, metrics=tuple(metrics),
                       fixed=fixed, axes=axes, detect=detect, max_depth=max_depth,
-                      chunk_points=chunk_points)
+                      chunk_points=chunk_points, sensor_engine=sensor_engine)
     _check_size(cfg, preset, max(len(x) for x in leds_per_scene))
     _check_timing(cfg, preset, leds_per_scene)
     if "iso" in axes or "iso" in fixed:
