@@ -134,3 +134,29 @@ def test_what_the_kernel_cannot_do_is_refused_in_one_line():
         _expose(np.ones((8, 8)), origin_px=(60, 0))  # 8 rows from row 60 leave the sensor
     with pytest.raises(ParameterError, match="engine"):
         _expose(np.ones((CAM.height, CAM.width)), engine="torch")
+
+
+@pytest.mark.parametrize("bayer", [False, True])
+def test_a_basis_composed_in_the_kernel_equals_the_host_composition(bayer):
+    from vlcsim.render import Basis, Composition
+
+    rng = np.random.default_rng(4)
+    shape = (CAM.height, CAM.width, 3)
+    basis = Basis(leds={k: rng.random(shape, np.float32) for k in ("a", "b", "c")},
+                  ambient=rng.random(shape, np.float32) * 0.1, metadata={})
+    means = {k: rng.random(CAM.height) for k in basis.leds}
+    comp = Composition(basis, means, ambient_scale=0.5)
+    host = comp.radiance()
+    np.testing.assert_allclose(host, basis.ambient * 0.5 + sum(
+        means[k][:, None, None].astype(np.float32) * basis.leds[k] for k in basis.leds),
+        rtol=1e-5)
+    kw = dict(camera=CAM, exposure_s=1e-3, iso=400, seed=2, engine="drjit", bayer=bayer)
+    off = dict(kw, noise=NoiseSwitches.off()) if not bayer else dict(
+        kw, noise=NoiseSwitches.only("quantization"))
+    a, b = apply_sensor(comp, **off), apply_sensor(host, **off)
+    np.testing.assert_allclose(a.electrons, b.electrons, rtol=1e-5)
+    noisy = apply_sensor(comp, **kw), apply_sensor(host, **kw)  # same draws, same λ to 1 ulp
+    assert np.mean(noisy[0].raw_dn != noisy[1].raw_dn) < 1e-3
+    assert np.array_equal(apply_sensor(comp, **kw).raw_dn, noisy[0].raw_dn)
+    with pytest.raises(ParameterError, match="means"):
+        apply_sensor(Composition(basis, {"a": means["a"]}), **kw)

@@ -37,7 +37,7 @@ from vlcsim import __version__
 from vlcsim.camera import CameraPreset, get_preset
 from vlcsim.errors import ParameterError, check_choice, check_int
 from vlcsim.render.binning import DEFAULT_ROW_BINNING, ROW_BINNING, binned_means, sub_rows
-from vlcsim.render.frames import RADIANCE_UNIT, Basis, Frame, basis_stack, compose
+from vlcsim.render.frames import RADIANCE_UNIT, Basis, Composition, Frame, basis_stack, compose
 from vlcsim.render.launch import Window, block_seed, channels
 from vlcsim.render.launch import progress as progress_bar
 from vlcsim.render.limits import MAX_SPP, check_frame_start, check_memory
@@ -49,8 +49,8 @@ from vlcsim.waveforms import Waveform
 
 __all__ = ["render", "render_basis", "compose", "basis_stack", "row_means", "row_poses",
            "resolve_camera", "resolve_waveforms", "timing_for", "frame_metadata", "Frame",
-           "Basis", "Window", "STRATEGIES", "ROW_BINNING", "RADIANCE_UNIT", "DEFAULT_CAMERA",
-           "MAX_SPP", "roi_seed"]
+           "Basis", "Composition", "Window", "STRATEGIES", "ROW_BINNING", "RADIANCE_UNIT",
+           "DEFAULT_CAMERA", "MAX_SPP", "roi_seed"]
 
 DEFAULT_CAMERA = "iphone6"
 DEFAULT_SPP = 16

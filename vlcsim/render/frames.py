@@ -35,6 +35,38 @@ class Basis:
     metadata: dict
 
 
+@dataclass(frozen=True)
+class Composition:
+    """A frame not yet composed: ``ambient_scale·ambient + Σ_k M_k(r)·B_k`` of ``basis``.
+
+    The sensor's Dr.Jit engine composes it inside its kernel (the basis stays on the device and
+    no radiance array is made); :meth:`radiance` composes it on the host.
+    """
+
+    basis: Basis
+    means: dict
+    ambient_scale: float = 1.0
+
+    def radiance(self) -> np.ndarray:
+        """The composed float32 (H, W, C) radiance (:func:`compose`)."""
+        out = compose(self.basis, self.means)
+        if self.ambient_scale != 1.0:
+            out += np.float32(self.ambient_scale - 1.0) * self.basis.ambient
+        return out
+
+    def weights(self) -> np.ndarray:
+        """``(H, K)`` float32 per-row LED weights, in the basis's LED order (checked)."""
+        ids = list(self.basis.leds)
+        missing = set(self.means) ^ set(ids)
+        if missing:
+            raise ParameterError("means", sorted(missing), "one entry per basis LED: "
+                                 + ", ".join(ids))
+        h = self.basis.ambient.shape[0]
+        w = np.stack([np.broadcast_to(np.asarray(self.means[k], np.float32), (h,))
+                      for k in ids], axis=1) if ids else np.zeros((h, 0), np.float32)
+        return np.ascontiguousarray(w)
+
+
 def compose(basis: Basis, means: dict) -> np.ndarray:
     """Frame from basis images and per-row LED means: ``ambient + Σ_k M_k(r)·B_k`` (float32).
 

@@ -22,8 +22,9 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from vlcsim.camera import CameraPreset
-from vlcsim.errors import ParameterError, check_choice, check_int, check_positive
+from vlcsim.errors import ParameterError, check_choice, check_int, check_non_negative, check_positive
 from vlcsim.optics import bloom_columns
+from vlcsim.render.frames import Composition
 from vlcsim.sensor.cfa import demosaic, mosaic
 from vlcsim.sensor.electronics import (
     collect_charge,
@@ -144,8 +145,9 @@ def apply_sensor(radiance, *, camera: CameraPreset, exposure_s: float | None = N
 
     Parameters
     ----------
-    radiance : vlcsim.render.Frame or array_like
+    radiance : vlcsim.render.Frame, vlcsim.render.Composition or array_like
         A rendered frame (its radiance and its exposure ``metadata["timing"]["exposure_s"]``),
+        a basis with its LED weights (composed inside the kernel with ``engine="drjit"``),
         or float32 linear radiance (W·sr⁻¹·m⁻² per channel, see
         :mod:`vlcsim.sensor.radiometry`), H×W×3 or H×W, matching ``camera.height``×``camera.width``.
     camera : CameraPreset
@@ -188,8 +190,14 @@ def apply_sensor(radiance, *, camera: CameraPreset, exposure_s: float | None = N
     radiance, exposure_s = _radiance_and_exposure(radiance, exposure_s, camera)
     options = _check_options(camera, exposure_s, iso, seed, noise, output, bit_depth_out, gamma,
                              sensor_seed, bayer, engine, origin_px)
-    radiance = check_image("radiance", radiance, camera, options["origin_px"])
-    check_values("radiance", radiance)
+    if isinstance(radiance, Composition) and engine == "drjit":
+        check_image("radiance", radiance.basis.ambient, camera, options["origin_px"])
+        _check_composition(radiance)
+    else:
+        if isinstance(radiance, Composition):
+            radiance = radiance.radiance()
+        radiance = check_image("radiance", radiance, camera, options["origin_px"])
+        check_values("radiance", radiance)
     scale = photons_per_radiance(camera, options["exposure_s"]).astype(np.float32)
     return _expose(radiance, scale, falloff=falloff, **options)
 
@@ -212,10 +220,23 @@ def expose_photons(photons, *, camera: CameraPreset, exposure_s: float | None = 
     return _expose(photons, np.ones(3, np.float32), falloff=False, **options)
 
 
+def _check_composition(composition: Composition) -> None:
+    """Finite, non-negative basis images (checked once per basis) and weights."""
+    basis = composition.basis
+    if not basis.metadata.get("_checked"):
+        for name, image in [("basis.ambient", basis.ambient),
+                            *((f"basis.leds[{k!r}]", v) for k, v in basis.leds.items())]:
+            check_values(name, np.asarray(image, np.float32))
+        basis.metadata["_checked"] = True
+    check_values("means", composition.weights())
+    check_non_negative("ambient_scale", composition.ambient_scale)
+
+
 def _radiance_and_exposure(radiance, exposure_s, camera=None):
     """The radiance array and its exposure (s): a Frame's own, or the explicit one (which must
     give the Frame's window through ``camera``'s :meth:`~CameraPreset.integration_time_s`)."""
-    if not (hasattr(radiance, "radiance") and hasattr(radiance, "metadata")):
+    if isinstance(radiance, Composition) or not (hasattr(radiance, "radiance")
+                                                 and hasattr(radiance, "metadata")):
         if exposure_s is None:
             raise ParameterError("exposure_s", None, "the exposure (s) the radiance was rendered "
                                  "with, or a vlcsim.render.Frame (it carries its exposure)")

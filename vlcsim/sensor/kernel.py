@@ -29,6 +29,7 @@ import numpy as np
 
 from vlcsim.camera import CameraPreset
 from vlcsim.errors import ParameterError
+from vlcsim.render.frames import Composition
 from vlcsim.sensor.cfa import CFA_CHANNEL
 from vlcsim.sensor.radiometry import GREEN, cached_lens_falloff
 from vlcsim.sensor.samplers import GAUSSIAN_SHOT_MIN_E
@@ -144,23 +145,40 @@ class _Layout:
     offset: bool
     rows: bool
     near_full_e: float  # Gaussian clip regime from here (6 shot σ below the full well)
+    leds: int | None  # composing in the kernel: the basis's LED count K (None: radiance given)
 
 
-def _core(layout: _Layout, flat, qe, cfa, gain, offset, table, params, seed):
-    """The sensor's arithmetic on device arrays: ``params`` holds dark e⁻, read e⁻, full well
-    e⁻, gain DN/e⁻, black (+½ when quantizing) DN, white DN, row-noise e⁻."""
+def _core(layout: _Layout, flat, leds, weights, qe, cfa, gain, offset, table, params, seed):
+    """The sensor's arithmetic on device arrays: ``flat`` is the radiance, or with
+    ``layout.leds`` the basis's ambient image, ``leds`` its K LED images and ``weights`` the
+    (rows × K) LED weights; ``params`` holds dark e⁻, read e⁻, full well e⁻, gain DN/e⁻, black
+    (+½ when quantizing) DN, white DN, row-noise e⁻ and the ambient's weight."""
     import drjit as dr
 
     m = drjit_backend()
-    dark, read, full, k_gain, black, white, row_sigma = (
-        dr.gather(m.Float, params, i) for i in range(7))
+    dark, read, full, k_gain, black, white, row_sigma, ambient_scale = (
+        dr.gather(m.Float, params, i) for i in range(8))
     index, row, col, channel = _indices(layout.shape, layout.origin_px, layout.full_size[1])
+    local_row = row - layout.origin_px[0]
+    elements = layout.shape[0] * layout.shape[1] * (1 if layout.cfa is None
+                                                    and len(layout.shape) == 2 else 3)
+
+    def radiance(i):
+        """Radiance at element ``i`` of the window's image (composed here with a basis)."""
+        if layout.leds is None:
+            return dr.gather(m.Float, flat, i)
+        value = dr.gather(m.Float, flat, i) * ambient_scale
+        for k in range(layout.leds):
+            value = dr.fma(dr.gather(m.Float, leds, k * elements + i),
+                           dr.gather(m.Float, weights, local_row * layout.leds + k), value)
+        return value
+
     if layout.cfa is not None:  # the pattern's channel of each pixel, from its sensor parity
         c = dr.gather(m.UInt, cfa, (row & 1) * 2 + (col & 1))
-        pixel = (row - layout.origin_px[0]) * layout.shape[1] + (col - layout.origin_px[1])
-        lam = dr.gather(m.Float, flat, pixel * 3 + c) * dr.gather(m.Float, qe, c)
+        pixel = local_row * layout.shape[1] + (col - layout.origin_px[1])
+        lam = radiance(pixel * 3 + c) * dr.gather(m.Float, qe, c)
     else:
-        lam = flat * dr.gather(m.Float, qe, channel)
+        lam = radiance(dr.arange(m.UInt, elements)) * dr.gather(m.Float, qe, channel)
     if layout.gain:
         lam = lam * gain
     lam = lam + dark
@@ -205,6 +223,20 @@ def _frozen(layout: _Layout):
     return dr.freeze(kernel)
 
 
+def _device_basis(basis):
+    """(ambient, K LED images stacked) of a basis as device arrays, made once per basis (kept
+    in its metadata; on the LLVM backend they map the host arrays without a copy)."""
+    cached = basis.metadata.get("_device")
+    if cached is None:
+        m = drjit_backend()
+        stack = np.ascontiguousarray(np.stack([basis.leds[k] for k in basis.leds]), np.float32) \
+            if basis.leds else np.zeros(1, np.float32)
+        ambient = np.ascontiguousarray(basis.ambient, np.float32)
+        cached = (ambient, stack, m.Float(ambient.reshape(-1)), m.Float(stack.reshape(-1)))
+        basis.metadata["_device"] = cached
+    return cached[2], cached[3]
+
+
 @functools.lru_cache(maxsize=4)
 def _device_lut(output: str, black: float, white: int, bits: int, gamma: float):
     """The encoding table (:func:`vlcsim.sensor.encoding.lut`) as a device array."""
@@ -221,7 +253,8 @@ def expose_kernel(source: np.ndarray, factor: np.ndarray, *, camera: CameraPrese
                   falloff: bool, origin_px: tuple = (0, 0)) -> dict:
     """The sensor on validated input (as :func:`vlcsim.sensor._expose`), one Dr.Jit kernel.
 
-    ``source`` is a window of the sensor (H×W×3 or H×W float32) whose top-left pixel is
+    ``source`` is a window of the sensor (H×W×3 or H×W float32, or a
+    :class:`~vlcsim.render.frames.Composition` composed in the kernel) whose top-left pixel is
     ``origin_px`` (row, column) of the full sensor. Returns ``electrons``, ``raw_dn`` and
     ``image`` (None unless the kernel encodes it: quantized, no Bayer, not raw) as numpy arrays.
     """
@@ -229,10 +262,12 @@ def expose_kernel(source: np.ndarray, factor: np.ndarray, *, camera: CameraPrese
     if noise.blooming:
         raise ParameterError("noise.blooming", True, "False with engine='drjit' (blooming "
                              "spills along whole columns: use engine='numpy')")
-    h, w = source.shape[:2]
-    mono = source.ndim == 2
+    composing = isinstance(source, Composition)
+    image_shape = source.basis.ambient.shape if composing else source.shape
+    h, w = image_shape[:2]
+    mono = len(image_shape) == 2
     if bayer and mono:
-        raise ParameterError("radiance", f"shape {source.shape}", "H×W×3 when bayer=True")
+        raise ParameterError("radiance", f"shape {image_shape}", "H×W×3 when bayer=True")
     shape = (h, w) if (mono or bayer) else (h, w, 3)
     qe = np.asarray(camera.quantum_efficiency, np.float64) * np.asarray(factor, np.float64)
     gain_map, offsets = _fixed_maps(camera, sensor_seed, shape, tuple(origin_px), noise.prnu,
@@ -245,17 +280,24 @@ def expose_kernel(source: np.ndarray, factor: np.ndarray, *, camera: CameraPrese
         shot=noise.shot, quantization=noise.quantization,
         lut_bits=bit_depth_out if encode_now else None, gain=gain_map is not None,
         offset=offsets is not None, rows=noise.row and camera.row_noise_e > 0,
-        near_full_e=camera.full_well_e - 6.0 * math.sqrt(camera.full_well_e))
+        near_full_e=camera.full_well_e - 6.0 * math.sqrt(camera.full_well_e),
+        leds=len(source.basis.leds) if composing else None)
     params = m.Float([camera.dark_current_e_per_s * exposure_s if noise.dark_current else 0.0,
                       camera.read_noise_e if noise.read else 0.0, camera.full_well_e,
                       camera.gain_dn_per_e(iso), black + (0.5 if noise.quantization else 0.0),
-                      float(white), camera.row_noise_e])
+                      float(white), camera.row_noise_e,
+                      source.ambient_scale if composing else 1.0])
     qe = m.Float([qe[GREEN]] if mono else qe)
     table = _device_lut(output, black, white, bit_depth_out, gamma) if encode_now else m.UInt8(0)
-    flat = m.Float(np.ascontiguousarray(source, np.float32).reshape(-1))
+    if composing:
+        flat, leds = _device_basis(source.basis)
+        weights = m.Float(source.weights().reshape(-1))
+    else:
+        flat = m.Float(np.ascontiguousarray(source, np.float32).reshape(-1))
+        leds, weights = m.Float(0.0), m.Float(0.0)
     cfa = m.UInt(layout.cfa if bayer else 0)
     electrons, raw, image = _frozen(layout)(
-        flat, qe, cfa, gain_map if gain_map is not None else m.Float(0.0),
+        flat, leds, weights, qe, cfa, gain_map if gain_map is not None else m.Float(0.0),
         offsets if offsets is not None else m.Float(0.0), table, params, m.UInt64(seed))
     return {"electrons": electrons.numpy().reshape(shape),
             "raw_dn": raw.numpy().reshape(shape).astype(np.uint16 if noise.quantization

@@ -147,14 +147,16 @@ def point_camera(setup: GroupSetup, point: dict) -> CameraPreset:
     return dataclasses.replace(setup.camera, row_time_s=float(point["row_time_s"]))
 
 
-def compose_point(config, setup: GroupSetup, point: dict):
-    """(camera, timing, waveforms, radiance) of a point: the composed frame, float32 (H, W, 3).
+def compose_point(config, setup: GroupSetup, point: dict, *, on_host: bool = True):
+    """(camera, timing, waveforms, radiance) of a point: the composed frame, float32 (H, W, 3),
+    or with ``on_host=False`` its :class:`~vlcsim.render.Composition` (the Dr.Jit sensor
+    composes it inside its kernel).
 
     The LED weights are :func:`vlcsim.render.binning.binned_means`, as in ``vlcsim.render``:
     each row's window mean, or for a reduced-size preset the mean over its native sub-rows'
     staggered windows, so a point equals the render of the same frame.
     """
-    from vlcsim.render import compose
+    from vlcsim.render import Composition
     from vlcsim.render.binning import binned_means, sub_rows
 
     camera = point_camera(setup, point)
@@ -165,11 +167,9 @@ def compose_point(config, setup: GroupSetup, point: dict):
         timing.check_frequency(f, name=f"{led_id}.frequency_hz")
     bins = sub_rows(camera)
     means = {k: binned_means(w, timing, bins) for k, w in waveforms.items()}
-    radiance = compose(setup.basis, means)
     scale = point.get("ambient_scale")
-    if scale is not None and scale != 1.0:
-        radiance += np.float32(scale - 1.0) * setup.basis.ambient
-    return camera, timing, waveforms, radiance
+    composition = Composition(setup.basis, means, 1.0 if scale is None else float(scale))
+    return camera, timing, waveforms, composition.radiance() if on_host else composition
 
 
 def evaluate_point(config, setup: GroupSetup, point: dict) -> dict:
@@ -177,7 +177,9 @@ def evaluate_point(config, setup: GroupSetup, point: dict) -> dict:
     every candidate's SNR, no pose) → every configured metric (floats)."""
     from vlcsim.chain import process_frame
 
-    camera, timing, waveforms, radiance = compose_point(config, setup, point)
+    on_device = config.sensor_engine == "drjit" and "contrast_radiance" not in config.metrics
+    camera, timing, waveforms, radiance = compose_point(config, setup, point,
+                                                        on_host=not on_device)
     seed = noise_seed(config, point)
     options = {k: v for k, v in config.detect.items() if k != "snr_threshold_db"}
     result = process_frame(radiance, camera=camera, exposure_s=timing.exposure_s,
