@@ -78,7 +78,8 @@ def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: flo
                   snr_threshold_db: float = SNR_THRESHOLD_DB, leds=None,
                   world_from_camera: np.ndarray | None = None,
                   solve_pose: bool = True, isp=None,
-                  sensor_engine: str = "numpy") -> ChainResult:
+                  sensor_engine: str = "numpy",
+                  origin_px: tuple | None = None) -> ChainResult:
     """Expose ``radiance`` (W·sr⁻¹·m⁻², (H, W, C)), detect its tags and solve the camera pose.
 
     Parameters
@@ -102,17 +103,22 @@ def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: flo
         on the decoded JPEG, as on a phone's photo (``bayer`` is then implied).
     sensor_engine : {"numpy", "drjit"}
         The sensor implementation (:func:`vlcsim.sensor.apply_sensor`'s ``engine``).
+    origin_px : (row, column), optional
+        ``radiance`` is the window of the sensor that starts there (``sensor_engine="drjit"``:
+        it is exposed exactly as in the full frame); the detections are returned in full-frame
+        pixels.
     """
     jpeg = developed = None
     if isp is None:
         sensed = apply_sensor(radiance, camera=camera, exposure_s=exposure_s, iso=iso, seed=seed,
-                              bayer=bayer, engine=sensor_engine)
+                              bayer=bayer, engine=sensor_engine, origin_px=origin_px)
         image = sensed.image
     else:
         from vlcsim.isp import phone_jpeg
 
         sensed = apply_sensor(radiance, camera=camera, exposure_s=exposure_s, iso=iso, seed=seed,
-                              output="raw", bayer=True, engine=sensor_engine)
+                              output="raw", bayer=True, engine=sensor_engine,
+                              origin_px=origin_px)
         jpeg, developed = phone_jpeg(sensed.raw_dn, settings=isp, bayer_pattern=camera.bayer_pattern,
                                      black_level_dn=sensed.black_level_dn,
                                      white_level_dn=sensed.white_level_dn)
@@ -120,8 +126,12 @@ def process_frame(radiance: np.ndarray, *, camera: CameraPreset, exposure_s: flo
     candidates = tag_frequencies(waveforms)
     options = {"outlines": {led.led_id: led.luminaire.shape for led in leds or []
                             if led.luminaire is not None}} | (detect_options or {})
+    if origin_px is not None:  # the window is that crop of the camera's frame
+        options["crop_px"] = (origin_px[1], origin_px[0], image.shape[1], image.shape[0])
     detections = detect(image, camera=camera, candidates_hz=candidates,
                         snr_threshold_db=snr_threshold_db, **options) if candidates else []
+    if origin_px is not None:
+        detections = [d.shifted(origin_px[1], origin_px[0]) for d in detections]
     truth = None if world_from_camera is None else np.asarray(world_from_camera, np.float64)
     result = ChainResult(sensor=sensed, detections=detections, true_world_from_camera=truth,
                          jpeg=jpeg, developed=developed)

@@ -151,6 +151,18 @@ class Detection:
     frequency_sigma_hz: float | None = None
     coherence: float | None = None
 
+    def shifted(self, dx_px: float, dy_px: float) -> Detection:
+        """The detection in a frame whose origin is ``(dx_px, dy_px)`` pixels before this one's
+        (a window's detections → full-frame pixels): centroid, box and readout edges moved."""
+        (cx, cy), (x0, y0, x1, y1) = self.centroid_px, self.bbox_px
+        edges = self.readout_edges_px
+        if edges is not None:
+            d = dy_px if self.readout_axis == 0 else dx_px
+            edges = tuple(tuple(v + d for v in e) for e in edges)
+        return replace(self, centroid_px=(cx + dx_px, cy + dy_px),
+                       bbox_px=(x0 + dx_px, y0 + dy_px, x1 + dx_px, y1 + dy_px),
+                       readout_edges_px=edges)
+
     def to_dict(self) -> dict:
         """Plain-dict form (for ``--json``)."""
         d = asdict(self)

@@ -11,6 +11,8 @@ A config has four tables::
     led = "tag"                   # the LED whose waveform frequency_hz/duty/phase_rad change
     seed = 0                      # base seed: render seed and per-point sensor-noise seeds
     sensor_engine = "numpy"       # optional: "drjit" runs the sensor as one Dr.Jit kernel
+    pixels = "frame"              # optional: "leds" processes the tag LEDs' windows only
+    background_every = 16         # with pixels = "leds": 1 point in 16 also gets a full frame
     metrics = ["detected", "snr_db", "contrast"]
 
     [fixed]                       # parameters held constant (SI units in the names)
@@ -54,7 +56,11 @@ from vlcsim.sweep.parameters import (
 from vlcsim.waveforms import tag_frequencies
 
 SWEEP_KEYS = {"name", "scene", "camera", "width", "height", "led", "seed", "metrics", "max_depth",
-              "chunk_points", "sensor_engine"}
+              "chunk_points", "sensor_engine", "pixels", "background_every"}
+#: What a point processes: the whole frame, or the windows of the tag LEDs (docs/sweep.md).
+PIXELS = ("frame", "leds")
+#: Default points per full-frame background check with ``pixels = "leds"``.
+BACKGROUND_EVERY = 16
 DETECT_KEYS = {"roi": ("blobs", "frame"), "window": ("rect", "hann", "hamming", "blackman"),
                "snr_threshold_db": None, "background_method": ("none", "highpass"),
                "detrend_degree": None, "threshold_fraction": None, "min_area_px": None,
@@ -88,6 +94,8 @@ class SweepConfig:
     max_depth: int = 4
     chunk_points: int = CHUNK_POINTS
     sensor_engine: str = "numpy"
+    pixels: str = "frame"
+    background_every: int = BACKGROUND_EVERY
 
     @property
     def shape(self) -> tuple:
@@ -126,7 +134,9 @@ class SweepConfig:
                           **({"chunk_points": self.chunk_points}
                              if self.chunk_points != CHUNK_POINTS else {}),
                           **({"sensor_engine": self.sensor_engine}
-                             if self.sensor_engine != "numpy" else {})},
+                             if self.sensor_engine != "numpy" else {}),
+                          **({"pixels": self.pixels, "background_every": self.background_every}
+                             if self.pixels != "frame" else {})},
                 "fixed": dict(self.fixed), "axes": {k: list(v) for k, v in self.axes.items()},
                 "detect": dict(self.detect)}
 
@@ -202,6 +212,13 @@ def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
                               2**24)
     sensor_engine = sweep.get("sensor_engine", "numpy")
     check_choice("sweep.sensor_engine", sensor_engine, ENGINES)
+    pixels = sweep.get("pixels", "frame")
+    check_choice("sweep.pixels", pixels, PIXELS)
+    if pixels == "leds" and sensor_engine != "drjit":
+        raise ParameterError("sweep.pixels", pixels, "'frame' with sensor_engine = 'numpy' (only "
+                             "the drjit sensor draws a window exactly as in the full frame)")
+    background_every = strict_int("sweep.background_every",
+                                  sweep.get("background_every", BACKGROUND_EVERY), 1, 2**31 - 1)
 
     led = sweep.get("led", leds_per_scene[0][0].led_id if leds_per_scene[0] else None)
     for s, leds in zip(resolved, leds_per_scene, strict=True):
@@ -248,7 +265,8 @@ def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
     cfg = SweepConfig(name=name, scene=scene, camera=camera,
                       width=width, height=height, led=led, seed=seed, metrics=tuple(metrics),
                       fixed=fixed, axes=axes, detect=detect, max_depth=max_depth,
-                      chunk_points=chunk_points, sensor_engine=sensor_engine)
+                      chunk_points=chunk_points, sensor_engine=sensor_engine, pixels=pixels,
+                      background_every=background_every)
     _check_size(cfg, preset, max(len(x) for x in leds_per_scene))
     _check_timing(cfg, preset, leds_per_scene)
     if "iso" in axes or "iso" in fixed:

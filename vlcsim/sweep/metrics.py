@@ -9,6 +9,7 @@ noise-free composed frame; ``contrast_model`` is the sampled model (:mod:`vlcsim
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -61,17 +62,32 @@ def snr_db(ctx) -> float:
 
 
 def _region(ctx):
-    """Rows × columns slice the contrast is measured over: the frame for ``roi='frame'``, else
-    the swept LED's box projected from the scene's ground truth (None if it is out of view), so
-    the contrast metrics do not depend on whether the noisy frame's detection found the LED."""
+    """Rows × columns slice (full-frame pixels) the contrast is measured over: the processed
+    frame or window for ``roi='frame'``, else the swept LED's box projected from the scene's
+    ground truth (None if it is out of view or of the window), so the contrast metrics do not
+    depend on whether the noisy frame's detection found the LED."""
     if ctx.config.detect.get("roi", "blobs") == "frame":
-        return slice(None), slice(None)
+        return (slice(None), slice(None)) if ctx.window is None else ctx.window.slices
     _, box, in_front = project_leds(ctx.setup.leds, ctx.setup.world_from_camera,
                                     ctx.camera)[ctx.led]
     if not in_front or box is None:
         return None
     x0, y0, x1, y1 = (int(round(v)) for v in box)
+    if ctx.window is not None:
+        w = ctx.window
+        x0, y0, x1, y1 = max(x0, w.x0), max(y0, w.y0), min(x1, w.x1), min(y1, w.y1)
+        if x1 <= x0 or y1 <= y0:
+            return None
     return slice(y0, y1), slice(x0, x1)
+
+
+def _image_region(ctx):
+    """:func:`_region` in the pixels of the processed image (the window with pixels = "leds")."""
+    region = _region(ctx)
+    if region is None or ctx.window is None:
+        return region
+    (r0, c0), (rows, cols) = ctx.origin_px, region
+    return slice(rows.start - r0, rows.stop - r0), slice(cols.start - c0, cols.stop - c0)
 
 
 def row_profile(image, *, offset: float = 0.0) -> np.ndarray:
@@ -111,7 +127,7 @@ def tone_depth(image, *, frequency_hz: float, row_time_s: float, degree: int = 3
 
 
 def _contrast_of(ctx, image, offset: float = 0.0) -> float:
-    region = _region(ctx)
+    region = _image_region(ctx)
     if region is None:
         return float("nan")
     return tone_depth(image[region], frequency_hz=ctx.candidates_hz[ctx.led],
@@ -165,7 +181,7 @@ def contrast_model(ctx) -> float:
 
 
 def saturated_fraction(ctx) -> float:
-    """Fraction of raw values at the ADC white level."""
+    """Fraction of raw values at the ADC white level (of the window with pixels = "leds")."""
     raw = np.asarray(ctx.sensor.raw_dn)
     return float(np.mean(raw >= ctx.sensor.white_level_dn))
 
@@ -193,6 +209,44 @@ def position_error_m(ctx) -> float:
     return float(np.linalg.norm(pose.position_m - truth[:3, 3]))
 
 
+def false_ids(ctx) -> float:
+    """Tag ids reported (≥ the SNR threshold) where that LED gives less than
+    :data:`FALSE_ID_SHARE` of the mean light at the detection's centroid (its basis image at its
+    mean level against every light's: a reflection of the tag counts as the tag's).
+
+    With ``pixels = "leds"`` the count is that of the full frame of the point, exposed with the
+    same counter-based draws as its window, for the points that :func:`background_sampled`
+    picks (1 in ``background_every``), and NaN for the others: the ids that a window cannot see.
+    """
+    detections = ctx.detections
+    if ctx.window is not None:
+        if not background_sampled(ctx.point, ctx.config.background_every):
+            return float("nan")
+        detections = ctx.full_frame_detections()
+    basis = ctx.setup.basis
+    level = {k: ctx.waveforms[k].average for k in basis.leds}
+    tags = ctx.candidates_hz
+    count = 0
+    for d in detections:
+        if d.snr_db < ctx.threshold_db or d.led_id not in tags:
+            continue
+        h, w = basis.ambient.shape[:2]
+        x = min(max(int(round(d.centroid_px[0])), 0), w - 1)
+        y = min(max(int(round(d.centroid_px[1])), 0), h - 1)
+        total = float(np.sum(basis.ambient[y, x])) + sum(
+            level[k] * float(np.sum(img[y, x])) for k, img in basis.leds.items())
+        own = level[d.led_id] * float(np.sum(basis.leds[d.led_id][y, x]))
+        count += own < FALSE_ID_SHARE * total
+    return float(count)
+
+
+def background_sampled(point: dict, every: int) -> bool:
+    """Whether a point gets the full-frame background check: 1 point in ``every``, picked by a
+    CRC of its parameters (the same points whatever the order they run in)."""
+    text = repr(sorted((k, v) for k, v in point.items()))
+    return zlib.crc32(text.encode()) % every == 0
+
+
 METRICS: dict[str, Metric] = {
     "detected": Metric(detected, "1", "swept LED detected at >= the SNR threshold (0/1)"),
     "detection_rate": Metric(detection_rate, "1", "fraction of modulated LEDs detected"),
@@ -206,7 +260,12 @@ METRICS: dict[str, Metric] = {
                              "RC-edged tags)"),
     "saturated_fraction": Metric(saturated_fraction, "1", "fraction of raw values at white level"),
     "position_error_m": Metric(position_error_m, "m", "PnP camera position error"),
+    "false_ids": Metric(false_ids, "1", "tag ids reported where that LED's light is not "
+                        "(full frame; with pixels = 'leds' on 1 point in background_every)"),
 }
+
+#: A detection is its LED's when that LED gives at least this share of the mean light there.
+FALSE_ID_SHARE = 0.05
 
 
 def default_metrics(axes: dict) -> list:

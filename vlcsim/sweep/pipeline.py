@@ -19,6 +19,7 @@ import numpy as np
 from vlcsim.camera import CameraPreset
 from vlcsim.detect.spectrum import SNR_THRESHOLD_DB
 from vlcsim.sweep.config import sweep_camera
+from vlcsim.sweep.geometry import project_leds
 from vlcsim.sweep.metrics import METRICS
 from vlcsim.sweep.parameters import DEFAULTS, PARAMETERS, POSE_PARAMETERS, WAVEFORM_PARAMETERS
 from vlcsim.waveforms import tag_frequencies
@@ -31,6 +32,12 @@ REPORT_ALL_DB = -300.0
 #: ``snr_threshold_db``, taken after every candidate's SNR is reported (``detect.decision``
 #: ``"cfar"`` runs the CFAR rule instead, whose decisions do not depend on the threshold).
 SWEEP_DECISION = "snr"
+#: Margin of a point's window around each tag LED's projected box (pixels = "leds"), in units
+#: of the box's size, and at least WINDOW_MARGIN_PX. With one box size on each side the blob
+#: search's image statistics are those of the frame: the office's detections equal the full
+#: frame's to the digit (half a box size moved centroids by up to 50 px).
+WINDOW_MARGIN = 1.0
+WINDOW_MARGIN_PX = 8
 
 
 @dataclass(frozen=True)
@@ -120,6 +127,24 @@ class PointContext:
     detections: list
     threshold_db: float
     seed: int
+    window: object = None  # the swept LED's Window (pixels = "leds"), None for the whole frame
+
+    @property
+    def origin_px(self) -> tuple:
+        """(row, column) of the processed image's first pixel in the full frame."""
+        return (0, 0) if self.window is None else (self.window.y0, self.window.x0)
+
+    def full_frame_detections(self) -> list:
+        """The detections of the point's full frame (the window's own draws where they overlap:
+        the drjit sensor's noise is counter-based); the frame's own when there is no window."""
+        from vlcsim.render import Composition
+
+        if self.window is None:
+            return self.detections
+        _, _, _, full = compose_point(self.config, self.setup, self.point, on_host=False)
+        radiance = full if isinstance(self.radiance, Composition) else full.radiance()
+        return chain_point(self.config, self.point, self.camera, self.timing, self.waveforms,
+                           radiance, self.seed).detections
 
     @property
     def led(self) -> str:
@@ -174,23 +199,103 @@ def compose_point(config, setup: GroupSetup, point: dict, *, on_host: bool = Tru
 
 def evaluate_point(config, setup: GroupSetup, point: dict) -> dict:
     """Metrics of one point: compose → :func:`vlcsim.chain.process_frame` (sensor, detector with
-    every candidate's SNR, no pose) → every configured metric (floats)."""
-    from vlcsim.chain import process_frame
+    every candidate's SNR, no pose) → every configured metric (floats); with ``pixels =
+    "leds"`` on the tag LEDs' windows only (:func:`led_windows`): the detections of every
+    window, the sensor output and radiance of the swept LED's."""
+    from vlcsim.render import Composition
 
     on_device = config.sensor_engine == "drjit" and "contrast_radiance" not in config.metrics
-    camera, timing, waveforms, radiance = compose_point(config, setup, point,
-                                                        on_host=not on_device)
+    camera, timing, waveforms, full = compose_point(config, setup, point, on_host=False)
     seed = noise_seed(config, point)
-    options = {k: v for k, v in config.detect.items() if k != "snr_threshold_db"}
-    result = process_frame(radiance, camera=camera, exposure_s=timing.exposure_s,
-                           waveforms=waveforms, iso=point.get("iso"), seed=seed,
-                           bayer=bool(point.get("bayer", False)),
-                           detect_options={"readout_axis": 0, "decision": SWEEP_DECISION,
-                                           **options},
-                           snr_threshold_db=REPORT_ALL_DB, solve_pose=False,
-                           sensor_engine=config.sensor_engine)
+    windows = led_windows(config, setup, camera)
+    detections, swept = [], None
+    for window in dict.fromkeys(windows.values()) or [None]:  # each distinct window once
+        composition = full
+        if window is not None:
+            rows = window.slices[0]
+            composition = Composition(window_basis(setup.basis, window),
+                                      {k: np.asarray(m)[rows] for k, m in full.means.items()},
+                                      full.ambient_scale)
+        radiance = composition if on_device else composition.radiance()
+        result = chain_point(config, point, camera, timing, waveforms, radiance, seed, window)
+        detections += result.detections
+        if swept is None or window == windows.get(config.led):
+            swept = (window, radiance, result.sensor)
+    window, radiance, sensor = swept
     ctx = PointContext(config=config, point=point, setup=setup, camera=camera, timing=timing,
-                       waveforms=waveforms, radiance=radiance, sensor=result.sensor,
-                       detections=result.detections, seed=seed,
+                       waveforms=waveforms, radiance=radiance, sensor=sensor,
+                       detections=detections, seed=seed, window=window,
                        threshold_db=float(config.detect.get("snr_threshold_db", SNR_THRESHOLD_DB)))
     return {name: float(METRICS[name](ctx)) for name in config.metrics}
+
+
+def chain_point(config, point: dict, camera, timing, waveforms, radiance, seed: int,
+                window=None):
+    """:func:`vlcsim.chain.process_frame` as a sweep point runs it (every candidate's SNR, no
+    pose), on the frame or on ``window`` of it."""
+    from vlcsim.chain import process_frame
+
+    options = {k: v for k, v in config.detect.items() if k != "snr_threshold_db"}
+    return process_frame(radiance, camera=camera, exposure_s=timing.exposure_s,
+                         waveforms=waveforms, iso=point.get("iso"), seed=seed,
+                         bayer=bool(point.get("bayer", False)),
+                         detect_options={"readout_axis": 0, "decision": SWEEP_DECISION,
+                                         **options},
+                         snr_threshold_db=REPORT_ALL_DB, solve_pose=False,
+                         sensor_engine=config.sensor_engine,
+                         origin_px=None if window is None else (window.y0, window.x0))
+
+
+def led_windows(config, setup: GroupSetup, camera: CameraPreset) -> dict:
+    """The windows a point processes with ``pixels = "leds"``: ``{led_id: Window}`` of each tag
+    LED in view, its projected box grown by :data:`WINDOW_MARGIN` box sizes (at least
+    :data:`WINDOW_MARGIN_PX`) on every side with an even origin (the Bayer phase); overlapping windows are merged (their
+    LEDs share one). Empty for ``pixels = "frame"`` or no tag LED in view (its light is then
+    only on surfaces: the whole frame is processed)."""
+    from vlcsim.render import Window
+
+    if config.pixels == "frame":
+        return {}
+    tags = tag_frequencies({led.led_id: led.waveform for led in setup.leds})
+    boxes = {}
+    for led_id, (_, box, front) in project_leds(
+            [led for led in setup.leds if led.led_id in tags and led.centre_m is not None],
+            setup.world_from_camera, camera).items():
+        if front and box is not None:
+            x0, y0, x1, y1 = box
+            mx, my = (max(WINDOW_MARGIN_PX, WINDOW_MARGIN * s) for s in (x1 - x0, y1 - y0))
+            boxes[led_id] = [max(0, int(np.floor(x0 - mx)) // 2 * 2),
+                             max(0, int(np.floor(y0 - my)) // 2 * 2),
+                             min(camera.width, int(np.ceil(x1 + mx))),
+                             min(camera.height, int(np.ceil(y1 + my)))]
+    groups = [([k], b) for k, b in boxes.items()]
+    merged = True
+    while merged:  # merge overlapping windows until none overlap
+        merged = False
+        for i in range(len(groups)):
+            for j in range(i + 1, len(groups)):
+                a, b = groups[i][1], groups[j][1]
+                if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
+                    box = [min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])]
+                    groups[i] = (groups[i][0] + groups[j][0], box)
+                    del groups[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return {k: Window(*box) for ids, box in groups for k in ids}
+
+
+def window_basis(basis, window):
+    """``basis`` cut to ``window`` (made once per basis and window, kept in its metadata)."""
+    from vlcsim.render import Basis
+
+    key = ("_window", tuple(window.to_list()))
+    cached = basis.metadata.get(key)
+    if cached is None:
+        rows, cols = window.slices
+        cached = Basis(leds={k: np.ascontiguousarray(v[rows, cols]) for k, v in basis.leds.items()},
+                       ambient=np.ascontiguousarray(basis.ambient[rows, cols]),
+                       metadata={"window": window.to_list()})
+        basis.metadata[key] = cached
+    return cached
