@@ -19,7 +19,7 @@ from vlcsim.render.binning import binned_means, sub_rows
 from vlcsim.sweep.geometry import project_leds
 from vlcsim.sweep.parameters import POSE_PARAMETERS
 from vlcsim.sweep.tone_model import HarmonicSeries
-from vlcsim.waveforms import Sine, Square
+from vlcsim.waveforms import Sine, Square, tag_frequencies
 
 
 @dataclass(frozen=True)
@@ -223,21 +223,27 @@ def false_ids(ctx) -> float:
         if not background_sampled(ctx.point, ctx.config.background_every):
             return float("nan")
         detections = ctx.full_frame_detections()
-    basis = ctx.setup.basis
-    level = {k: ctx.waveforms[k].average for k in basis.leds}
-    tags = ctx.candidates_hz
-    count = 0
+    return float(len(wrong_ids(detections, ctx.setup.basis, ctx.waveforms, ctx.threshold_db)))
+
+
+def wrong_ids(detections, basis, waveforms: dict, threshold_db: float) -> list:
+    """The detections (≥ ``threshold_db``, with a tag's id) at whose centroid (full-frame px)
+    that tag gives less than :data:`FALSE_ID_SHARE` of the mean light of the full-frame
+    ``basis`` (each LED at its waveform's mean level, plus the ambient)."""
+    level = {k: waveforms[k].average for k in basis.leds}
+    tags = tag_frequencies(waveforms)
+    h, w = basis.ambient.shape[:2]
+    out = []
     for d in detections:
-        if d.snr_db < ctx.threshold_db or d.led_id not in tags:
+        if d.snr_db < threshold_db or d.led_id not in tags:
             continue
-        h, w = basis.ambient.shape[:2]
         x = min(max(int(round(d.centroid_px[0])), 0), w - 1)
         y = min(max(int(round(d.centroid_px[1])), 0), h - 1)
         total = float(np.sum(basis.ambient[y, x])) + sum(
             level[k] * float(np.sum(img[y, x])) for k, img in basis.leds.items())
-        own = level[d.led_id] * float(np.sum(basis.leds[d.led_id][y, x]))
-        count += own < FALSE_ID_SHARE * total
-    return float(count)
+        if level[d.led_id] * float(np.sum(basis.leds[d.led_id][y, x])) < FALSE_ID_SHARE * total:
+            out.append(d)
+    return out
 
 
 def background_sampled(point: dict, every: int) -> bool:

@@ -198,10 +198,16 @@ def compose_point(config, setup: GroupSetup, point: dict, *, on_host: bool = Tru
 
 
 def evaluate_point(config, setup: GroupSetup, point: dict) -> dict:
-    """Metrics of one point: compose → :func:`vlcsim.chain.process_frame` (sensor, detector with
-    every candidate's SNR, no pose) → every configured metric (floats); with ``pixels =
-    "leds"`` on the tag LEDs' windows only (:func:`led_windows`): the detections of every
-    window, the sensor output and radiance of the swept LED's."""
+    """Metrics of one point: every configured metric (floats) of :func:`run_point`."""
+    ctx = run_point(config, setup, point)
+    return {name: float(METRICS[name](ctx)) for name in config.metrics}
+
+
+def run_point(config, setup: GroupSetup, point: dict) -> PointContext:
+    """One point: compose → :func:`vlcsim.chain.process_frame` (sensor, detector with every
+    candidate's SNR, no pose); with ``pixels = "leds"`` on the tag LEDs' windows only
+    (:func:`led_windows`): the detections of every window, the sensor output and radiance of
+    the swept LED's."""
     from vlcsim.render import Composition
 
     on_device = config.sensor_engine == "drjit" and "contrast_radiance" not in config.metrics
@@ -222,11 +228,11 @@ def evaluate_point(config, setup: GroupSetup, point: dict) -> dict:
         if swept is None or window == windows.get(config.led):
             swept = (window, radiance, result.sensor)
     window, radiance, sensor = swept
-    ctx = PointContext(config=config, point=point, setup=setup, camera=camera, timing=timing,
-                       waveforms=waveforms, radiance=radiance, sensor=sensor,
-                       detections=detections, seed=seed, window=window,
-                       threshold_db=float(config.detect.get("snr_threshold_db", SNR_THRESHOLD_DB)))
-    return {name: float(METRICS[name](ctx)) for name in config.metrics}
+    return PointContext(config=config, point=point, setup=setup, camera=camera, timing=timing,
+                        waveforms=waveforms, radiance=radiance, sensor=sensor,
+                        detections=detections, seed=seed, window=window,
+                        threshold_db=float(config.detect.get("snr_threshold_db",
+                                                             SNR_THRESHOLD_DB)))
 
 
 def chain_point(config, point: dict, camera, timing, waveforms, radiance, seed: int,
@@ -249,9 +255,9 @@ def chain_point(config, point: dict, camera, timing, waveforms, radiance, seed: 
 def led_windows(config, setup: GroupSetup, camera: CameraPreset) -> dict:
     """The windows a point processes with ``pixels = "leds"``: ``{led_id: Window}`` of each tag
     LED in view, its projected box grown by :data:`WINDOW_MARGIN` box sizes (at least
-    :data:`WINDOW_MARGIN_PX`) on every side with an even origin (the Bayer phase); overlapping windows are merged (their
-    LEDs share one). Empty for ``pixels = "frame"`` or no tag LED in view (its light is then
-    only on surfaces: the whole frame is processed)."""
+    :data:`WINDOW_MARGIN_PX`) on every side with an even origin (the Bayer phase);
+    overlapping windows are merged (their LEDs share one). Empty for ``pixels = "frame"`` or
+    no tag LED in view (its light is then only on surfaces: the whole frame is processed)."""
     from vlcsim.render import Window
 
     if config.pixels == "frame":
