@@ -6,18 +6,24 @@ preceded by an untimed warm-up call):
 - plain: the same scene with Mitsuba's stock ``perspective`` sensor and unmodulated LEDs;
 - single-pass, row-by-row: :func:`vlcsim.render.render`;
 - basis: the K+1 renders once, then frames per second of :func:`vlcsim.render.compose`;
+- the basis in one pass (light-group integrator) against K + 1 separate renders, at K = 4
+  (``office``) and K = 32 (:func:`grid_scene_xml`: the office with a grid of 32 panels), at
+  ``--basis-width``: the time ratio, and the per-group agreement of the two methods (same seed:
+  largest relative difference, float32 rounding; other seeds: :func:`agreement_z`);
 - brute force (the peer method of ISETCam's rolling-shutter script and Blender-based pipelines):
   ``rows + τ_exp/τ_row`` global-shutter sub-exposure renders per frame, each row summing the
   slices inside its window. It runs at a smaller size (``--brute-width``) where it finishes, and
   single-pass is timed again at that size for the ratio.
 
-Usage: ``python experiments/bench_render.py [--quick] [--width 640] [--spp 16] [--json]``
-(``--quick``: 320×240, brute force at 240×180, 4 spp — a smoke run, not the reported figures).
+Usage: ``python experiments/bench_render.py [--quick] [--width 640] [--spp 16] [--json]
+[--basis-only]`` (``--quick``: 320×240, brute force at 240×180, 4 spp — a smoke run, not the
+reported figures; ``--basis-only``: only the one-pass comparison).
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import math
 import tempfile
 import time
@@ -49,6 +55,63 @@ def plain_scene_xml(path: Path, camera) -> str:
                 emitter.remove(tex)
                 ET.SubElement(emitter, "rgb", name="radiance", value=value)
     return ET.tostring(root, encoding="unicode")
+
+
+def grid_scene_xml(path: Path, leds: int, columns: int = 8) -> str:
+    """``office`` with its LEDs replaced by a grid of ``leds`` 0.2 m panels on the ceiling
+    (``columns`` per row over the 4 × 4 m room; 60 W·sr⁻¹·m⁻², square waves 600 + 50·i Hz, each
+    with its own phase), the window kept as ambient light."""
+    root = ET.parse(path).getroot()
+    template = next(sh for sh in root.iter("shape") if sh.get("id") == "led_A")
+    for shape in [sh for sh in root.findall("shape") if sh.get("id", "").startswith("led_")]:
+        root.remove(shape)
+    rows = math.ceil(leds / columns)
+    for i in range(leds):
+        shape = copy.deepcopy(template)
+        shape.set("id", f"led_{i:02d}")
+        x, y = 4 * (i % columns + 0.5) / columns, 4 * (i // columns + 0.5) / rows
+        for el in shape.find("transform"):
+            if el.tag == "scale":
+                el.set("x", "0.1"), el.set("y", "0.1")
+            if el.tag == "translate":
+                el.set("x", f"{x:.4f}"), el.set("y", f"{y:.4f}")
+        for el in shape.iter():
+            name, value = el.get("name"), None
+            value = {"led_id": f"L{i:02d}", "frequency_hz": f"{600 + 50 * i}",
+                     "phase_rad": f"{0.37 * i:.4f}"}.get(name)
+            if value is not None:
+                el.set("value", value)
+        root.append(shape)
+    return ET.tostring(root, encoding="unicode")
+
+
+def agreement_z(a, b) -> float:
+    """``|mean(a − b)|/σ`` over the pixels of two independent renders of one image (float64):
+    σ² = mean((a − b)²)/N, the channels of a pixel summed (pixels are independent samples)."""
+    d = (np.asarray(a, np.float64) - np.asarray(b, np.float64)).sum(axis=-1).ravel()
+    rms = math.sqrt(np.mean(d**2))
+    return abs(float(d.mean())) / (rms / math.sqrt(d.size)) if rms > 0 else 0.0
+
+
+def one_pass_comparison(scene, spp: int) -> dict:
+    """One-pass basis against K + 1 separate renders on ``scene``: best times of two warm calls,
+    their ratio, and the per-group agreement (same seed: largest |difference| over the group's
+    largest value; seeds 11 and 12: largest :func:`agreement_z` over the groups)."""
+    times = {m: timed(lambda m=m: render_basis(scene, seed=3, method=m)) for m in
+             ("one-pass", "separate")}
+    same = [render_basis(scene, seed=5, method=m) for m in ("one-pass", "separate")]
+    other = render_basis(scene, seed=12, method="separate")
+    groups = list(same[0].leds) + [None]
+
+    def image(basis, k):
+        return basis.ambient if k is None else basis.leds[k]
+
+    rel = max(float(np.abs(image(same[0], k) - image(same[1], k)).max()
+                    / max(float(np.abs(image(same[1], k)).max()), 1e-30)) for k in groups)
+    z = max(agreement_z(image(same[0], k), image(other, k)) for k in groups)
+    return {"leds": len(groups) - 1, "one_pass_s": times["one-pass"],
+            "separate_s": times["separate"], "speedup": times["separate"] / times["one-pass"],
+            "same_seed_max_rel_diff": rel, "agreement_max_z": z}
 
 
 def timed(fn, repeats: int = 2) -> float:
@@ -92,12 +155,43 @@ def main(argv=None) -> int:
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--exposure-s", type=float, default=1 / 8000)
     ap.add_argument("--compose-frames", type=int, default=200)
+    ap.add_argument("--basis-width", type=int, default=160,
+                    help="width of the one-pass basis comparison (K = 4 and 32)")
+    ap.add_argument("--basis-only", action="store_true", help="only the one-pass comparison")
     ap.add_argument("--quick", action="store_true", help="small sizes and spp (smoke run)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     if args.quick:
         args.width, args.brute_width, args.spp, args.compose_frames = 320, 240, 4, 50
     mi = mitsuba()
+    one_pass = {}
+    basis_cam = resolve_camera(args.camera, args.basis_width)
+    with tempfile.TemporaryDirectory() as tmp:
+        grid = Path(tmp) / "grid32.xml"
+        grid.write_text(grid_scene_xml(scene_path("office"), 32))
+        for k, name in ((4, "office"), (32, grid)):
+            one_pass[k] = one_pass_comparison(load_scene(name, camera=basis_cam, spp=args.spp),
+                                              args.spp)
+    basis_result = {
+        "basis_width": basis_cam.width, "basis_height": basis_cam.height,
+        "one_pass_speedup_k4": one_pass[4]["speedup"],
+        "one_pass_speedup_k32": one_pass[32]["speedup"],
+        "one_pass_agreement": max(r["agreement_max_z"] for r in one_pass.values()),
+        "one_pass_same_seed_max_rel_diff": max(r["same_seed_max_rel_diff"]
+                                               for r in one_pass.values()),
+        "one_pass": {f"k{k}": r for k, r in one_pass.items()}}
+    print(f"basis in one pass, {basis_cam.width}x{basis_cam.height}, {args.spp} spp, "
+          f"{mi.variant()}, warm kernel cache")
+    for k, r in one_pass.items():
+        print(f"  K = {k:2d}: one pass {r['one_pass_s']:7.3f} s, {k + 1} renders "
+              f"{r['separate_s']:7.3f} s: {r['speedup']:5.1f}x (target at K = 32: >= 16x); "
+              f"same seed max rel. diff {r['same_seed_max_rel_diff']:.1e}, "
+              f"other seed max |z| {r['agreement_max_z']:.2f}")
+    if args.basis_only:
+        if args.json:
+            print_json({"scene": args.scene, "spp": args.spp, "variant": mi.variant(),
+                        "kernel_cache": "warm", **basis_result})
+        return 0
     cam = resolve_camera(args.camera, args.width)
     scene = load_scene(args.scene, camera=cam, spp=args.spp)
 
@@ -141,13 +235,14 @@ def main(argv=None) -> int:
         "brute_force_renders": small_cam.height + math.ceil(args.exposure_s
                                                             / small_cam.row_time_s),
         "brute_force_s": brute_s, "single_pass_small_s": small_single_s,
-        "brute_force_speedup": brute_s / small_single_s,
+        "brute_force_speedup": brute_s / small_single_s, **basis_result,
     }
     print(f"{args.scene} {cam.width}x{cam.height}, {args.spp} spp, {mi.variant()}, warm kernel cache")
     rows = [("plain Mitsuba render", plain_s, 1.0),
             ("single-pass", single_s, single_s / plain_s),
             ("row-by-row", row_s, row_s / plain_s),
-            (f"basis: {len(basis.leds) + 1} renders", basis_render_s, basis_render_s / plain_s)]
+            (f"basis in one pass (K = {len(basis.leds)})", basis_render_s,
+             basis_render_s / plain_s)]
     for name, sec, ratio in rows:
         print(f"  {name:28s} {sec:8.3f} s   {ratio:6.2f}x plain")
     print(f"  basis compose                {compose_fps:8.0f} frames/s")

@@ -31,13 +31,7 @@ from pathlib import Path
 from vlcsim.camera import get_preset
 from vlcsim.io import print_json
 from vlcsim.positioning.montecarlo import MonteCarloConfig, plot_errors, run_monte_carlo
-from vlcsim.video import (
-    VideoConfig,
-    centroid_errors,
-    evaluate_sequences,
-    loop_centres,
-    render_sequence,
-)
+from vlcsim.video import RenderedTrials, render_trials
 
 KEYS = ("max_position_error_m", "rmse_position_m", "nees_position_mean",
         "nees_position_in_band_fraction", "nees_orientation_in_band_fraction",
@@ -74,16 +68,13 @@ def main() -> None:
     if cache.is_file():
         seqs, render_s = pickle.loads(cache.read_bytes())
     else:
-        centres = loop_centres(args.runs, args.centre_spread_m, seed=2026 + args.seed)
-        seqs = [render_sequence(VideoConfig(frames=frames, spp=args.spp,
-                                            seed=1000 * r + 100_000 * args.seed,
-                                            walk_centre_m=centre), keep_images=False)
-                for r, centre in enumerate(centres)]
+        seqs = render_trials(args.runs, frames=frames, spp=args.spp, seed=100_000 * args.seed,
+                             spread_m=args.centre_spread_m, centres_seed=2026 + args.seed)
         render_s = time.perf_counter() - t0
         cache.parent.mkdir(parents=True, exist_ok=True)
         cache.write_bytes(pickle.dumps((seqs, render_s)))
-    stats = centroid_errors(seqs)
-    sigma = tuple(stats["filter_sigma_px"])
+    trials = RenderedTrials(seqs)
+    stats, sigma = trials.centroid_errors, trials.pixel_sigma_px
     print(f"=== rendered office loop: {args.runs} runs x {frames} frames (160x120, {args.spp} spp), "
           f"{render_s:.0f} s ({render_s / (args.runs * frames):.3f} s/frame) ===")
     print(f"centroid error ({stats['detections']} detections): bias across {stats['bias_across_px']:+.3f}"
@@ -111,7 +102,7 @@ def main() -> None:
                      ("improved, projected (same dets)", {"source": "projected"}),
                      ("thesis filter, rendered", {"source": "rendered", "filter": "thesis"}),
                      ("improved, rendered, frame time", {"source": "rendered", "timing": "frame"})):
-        res = evaluate_sequences(seqs, **({"pixel_sigma_px": sigma} | kw))
+        res = trials.evaluate(**kw)
         results[name] = res
         print(_row(name, res.summary))
         out[name] = {k: res.summary.get(k) for k in KEYS} | {
@@ -121,16 +112,14 @@ def main() -> None:
     plot_errors(results["improved, rendered"], plots)     # ±3σ and NEES of the rendered runs
 
     lf = int(round(args.line_duration_s * 10))
-    line = [render_sequence(VideoConfig(frames=lf, spp=args.spp, seed=1000 * r + 1 + 100_000 * args.seed,
-                                        walk="line",
-                                        walk_speed_m_s=1.0), keep_images=False)
-            for r in range(args.line_runs)]
-    lstats = centroid_errors(line)
+    line = RenderedTrials(render_trials(args.line_runs, frames=lf, spp=args.spp,
+                                        seed=100_000 * args.seed, walk="line",
+                                        walk_speed_m_s=1.0))
+    lstats = line.centroid_errors
     print(f"=== rendered line walk 1 m/s: {args.line_runs} runs x {lf} frames; centroid RMS "
           f"across {lstats['rms_across_px']:.3f}, along {lstats['rms_along_px']:.3f} px ===")
     for timing in ("rolling", "frame"):
-        res = evaluate_sequences(line, pixel_sigma_px=tuple(lstats["filter_sigma_px"]),
-                                 timing=timing)
+        res = line.evaluate(timing=timing)
         print(_row(f"improved, {timing} timing", res.summary))
         out[f"line 1 m/s rendered, {timing}"] = {k: res.summary.get(k) for k in KEYS}
 

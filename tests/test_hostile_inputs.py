@@ -22,7 +22,15 @@ import numpy as np
 import pytest
 
 from vlcsim.cli import main
-from vlcsim.errors import ParameterError, check_numbers, check_value
+from vlcsim.errors import (
+    ParameterError,
+    check_int,
+    check_non_negative,
+    check_numbers,
+    check_positive,
+    check_range,
+    check_value,
+)
 from vlcsim.io import MAX_IMAGE_BYTES, MAX_INPUT_BYTES, read_image, read_input, write_png
 
 GOOD_CAMERA = {"size": [320, 240], "K": [[300, 0, 159.5], [0, 300, 119.5], [0, 0, 1]],
@@ -547,6 +555,31 @@ def test_check_value(value, kind, low, high, ok):
         assert err.value.name == "x" and str(err.value).startswith(f"x={value!r}: expected ")
 
 
+@pytest.mark.parametrize("check, args, range_text", [
+    (check_positive, (), "> 0"), (check_non_negative, (), ">= 0"),
+    (check_range, (0.0, 10.0), "in [0, 10]"), (check_int, (0, 10), "integer"),
+])
+@pytest.mark.parametrize("value", ["5", "5.0", b"5", True, np.bool_(True), None, [5]])
+def test_older_checks_refuse_numeric_strings_and_bools(check, args, range_text, value):
+    """A config value from TOML or JSON must be a number: ``"5"`` or ``true`` is one line naming
+    the parameter, the value and the range (they passed as 5 and 1 before)."""
+    with pytest.raises(ParameterError) as err:
+        check("x", value, *args)
+    assert err.value.name == "x" and err.value.value is value
+    assert str(err.value).startswith(f"x={value!r}: expected ") and range_text in str(err.value)
+    assert check("x", np.float64(5.0), *args) == 5 and check("x", np.int64(5), *args) == 5
+
+
+def test_waveform_values_from_files_refuse_strings():
+    """Through a caller: a waveform dict (scene files, labels, metadata)."""
+    from vlcsim.waveforms import waveform_from_dict
+
+    with pytest.raises(ParameterError, match="frequency_hz='1000'"):
+        waveform_from_dict({"kind": "square", "frequency_hz": "1000"})
+    with pytest.raises(ParameterError, match="duty='0.5'"):
+        waveform_from_dict({"kind": "square", "frequency_hz": 1000.0, "duty": "0.5"})
+
+
 def test_check_numbers_flattens_rows_and_refuses_ragged_ones():
     assert check_numbers("K", [[1, 0, 2], [0, 1, 3], [0, 0, 1]], 9) == [1, 0, 2, 0, 1, 3, 0, 0, 1]
     for bad in ([[1, 2], [3]], [1, [2, 3]], "123", {"a": 1}, [[1, 2, 3]] * 2):
@@ -601,3 +634,76 @@ def test_textures_resolve_inside_the_scenes_real_folder(tmp_path, monkeypatch, c
     (link / "textures" / "t.png").symlink_to(tmp_path / "outside.png")
     (link / "scene.xml").symlink_to(real)
     assert _texture_shape(load_scene(link / "scene.xml", camera=camera, spp=1)) == (4, 4, 3)
+
+
+# ------------------------------------------------- library readers of files (bounded as well)
+def _score_dataset(tmp_path, path):
+    from vlcsim.score import load_population
+
+    return lambda: load_population(path.parent)
+
+
+def _score_labels(tmp_path, path):
+    from vlcsim.score import DATASET_FORMAT, DATASET_VERSION, load_population
+
+    (path.parent / "manifest.json").write_text(json.dumps({
+        "format": DATASET_FORMAT, "version": DATASET_VERSION,
+        "images": [{"labels": path.name}]}))
+    return lambda: load_population(path.parent)
+
+
+def _score_predictions(tmp_path, path):
+    from vlcsim.score import load_predictions
+
+    return lambda: load_predictions(path, [])
+
+
+def _population_config(tmp_path, path):
+    from vlcsim.population.config import load_population_config
+
+    return lambda: load_population_config(path)
+
+
+def _raw_sidecar(tmp_path, path):
+    from vlcsim.isp import read_raw
+
+    return lambda: read_raw(path.with_suffix(".png"))
+
+
+def _beam_file(tmp_path, path):
+    from vlcsim.luminaire import read_beam_file
+
+    pytest.importorskip("photompy")
+    return lambda: read_beam_file(path)
+
+
+READERS = {  # reader → (its file, relative to tmp_path; its kind's bound; how it is called)
+    "score dataset manifest": ("ds/manifest.json", "json", _score_dataset),
+    "score labels": ("ds/0.json", "json", _score_labels),
+    "score predictions": ("predictions.json", "json", _score_predictions),
+    "population config": ("population.toml", "config", _population_config),
+    "raw sidecar": ("raw.json", "json", _raw_sidecar),
+    "luminaire beam file": ("beam.ies", "beam", _beam_file),
+}
+
+
+@pytest.mark.parametrize("reader", sorted(READERS))
+@pytest.mark.parametrize("what", ["device", "fifo", "big"])
+def test_library_readers_refuse_devices_fifos_and_huge_files(tmp_path, reader, what):
+    """/dev/zero, a FIFO and a file one byte over its kind's bound are each one ParameterError,
+    never an unbounded or blocking read (a plain ``read_text`` reads the FIFO's EOF and a huge
+    file whole, and then fails on their content, or not at all)."""
+    rel, kind, setup = READERS[reader]
+    path = tmp_path / rel
+    path.parent.mkdir(parents=True, exist_ok=True)
+    expect = {"device": "not a device", "fifo": "not a FIFO", "big": "at most"}[what]
+    if what == "device":
+        path.symlink_to("/dev/zero")
+    elif what == "big":
+        with open(path, "wb") as f:  # sparse: no disk used
+            f.truncate(MAX_INPUT_BYTES[kind] + 1)
+    call = setup(tmp_path, path)
+    with fifo(path) if what == "fifo" else contextlib.nullcontext():
+        with pytest.raises(ParameterError, match=expect) as err:
+            call()
+    assert "\n" not in str(err.value) and str(path.name) in str(err.value)

@@ -11,9 +11,11 @@ from vlcsim.errors import ParameterError
 from vlcsim.positioning.imu import handheld_walk, ideal_imu
 from vlcsim.video import (
     KEPT_BYTES_PER_PIXEL,
+    RenderedTrials,
     VideoConfig,
     camera_pose,
     evaluate_sequences,
+    loop_centres,
     read_trajectory,
     render_sequence,
     validate,
@@ -129,6 +131,34 @@ def test_rendered_detections_drive_the_filter(line_video):
     # One to three LEDs at 0.5 px: the 0.1 m initial error is corrected within the 1 s.
     assert s["final_position_error_rmse_m"] < 0.05
     assert s["detected_fraction_of_visible"] > 0.3
+
+
+def test_rendered_trials_use_one_pixel_sigma_rule(line_video):
+    """The rendered Monte Carlo's σ is the measured centroid RMS across and along the readout
+    axis (not the robust σ), and evaluating through RenderedTrials is evaluate_sequences."""
+    trials = RenderedTrials([line_video])
+    stats = trials.centroid_errors
+    assert stats["detections"] > 5
+    assert trials.pixel_sigma_px == (max(stats["rms_across_px"], 0.05),
+                                     max(stats["rms_along_px"], 0.05))
+    assert trials.pixel_sigma_px != (stats["robust_sigma_px"],) * 2
+    ours = trials.evaluate(filter="improved", timing="frame").summary
+    direct = evaluate_sequences([line_video], pixel_sigma_px=trials.pixel_sigma_px,
+                                filter="improved", timing="frame").summary
+    assert ours == direct
+
+
+def test_render_trials_seeds_and_loop_centres(monkeypatch):
+    """Trial r renders with seed + 1000·r (+1 on the line walk), each loop around its own centre."""
+    import vlcsim.video as video
+
+    monkeypatch.setattr(video, "render_sequence", lambda cfg, keep_images: cfg)
+    loops = video.render_trials(3, frames=2, spp=1, seed=7, spread_m=0.2, centres_seed=11)
+    assert [c.seed for c in loops] == [7, 1007, 2007]
+    assert [c.walk_centre_m for c in loops] == loop_centres(3, 0.2, seed=11)
+    lines = video.render_trials(2, frames=2, spp=1, seed=7, walk="line", walk_speed_m_s=0.5)
+    assert [(c.seed, c.walk, c.walk_speed_m_s) for c in lines] == [(8, "line", 0.5),
+                                                                   (1008, "line", 0.5)]
 
 
 @pytest.mark.slow

@@ -1,4 +1,9 @@
-"""One error type for bad input, with one-line messages naming the parameter, value and range."""
+"""One error type for bad input, with one-line messages naming the parameter, value and range.
+
+The checks take real numbers only (ints and floats, NumPy's too): a string such as ``"5"`` or a
+bool is refused as out of range, since a config value from TOML or JSON must be a number (the
+command line converts its own flags).
+"""
 
 from __future__ import annotations
 
@@ -17,16 +22,16 @@ class ParameterError(ValueError):
 
 
 def check_positive(name: str, value, unit: str = "") -> float:
-    """Return ``float(value)`` if finite and > 0, else raise ParameterError."""
-    v = _as_float(name, value)
+    """Return ``float(value)`` if it is a finite real number > 0, else raise ParameterError."""
+    v = _as_float(value)
     if not v > 0:
         raise ParameterError(name, value, f"a finite value > 0{(' ' + unit) if unit else ''}")
     return v
 
 
 def check_non_negative(name: str, value, unit: str = "") -> float:
-    """Return ``float(value)`` if finite and >= 0, else raise ParameterError."""
-    v = _as_float(name, value)
+    """Return ``float(value)`` if it is a finite real number >= 0, else raise ParameterError."""
+    v = _as_float(value)
     if not v >= 0:
         raise ParameterError(name, value, f"a finite value >= 0{(' ' + unit) if unit else ''}")
     return v
@@ -34,8 +39,8 @@ def check_non_negative(name: str, value, unit: str = "") -> float:
 
 def check_range(name: str, value, low: float, high: float, *, low_open: bool = False,
                 high_open: bool = False, unit: str = "") -> float:
-    """Return ``float(value)`` if it lies in the interval, else raise ParameterError."""
-    v = _as_float(name, value)
+    """Return ``float(value)`` if it is a real number in the interval, else raise ParameterError."""
+    v = _as_float(value)
     ok_low = v > low if low_open else v >= low
     ok_high = v < high if high_open else v <= high
     if not (ok_low and ok_high):
@@ -46,8 +51,9 @@ def check_range(name: str, value, low: float, high: float, *, low_open: bool = F
 
 
 def check_int(name: str, value, low: int, high: int | None = None) -> int:
-    """Return ``int(value)`` if it is an integer in ``[low, high]``, else raise ParameterError."""
-    if isinstance(value, bool) or not _is_number(value) or not float(value).is_integer():
+    """Return ``int(value)`` if it is an integer in ``[low, high]`` (an integral float such as
+    ``5.0`` included; not a bool or a string), else raise ParameterError."""
+    if not is_real(value) or not math.isfinite(float(value)) or not float(value).is_integer():
         raise ParameterError(name, value, f"an integer >= {low}"
                              + (f" and <= {high}" if high is not None else ""))
     v = int(value)
@@ -64,18 +70,9 @@ def check_choice(name: str, value, choices) -> str:
     return value
 
 
-def _is_number(value) -> bool:
-    try:
-        float(value)
-    except (TypeError, ValueError):
-        return False
-    return True
-
-
-def _as_float(name: str, value) -> float:
-    if isinstance(value, bool) or not _is_number(value) or not math.isfinite(float(value)):
-        raise ParameterError(name, value, "a finite number")
-    return float(value)
+def _as_float(value) -> float:
+    """``float(value)`` of a finite real number, else NaN (which every range check refuses)."""
+    return float(value) if is_real(value) and math.isfinite(float(value)) else math.nan
 
 
 def is_real(value) -> bool:

@@ -26,9 +26,10 @@ from vlcsim.errors import ParameterError
 METADATA_KEY = "vlcsim"
 
 #: Largest file (bytes) of each kind of input that :func:`read_input` reads whole (a camera file,
-#: an LED map, a trajectory, a TOML config); an image file is bounded by :data:`MAX_IMAGE_BYTES`.
+#: an LED map, a trajectory, a TOML config, a JSON file, a photometric beam file); an image file
+#: is bounded by :data:`MAX_IMAGE_BYTES`.
 MAX_INPUT_BYTES = {"camera": 2**20, "map": 2**24, "trajectory": 2**26, "config": 2**24,
-                   "json": 2**26}
+                   "json": 2**26, "beam": 2**24}
 
 #: Largest memory (bytes) an image read by :func:`read_image` may take once decoded, counting
 #: the decoded array and 12 bytes per pixel of float working copies (a Lumia 1020 frame,

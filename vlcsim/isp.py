@@ -19,13 +19,12 @@ Pipeline (:func:`develop`), after :func:`vlcsim.sensor.apply_sensor` (``output="
    value is inside (0, 255); ``"none"``), then round and clip to uint8. :func:`encode_jpeg` then
    writes the JPEG (Pillow, libjpeg's quality scale and chroma subsampling).
 
-Why dither: the raw DN are integers, and near black a few DN steps are all the noise there is
-(read noise ≈ 0.9 DN), so without dither the 8-bit code is a step function of a handful of
-levels: a level crossing a half code flips a fifth of the pixels at once and the dark-patch std
-jumps with ``exposure_gain`` (lumia1020: 0.03 → 0.28 → 0.55 codes at 14.5 → 14.75 → 15.5).
-Rectangular dither of one code width (non-subtractive, Schuchman's condition) makes the mean code
-equal to the value before rounding, E[code] = y, and adds frac(y)·(1 − frac(y)) to its variance,
-so both are continuous in every ISP parameter.
+Why dither: the raw DN are integers, and near black a few DN steps are all the noise there is,
+so without dither the 8-bit code is a step function of a handful of levels and the dark-patch
+std jumps with ``exposure_gain``. Rectangular dither of one code width (non-subtractive,
+Schuchman's condition) makes the mean code equal to the value before rounding, E[code] = y, and
+adds frac(y)·(1 − frac(y)) to its variance, so both are continuous in every ISP parameter
+(measured: ``docs/optics_isp.md`` §Phone ISP).
 
 Files (:func:`write_raw`, :func:`write_jpeg`): a DNG-like raw is a 16-bit PNG of the mosaic plus
 a JSON sidecar (``<name>.json``: black/white level, CFA pattern, white-balance gains, colour
@@ -367,34 +366,29 @@ def write_raw(path, raw, *, black_level_dn: float, white_level_dn: float,
 
 def read_raw(path) -> tuple[np.ndarray, dict]:
     """``(raw, sidecar)`` written by :func:`write_raw`."""
-    from vlcsim.io import read_image
+    from vlcsim.io import read_image, read_input_text
 
     side = sidecar_path(path)
-    if not side.is_file():
+    if not side.exists():
         raise ParameterError("raw", str(path), f"a raw PNG with its sidecar {side.name}")
-    return read_image(path, name="raw"), json.loads(side.read_text())
+    text = read_input_text(side, kind="json", name="raw sidecar")  # never /dev/zero or a FIFO
+    try:
+        meta = json.loads(text)
+    except (ValueError, RecursionError) as err:
+        raise ParameterError("raw sidecar", str(side), f"a JSON sidecar ({err})") from None
+    if not isinstance(meta, dict):
+        raise ParameterError("raw sidecar", str(side), "a JSON object")
+    return read_image(path, name="raw"), meta
 
 
 #: Neutral settings: no colour change, sRGB-like display gamma without toe or shoulder, q = 95.
 NEUTRAL = IspSettings(source="neutral: identity white balance and colour matrix, γ = 2.2")
 
-#: Per-camera ISP settings; ``lumia1020`` is calibrated on the two Luxapose photos
-#: (``docs/optics_isp.md`` §Calibration; measured by ``experiments/compare_real.py``).
+#: Per-camera ISP settings; ``lumia1020`` is calibrated on the two Luxapose photos by
+#: ``experiments/compare_real.py --calibrate`` (each value's fit: ``docs/optics_isp.md``
+#: §``ISP_PRESETS["lumia1020"]``).
 ISP_PRESETS: dict[str, IspSettings] = {
     "neutral": NEUTRAL,
-    # Fitted by experiments/compare_real.py --calibrate on both Luxapose photos:
-    # JPEG: their quantization tables are libjpeg's at quality 95 exactly, 4:2:0.
-    # Tone curve, black offsets and colour: vlcsim.compare.fit_tone_curve on how R and B follow
-    # G across the LEDs' levels (rms 2.7 codes): toe power 3.661 (γ 2.2), knee 0.942, black
-    # offsets (−0.0356, +0.0341, +0.0057) (the green black), LED ratios R/G 0.891, B/G 1.088;
-    # the white balance turns those ratios into gains for an LED of equal R, G, B radiance seen
-    # by the lumia1020 sensor preset (raw response ∝ QE·λ: 0.904, 1, 0.689 of G).
-    # exposure_gain: chosen undithered as the digital gain at which a simulated dark frame of the
-    # lumia1020 sensor preset (60 µs, ISO 100) had the photos' dark-patch gray std (simulated
-    # 0.93 ± 0.28, real 1.02 ± 0.23), on a rounding step (14.25 gave 1.00 ± 0.03, 15 gave
-    # 1.10 ± 0.55). dither="rpdf" removes the step (issue 21): 14.5 / 14.75 / 15.5 now give
-    # 1.040 ± 0.290 / 1.043 ± 0.301 / 1.058 ± 0.336. The photos' std alone would pick 13.25
-    # (1.02 ± 0.23); 14.75 is kept because the twin's LED fit was made at it.
     "lumia1020": IspSettings(
         wb_gains=(0.986, 1.0, 1.5799), exposure_gain=14.75,
         tone=ToneCurve(gamma=2.2, power=3.661, knee=0.9418),

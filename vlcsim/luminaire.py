@@ -397,9 +397,12 @@ def read_beam_file(path) -> Beam:
     except ImportError:
         raise ParameterError("beam_file", str(path), "the photompy package installed (pip install "
                              "photompy) to read photometric files") from None
+    from vlcsim.io import read_input
+
+    data = read_input(path, kind="beam", name="beam_file")  # never /dev/zero, a FIFO or 1 GB
     try:
         reader = photompy.IESFile if suffix == ".ies" else photompy.LDTFile
-        phot = reader.read(path).photometry
+        phot = reader.read(data).photometry
     except Exception as err:  # noqa: BLE001 — photompy raises its own exception types
         raise ParameterError("beam_file", str(path), f"a readable photometric file ({err})") from None
     thetas = np.asarray(phot.thetas, np.float64)

@@ -109,10 +109,8 @@ def load_predictions(predictions, images) -> tuple[dict, str | None]:
     :class:`ParameterError` naming the entry.
     """
     if not isinstance(predictions, dict):
-        path = Path(predictions)
-        if not path.is_file():
-            raise ParameterError("predictions", str(path), "an existing predictions file (JSON)")
-        predictions = _read_json(path, "predictions", f"a {PREDICTIONS_FORMAT} JSON file")
+        predictions = _read_json(Path(predictions), "predictions",
+                                 f"a {PREDICTIONS_FORMAT} JSON file")
     if not isinstance(predictions, dict) or not isinstance(predictions.get("images"), list):
         raise ParameterError("predictions", _short(predictions), 'a JSON object with an "images" list')
     fmt, version = predictions.get("format"), predictions.get("version")
@@ -577,11 +575,18 @@ def write_json(path, obj) -> Path:
 # --- helpers ---------------------------------------------------------------------------------------
 
 def _read_json(path: Path, name: str, expected: str):
+    """A JSON file read through :func:`vlcsim.io.read_input_text` (a regular UTF-8 file within
+    the ``json`` bound: never ``/dev/zero`` or a FIFO); any problem is one line naming ``name``."""
+    from vlcsim.io import read_input_text
+
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ParameterError(name, str(path), f"{expected} (no such file)") from None
-    except (OSError, UnicodeDecodeError, ValueError) as err:
+        text = read_input_text(path, kind="json", name=name)
+    except ParameterError as err:
+        detail = "no such file" if err.expected.startswith("an existing") else err.expected
+        raise ParameterError(name, str(path), f"{expected} ({detail})") from None
+    try:
+        return json.loads(text)
+    except (ValueError, RecursionError) as err:
         detail = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise ParameterError(name, str(path), f"{expected} ({detail})") from None
 

@@ -70,10 +70,7 @@ WALKS = {"loop": handheld_walk, "line": line_walk}
 IMAGE_FORMATS = ("png", "jpg")
 
 #: Displacement (px) beyond which two centroids of one LED have independent errors (pixel
-#: locking; on 20 × 30 s of the rendered office loop the correlation of errors was 0.55 across /
-#: 0.38 along the readout axis below 0.1 px, 0.42 / −0.06 at 0.1–0.25 px, |ρ| ≤ 0.12 at
-#: 0.25–0.5 px, ≤ 0.07 at 0.5–1 px, ≤ 0.02 beyond 1 px; ``centroid_errors``'
-#: ``correlation_by_shift``).
+#: locking; the measured correlation by shift: ``docs/video.md`` §Numbers).
 PIXEL_LOCKING_SHIFT_PX = 0.5
 
 
@@ -783,3 +780,57 @@ def evaluate_sequences(sequences, *, filter: str = "improved", timing: str | Non
     if extra is not None:
         result.summary.update(extra_summary(extra, run.cov))
     return result
+
+
+# ----------------------------------------------------------------------------- rendered Monte Carlo
+#: Radius (m) of the disc the loop centres of :func:`render_trials` are drawn from.
+LOOP_SPREAD_M = 0.3
+#: The filter's pixel σ (px) when no detection measured one (:attr:`RenderedTrials.pixel_sigma_px`).
+FALLBACK_PIXEL_SIGMA_PX = 0.5
+
+
+def render_trials(trials: int, *, frames: int, spp: int, seed: int = 0, walk: str = "loop",
+                  spread_m: float = LOOP_SPREAD_M, centres_seed: int = 2026,
+                  **video) -> list[Sequence]:
+    """``trials`` independent office videos of ``frames`` frames (:func:`render_sequence`, images
+    not kept): trial ``r`` has render/sensor/IMU seed ``seed + 1000·r`` (+1 for the line walk, so
+    that a loop and a line of one seed differ); a loop runs around its own centre
+    (:func:`loop_centres` of ``spread_m``, seeded ``centres_seed``), since the detector's
+    centroid error depends on the pose and runs on one trajectory would share it. ``video``:
+    further :class:`VideoConfig` fields (``walk_speed_m_s``…)."""
+    check_choice("walk", walk, WALKS)
+    trials = check_int("trials", trials, 1)
+    centres = (loop_centres(trials, spread_m, seed=centres_seed) if walk == "loop"
+               else [None] * trials)
+    offset = 0 if walk == "loop" else 1
+    return [render_sequence(VideoConfig(
+        frames=frames, spp=spp, seed=seed + 1000 * r + offset, walk=walk,
+        **({} if centre is None else {"walk_centre_m": centre}), **video), keep_images=False)
+        for r, centre in enumerate(centres)]
+
+
+@dataclass
+class RenderedTrials:
+    """Rendered sequences for the EKF, with the one pixel-σ rule of the rendered Monte Carlo:
+    the filter's σ is the detector's measured centroid RMS across and along the readout axis
+    (:func:`centroid_errors`' ``filter_sigma_px``, at least 0.05 px each;
+    :data:`FALLBACK_PIXEL_SIGMA_PX` without a detection). Used by ``vlcsim position --source
+    rendered``, the ``ekf_improved`` report entry and ``experiments/ekf_rendered.py``."""
+
+    sequences: list
+    centroid_errors: dict = field(init=False)
+
+    def __post_init__(self):
+        self.centroid_errors = centroid_errors(self.sequences)
+
+    @property
+    def pixel_sigma_px(self) -> tuple:
+        """``(σ_across, σ_along)`` (px) the filter is given."""
+        measured = self.centroid_errors.get("filter_sigma_px")
+        return tuple(measured) if measured else (FALLBACK_PIXEL_SIGMA_PX,) * 2
+
+    def evaluate(self, *, pixel_sigma_px=None, **options):
+        """:func:`evaluate_sequences` with :attr:`pixel_sigma_px` unless ``pixel_sigma_px`` is
+        given; ``options`` are its other keywords (``filter``, ``timing``, ``source``…)."""
+        sigma = self.pixel_sigma_px if pixel_sigma_px is None else pixel_sigma_px
+        return evaluate_sequences(self.sequences, pixel_sigma_px=sigma, **options)

@@ -15,7 +15,7 @@ give the declarative form used in scene files and metadata.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -28,14 +28,48 @@ from vlcsim.errors import (
 )
 
 TWO_PI = 2.0 * np.pi
+#: ``kind → class`` of every waveform, filled as the classes are defined (:class:`Waveform`).
+WAVEFORMS: dict[str, type] = {}
 #: Cycles in a jittered square wave's table of edge displacements (:class:`Square`).
 JITTER_CYCLES = 4096
 
 
 class Waveform:
-    """Base class: subclasses define ``integral(t)`` = ∫_0^t m and ``value(t)``."""
+    """Base class of every waveform: subclasses define ``integral(t)`` = ∫_0^t m, ``value(t)``
+    and ``average``, and set ``kind`` (which registers them in :data:`WAVEFORMS`, so that
+    :func:`waveform_from_dict` builds them).
+
+    The rest of the package asks a waveform, never its type:
+
+    - ``is_tag``, :attr:`tag_frequency_hz`, :attr:`actual_frequency_hz`: a tag tone is a
+      candidate of the detector at its channel ``tag_frequency_hz`` (the chain, sweeps, datasets);
+    - :attr:`rates_hz`: the rates the row sampling must resolve (checked against the row Nyquist
+      by :func:`vlcsim.render.row_means`);
+    - ``tone_parameters``/:meth:`with_tone`: the fields a sweep may set;
+    - :meth:`fourier_coefficients`/:attr:`has_series`/``series_harmonics``: the harmonic series
+      of the sweep's tone model (:mod:`vlcsim.sweep.tone_model`);
+    - ``overrides``/:meth:`from_overrides`: what ``vlcsim render --waveform KIND`` builds.
+    """
 
     kind = ""
+    #: A tag tone: a periodic wave at ``frequency_hz`` the detector is given as a candidate.
+    is_tag = False
+    #: A foreign light (:data:`INTERFERENCE_KINDS`): never a tag.
+    foreign = False
+    #: Fields a sweep may set on this waveform (:meth:`with_tone`).
+    tone_parameters: tuple[str, ...] = ()
+    #: Command-line overrides this kind reads (:meth:`from_overrides`); None: not a CLI choice.
+    overrides: tuple[str, ...] | None = None
+    #: Highest harmonic of the series (None: unbounded; see :meth:`fourier_coefficients`).
+    series_harmonics: int | None = None
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        kind = cls.__dict__.get("kind")
+        if kind:
+            if kind in WAVEFORMS and WAVEFORMS[kind].__qualname__ != cls.__qualname__:
+                raise ValueError(f"waveform kind {kind!r} is already {WAVEFORMS[kind].__name__}")
+            WAVEFORMS[kind] = cls
 
     def integral(self, t_s) -> np.ndarray:
         """∫_0^t m(t') dt' (s), float64, vectorized."""
@@ -63,6 +97,53 @@ class Waveform:
     def average(self) -> float:
         """Long-term mean level (the DC value)."""
         raise NotImplementedError
+
+    @property
+    def tag_frequency_hz(self) -> float | None:
+        """The detector's candidate (Hz) of a tag (``frequency_hz``), None for other waveforms."""
+        return float(self.frequency_hz) if self.is_tag else None
+
+    @property
+    def actual_frequency_hz(self) -> float | None:
+        """The frequency a tag runs at (Hz): :attr:`tag_frequency_hz` unless its oscillator is
+        off the channel."""
+        return self.tag_frequency_hz
+
+    @property
+    def rates_hz(self) -> tuple[tuple[str, float], ...]:
+        """``(name, Hz)`` pairs the rows must resolve (below the row Nyquist): a tag's channel, a
+        data waveform's symbol and tone rates; none for lights that may alias (foreign, constant)."""
+        f = self.tag_frequency_hz
+        return () if f is None else (("frequency_hz", f),)
+
+    def with_tone(self, **changes) -> Waveform:
+        """A copy with ``changes`` (names of ``tone_parameters``) set, validated again."""
+        for name in changes:
+            if name not in self.tone_parameters:
+                raise ParameterError(name, changes[name], f"a parameter of a '{self.kind}' "
+                                     "waveform a sweep may set: "
+                                     + (", ".join(self.tone_parameters) or "none"))
+        return replace(self, **changes)
+
+    @property
+    def has_series(self) -> bool:
+        """Whether :meth:`fourier_coefficients` describes the waveform."""
+        return False
+
+    def fourier_coefficients(self, n) -> np.ndarray:
+        """``C_n`` (complex, n ≥ 1) of one period ``g(u)``, ``m(t) = g(f·t + phase_rad/2π)``
+        with ``f`` = :attr:`actual_frequency_hz`; a TypeError without a series (:attr:`has_series`).
+
+        The tone model's truncation bound assumes ``g`` varies by at most 2 per period (one rise
+        and one fall), as every tag here does."""
+        raise TypeError(f"no harmonic model for a {type(self).__name__} waveform")
+
+    @classmethod
+    def from_overrides(cls, previous: Waveform, led_id: str, **values) -> Waveform:
+        """This kind replacing LED ``led_id``'s ``previous`` waveform for ``vlcsim render``:
+        ``values`` holds the overrides of ``overrides`` (None where not given)."""
+        raise ParameterError("--waveform", cls.kind, "a waveform kind the command line sets: "
+                             + ", ".join(cli_kinds()))
 
     def to_dict(self) -> dict:
         """Declarative form: ``{"kind": …, parameters…}``; inverse of :func:`waveform_from_dict`."""
@@ -118,6 +199,17 @@ class _PeriodicPiecewiseLinear(Waveform):
     def average(self) -> float:
         return float(self._cum[-1])
 
+    def _piecewise_coefficients(self, n) -> np.ndarray:
+        """``C_n`` (complex, n ≥ 1) of one period through the breakpoints ``_u``/``_v``: each
+        linear piece ``v_a + s·(u − a)`` integrated against ``e^{−i2πnu}`` in closed form."""
+        k = 2 * np.pi * np.asarray(n, dtype=np.float64)[:, None]
+        a, b, va = self._u[:-1], self._u[1:], self._v[:-1]
+        width = b - a
+        ea, eb = np.exp(-1j * k * a), np.exp(-1j * k * b)
+        pieces = (va * (eb - ea) / (-1j * k)
+                  + self._slope * (width * eb / (-1j * k) + (eb - ea) / k**2))
+        return pieces.sum(axis=1)
+
 
 @dataclass(frozen=True)
 class Square(_PeriodicPiecewiseLinear):
@@ -160,6 +252,9 @@ class Square(_PeriodicPiecewiseLinear):
     fall_tau_s: float = 0.0
     slow_fraction: float = 1.0
     kind = "square"
+    is_tag = True
+    tone_parameters = ("frequency_hz", "duty", "phase_rad")
+    overrides = ("frequency_hz", "duty")
 
     def __post_init__(self):
         check_positive("frequency_hz", self.frequency_hz, "Hz")
@@ -219,6 +314,34 @@ class Square(_PeriodicPiecewiseLinear):
     def average(self) -> float:
         table = getattr(self, "_cycles_table", None)
         return float(self._cum[-1]) if table is None else float(table["cum"][-1] / JITTER_CYCLES)
+
+    @property
+    def actual_frequency_hz(self) -> float:
+        """``frequency_hz·(1 + frequency_error)`` (Hz)."""
+        return float(self.frequency_hz) * (1.0 + float(self.frequency_error))
+
+    @property
+    def has_series(self) -> bool:
+        """True but with edge jitter or first-order edges (their means come from the table)."""
+        return getattr(self, "_cycles_table", None) is None
+
+    def fourier_coefficients(self, n) -> np.ndarray:
+        """The trapezoid ``0 → 1`` over the rise ``[0, ρ]``, on until ``D``, ``1 → 0`` over the
+        fall ``[D, D + φ]`` (``ρ = rise_s·f``, ``φ = fall_s·f``)."""
+        if not self.has_series:
+            raise TypeError("no harmonic model for a Square waveform with edge jitter or "
+                            "first-order edges")
+        return self._piecewise_coefficients(n)
+
+    @classmethod
+    def from_overrides(cls, previous, led_id, *, frequency_hz=None, duty=None, **_) -> Square:
+        """At ``frequency_hz`` (else the previous tag's), ``duty`` (else the previous one's or
+        0.5), the previous phase."""
+        f = frequency_hz if frequency_hz is not None else previous.tag_frequency_hz
+        if f is None:
+            raise ParameterError("--frequency-hz", None, f"a frequency for LED {led_id}")
+        return cls(f, duty=duty if duty is not None else getattr(previous, "duty", 0.5),
+                   phase_rad=getattr(previous, "phase_rad", 0.0))
 
     def to_dict(self) -> dict:
         d = super().to_dict()
@@ -311,6 +434,7 @@ class OOK(_PeriodicPiecewiseLinear):
     rise_s: float = 0.0
     fall_s: float = 0.0
     kind = "ook"
+    overrides = ("bits", "symbol_rate_hz")
 
     def __post_init__(self):
         if isinstance(self.bits, str | bytes) or not all(str(b) in ("0", "1") for b in self.bits) \
@@ -336,6 +460,17 @@ class OOK(_PeriodicPiecewiseLinear):
         v.append(float(chips[-1]))
         self._setup(chip_s * len(chips), float(self.phase_rad) / TWO_PI, u, v)
 
+    @property
+    def rates_hz(self):
+        return (("symbol_rate_hz", float(self.symbol_rate_hz)),)
+
+    @classmethod
+    def from_overrides(cls, previous, led_id, *, bits=None, symbol_rate_hz=None, **_) -> OOK:
+        """``bits`` at ``symbol_rate_hz`` (both needed), the previous phase."""
+        if not bits or symbol_rate_hz is None:
+            raise ParameterError("--bits/--symbol-rate-hz", bits, "both given with --waveform ook")
+        return cls(tuple(bits), symbol_rate_hz, phase_rad=getattr(previous, "phase_rad", 0.0))
+
 
 @dataclass(frozen=True)
 class Sine(Waveform):
@@ -345,6 +480,10 @@ class Sine(Waveform):
     phase_rad: float = 0.0
     depth: float = 1.0
     kind = "sine"
+    is_tag = True
+    tone_parameters = ("frequency_hz", "phase_rad")
+    overrides = ("frequency_hz",)
+    series_harmonics = 1
 
     def __post_init__(self):
         check_positive("frequency_hz", self.frequency_hz, "Hz")
@@ -369,6 +508,22 @@ class Sine(Waveform):
     def average(self) -> float:
         return 0.5
 
+    @property
+    def has_series(self) -> bool:
+        return True
+
+    def fourier_coefficients(self, n) -> np.ndarray:
+        """``½(1 + depth·sin 2πu)``: ``C_1 = depth/(4i)``, no other harmonic."""
+        return np.where(np.asarray(n, dtype=np.float64) == 1, self.depth / 4j, 0j)
+
+    @classmethod
+    def from_overrides(cls, previous, led_id, *, frequency_hz=None, **_) -> Sine:
+        """At ``frequency_hz`` (else the previous tag's), the previous phase."""
+        f = frequency_hz if frequency_hz is not None else previous.tag_frequency_hz
+        if f is None:
+            raise ParameterError("--frequency-hz", None, f"a frequency for LED {led_id}")
+        return cls(f, phase_rad=getattr(previous, "phase_rad", 0.0))
+
 
 @dataclass(frozen=True)
 class Constant(Waveform):
@@ -376,6 +531,7 @@ class Constant(Waveform):
 
     level: float = 1.0
     kind = "constant"
+    overrides = ()
 
     def __post_init__(self):
         check_range("level", self.level, 0.0, 1.0)
@@ -389,6 +545,11 @@ class Constant(Waveform):
     @property
     def average(self) -> float:
         return float(self.level)
+
+    @classmethod
+    def from_overrides(cls, previous, led_id, **_) -> Constant:
+        """Full level."""
+        return cls()
 
 
 @dataclass(frozen=True)
@@ -416,6 +577,11 @@ class FSK(Waveform):
         object.__setattr__(self, "symbols", symbols)
         object.__setattr__(self, "frequencies_hz", freqs)
         object.__setattr__(self, "_squares", tuple(Square(f, self.duty) for f in freqs))
+
+    @property
+    def rates_hz(self):
+        return (("symbol_rate_hz", float(self.symbol_rate_hz)),
+                *(("frequencies_hz", f) for f in self.frequencies_hz))
 
     def to_dict(self) -> dict:
         return {"kind": self.kind, "symbols": list(self.symbols),
@@ -469,6 +635,7 @@ class PWM(_PeriodicPiecewiseLinear):
     duty: float = 0.5
     phase_rad: float = 0.0
     kind = "pwm"
+    foreign = True
 
     def __post_init__(self):
         f = check_positive("pwm_hz", self.pwm_hz, "Hz")
@@ -502,6 +669,7 @@ class Mains(Waveform):
     cut_deg: float = 0.0
     phase_rad: float = 0.0
     kind = "mains"
+    foreign = True
 
     def __post_init__(self):
         check_positive("mains_hz", self.mains_hz, "Hz")
@@ -604,6 +772,7 @@ class Display(Waveform):
     refresh_phase_rad: float = 0.0
     _pwm: PWM = field(init=False, repr=False, compare=False)
     kind = "display"
+    foreign = True
 
     def __post_init__(self):
         check_positive("refresh_hz", self.refresh_hz, "Hz")
@@ -660,10 +829,12 @@ class Display(Waveform):
 
 
 #: Waveform kinds of foreign lights: emitters that are never tags.
-INTERFERENCE_KINDS = ("pwm", "mains", "fluorescent", "triac", "display")
+INTERFERENCE_KINDS = tuple(k for k, c in WAVEFORMS.items() if c.foreign)
 
-WAVEFORMS: dict[str, type[Waveform]] = {c.kind: c for c in (
-    Square, OOK, FSK, Sine, Constant, PWM, Mains, Fluorescent, Triac, Display)}
+
+def cli_kinds() -> tuple[str, ...]:
+    """Kinds ``vlcsim render --waveform`` offers: those with ``overrides`` (:class:`Waveform`)."""
+    return tuple(k for k, c in WAVEFORMS.items() if c.overrides is not None)
 
 
 def waveform_from_dict(spec: dict) -> Waveform:
@@ -677,9 +848,9 @@ def waveform_from_dict(spec: dict) -> Waveform:
 
 
 def is_tag(waveform: Waveform) -> bool:
-    """Whether an emitter with this waveform is a tag tone (a square or sine wave); foreign
-    lights (:data:`INTERFERENCE_KINDS`), constant lights and data waveforms are not."""
-    return isinstance(waveform, Square | Sine)
+    """Whether an emitter with this waveform is a tag tone (``Waveform.is_tag``: a square or sine
+    wave); foreign lights (:data:`INTERFERENCE_KINDS`), constant lights and data waveforms are not."""
+    return bool(waveform.is_tag)
 
 
 def tag_frequencies(waveforms: dict) -> dict[str, float]:
@@ -688,4 +859,4 @@ def tag_frequencies(waveforms: dict) -> dict[str, float]:
 
     The one definition of a scene's candidate frequencies, used by the chain, sweeps and datasets.
     """
-    return {k: float(w.frequency_hz) for k, w in waveforms.items() if is_tag(w)}
+    return {k: w.tag_frequency_hz for k, w in waveforms.items() if w.is_tag}

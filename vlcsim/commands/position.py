@@ -2,9 +2,9 @@
 
 ``--source projected`` (default) projects the LEDs and adds Gaussian pixel noise;
 ``--source rendered`` renders ``--trials`` office videos of ``--duration-s`` at 10 fps
-(160×120, ``--spp``; :mod:`vlcsim.video`), each run on its own loop (centres within
-:data:`LOOP_SPREAD_M` of the room centre), and filters the detector's centroids (pixel σ: the
-measured centroid RMS across and along the readout axis unless ``--pixel-sigma-px`` is given).
+(160×120, ``--spp``), each run on its own loop, and filters the detector's centroids
+(:func:`vlcsim.video.render_trials`, :class:`vlcsim.video.RenderedTrials`: pixel σ the measured
+centroid RMS across and along the readout axis unless ``--pixel-sigma-px`` is given).
 ``--filter thesis|improved`` (default :data:`DEFAULT_FILTER`: the thesis filter for the projected
 source, the improved one for rendered videos).
 
@@ -22,9 +22,6 @@ from vlcsim.io import check_writable_folder
 #: rendered videos the thesis filter's position NEES was in its 95% band on 11% of steps
 #: (4 trials × 20 s), the improved filter's on 94%.
 DEFAULT_FILTER = {"projected": "thesis", "rendered": "improved"}
-
-#: Radius (m) of the disc the rendered runs' loop centres are drawn from.
-LOOP_SPREAD_M = 0.3
 
 
 def _leds(text: str) -> tuple:
@@ -114,27 +111,17 @@ def run(args) -> int:
 
 
 def _rendered(args, cfg):
-    """Render ``cfg.trials`` office videos, each its own loop (:func:`vlcsim.video.loop_centres`),
-    and filter their detections with the measured centroid σ across/along the readout axis."""
+    """Render ``cfg.trials`` office videos, each its own loop, and filter their detections with
+    the measured centroid σ across/along the readout axis (:class:`vlcsim.video.RenderedTrials`)."""
     from vlcsim.errors import check_int
     from vlcsim.render.limits import MAX_SPP
-    from vlcsim.video import (
-        VideoConfig,
-        centroid_errors,
-        evaluate_sequences,
-        loop_centres,
-        render_sequence,
-    )
+    from vlcsim.video import RenderedTrials, render_trials
 
     spp = check_int("spp", args.spp, 1, MAX_SPP)
     frames = max(1, int(round(cfg.duration_s * 10)))
-    seqs = [render_sequence(VideoConfig(frames=frames, spp=spp, seed=cfg.seed + 1000 * r,
-                                        walk_centre_m=centre), keep_images=False)
-            for r, centre in enumerate(loop_centres(cfg.trials, LOOP_SPREAD_M))]
-    stats = centroid_errors(seqs)
-    sigma = (args.pixel_sigma_px if args.pixel_sigma_px is not None
-             else stats.get("filter_sigma_px", 0.5))
-    result = evaluate_sequences(seqs, pixel_sigma_px=sigma, filter=cfg.filter, seed=cfg.seed,
-                                sigma_position0_m=cfg.sigma_position0_m,
-                                sigma_angle0_rad=cfg.sigma_angle0_rad)
-    return result, {"centroid_errors": stats, "filter_pixel_sigma_px": sigma}
+    trials = RenderedTrials(render_trials(cfg.trials, frames=frames, spp=spp, seed=cfg.seed))
+    sigma = args.pixel_sigma_px if args.pixel_sigma_px is not None else trials.pixel_sigma_px
+    result = trials.evaluate(pixel_sigma_px=sigma, filter=cfg.filter, seed=cfg.seed,
+                             sigma_position0_m=cfg.sigma_position0_m,
+                             sigma_angle0_rad=cfg.sigma_angle0_rad)
+    return result, {"centroid_errors": trials.centroid_errors, "filter_pixel_sigma_px": sigma}

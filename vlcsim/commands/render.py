@@ -12,10 +12,14 @@ from pathlib import Path
 
 from vlcsim.errors import ParameterError
 
-WAVEFORM_CHOICES = ("square", "sine", "constant", "ook")
+#: ``--flag`` of each waveform override (``Waveform.overrides`` names).
+OVERRIDE_FLAGS = {"frequency_hz": "--frequency-hz", "duty": "--duty", "bits": "--bits",
+                  "symbol_rate_hz": "--symbol-rate-hz"}
 
 
 def register(sub) -> None:
+    from vlcsim.waveforms import cli_kinds
+
     p = sub.add_parser(
         "render", help="render a rolling-shutter frame of a scene",
         description="Render one rolling-shutter frame of a scene: every sensor row sees the "
@@ -39,7 +43,9 @@ def register(sub) -> None:
     p.add_argument("--frame-index", type=int, default=0,
                    help="frame K >= 0 of the video: it starts at t0 + K*(rows*row_time + blanking)")
     p.add_argument("--frequency-hz", type=float, help="override every LED's frequency (Hz)")
-    p.add_argument("--waveform", choices=WAVEFORM_CHOICES, help="override every LED's waveform")
+    p.add_argument("--waveform", choices=cli_kinds(),
+                   help="override every LED's waveform (without it, the LEDs keep their kinds "
+                   "and foreign lights are left alone)")
     p.add_argument("--duty", type=float, help="override every LED's duty cycle (0, 1)")
     p.add_argument("--bits", help="OOK bit sequence, e.g. 10110010 (with --waveform ook)")
     p.add_argument("--symbol-rate-hz", type=float, help="OOK bit rate (bits/s)")
@@ -87,38 +93,39 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def override_waveforms(leds, *, waveform=None, frequency_hz=None, duty=None, bits=None,
-                       symbol_rate_hz=None) -> dict:
-    """``led_id → Waveform`` after applying the CLI's overrides to every LED (empty if none)."""
-    from vlcsim.waveforms import waveform_from_dict
+def override_waveforms(leds, *, waveform=None, **values) -> dict:
+    """``led_id → Waveform`` after applying the CLI's overrides to every LED (empty if none).
 
-    for flag, value in (("--bits", bits), ("--symbol-rate-hz", symbol_rate_hz)):
-        if value is not None and waveform != "ook":
-            raise ParameterError(flag, value, "only with --waveform ook (OOK bits and bit rate)")
-    if waveform is None and frequency_hz is None and duty is None:
+    ``values`` are the overrides (``frequency_hz``, ``duty``, ``bits``, ``symbol_rate_hz``; None
+    where not given). Each LED becomes ``waveform`` (else keeps its kind) built by that kind's
+    :meth:`~vlcsim.waveforms.Waveform.from_overrides`; LEDs of a kind the command line does not
+    set (foreign lights, FSK) keep their waveform when ``waveform`` is None. An override that no
+    resulting kind reads is refused.
+    """
+    from vlcsim.errors import check_choice
+    from vlcsim.waveforms import WAVEFORMS
+
+    if waveform is not None:
+        check_choice("--waveform", waveform, sorted(WAVEFORMS))
+    given = {k: v for k, v in values.items() if v is not None}
+    if waveform is None and not given:
         return {}
+    kinds = {led.led_id: waveform or led.waveform.kind for led in leds}
+    settable = {k: WAVEFORMS[kind] for k, kind in kinds.items()
+                if WAVEFORMS[kind].overrides is not None}
+    for name, value in given.items():
+        if not any(name in cls.overrides for cls in settable.values()):
+            readers = [k for k, c in WAVEFORMS.items() if c.overrides and name in c.overrides]
+            raise ParameterError(OVERRIDE_FLAGS.get(name, name), value,
+                                 "only with --waveform " + " or ".join(readers))
     out = {}
     for led in leds:
-        spec = led.waveform.to_dict()
-        kind = waveform or spec["kind"]
-        f = frequency_hz if frequency_hz is not None else spec.get("frequency_hz")
-        phase = spec.get("phase_rad", 0.0)
-        if kind == "constant":
-            new = {"kind": "constant"}
-        elif kind == "ook":
-            if not bits or symbol_rate_hz is None:
-                raise ParameterError("--bits/--symbol-rate-hz", bits,
-                                     "both given with --waveform ook")
-            new = {"kind": "ook", "bits": list(bits), "symbol_rate_hz": symbol_rate_hz,
-                   "phase_rad": phase}
-        elif f is None:
-            raise ParameterError("--frequency-hz", None, f"a frequency for LED {led.led_id}")
-        elif kind == "sine":
-            new = {"kind": "sine", "frequency_hz": f, "phase_rad": phase}
-        else:
-            new = {"kind": "square", "frequency_hz": f, "phase_rad": phase,
-                   "duty": duty if duty is not None else spec.get("duty", 0.5)}
-        out[led.led_id] = waveform_from_dict(new)
+        cls = settable.get(led.led_id)
+        if cls is None and waveform is not None:  # not offered by argparse; a caller's kind
+            cls = WAVEFORMS[waveform]
+        if cls is not None:
+            out[led.led_id] = cls.from_overrides(led.waveform, led.led_id, **{
+                k: values.get(k) for k in cls.overrides})
     return out
 
 

@@ -25,31 +25,26 @@ with 9 (thesis: no biases), 15 (biases) or 16 (biases and the time offset) dimen
 * **Time offset**: the true time of a camera stamp is ``t + t_d``; the filter propagates to
   ``t + t̂_d`` and ``∂z/∂t_d = J_π C_R_I (−⌊ω×⌋ I_R_G (p_L − p) − I_R_G v)``.
 * **Gating**: an LED whose innovation has Mahalanobis distance ``νᵀS⁻¹ν`` above
-  ``χ²₂(gate_probability)`` is rejected (for that trial). The default 1 − 1e-9 (41.4, a 6.4σ
-  innovation) rejects wrong ids and gross centroid errors; 0.999 or 1 − 1e-6 also rejected good
-  LEDs entering the view after a one-LED stretch (linearization, not outliers), and the filter
-  then diverged on the 1 m/s line walk. An LED gated in ``max_gated_frames`` consecutive frames
-  is accepted again: a wrong id is sporadic, a persistent disagreement means the filter drifted
-  (without this, 1 of 20 trials of a 60 s line walk at 1 m/s diverged to metres).
+  ``χ²₂(gate_probability)`` is rejected (for that trial); the default 1 − 1e-9 (41.4, a 6.4σ
+  innovation) rejects wrong ids and gross centroid errors. An LED gated in
+  ``max_gated_frames`` consecutive frames is accepted again: a wrong id is sporadic, a
+  persistent disagreement means the filter drifted.
 * **Iterated update** (``update_iterations``, Bell & Cathey 1993): the LED update is
   relinearised at its own result, ``x_{i+1} = x̂ ⊕ K_i (z − h(x_i) + H_i (x_i ⊖ x̂))``, K_i and H_i
-  at ``x_i``; the covariance uses the last H. With a 0.1 m position prior and 0.1 px centroids
-  the first update is far from linear (0.1 m at 1.8 m moves the LED by 0.055 rad, whose
-  curvature is ~0.4 px): one pass left the position NEES at ~10 for the first 3 s.
+  at ``x_i``; the covariance uses the last H (a 0.1 m prior against 0.1 px centroids is far
+  from linear).
 * **Outline centroids** (``outline_centroids``, with ``Frames.led_outlines_m``): a detector
   measures the centroid of the LED's image, which perspective moves off the image of its centre
   (the projection is not affine): the filter predicts the area centroid of the projected outline
-  polygon, with the centre's Jacobian (the shift, ~0.03 px on the office loop, varies slowly with
-  the pose). The shift explained 0.4 of the correlation of consecutive centroid errors there
-  (lag-1 correlation across the readout axis 0.28 → 0.14).
+  polygon, with the centre's Jacobian (the shift varies slowly with the pose).
 * **Pixel locking** (``min_shift_px``, ``max_hold_s``; off by default): a centroid's error is
   a function of the blob's sub-pixel position, so the errors of two centroids of an LED that
-  barely moved are correlated (rendered office loop: correlation 0.55 across / 0.38 along the
-  readout axis below 0.1 px of displacement, 0.42 / −0.06 at 0.1–0.25 px, ≤ 0.07 beyond 0.5 px),
-  while the filter takes every measurement as independent: a phone at rest would fuse the same
-  error every frame. A centroid is fused only once it lies ``min_shift_px`` from the last one
-  fused for that LED in that trial, or ``max_hold_s`` after it; the others are counted in
-  ``Run.held``.
+  barely moved are correlated, while the filter takes every measurement as independent: a phone
+  at rest would fuse the same error every frame. A centroid is fused only once it lies
+  ``min_shift_px`` from the last one fused for that LED in that trial, or ``max_hold_s`` after
+  it; the others are counted in ``Run.held``.
+
+Why each option, with the numbers measured: ``docs/positioning.md`` §The improved filter.
 * **Magnetometer** (optional, at each frame stamp): ``m = I_R_G m_G + n``, ``H_θ = I_R̂_G ⌊m_G×⌋``.
 
 Everything is batched over trials; each trial has its own LED times, so the state carries its own

@@ -216,22 +216,44 @@ def _nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
     return np.einsum("...i,...i->...", err, np.linalg.solve(cov, err[..., None])[..., 0])
 
 
+@dataclass(frozen=True)
+class _Draws:
+    """What both filter paths start from: the seeded generator (after the IMU's draws), the
+    camera, the LEDs (L, 3), the IMU samples per frame, the IMU times (whole frames), the
+    trajectory, its truth at those times and the simulated IMU."""
+
+    rng: np.random.Generator
+    camera: object
+    leds: np.ndarray
+    stride: int
+    t_imu: np.ndarray
+    trajectory: object
+    truth: object
+    imu: object
+
+
+def _draw(config: MonteCarloConfig) -> _Draws:
+    rng = np.random.default_rng(config.seed)
+    stride = round(config.imu_rate_hz / config.camera_rate_hz)
+    n_steps = int(round(config.duration_s * config.imu_rate_hz))
+    n_steps -= n_steps % stride
+    t_imu = np.arange(n_steps + 1) / config.imu_rate_hz
+    trajectory = config.trajectory()
+    truth = trajectory.sample(t_imu)
+    imu = simulate_imu(truth, rate_hz=config.imu_rate_hz, noise=config.noise,
+                       trials=config.trials, rng=rng)
+    return _Draws(rng, get_preset(config.camera), np.asarray(config.led_positions_m, dtype=float),
+                  stride, t_imu, trajectory, truth, imu)
+
+
 def run_monte_carlo(config: MonteCarloConfig = MonteCarloConfig()) -> MonteCarloResult:
     """Simulate ``config.trials`` runs, filter them all at once and compute the statistics."""
     if (config.filter != "thesis" or config.row_time_s or config.time_offset_s
             or config.estimate_time_offset or config.magnetometer or config.timing == "rolling"):
         return _run_general(config)
-    rng = np.random.default_rng(config.seed)
-    camera = get_preset(config.camera)
-    leds = np.asarray(config.led_positions_m, dtype=float)
-    stride = round(config.imu_rate_hz / config.camera_rate_hz)
-    n_steps = int(round(config.duration_s * config.imu_rate_hz))
-    n_steps -= n_steps % stride
-    t_imu = np.arange(n_steps + 1) / config.imu_rate_hz
-    truth = config.trajectory().sample(t_imu)
-    imu = simulate_imu(truth, rate_hz=config.imu_rate_hz, noise=config.noise,
-                       trials=config.trials, rng=rng)
-    frame_idx = np.arange(0, n_steps + 1, stride)
+    d = _draw(config)
+    rng, camera, leds, stride, truth, imu = d.rng, d.camera, d.leds, d.stride, d.truth, d.imu
+    frame_idx = np.arange(0, len(d.t_imu), stride)
     frame_truth = type(truth)(*(getattr(truth, f)[frame_idx] for f in truth.__dataclass_fields__))
     frames = simulate_camera(frame_truth, leds, camera=camera, extrinsics=FRONT_CAMERA,
                              pixel_sigma_px=config.pixel_sigma_px, blocked_s=config.blocked_s,
@@ -340,25 +362,17 @@ def _run_general(config: MonteCarloConfig) -> MonteCarloResult:
     """The general path: rolling-shutter camera, :func:`vlcsim.positioning.filter.run`."""
     from vlcsim.positioning import filter as fl
 
-    rng = np.random.default_rng(config.seed)
-    camera = get_preset(config.camera)
-    leds = np.asarray(config.led_positions_m, dtype=float)
-    stride = round(config.imu_rate_hz / config.camera_rate_hz)
-    n_steps = int(round(config.duration_s * config.imu_rate_hz))
-    n_steps -= n_steps % stride
-    t_imu = np.arange(n_steps + 1) / config.imu_rate_hz
-    trajectory = config.trajectory()
-    truth = trajectory.sample(t_imu)
-    imu = simulate_imu(truth, rate_hz=config.imu_rate_hz, noise=config.noise,
-                       trials=config.trials, rng=rng)
+    d = _draw(config)
+    rng, camera, leds, stride, trajectory, imu = (d.rng, d.camera, d.leds, d.stride, d.trajectory,
+                                                  d.imu)
     # Frames stamped on the camera clock; the last one's readout must end inside the IMU data.
-    stamps = t_imu[:-stride:stride] if n_steps else t_imu[:1]
+    stamps = d.t_imu[:-stride:stride] if len(d.t_imu) > 1 else d.t_imu[:1]
     frames = simulate_rolling_camera(trajectory, stamps, leds, camera=camera,
                                      row_time_s=config.row_time_s, exposure_s=config.exposure_s,
                                      pixel_sigma_px=config.pixel_sigma_px,
                                      blocked_s=config.blocked_s, trials=config.trials,
                                      time_offset_s=config.time_offset_s, rng=rng)
-    initial = initial_filter_state(config, truth, rng)
+    initial = initial_filter_state(config, d.truth, rng)
     assumed = config.noise if config.filter_noise is None else config.filter_noise
     run = fl.run(initial,
                  fl.Imu(imu.gyro_rad_s, imu.accel_m_s2, config.imu_rate_hz,

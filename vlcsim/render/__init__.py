@@ -41,7 +41,7 @@ from vlcsim.render.frames import RADIANCE_UNIT, Basis, Composition, Frame, basis
 from vlcsim.render.launch import Window, block_seed, channels
 from vlcsim.render.launch import progress as progress_bar
 from vlcsim.render.limits import MAX_SPP, check_frame_start, check_memory
-from vlcsim.render.strategies import STATIC_ONLY, STRATEGIES, basis_images
+from vlcsim.render.strategies import BASIS_METHODS, STATIC_ONLY, STRATEGIES, basis_images
 from vlcsim.scene import Scene, load_scene, parse_leds, scene_path
 from vlcsim.timing import RollingShutter
 from vlcsim.variant import mitsuba
@@ -90,11 +90,8 @@ def row_means(scene: Scene, timing: RollingShutter, waveforms: dict | None = Non
     check_choice("row_binning", row_binning, ROW_BINNING)
     chosen = resolve_waveforms(scene, waveforms)
     for led_id, w in chosen.items():
-        for name in ("frequency_hz", "symbol_rate_hz"):
-            if hasattr(w, name):
-                timing.check_frequency(getattr(w, name), name=f"{led_id}.{name}")
-        for f in getattr(w, "frequencies_hz", ()):
-            timing.check_frequency(f, name=f"{led_id}.frequencies_hz")
+        for name, f in w.rates_hz:
+            timing.check_frequency(f, name=f"{led_id}.{name}")
     bins = sub_rows(scene.camera) if row_binning == "sub-rows" else 1.0
     return {k: binned_means(w, timing, bins, frame_index) for k, w in chosen.items()}
 
@@ -228,13 +225,19 @@ def roi_seed(seed: int, index: int) -> int:
 
 def render_basis(scene, *, camera=None, width=None, height=None, spp: int | None = None,
                  seed: int = 0, max_depth: int | None = None,
-                 world_from_camera: np.ndarray | None = None, progress: bool = False) -> Basis:
-    """Render each LED alone (at m = 1) and the ambient light alone: K+1 renders, static camera.
+                 world_from_camera: np.ndarray | None = None, progress: bool = False,
+                 method: str | None = None) -> Basis:
+    """Each LED's image (at m = 1) and the ambient light's image, from a static camera.
 
     ``world_from_camera`` (4×4, OpenCV camera frame) renders from another static pose than the
-    scene's own.
+    scene's own. ``method``: ``"one-pass"`` (default in RGB and mono variants) traces once with
+    the light-group integrator; ``"separate"`` (default in spectral variants) renders each LED
+    alone, then the ambient light (K + 1 renders). Both give the same images to float32 rounding
+    for the same seed (:data:`vlcsim.render.strategies.BASIS_METHODS`).
     """
     seed = check_int("seed", seed, 0, 2**31 - 1)
+    if method is not None:
+        check_choice("method", method, BASIS_METHODS)
     scene = _as_scene(scene, camera, width, height, spp, max_depth,
                       images=2 * len(_declared_leds(scene)) + 2,
                       camera_position_m=None if world_from_camera is None
@@ -244,7 +247,7 @@ def render_basis(scene, *, camera=None, width=None, height=None, spp: int | None
     if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
         raise ParameterError("world_from_camera", f"array of shape {pose.shape}",
                              "a finite 4x4 matrix")
-    return basis_images(scene, pose, seed=seed, spp=scene.spp, show=progress)
+    return basis_images(scene, pose, seed=seed, spp=scene.spp, show=progress, method=method)
 
 
 def row_poses(scene: Scene, timing: RollingShutter, camera_pose: Pose | None,

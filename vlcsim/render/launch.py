@@ -20,6 +20,9 @@ from vlcsim.scene import Scene
 from vlcsim.variant import mitsuba
 
 SAMPLES_PER_BLOCK = 1 << 24  # bounds the wavefront (memory) of one Mitsuba launch
+#: Film values (pixels × channels, float32) of one light-group launch: its film holds
+#: ``C·(groups + 1) + 1`` channels, so a basis of many LEDs is rendered in more, shorter blocks.
+VALUES_PER_BLOCK = 1 << 25
 
 
 @dataclass(frozen=True)
@@ -105,29 +108,45 @@ def set_crop_rows(scene: Scene, rows: int, x0: int = 0, width: int | None = None
 
 
 def render_blocks(scene: Scene, row_time_s: float, poses, seed: int, spp: int,
-                  show: bool, window: Window | None = None) -> np.ndarray:
+                  show: bool, window: Window | None = None, *, integrator=None,
+                  groups: int = 0) -> np.ndarray:
     """Render ``window`` (default: the whole frame) in blocks of rows, one launch each.
 
     Returns float32 ``(window.height, window.width, C)``; row ``r`` is sensor row ``y0 + r``.
+    With a light-group ``integrator`` (:mod:`vlcsim.plugins.integrators.light_groups`) of
+    ``groups`` groups, returns its groups, float32 ``(groups, window.height, window.width, C)``,
+    in blocks of at most :data:`VALUES_PER_BLOCK` film values.
     """
     mi = mitsuba()
     win = window or Window.full(scene.camera.width, scene.camera.height)
     h, w = win.height, win.width
     n_blocks = max(1, math.ceil(h * w * spp / SAMPLES_PER_BLOCK))
+    if integrator is not None:
+        film_values = h * w * (channels() * (groups + 1) + 1)
+        n_blocks = min(h, max(n_blocks, math.ceil(film_values / VALUES_PER_BLOCK)))
     block = math.ceil(h / n_blocks)
     sensor = scene.sensor
     sensor.set_row_time(row_time_s)
     sensor.set_row_poses(poses)
-    parts = []
+    c = channels()
+    parts = [] if integrator is None else np.empty((groups, h, w, c), np.float32)
     starts = list(range(0, h, block))
     try:
         for b, start in enumerate(progress(starts, show and len(starts) > 1, "render", "block")):
-            _set_rows(scene, min(block, h - start), win.y0 + start, win.x0, w)
-            img = mi.render(scene.mi_scene, seed=block_seed(seed, b), spp=spp)
-            parts.append(np.array(img, dtype=np.float32))
+            rows = min(block, h - start)
+            _set_rows(scene, rows, win.y0 + start, win.x0, w)
+            img = mi.render(scene.mi_scene, integrator=integrator, seed=block_seed(seed, b),
+                            spp=spp)
+            if integrator is None:
+                parts.append(np.array(img, dtype=np.float32))
+                continue
+            img = np.asarray(img, dtype=np.float32)
+            aovs = img[..., img.shape[-1] - groups * c:].reshape(rows, w, groups, c)
+            parts[:, start:start + rows] = np.moveaxis(aovs, 2, 0)
+            del img, aovs
     finally:
         _set_rows(scene, scene.camera.height, 0)
-    return np.concatenate(parts, axis=0)
+    return np.concatenate(parts, axis=0) if integrator is None else parts
 
 
 def render_rows(scene: Scene, scales: np.ndarray, row_time_s: float, poses, seed: int, spp: int,

@@ -16,11 +16,12 @@ import os
 
 from vlcsim.camera import CameraPreset
 from vlcsim.errors import ParameterError
-from vlcsim.render.launch import SAMPLES_PER_BLOCK
+from vlcsim.render.launch import SAMPLES_PER_BLOCK, VALUES_PER_BLOCK
 
 BYTES_PER_PIXEL = 96  # film block (5 float32), developed image, NumPy copies and concatenation
 BYTES_PER_IMAGE_PIXEL = 12  # one more float32 RGB image held (basis images and their stack)
 BYTES_PER_SAMPLE = 64  # wavefront state of one sample in a launch (sampler, ray, throughput)
+BYTES_PER_FILM_VALUE = 12  # a light-group launch's film value: image block, developed, NumPy copy
 T_FRAME_MAX_ROWS = 2**28  # |frame start| ≤ 2^28·τ_row (see the module docstring)
 #: The one bound on samples per pixel, checked by :func:`vlcsim.render.render` and by every
 #: command and config that takes an spp (sweeps, datasets, populations, videos). It is what the
@@ -46,7 +47,9 @@ def render_bytes(camera: CameraPreset, spp: int, images: int = 1, *, windows=Non
                  pasted: bool = False) -> int:
     """Estimated peak memory (bytes) of rendering ``camera``'s frame at ``spp``.
 
-    ``images`` counts the images held at once (``2K + 2`` for a K-LED basis). ``windows``
+    ``images`` counts the images held at once (``2K + 2`` for a K-LED basis; a basis adds the
+    film of one light-group launch, ``3·(K + 2) + 1`` values a pixel, at most
+    :data:`~vlcsim.render.launch.VALUES_PER_BLOCK`, times 12 bytes). ``windows``
     (:class:`~vlcsim.render.launch.Window` list, rendered one after another) replaces the full frame
     by the largest window; ``pasted`` adds the full-size float32 frame they are pasted into
     (``12·H·W``: 403 MB for a 7712×4352 sensor). A launch covers whole rows, so its wavefront is
@@ -58,8 +61,12 @@ def render_bytes(camera: CameraPreset, spp: int, images: int = 1, *, windows=Non
     pixels = width * height
     wavefront = max(min(pixels * spp, SAMPLES_PER_BLOCK), max(w for w, _ in sizes) * spp)
     frame = camera.width * camera.height * BYTES_PER_IMAGE_PIXEL if pasted else 0
+    groups = images // 2  # K + 1 for a basis
+    film = 0 if images <= 1 else BYTES_PER_FILM_VALUE * min(
+        pixels * (3 * (groups + 1) + 1), max(VALUES_PER_BLOCK, max(w for w, _ in sizes)
+                                             * (3 * (groups + 1) + 1)))
     return (pixels * (BYTES_PER_PIXEL + images * BYTES_PER_IMAGE_PIXEL)
-            + wavefront * BYTES_PER_SAMPLE + frame)
+            + wavefront * BYTES_PER_SAMPLE + frame + film)
 
 
 def check_memory(camera: CameraPreset, spp: int, images: int = 1, *, windows=None,

@@ -7,7 +7,8 @@
 2. The 1 m/s line walk under four LEDs (generic640 rolling shutter, 1 ms exposure, 0.5 px): the
    improved filter with each measurement at its row's time (``timing="rolling"``) against all at
    the frame time (``"frame"``); projected centres, and at ``full`` also rendered video
-   (:func:`vlcsim.video.render_sequence`, the detector's centroids, their robust σ as the filter's).
+   (:class:`vlcsim.video.RenderedTrials`: the detector's centroids, their RMS across and along
+   the readout axis as the filter's σ).
 """
 
 from __future__ import annotations
@@ -26,14 +27,11 @@ GRID_M = ((0.0, 0.0, 2.8), (1.2, 0.0, 2.8), (0.0, 1.2, 2.8), (1.2, 1.2, 2.8))
 
 def _rendered_line(runs: int, frames: int, seed: int) -> dict:
     """Position RMSE of the improved filter on rendered 1 m/s line-walk video, per timing."""
-    from vlcsim.video import VideoConfig, centroid_errors, evaluate_sequences, render_sequence
+    from vlcsim.video import RenderedTrials, render_trials
 
-    seqs = [render_sequence(VideoConfig(frames=frames, spp=2, seed=seed + 1000 * r + 1, walk="line",
-                                        walk_speed_m_s=1.0), keep_images=False)
-            for r in range(runs)]
-    sigma = max(centroid_errors(seqs)["robust_sigma_px"], 0.05)
-    return {t: evaluate_sequences(seqs, pixel_sigma_px=sigma, timing=t).summary
-            for t in ("rolling", "frame")}
+    trials = RenderedTrials(render_trials(runs, frames=frames, spp=2, seed=seed, walk="line",
+                                          walk_speed_m_s=1.0))
+    return {t: trials.evaluate(timing=t).summary for t in ("rolling", "frame")}
 
 
 def run(scale: str, out_dir, seed: int = 0) -> Entry:
@@ -100,7 +98,8 @@ def run(scale: str, out_dir, seed: int = 0) -> Entry:
             rows.append(row(f"RMSE position at 1 m/s, {t} timing (rendered)", None,
                             s_rd[t]["rmse_position_m"], "m",
                             f"office line walk rendered 160×120, 2 spp, {runs} × {frames} frames; "
-                            "the detector's centroids, their robust σ as the filter's"))
+                            "the detector's centroids, their RMS across/along the readout axis "
+                            "as the filter's σ"))
     return Entry(NAME, TITLE, figures, rows, command(NAME, scale, seed),
                  summary=f"{setting}: thesis and improved filter; 1 m/s line walk {rs_trials} × "
                          f"{rs_duration_s:g} s, rolling vs frame timing"

@@ -229,10 +229,12 @@ def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
             raise ParameterError("sweep.scene", s, "a scene with at least one modulated LED "
                                  "(square or sine waveform)")
         waveform = leds[ids.index(led)].waveform
-        changed = [p for p in WAVEFORM_PARAMETERS if p in fixed or p in axes]
-        if changed and waveform.kind != "square":
+        changed = [p for p in WAVEFORM_PARAMETERS if (p in fixed or p in axes)
+                   and p not in waveform.tone_parameters]
+        if changed:
             raise ParameterError(changed[0], f"set for LED '{led}' ({waveform.kind})",
-                                 "an LED with a square waveform")
+                                 "an LED whose waveform has it (a square wave's frequency_hz, "
+                                 "duty, phase_rad)")
 
     metrics = sweep.get("metrics")
     if metrics is None:

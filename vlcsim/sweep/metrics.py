@@ -19,7 +19,7 @@ from vlcsim.render.binning import binned_means, sub_rows
 from vlcsim.sweep.geometry import project_leds
 from vlcsim.sweep.parameters import POSE_PARAMETERS
 from vlcsim.sweep.tone_model import HarmonicSeries
-from vlcsim.waveforms import Sine, Square, tag_frequencies
+from vlcsim.waveforms import tag_frequencies
 
 
 @dataclass(frozen=True)
@@ -155,12 +155,12 @@ def contrast_model(ctx) -> float:
     RC-edged tag's own exact window means, the render's, so there the metric checks only the
     basis images); ``b̄`` is the swept LED's basis image and ``ā`` everything else
     (other LEDs at their mean level, ambient) averaged over the measured region. Exact for a
-    region whose basis images are uniform along the rows; NaN for a waveform that is neither a
-    square nor a sine.
+    region whose basis images are uniform along the rows; NaN for a waveform that is not a tag
+    (``Waveform.is_tag``).
     """
     region = _region(ctx)
     w = ctx.waveforms[ctx.led]
-    if region is None or not isinstance(w, Square | Sine):
+    if region is None or not w.is_tag:
         return float("nan")
     basis = ctx.setup.basis
     b = float(np.mean(basis.leds[ctx.led][region]))
@@ -176,7 +176,7 @@ def contrast_model(ctx) -> float:
     # over the native sub-rows of a reduced-size preset, as the composed frame is.
     means = binned_means(HarmonicSeries(w), timing, sub_rows(ctx.camera))
     profile = other / b + means[region[0]]
-    return tone_depth(profile[:, None], frequency_hz=w.frequency_hz,
+    return tone_depth(profile[:, None], frequency_hz=w.tag_frequency_hz,
                       row_time_s=timing.row_time_s)
 
 

@@ -20,11 +20,12 @@ Truncation: a square wave's ``g`` has total variation 2 per period, so ``|C_n| �
 
 ``f`` is the frequency the LED runs at, ``frequency_hz·(1 + frequency_error)``
 (:func:`actual_frequency_hz`), not the channel the detector is given: an oscillator offset moves
-the tone off the candidate, and the metric evaluated at the candidate sees that. A square wave
-with edge jitter (``jitter_s``, one seeded table of edge displacements) or first-order edges
-(``rise_tau_s``/``fall_tau_s``) has no series here (:func:`has_series`): its row means are the
-waveform's own exact window means (:meth:`vlcsim.waveforms.Waveform.mean`, the same realisation of
-the jitter as the render's), so the model is exact for every tag waveform.
+the tone off the candidate, and the metric evaluated at the candidate sees that. A waveform
+without a series (:attr:`vlcsim.waveforms.Waveform.has_series`: a square wave with edge jitter,
+one seeded table of edge displacements, or first-order edges) gives its own exact window means
+(:meth:`vlcsim.waveforms.Waveform.mean`, the same realisation of the jitter as the render's), so
+the model is exact for every tag waveform. The coefficients are the waveform's own
+(:meth:`vlcsim.waveforms.Waveform.fourier_coefficients`): a new tag needs nothing here.
 """
 
 from __future__ import annotations
@@ -32,8 +33,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from vlcsim.waveforms import Sine, Square
 
 #: Row-sequence error (absolute, in units of the LED's full level) the harmonic count aims for.
 TOLERANCE = 1e-6
@@ -43,48 +42,23 @@ _CHUNK = 4096
 
 
 def actual_frequency_hz(waveform) -> float:
-    """The frequency the LED runs at (Hz): ``frequency_hz·(1 + frequency_error)`` for a square
-    wave, ``frequency_hz`` for a sine; ``frequency_hz`` stays the detector's candidate."""
-    return float(waveform.frequency_hz) * (1.0 + float(getattr(waveform, "frequency_error", 0.0)))
+    """The frequency the LED runs at (Hz, :attr:`~vlcsim.waveforms.Waveform.actual_frequency_hz`):
+    ``frequency_hz·(1 + frequency_error)`` for a square wave; ``frequency_hz`` stays the
+    detector's candidate."""
+    return float(waveform.actual_frequency_hz)
 
 
 def has_series(waveform) -> bool:
-    """Whether :func:`harmonic_coefficients` describes the waveform: a sine, or a square wave
-    without edge jitter and first-order edges (any ``frequency_error``, linear ``rise_s``/``fall_s``)."""
-    if isinstance(waveform, Sine):
-        return True
-    return isinstance(waveform, Square) and not (
-        waveform.jitter_s or waveform.rise_tau_s or waveform.fall_tau_s)
+    """Whether :func:`harmonic_coefficients` describes the waveform (a sine, a square wave
+    without edge jitter and first-order edges)."""
+    return bool(waveform.has_series)
 
 
 def harmonic_coefficients(waveform, n: np.ndarray) -> np.ndarray:
-    """Fourier coefficients ``C_n`` (complex, n ≥ 1) of one period ``g(u)`` of the waveform.
-
-    Square: the trapezoid ``0 → 1`` over the rise ``[0, ρ]``, on until ``D``, ``1 → 0`` over the
-    fall ``[D, D + φ]`` (``ρ = rise_s·f``, ``φ = fall_s·f``, ``f`` = :func:`actual_frequency_hz`),
-    each linear piece integrated in closed form. Sine ``½(1 + depth·sin 2πu)``: ``C_1 = depth/(4i)``,
-    no other harmonic. A TypeError for any other waveform, and for a square wave with jitter or
-    first-order edges (:func:`has_series`).
-    """
-    n = np.asarray(n, dtype=np.float64)
-    if isinstance(waveform, Sine):
-        return np.where(n == 1, waveform.depth / 4j, 0j)
-    if not has_series(waveform):
-        raise TypeError(f"no harmonic model for a {type(waveform).__name__} waveform"
-                        + (" with edge jitter or first-order edges"
-                           if isinstance(waveform, Square) else ""))
-    f, duty = actual_frequency_hz(waveform), waveform.duty
-    rise, fall = waveform.rise_s * f, waveform.fall_s * f
-    u = np.array([0.0, rise, duty, duty + fall, 1.0])
-    v = np.array([0.0, 1.0, 1.0, 0.0, 0.0])
-    k = 2 * np.pi * n[:, None]
-    a, b, va = u[:-1], u[1:], v[:-1]
-    width = b - a
-    slope = np.divide(np.diff(v), width, out=np.zeros_like(width), where=width > 0)
-    ea, eb = np.exp(-1j * k * a), np.exp(-1j * k * b)
-    # ∫_a^b (v_a + s·(u − a))·e^{−iku} du
-    pieces = va * (eb - ea) / (-1j * k) + slope * (width * eb / (-1j * k) + (eb - ea) / k**2)
-    return pieces.sum(axis=1)
+    """Fourier coefficients ``C_n`` (complex, n ≥ 1) of one period ``g(u)`` of the waveform
+    (:meth:`~vlcsim.waveforms.Waveform.fourier_coefficients`): square wave, the trapezoid of its
+    edges; sine, ``C_1 = depth/(4i)`` alone. A TypeError without a series (:func:`has_series`)."""
+    return waveform.fourier_coefficients(np.asarray(n, dtype=np.float64))
 
 
 def mean_level(waveform) -> float:
@@ -110,15 +84,16 @@ def sampled_row_means(waveform, row_start_s, exposure_s: float, *,
     ``row_start_s`` are the rows' exposure starts (s); ``harmonics`` defaults to
     :func:`harmonic_count`. Summed in blocks of 4096 harmonics (memory ``rows × 4096`` complex).
     A waveform without a series (:func:`has_series`: jitter, first-order edges) gives its exact
-    window means :meth:`~vlcsim.waveforms.Waveform.mean` (``harmonics`` unused).
+    window means :meth:`~vlcsim.waveforms.Waveform.mean` (``harmonics`` unused); one whose series
+    ends (``series_harmonics``: a sine's 1) sums no further.
     """
     t = np.asarray(row_start_s, dtype=np.float64)
-    if isinstance(waveform, Square) and not has_series(waveform):
+    if not has_series(waveform):
         return waveform.mean(t, t + exposure_s)
     f = actual_frequency_hz(waveform)
     count = harmonic_count(f, exposure_s) if harmonics is None else int(harmonics)
-    if isinstance(waveform, Sine):
-        count = 1
+    if waveform.series_harmonics is not None:
+        count = min(count, waveform.series_harmonics)
     cycles = f * (t + exposure_s / 2) + waveform.phase_rad / (2 * np.pi)
     frac = cycles - np.floor(cycles)  # exact phase per row, no large arguments in exp()
     out = np.full(t.shape, mean_level(waveform))

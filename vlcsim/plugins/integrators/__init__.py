@@ -1,0 +1,1 @@
+"""Mitsuba ``integrator`` plugins of vlcsim (one per module)."""
