@@ -2,14 +2,16 @@
 baseline detectors on it (vlcsim's and the Luxapose paper's), with the per-stratum table and the
 cost, locally and, with --local-cluster N, on a Dask LocalCluster too.
 
-    python experiments/benchmark.py [--quick] [--out DIR] [--local-cluster N] [--json]
+    python experiments/benchmark.py [--quick] [--out DIR] [--local-cluster N] [--compare-kernels]
+        [--json]
 
 --quick draws 8 rooms x 2 views x 3 images (still >= 5 rooms and >= 2 cameras) in a few minutes;
 the default is 60 rooms x 3 views x 6 images = 1080 images with 3 cameras. Cost: images/s from the
 first scene draw to the last label, each room's cost over its basis renders alone, and the Dr.Jit
 kernel-cache misses of rooms whose structure (shapes and emitters by kind) came before.
 With --json the last line is one JSON object: dataset, images, rooms, cameras, images_per_s,
-baselines (detector -> the `vlcsim score` JSON), cost (and cost_dask with --local-cluster).
+baselines (detector -> the `vlcsim score` JSON), cost (and cost_dask with --local-cluster; kernels
+with --compare-kernels: the cost without and with the one-pass basis and the Dr.Jit sensor).
 """
 
 from __future__ import annotations
@@ -99,12 +101,38 @@ def print_table(scores: dict, cost: dict, out) -> None:
           f"views of a room {cost['kernel_cache_misses_later_views']}", file=out)
 
 
+def compare_kernels(config, parent: Path, table) -> dict:
+    """images/s of the same population without the kernels (``basis_method = "separate"``,
+    ``sensor_engine = "numpy"``) and with them (``"one-pass"``, ``"drjit"``), one after the
+    other in this process (the second reuses no basis: every view renders again)."""
+    from vlcsim.population.config import population_config_from_dict
+    from vlcsim.population.dataset import write_population
+
+    runs = {}
+    for name, method, engine in (("without", "separate", "numpy"),
+                                 ("with", "one-pass", "drjit")):
+        raw = json.loads(json.dumps(config.raw))
+        raw["generator"] |= {"basis_method": method, "sensor_engine": engine,
+                             "name": f"{config.name}_{name}_kernels"}
+        cfg = population_config_from_dict(raw)
+        manifest = write_population(cfg, parent / cfg.name, progress=True)
+        runs[name] = cost_summary(manifest)
+    ratio = runs["with"]["images_per_s"] / runs["without"]["images_per_s"]
+    print(f"kernels: {runs['without']['images_per_s']:.2f} images/s without (K + 1 renders, "
+          f"numpy sensor), {runs['with']['images_per_s']:.2f} with (one-pass basis, Dr.Jit "
+          f"sensor): {ratio:.2f}×", file=table)
+    return {"without": runs["without"], "with": runs["with"], "images_per_s_ratio": ratio}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help=f"{QUICK['rooms']} rooms (minutes)")
     parser.add_argument("--out", type=Path, help="dataset folder (default: a new temporary one)")
     parser.add_argument("--local-cluster", type=int, default=0, metavar="N",
                         help="also build it on a Dask LocalCluster of N workers (into OUT_dask)")
+    parser.add_argument("--compare-kernels", action="store_true",
+                        help="also build it without the kernels (K + 1 basis renders, numpy "
+                             "sensor) and with them (one-pass basis, Dr.Jit sensor): images/s")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     from vlcsim.population.dataset import write_population
@@ -139,6 +167,8 @@ def main(argv=None) -> int:
         print(f"Dask LocalCluster({args.local_cluster}): {result['cost_dask']['images_per_s']:.2f} "
               f"images/s against {cost['images_per_s']:.2f} serial; labels identical: {all(same)}",
               file=table)
+    if args.compare_kernels:
+        result["kernels"] = compare_kernels(config, out.parent, table)
     print(f"cameras: {', '.join(cameras)}; rooms {result['rooms']}; total {total:.0f} s", file=table)
     if args.json:
         print(json.dumps(result))

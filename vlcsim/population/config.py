@@ -25,6 +25,8 @@ import numpy as np
 
 from vlcsim.errors import ParameterError, check_choice
 from vlcsim.render.limits import MAX_SPP
+from vlcsim.render.strategies import BASIS_METHODS
+from vlcsim.sensor import ENGINES
 from vlcsim.sweep.config import known_keys
 from vlcsim.sweep.parameters import strict_bool, strict_int
 
@@ -261,7 +263,7 @@ CAMERA_DEFAULTS = {"preset": {"choice": ["iphone6", "pixel4", "lumia1020"]}, "sc
 
 GENERATOR_KEYS = {"name", "seed", "rooms", "views_per_room", "images_per_view", "spp", "max_depth",
                   "kinds", "splits", "room", "luminaires", "tags", "foreign", "surfaces", "camera",
-                  "max_emitters", "rectangles"}
+                  "max_emitters", "rectangles", "basis_method", "sensor_engine"}
 #: Most images and emitters a population may have (bounded before any work).
 MAX_IMAGES = 1_000_000
 MAX_EMITTERS = 64
@@ -290,6 +292,8 @@ class PopulationConfig:
     plan_hz: tuple | None = None          # a fixed tag plan (Hz), checked, instead of a drawn one
     rectangles: str = "mesh"              # rectangle emitters: "mesh" or "analytic" (rooms.scene_dict)
     positions_m: tuple | None = None      # explicit luminaire centres (m), instead of a layout
+    basis_method: str | None = None       # "one-pass" / "separate" (None: render_basis's default)
+    sensor_engine: str = "numpy"          # the sensor: "numpy" or the "drjit" kernel
 
     @property
     def images(self) -> int:
@@ -395,7 +399,11 @@ def population_config_from_dict(raw: dict) -> PopulationConfig:
         foreign=_table("generator.foreign", g.get("foreign", {}), FOREIGN_KEYS, FOREIGN_DEFAULTS),
         surfaces=_table("generator.surfaces", g.get("surfaces", {}), SURFACE_KEYS, SURFACE_DEFAULTS),
         camera=camera,
-        splits=dict(splits), positions_m=_positions(g.get("luminaires", {})))
+        splits=dict(splits), positions_m=_positions(g.get("luminaires", {})),
+        basis_method=None if g.get("basis_method") is None else check_choice(
+            "generator.basis_method", g["basis_method"], sorted(BASIS_METHODS)),
+        sensor_engine=check_choice("generator.sensor_engine", g.get("sensor_engine", "numpy"),
+                                   ENGINES))
 
 
 def _check_names(camera: dict) -> None:

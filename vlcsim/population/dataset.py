@@ -420,7 +420,8 @@ def write_room(out: Path, config: PopulationConfig, room: Room, first_image: int
         camera = scene.camera
         t = time.perf_counter()
         basis = render_basis(scene, seed=view.render_seed,
-                             world_from_camera=np.asarray(view.world_from_camera, np.float64))
+                             world_from_camera=np.asarray(view.world_from_camera, np.float64),
+                             method=config.basis_method)
         basis_s += time.perf_counter() - t
         mean_level = basis.ambient.astype(np.float64)
         for led in scene.leds:
@@ -446,11 +447,12 @@ def write_room(out: Path, config: PopulationConfig, room: Room, first_image: int
             number += 1
             if image.jpeg_quality is None:
                 sensed = apply_sensor(radiance, camera=camera, exposure_s=exposure, iso=image.iso,
-                                      seed=image.seed)
+                                      seed=image.seed, engine=config.sensor_engine)
                 pixels, suffix = sensed.image, "png"
             else:
                 sensed = apply_sensor(radiance, camera=camera, exposure_s=exposure, iso=image.iso,
-                                      seed=image.seed, output="raw", bayer=True)
+                                      seed=image.seed, output="raw", bayer=True,
+                                      engine=config.sensor_engine)
                 settings = dataclasses.replace(get_isp(image.isp), jpeg_quality=image.jpeg_quality)
                 data, _ = phone_jpeg(sensed.raw_dn, settings=settings, bayer_pattern=camera.bayer_pattern,
                                      black_level_dn=sensed.black_level_dn,
