@@ -26,7 +26,6 @@ import numpy as np
 from vlcsim.errors import ParameterError, check_choice
 from vlcsim.render.limits import MAX_SPP
 from vlcsim.render.strategies import BASIS_METHODS
-from vlcsim.sensor import ENGINES
 from vlcsim.sweep.config import known_keys
 from vlcsim.sweep.parameters import strict_bool, strict_int
 
@@ -382,6 +381,8 @@ def population_config_from_dict(raw: dict) -> PopulationConfig:
     if plan is not None and (not isinstance(plan, list) or not plan or any(
             isinstance(f, bool) or not isinstance(f, (int, float)) or not 0 < f < 1e6 for f in plan)):
         raise ParameterError("generator.tags.plan_hz", plan, "a non-empty list of frequencies in Hz")
+    from vlcsim.sensor import ENGINES  # (deferred: the sensor's imports are not needed to parse)
+
     camera = _table("generator.camera", g.get("camera", {}), CAMERA_KEYS,
                     CAMERA_DEFAULTS if "width_px" not in g.get("camera", {}) else
                     {k: v for k, v in CAMERA_DEFAULTS.items() if k != "scale"})

@@ -44,7 +44,6 @@ import numpy as np
 from vlcsim.camera import CameraPreset
 from vlcsim.errors import ParameterError, check_choice
 from vlcsim.io import read_toml
-from vlcsim.sensor import ENGINES
 from vlcsim.sweep.metrics import METRICS, default_metrics
 from vlcsim.sweep.parameters import (
     PARAMETERS,
@@ -210,6 +209,8 @@ def config_from_dict(raw: dict, *, base_dir=None) -> SweepConfig:
     max_depth = strict_int("sweep.max_depth", sweep.get("max_depth", 4), 1, 64)
     chunk_points = strict_int("sweep.chunk_points", sweep.get("chunk_points", CHUNK_POINTS), 1,
                               2**24)
+    from vlcsim.sensor import ENGINES  # (deferred: the sensor's imports are not needed to parse)
+
     sensor_engine = sweep.get("sensor_engine", "numpy")
     check_choice("sweep.sensor_engine", sensor_engine, ENGINES)
     pixels = sweep.get("pixels", "frame")
