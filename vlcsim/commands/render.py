@@ -57,6 +57,9 @@ def register(sub) -> None:
     p.add_argument("--bit-depth", type=int, choices=(8, 16), default=8, help="PNG bits per sample")
     p.add_argument("--bayer", action="store_true",
                    help="PNG: one colour per pixel through the preset's Bayer pattern, demosaiced")
+    p.add_argument("--sensor-engine", choices=("numpy", "drjit"), default="numpy",
+                   help="PNG/JPG: the numpy sensor (default, the reference) or the same model as "
+                        "one Dr.Jit kernel (docs/sensor.md; no --blooming)")
     p.add_argument("--spectral", action="store_true",
                    help="spectral rendering to raw camera RGB (needs VLCSIM_VARIANT=*_spectral)")
     p.add_argument("--camera-sensitivities", default=None,
@@ -294,7 +297,8 @@ def run(args) -> int:
                                   exposure_s=frame.metadata["timing"]["exposure_s"],
                                   seed=args.seed, output="raw" if phone else args.encoding,
                                   bit_depth_out=args.bit_depth, bayer=args.bayer or phone,
-                                  noise=NoiseSwitches(blooming=args.blooming), **kwargs)
+                                  noise=NoiseSwitches(blooming=args.blooming),
+                                  engine=args.sensor_engine, **kwargs)
             levels = {"black_level_dn": sensed.black_level_dn,
                       "white_level_dn": sensed.white_level_dn}
             if args.raw is not None:

@@ -107,6 +107,8 @@ class SensorOutput:
         read, row, column and DSNU noise, so ``raw_dn = clip(round(K·electrons + black))``.
     gain_dn_per_e : float
         System gain K used (DN/e⁻).
+    engine : str
+        The implementation that made it (:data:`ENGINES`).
     """
 
     image: np.ndarray
@@ -125,6 +127,7 @@ class SensorOutput:
     gamma: float
     bayer: bool
     noise: NoiseSwitches = field(default_factory=NoiseSwitches)
+    engine: str = "numpy"
 
     @property
     def metadata(self) -> dict:
@@ -306,7 +309,7 @@ def _expose(source: np.ndarray, factor: np.ndarray, *, camera, exposure_s, iso, 
                     gain_dn_per_e=camera.gain_dn_per_e(iso), black_level_dn=camera.black_level_dn,
                     white_level_dn=camera.white_level_dn, seed=seed, sensor_seed=sensor_seed,
                     output=output, bit_depth_out=bit_depth_out, gamma=gamma, bayer=bayer,
-                    noise=noise)
+                    noise=noise, engine=engine)
     if engine == "drjit":
         from vlcsim.sensor.kernel import expose_kernel
 
