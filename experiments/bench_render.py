@@ -93,12 +93,20 @@ def agreement_z(a, b) -> float:
     return abs(float(d.mean())) / (rms / math.sqrt(d.size)) if rms > 0 else 0.0
 
 
-def one_pass_comparison(scene, spp: int) -> dict:
-    """One-pass basis against K + 1 separate renders on ``scene``: best times of two warm calls,
-    their ratio, and the per-group agreement (same seed: largest |difference| over the group's
-    largest value; seeds 11 and 12: largest :func:`agreement_z` over the groups)."""
-    times = {m: timed(lambda m=m: render_basis(scene, seed=3, method=m)) for m in
-             ("one-pass", "separate")}
+def one_pass_comparison(scene, repeats: int = 3) -> dict:
+    """One-pass basis against K + 1 separate renders on ``scene``: best times of ``repeats`` warm
+    calls of each, interleaved (so that load from other jobs hits both alike), their ratio, and
+    the per-group agreement (same seed: largest |difference| over the group's largest value;
+    seeds 5 and 12: largest :func:`agreement_z` over the groups)."""
+    methods = ("one-pass", "separate")
+    times = dict.fromkeys(methods, math.inf)
+    for m in methods:
+        render_basis(scene, seed=3, method=m)  # warm-up (compiles each kernel once)
+    for _ in range(repeats):
+        for m in methods:
+            t = time.perf_counter()
+            render_basis(scene, seed=3, method=m)
+            times[m] = min(times[m], time.perf_counter() - t)
     same = [render_basis(scene, seed=5, method=m) for m in ("one-pass", "separate")]
     other = render_basis(scene, seed=12, method="separate")
     groups = list(same[0].leds) + [None]
@@ -170,8 +178,7 @@ def main(argv=None) -> int:
         grid = Path(tmp) / "grid32.xml"
         grid.write_text(grid_scene_xml(scene_path("office"), 32))
         for k, name in ((4, "office"), (32, grid)):
-            one_pass[k] = one_pass_comparison(load_scene(name, camera=basis_cam, spp=args.spp),
-                                              args.spp)
+            one_pass[k] = one_pass_comparison(load_scene(name, camera=basis_cam, spp=args.spp))
     basis_result = {
         "basis_width": basis_cam.width, "basis_height": basis_cam.height,
         "one_pass_speedup_k4": one_pass[4]["speedup"],

@@ -10,8 +10,9 @@ name → function in :mod:`vlcsim.render.strategies`) compute it and agree withi
     One Mitsuba render; the ``vlc_rolling_shutter`` sensor tags each ray with its row and the
     ``vlc_led`` texture scales the LED by ``M_k(row)``. Supports a camera moving during readout.
 ``basis``
-    K+1 renders (each LED alone, then the ambient light), frames composed on the host: the fast
-    path for sweeps over frequency, phase, duty, exposure, τ_row on a static camera.
+    Each LED's image and the ambient light's (one trace of the ``vlc_light_groups``
+    integrator, or K+1 renders with ``method="separate"``), frames composed on the host: the
+    fast path for sweeps over frequency, phase, duty, exposure, τ_row on a static camera.
 ``row-by-row``
     The reference: one render per row with that row's LED scales and camera pose.
 

@@ -25,7 +25,9 @@ that ``K + 1`` renders with the other emitters switched off would give.
 
 The AOVs leave the sensor's ray weight out (Mitsuba applies it to the film's own channels
 only); ``vlc_rolling_shutter``'s is 1 in RGB and mono variants. The loop is always symbolic (one
-megakernel: the ``groups`` accumulators live in registers, not in per-sample memory).
+megakernel); the ``groups`` accumulators are a local buffer of each lane (``dr.alloc_local``),
+so adding a contribution is one indexed read and write whatever the number of groups, and no
+per-sample state is kept in memory.
 
 Not supported: spectral and polarized variants (the groups are accumulated as raw film channels,
 with no spectral-to-film conversion), ``hide_emitters``, participating media.
@@ -129,9 +131,10 @@ def _define(mi) -> type:
                              self.groups - 1)
 
         def _add(self, acc, group, throughput, value, active):
-            """``acc[group] += throughput·value`` where ``active`` (one accumulator per group)."""
-            return tuple(dr.select(active & (group == i), dr.fma(throughput, value, a), a)
-                         for i, a in enumerate(acc))
+            """``acc[group] += throughput·value`` where ``active``: one indexed read and write of
+            the lane's local buffer of accumulators, whatever the number of groups."""
+            acc.write(dr.fma(throughput, value, acc.read(group, active)), group, active)
+            return acc
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
             ctx = mi.BSDFContext()
@@ -144,14 +147,14 @@ def _define(mi) -> type:
                      mi.Spectrum(1.0), mi.Float(1.0), mi.UInt32(0),
                      mi.Bool(scene.environment() is not None),
                      dr.zeros(mi.Interaction3f), mi.Float(1.0), mi.Bool(True), active, sampler,
-                     *[mi.Spectrum(0.0) for _ in range(groups)])
+                     dr.alloc_local(mi.Spectrum, groups, dr.zeros(mi.Spectrum)))
 
             def cond(ray, pi, throughput, eta, depth, valid_ray, prev_si, prev_pdf, prev_delta,
-                     active, sampler, *acc):
+                     active, sampler, acc):
                 return active
 
             def body(ray, pi, throughput, eta, depth, valid_ray, prev_si, prev_pdf, prev_delta,
-                     active, sampler, *acc):
+                     active, sampler, acc):
                 si = pi.compute_surface_interaction(ray, mi.RayFlags.All)
 
                 # Emission found by BSDF sampling (or the camera ray), MIS against NEE.
@@ -198,11 +201,11 @@ def _define(mi) -> type:
                 pi = scene.ray_intersect_preliminary(ray, coherent=False, reorder=True,
                                                      active=active)
                 return (ray, pi, throughput, eta, depth, valid_ray, prev_si, prev_pdf,
-                        prev_delta, active, sampler, *acc)
+                        prev_delta, active, sampler, acc)
 
             state = dr.while_loop(state, cond, body, mode="symbolic", label="vlc_light_groups")
-            valid_ray, acc = state[5], state[11:]
-            acc = [dr.select(valid_ray, a, 0.0) for a in acc]
+            valid_ray, buffer = state[5], state[11]
+            acc = [dr.select(valid_ray, buffer[i], 0.0) for i in range(groups)]
             total = acc[0]
             for a in acc[1:]:
                 total = total + a
