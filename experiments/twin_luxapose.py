@@ -4,7 +4,9 @@
 
 The pipeline (PnP pose of each photo, native-timing windows of the twin, ``vlcsim.compare`` and the
 issue's criteria) is :mod:`vlcsim.report.twin`; this script runs it on the given photos of the rig
-(Lumia 1020 JPEGs, full size or resized; default: every JPEG in ``../shared/real/luxapose/``,
+(Lumia 1020 JPEGs, full size, resized, cropped at the native pixel scale or rotated by 90°/180°,
+each posed with the camera at its own pixels; one that cannot be posed is skipped in one line
+with the reason and the run goes on to the summary; default: every JPEG in ``../shared/real/luxapose/``,
 the two bundled ones first; ``--quick``: ``small_blob.jpg`` only) with chosen scene parameters
 and prints, per LED, real vs sim and the criteria met. The twin's value is the median over
 ``--draws`` driver-jitter draws (default :data:`vlcsim.report.twin.DRAWS`; the draws' range in

@@ -33,7 +33,9 @@ STAGES = [
     ("vlcsim.video",),
     ("vlcsim.population",),
     ("vlcsim.score",),
+    ("vlcsim.twin",),
     ("vlcsim.report", "vlcsim.plots"),
+    ("vlcsim.plan",),
     ("vlcsim.commands", "vlcsim.cli"),
 ]
 

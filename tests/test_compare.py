@@ -94,6 +94,11 @@ def test_compare_cli_json_table_and_montage(tmp_path, capsys):
     doc = json.loads(captured.out)
     assert doc["real"]["blobs"][0]["diameter_10_px"] == doc["sim"]["blobs"][0]["diameter_10_px"]
     assert "diameter_50_px" in captured.err
+    blob = doc["real"]["blobs"][0]
+    assert blob["period_hz"] == pytest.approx(FREQ_HZ, rel=0.01)
+    assert 0 < blob["frequency_sigma_hz"] < blob["frequency_resolution_hz"]
+    assert f"measured frequency, real: {blob['period_hz']:.1f} ± {blob['frequency_sigma_hz']:.1f} Hz" \
+        in captured.err
     line = next(t for t in captured.err.splitlines() if t.strip().startswith("edge_width_us"))
     assert line.split()[1] == f"{1e6 * doc['real']['blobs'][0]['edge_width_s']:.3f}"  # µs, not 0.000 s
     m = read_image(tmp_path / "m.png")
@@ -183,3 +188,48 @@ def test_row_scatter_recovers_the_row_noise_of_a_flat_frame():
             assert c == pytest.approx(1 / np.sqrt(rows), rel=0.35)
             est.append(r**2 - c**2 * rows / cols)
         assert np.mean(est) == pytest.approx(sigma_r**2, abs=0.025)
+
+
+def test_measured_frequency_carries_its_sigma_and_resolution():
+    """Each blob's measured frequency (the detector's least-squares tone fit) comes with its
+    Cramér–Rao σ, computed with the fit's residual variance (what the model misses counts as
+    noise), so it is not below the frequency's scatter over noise draws, and the Rayleigh
+    resolution 1/(N·τ_row) of the blob's N rows."""
+    base = _banded_disc(bright=120.0, dark=40.0, skirt=False, radius=40.0)
+    freqs, sigmas = [], []
+    for seed in range(12):
+        img = base + np.random.default_rng(seed).normal(0.0, 8.0, base.shape)
+        (b,) = measure(img, camera=CAM, candidates_hz={"a": FREQ_HZ}).blobs
+        freqs.append(b.period_hz)
+        sigmas.append(b.frequency_sigma_hz)
+    (b,) = measure(base, camera=CAM, candidates_hz={"a": FREQ_HZ}).blobs
+    from vlcsim.detect import detect
+
+    (d,) = detect(base, camera=CAM, candidates_hz={"a": FREQ_HZ})
+    assert b.frequency_resolution_hz == pytest.approx(1 / (d.samples * CAM.row_time_s))
+    assert b.named_by == "detector"
+    assert np.mean(freqs) == pytest.approx(FREQ_HZ, rel=1e-3)
+    assert np.std(freqs) <= np.median(sigmas) < 0.05 * b.frequency_resolution_hz
+
+
+def test_a_window_around_a_known_led_is_always_measured():
+    """Discs under two band periods tall (radius 8–9 rows, period 10) that the blob search finds:
+    with the rig's candidate spacing the detector names no candidate (the fitted frequency is
+    too far from every one) or the wrong one (1.25); told the window holds LED "1.0", measure
+    measures the blob as it, its frequency fitted within 10 % of the candidate
+    (``named_by="window"``). Without ``led_id`` no blob of that id. An ``led_id`` that is no
+    candidate is a one-line error."""
+    from vlcsim.errors import ParameterError
+
+    cands = {str(k): FREQ_HZ * k for k in (0.8, 1.0, 1.25, 1.5)}
+    for r, centre_y in ((9, 120.0), (9, 124.0), (8, 122.5)):
+        img = _banded_disc(radius=r, skirt=False, centre=(160.0, centre_y))
+        plain = measure(img, camera=CAM, candidates_hz=cands)
+        assert not any(b.led_id == "1.0" for b in plain.blobs)
+        known = measure(img, camera=CAM, candidates_hz=cands, led_id="1.0")
+        (b,) = [b for b in known.blobs if b.led_id == "1.0"]
+        assert b.named_by == "window" and b.period_hz == pytest.approx(FREQ_HZ, rel=0.1)
+        assert b.diameter_50_px == pytest.approx(2 * r, abs=2.5) and b.bright_code == 200.0
+        assert np.isfinite(b.frequency_sigma_hz)
+    with pytest.raises(ParameterError, match="led_id"):
+        measure(img, camera=CAM, candidates_hz=cands, led_id="7")

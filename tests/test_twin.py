@@ -203,7 +203,7 @@ def test_an_led_detected_twice_keeps_its_strongest_detection(monkeypatch):
     np.testing.assert_allclose(pose[:3, :3], rot, atol=1e-5)
     two = [d for d in found if d.led_id in ("3000", "4000")]  # three blobs, two LEDs: no pose
     monkeypatch.setattr(vlcsim.detect, "detect", lambda *a, **k: two)
-    with pytest.raises(twin.TooFewLedsError, match="detected rig LEDs"):
+    with pytest.raises(twin.TooFewLedsError, match="detected map LEDs"):
         twin.solve_pose(np.zeros((4352, 7712, 3), np.uint8), cam, list_leds("luxapose_rig"))
 
 
@@ -272,3 +272,66 @@ def test_twin_photos_keeps_every_photo_under_its_name(tmp_path, monkeypatch):
     assert lines[-1] == "criteria met: 3 of 3"
     one = twin.resolve_photos([tmp_path / "other.jpg"], folder=tmp_path)  # any photo of the rig
     assert list(twin.twin_photos(one, say=lines.append)["photos"]) == ["other.jpg"]
+
+
+@pytest.fixture(scope="module")
+def copies(tmp_path_factory):
+    """Synthetic copies of small_blob.jpg (real photos present): resized to half, that copy
+    rotated by 90° and 180°, a crop of the native photo off its centre, a 226×226 resize and the
+    half copy rotated by 10°."""
+    from vlcsim.io import read_image
+
+    folder = tmp_path_factory.mktemp("copies")
+    full = read_image(REAL / "small_blob.jpg")
+    half = cv2.resize(full, (3856, 2176), interpolation=cv2.INTER_AREA)
+    turn = cv2.getRotationMatrix2D((1928, 1088), 10, 1.0)
+    made = {"half.jpg": half, "rot90.jpg": np.rot90(half), "rot180.jpg": half[::-1, ::-1],
+            "crop.jpg": full[300:3900, 900:6300], "tiny.jpg": cv2.resize(full, (226, 226),
+                                                                        interpolation=cv2.INTER_AREA),
+            "rot10.jpg": cv2.warpAffine(half, turn, (3856, 2176))}
+    for name, image in made.items():
+        cv2.imwrite(str(folder / name), np.ascontiguousarray(image)[..., ::-1],
+                    [cv2.IMWRITE_JPEG_QUALITY, 95])
+    return folder
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (REAL / "small_blob.jpg").is_file(), reason="real photos absent")
+def test_any_copy_of_a_photo_is_posed_at_its_own_scale_or_skipped_with_its_reason(copies):
+    """Resized, rotated by 90° or 180°, or cropped (at the native pixel scale, off centre): each
+    is posed with the camera at its own pixels, every LED found, the camera within 2 cm of the
+    full photo's (0.717, 0.723, 1.771) m; a 226×226 copy (no bands left) and a copy rotated by 10°
+    (bands across the rows) are one-line errors that say how the photo was taken."""
+    from vlcsim import twin as lib
+    from vlcsim.camera import get_preset
+    from vlcsim.errors import ParameterError
+
+    cam, rig = get_preset("lumia1020"), list_leds("luxapose_rig")
+    for name, how in (("half.jpg", "resized to 3856×2176"), ("rot90.jpg", "resized to 3856×2176"),
+                      ("rot180.jpg", "resized"), ("crop.jpg", "5400×3600 crop")):
+        posed = lib.pose_photo(copies / name, cam, rig, twin.FREQS)
+        assert how in posed.how
+        assert sorted(d.led_id for d in posed.detections) == sorted(EXPECTED)
+        assert np.linalg.norm(posed.pose[:3, 3] - (0.717, 0.723, 1.771)) < 0.02, name
+    for name, how in (("tiny.jpg", "226×226 crop"), ("rot10.jpg", "resized to 3856×2176")):
+        with pytest.raises(ParameterError) as err:
+            lib.pose_photo(copies / name, cam, rig, twin.FREQS)
+        assert "\n" not in str(err.value) and how in str(err.value) and "three" in str(err.value)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (REAL / "small_blob.jpg").is_file(), reason="real photos absent")
+def test_a_photo_that_cannot_be_posed_is_skipped_and_the_run_goes_on(copies, monkeypatch):
+    """twin_photos over the 226×226 copy and the half copy (renders stubbed: a black window):
+    the tiny one is an error entry said in one line, the half one is compared, and the summary
+    line comes last; an unknown scene parameter still stops the run before any photo."""
+    monkeypatch.setattr(twin, "render_window",
+                        lambda params, pose, cam, win, **_: (np.zeros((win[3], win[2], 3), np.uint8), None, 0.0))
+    lines = []
+    out = twin.twin_photos([copies / "tiny.jpg", copies / "half.jpg"], draws=1, say=lines.append)
+    assert "226×226" in out["photos"]["tiny.jpg"]["error"]
+    assert lines[0].startswith("tiny.jpg: skipped: ") and "\n" not in lines[0]
+    assert sorted(out["photos"]["half.jpg"]["leds"]) == sorted(EXPECTED)
+    assert out["criteria_total"] == 5 * len(twin.CRITERIA) and lines[-1].startswith("criteria met:")
+    with pytest.raises(ParameterError, match="params"):
+        twin.twin_photos([copies / "half.jpg"], params={"no_such": "1"}, say=lines.append)

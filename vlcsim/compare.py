@@ -20,6 +20,14 @@ orientation (rows along the readout axis, bands across it):
   ``(bright − dark)/(bright + dark)`` and ``duty`` the share of rows above the running mid-level.
 - **band period**: ``1/(f·τ_row)`` rows with the detector's refined peak frequency ``f`` and the
   camera's τ_row at the image's size.
+- **measured frequency** ``period_hz`` (Hz): that refined frequency (the least-squares tone fit
+  of :mod:`vlcsim.detect.tone`), with ``frequency_sigma_hz``, its Cramér–Rao σ over the blob's
+  profile (:func:`vlcsim.detect.tone.frequency_crb`, a lower bound: what the model misses, e.g. a
+  dome's envelope on a short blob, adds to it), and ``frequency_resolution_hz`` = 1/(N·τ_row),
+  the Rayleigh resolution of the blob's N rows (two tones closer than that are one line).
+- **named by** ``named_by``: ``detector`` (the detector named the blob) or ``window`` (the image
+  is a window around one known LED, :func:`measure`'s ``led_id``, and the detector found the
+  blob but named no candidate: too few band periods to tell the candidates apart).
 - **edge jitter** ``edge_jitter_s``: the rms residual (s) of the row profile's band edges (its
   crossings of the running mid-level, where the band swing is at least 30 % of the largest)
   about a regular grid (a line fitted to the on-edges and one to the off-edges, period free):
@@ -49,7 +57,8 @@ from vlcsim.detect.background import to_gray
 from vlcsim.errors import ParameterError
 
 #: Fields of :class:`BlobStats` compared between real and sim (in table order).
-METRICS = ("diameter_50_px", "diameter_10_px", "skirt_ratio", "period_px", "period_hz", "duty",
+METRICS = ("diameter_50_px", "diameter_10_px", "skirt_ratio", "period_px", "period_hz",
+           "frequency_sigma_hz", "frequency_resolution_hz", "duty",
            "bright_code", "dark_code", "contrast", "edge_jitter_s", "edge_width_s", "peak_code",
            "dark_mean_code", "dark_std_code", "snr_db")
 
@@ -80,6 +89,9 @@ class BlobStats:
     colour_rgb: tuple
     edge_jitter_s: float = float("nan")
     edge_width_s: float = float("nan")
+    frequency_sigma_hz: float = float("nan")
+    frequency_resolution_hz: float = float("nan")
+    named_by: str = "detector"
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -194,7 +206,8 @@ def _ring(shape, centre, r_in: float, r_out: float) -> tuple:
     return yy[keep], xx[keep]
 
 
-def blob_stats(image, detection: Detection, *, row_time_s: float) -> BlobStats:
+def blob_stats(image, detection: Detection, *, row_time_s: float,
+               named_by: str = "detector") -> BlobStats:
     """Measure one detected LED (``image`` as given to the detector, uint8 codes or float)."""
     rgb = np.asarray(image)
     axis = detection.readout_axis
@@ -257,6 +270,9 @@ def blob_stats(image, detection: Detection, *, row_time_s: float) -> BlobStats:
     else:
         rgb_mean = (peak, peak, peak)
     centroid = tuple(float(c) for c in detection.centroid_px)
+    sigma = detection.frequency_sigma_hz
+    if sigma is None:  # the 14 dB rule fits no frequency: the tone fit's σ on the core's rows
+        sigma = _frequency_sigma_hz(p, freq, row_time_s)
     return BlobStats(led_id=detection.led_id, frequency_hz=float(detection.frequency_hz),
                      centroid_px=centroid, diameter_50_px=d50, diameter_10_px=d10,
                      skirt_ratio=d10 / d50 if d50 > 0 else float("nan"), period_px=float(period),
@@ -264,7 +280,50 @@ def blob_stats(image, detection: Detection, *, row_time_s: float) -> BlobStats:
                      contrast=float(contrast), peak_code=peak, dark_mean_code=base,
                      dark_std_code=float(ring.std()) if ring.size else float("nan"),
                      snr_db=float(detection.snr_db), colour_rgb=rgb_mean, edge_jitter_s=jitter,
-                     edge_width_s=rise)
+                     edge_width_s=rise, frequency_sigma_hz=float(sigma),
+                     frequency_resolution_hz=1.0 / (max(int(detection.samples), 1) * row_time_s),
+                     named_by=named_by)
+
+
+def _frequency_sigma_hz(profile, frequency_hz: float, row_time_s: float) -> float:
+    """Cramér–Rao σ (Hz) of a tone fit at ``frequency_hz`` on a row profile (NaN if too short)."""
+    from vlcsim.detect.tone import ToneModel, frequency_crb, nuisance
+
+    nu = frequency_hz * row_time_s
+    if not 0 < nu < 0.5 or profile.size < 12:
+        return float("nan")
+    try:
+        return frequency_crb(ToneModel(profile, nuisance(profile.size, degree=3)).fit(nu)) / row_time_s
+    except ParameterError:
+        return float("nan")
+
+
+def _named_by_window(image, camera, spectra, led_id, frequency_hz: float, *, row_time_s: float,
+                     axis: int) -> Detection | None:
+    """A :class:`Detection` of the largest region the detector searched (``spectra``) as LED
+    ``led_id``: its frequency the tone fit's within half the candidate spacing of
+    ``frequency_hz`` (:func:`vlcsim.detect.tone.fit_frequency`), σ its Cramér–Rao bound."""
+    from vlcsim.detect.background import profile as row_profile
+    from vlcsim.detect.tone import ToneModel, fit_frequency, frequency_crb, nuisance
+
+    if not spectra:
+        return None
+    region = max(spectra, key=lambda r: (r.bbox_px[2] - r.bbox_px[0]) * (r.bbox_px[3] - r.bbox_px[1]))
+    x0, y0, x1, y1 = region.bbox_px
+    prof = np.asarray(row_profile(to_gray(np.asarray(image))[y0:y1, x0:x1], readout_axis=axis),
+                      dtype=np.float64)
+    nu = frequency_hz * row_time_s
+    if prof.size < 12 or not 0 < nu < 0.5:
+        return None
+    # Half the spacing of the rig's candidates at most: the fit stays on this LED's line.
+    fit = fit_frequency(ToneModel(prof, nuisance(prof.size, degree=3)), cycles_per_row=nu,
+                        span_cycles=0.1 * nu)
+    return Detection(led_id=led_id, frequency_hz=float(frequency_hz),
+                     peak_frequency_hz=fit.cycles_per_row / row_time_s, snr_db=float(
+                         region.snr_db.get(led_id, float("nan"))), centroid_px=region.centroid_px,
+                     bbox_px=region.bbox_px, area_px=int((x1 - x0) * (y1 - y0)),
+                     samples=int(prof.size), readout_axis=axis, decision="window",
+                     frequency_sigma_hz=frequency_crb(fit) / row_time_s)
 
 
 def dark_floor(gray, detections, *, tile_px: int | None = None) -> tuple[float, float]:
@@ -320,16 +379,33 @@ def row_scatter(gray, detections=(), *, tile_rows: int = 512, tile_cols: int = 1
     return float(np.median(rows)), float(np.median(cols))
 
 
-def measure(image, *, camera: CameraPreset | str, candidates_hz=None, **detect_options) -> ImageStats:
-    """Detect the LEDs of one image and measure each of them and the dark floor."""
+def measure(image, *, camera: CameraPreset | str, candidates_hz=None, led_id=None,
+            **detect_options) -> ImageStats:
+    """Detect the LEDs of one image and measure each of them and the dark floor.
+
+    ``led_id``: the image is a window around that LED (one of ``candidates_hz``, a mapping):
+    when the detector names no blob so, the largest blob it searched is measured as that LED
+    (``named_by="window"``; see the module docstring), so a window whose blob is visible is
+    always measured.
+    """
     cam = get_preset(camera) if isinstance(camera, str) else camera
     image = np.asarray(image)
     if image.ndim not in (2, 3) or image.size == 0:
         raise ParameterError("image", f"array of shape {image.shape}", "an H×W or H×W×3 image")
+    if led_id is not None and (not isinstance(candidates_hz, dict) or led_id not in candidates_hz):
+        raise ParameterError("led_id", led_id, "a key of candidates_hz (a mapping id → Hz)")
     gray = to_gray(image)
     used, axis = resolve_camera(gray.shape, cam, gray=gray)
-    found = detect(image, camera=cam, candidates_hz=candidates_hz, **detect_options)
-    blobs = tuple(blob_stats(image, d, row_time_s=used.row_time_s) for d in found)
+    spectra = [] if led_id is not None else None
+    found = detect(image, camera=cam, candidates_hz=candidates_hz, spectra=spectra, **detect_options)
+    blobs = [blob_stats(image, d, row_time_s=used.row_time_s) for d in found]
+    if led_id is not None and not any(d.led_id == led_id for d in found):
+        named = _named_by_window(image, cam, spectra, led_id, float(candidates_hz[led_id]),
+                                 row_time_s=used.row_time_s, axis=axis)
+        if named is not None:
+            blobs.append(blob_stats(image, named, row_time_s=used.row_time_s, named_by="window"))
+            found = [*found, named]
+    blobs = tuple(blobs)
     mean, std = dark_floor(gray, found)
     return ImageStats(width=int(gray.shape[1]), height=int(gray.shape[0]), readout_axis=axis,
                       row_time_s=used.row_time_s, dark_mean_code=mean, dark_std_code=std,
@@ -374,6 +450,13 @@ def format_table(real: ImageStats, sim: ImageStats | None, pairs) -> str:
         lines.append(f"LED {ref.led_id if ref.led_id is not None else '-'} "
                      f"({ref.frequency_hz:.0f} Hz)" + ("" if sim is None else
                                                        f"{'real':>16}{'sim':>12}"))
+        for side, b in (("real", r), ("sim", s if sim is not None else None)):
+            if b is not None:  # the measured frequency, its Cramér–Rao σ and the row resolution
+                lines.append(f"  measured frequency, {side}: {b.period_hz:.1f} ± "
+                             f"{b.frequency_sigma_hz:.1f} Hz (resolution of its "
+                             f"{1 / (b.frequency_resolution_hz * real.row_time_s):.0f} rows: "
+                             f"{b.frequency_resolution_hz:.0f} Hz"
+                             + (", named by the window)" if b.named_by == "window" else ")"))
         for m in METRICS:
             # Times (edge jitter, edge width) are tens of µs: shown in µs.
             k, label = (1e6, m[:-2] + "_us") if m.endswith("_s") else (1.0, m)

@@ -32,8 +32,8 @@ def test_a_missing_number_beside_computed_rows_is_refused():
 
 def test_a_photo_the_twin_cannot_pose_is_a_computed_row(tmp_path, monkeypatch):
     """The full entry takes every JPEG in the photos folder; one of another camera's aspect ratio
-    (4:3, not the Lumia's 7712:4352) is a row of 0 LEDs compared that says why, and the report
-    accepts it."""
+    (4:3, not the Lumia's 7712:4352) is taken as a crop of the sensor, shows no LED, and is a row
+    of 0 LEDs compared that says why, and the report accepts it."""
     import cv2
     import numpy as np
 
@@ -43,7 +43,7 @@ def test_a_photo_the_twin_cannot_pose_is_a_computed_row(tmp_path, monkeypatch):
     assert twin.photos_in(tmp_path) == ["other_phone.jpg"]
     entry = twin.run("full", tmp_path / "out")
     (only,) = entry.rows
-    assert only["vlcsim"] == 0.0 and "not posed" in only["note"] and "aspect ratio" in only["note"]
+    assert only["vlcsim"] == 0.0 and "not posed" in only["note"] and "three" in only["note"]
     _check_rows(entry)
 
 
@@ -85,3 +85,38 @@ def test_report_refuses_a_missing_photos_folder(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--photos" in err and str(tmp_path / "no") in err
     assert not (tmp_path / "out").exists()
+
+
+def test_rig_map_is_the_experiments_map():
+    """The report's LED map (from the bundled scene) is experiments/luxapose_rig_map.toml."""
+    from pathlib import Path
+
+    from vlcsim.positioning.locate import load_map
+
+    path = Path(__file__).resolve().parents[2] / "experiments" / "luxapose_rig_map.toml"
+    expected = {m.led_id: (m.frequency_hz, m.position_m) for m in load_map(path)}
+    found = {m.led_id: (m.frequency_hz, m.position_m) for m in twin.rig_map()}
+    assert set(found) == set(expected)
+    for led, (f, pos) in expected.items():
+        assert found[led][0] == f and found[led][1] == pytest.approx(pos, abs=1e-6)
+
+
+def test_fit_rows_report_in_sample_and_cross_validated_numbers(monkeypatch, tmp_path):
+    """fit_rows (cross-validation stubbed): two computed rows, in sample and cross-validated,
+    with the folds in the note and the share in the summary; the report accepts them."""
+    import vlcsim.twin
+
+    def fold(train, test, met, total):
+        return {"train": train, "test": test, "criteria_met": met, "criteria_total": total,
+                "fit": {"leds": {"4000": {"radius_m": 0.047}}, "beam_n": 1.8}}
+
+    monkeypatch.setattr(vlcsim.twin, "pose_photo", lambda path, *a: path.name)
+    monkeypatch.setattr(vlcsim.twin, "cross_validation", lambda posed, **_: {
+        "in_sample": fold(list(posed), list(posed), 44, 56),
+        "folds": [fold([posed[0]], [posed[1]], 15, 21), fold([posed[1]], [posed[0]], 25, 35)],
+        "criteria_met": 40, "criteria_total": 56})
+    rows, clause = twin.fit_rows(tmp_path, spp=2, draws=1)
+    assert [r["vlcsim"] for r in rows] == [44.0, 40.0] and rows[1]["unit"] == "of 56"
+    assert "scored on 2014-02-27--18-15-03-62.jpg: 15 of 21" in rows[1]["note"]
+    assert clause.endswith("40 of 56 (71%) cross-validated")
+    _check_rows(Entry("twin", "t", [], rows))

@@ -1,8 +1,9 @@
 """``vlcsim compare REAL_IMAGE SIM_IMAGE --camera P``: per-LED statistics, real beside sim.
 
-Blob diameters at 50 % and 10 % of peak, band period (px, Hz), duty, bright and dark codes,
-Michelson contrast, peak code, dark patch and the detector's SNR (:mod:`vlcsim.compare`), and a
-side-by-side crop montage (``--montage``).
+Blob diameters at 50 % and 10 % of peak, band period (px), each LED's measured frequency (Hz:
+the detector's sub-bin tone fit) with its Cramér–Rao σ and the Rayleigh resolution 1/(N·τ_row)
+of the blob's N rows, duty, bright and dark codes, Michelson contrast, peak code, dark patch and
+the detector's SNR (:mod:`vlcsim.compare`), and a side-by-side crop montage (``--montage``).
 """
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ def register(sub) -> None:
     p = sub.add_parser(
         "compare", help="compare LED blob statistics of a real and a simulated image",
         description="Measure every LED blob in a real photo and in a simulated frame (blob "
-        "diameters, band period, duty cycle, bright and dark levels, contrast, SNR) and print "
-        "them side by side.",
+        "diameters, band period, measured frequency with its σ and resolution, duty cycle, bright "
+        "and dark levels, contrast, SNR) and print them side by side.",
         epilog="example:\n  vlcsim compare photo.jpg render.png --camera lumia1020 "
         "--candidates-hz 2000,2500,3000 --montage pair.png")
     p.add_argument("real", help="real photo (PNG/JPEG/TIFF)")

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import os
 import shlex
-import time
 import warnings
 from pathlib import Path
 
@@ -37,6 +36,22 @@ import numpy as np
 from vlcsim.camera import get_preset
 from vlcsim.errors import ParameterError
 from vlcsim.report.entry import Entry, command, pick, row
+
+# The criteria, the pose, the windows and the per-LED table are the twin library's (vlcsim.twin).
+from vlcsim.twin import (
+    CRITERIA,
+    EXTRA_METRICS,
+    RULES,
+    UNITS,
+    TooFewLedsError,
+    led_table,
+    passes,
+    pick_p3p,
+    window,
+)
+
+__all__ = ["CRITERIA", "EXTRA_METRICS", "RULES", "UNITS", "TooFewLedsError", "led_table", "passes",
+           "pick_p3p", "window"]
 
 NAME = "twin"
 TITLE = "Beyond the thesis — the luxapose_rig twin against the real Luxapose photos, per LED"
@@ -65,29 +80,6 @@ ISO = 100.0
 #: Driver-jitter draws whose median is the twin's value in the full report and the experiment.
 DRAWS = 5
 
-#: (metric, kind, tolerance): "rel" |sim/real − 1| ≤ tol, "abs" |sim − real| ≤ tol, "db" the same
-#: in dB, "code" 15 % or, below 20 codes, 3 codes (issue 10).
-CRITERIA = (("period_px", "rel", 0.02), ("diameter_10_px", "rel", 0.10), ("contrast", "abs", 0.05),
-            ("bright_code", "code", 0.15), ("dark_code", "code", 0.15),
-            ("dark_std_code", "rel", 0.25), ("snr_db", "db", 3.0))
-#: Measured and shown, without a criterion.
-EXTRA_METRICS = ("diameter_50_px", "skirt_ratio", "peak_code", "edge_jitter_s", "edge_width_s")
-UNITS = {"period_px": "px", "diameter_10_px": "px", "contrast": "", "bright_code": "code",
-         "dark_code": "code", "dark_std_code": "code", "snr_db": "dB"}
-RULES = {"rel": "within {:.0%}", "abs": "within {:g}", "db": "within {:g} dB",
-         "code": "within {:.0%} or 3 codes"}
-
-
-def passes(kind: str, tol: float, real: float, sim: float) -> bool:
-    """Whether ``sim`` meets the criterion ``(kind, tol)`` against ``real`` (see :data:`CRITERIA`)."""
-    if not (np.isfinite(real) and np.isfinite(sim)):
-        return False
-    if kind == "rel":
-        return abs(sim / real - 1) <= tol if real else sim == 0
-    if kind == "code":
-        return abs(sim - real) <= (3.0 if real < 20 else tol * real)
-    return abs(sim - real) <= tol
-
 
 def photos_folder(photos=None) -> Path | None:
     """The folder of the real photos: ``photos`` (``vlcsim report --photos DIR``), else
@@ -108,112 +100,40 @@ def photos_in(folder=REAL) -> list[str]:
 
 def sensor_view(image: np.ndarray) -> np.ndarray:
     """The photo with the sensor's rows along image y (a portrait photo rotated by 90°)."""
-    return image if image.shape[1] >= image.shape[0] else np.ascontiguousarray(np.rot90(image))
+    from vlcsim.twin import sensor_view as view
 
-
-class TooFewLedsError(ParameterError):
-    """A photo shows fewer than three of the rig's LEDs: no PnP pose, so no twin."""
+    return view(image)
 
 
 def solve_pose(image, camera, leds) -> tuple[np.ndarray, list]:
-    """(world_from_camera, detections) of a photo (``camera`` at its size) against ``leds``' centres
-    (m). An LED detected twice (a split blob, a reflection) keeps its highest-SNR detection.
+    """(world_from_camera, detections) of a photo against the rig's LEDs
+    (:func:`vlcsim.twin.solve_pose` with the rig's candidates :data:`FREQS`)."""
+    from vlcsim.twin import solve_pose as solve
 
-    With exactly three LEDs PnP has two exact solutions (P3P); the one kept is the one under
-    which the blobs' widths across the rows (not cut by the bands) times their distances agree
-    best: the rig's LEDs are alike, so each one's apparent size falls as 1/distance
-    (:func:`pick_p3p`). With more LEDs the solution is unique.
-    """
-    from vlcsim.detect import detect
-    from vlcsim.detect.select import strongest_per_id
-    from vlcsim.positioning.static import solve_pose_from_detections
-
-    # a split blob or a reflection: each LED is seen once
-    strongest = strongest_per_id(detect(image, camera=camera, candidates_hz=FREQS))
-    found = list(strongest.values())
-    if len(found) < 3:
-        raise TooFewLedsError("detected rig LEDs", sorted(strongest),
-                              "at least three of the rig's LEDs (the twin's pose is a PnP pose)")
-    led_map = {led.led_id: led.centre_m for led in leds}
-    sol = solve_pose_from_detections([(d.led_id, d.centroid_px) for d in found], led_map, camera,
-                                     gravity=None)
-    pose = sol.world_from_camera
-    if len(found) == 3:
-        pose = pick_p3p(found, led_map, camera)
-    return pose, found
-
-
-def pick_p3p(found, led_map, camera) -> np.ndarray:
-    """world_from_camera of the exact P3P solution (``cv2.solveP3P``) that minimizes the spread
-    of log(blob width across the rows × distance) over the three detected LEDs."""
-    import cv2
-
-    obj = np.array([led_map[d.led_id] for d in found], np.float64)
-    img = np.array([d.centroid_px for d in found], np.float64)
-    width = np.array([d.bbox_px[2] - d.bbox_px[0] if d.readout_axis == 0 else
-                      d.bbox_px[3] - d.bbox_px[1] for d in found], np.float64)
-    _, rvecs, tvecs = cv2.solveP3P(obj, img, np.asarray(camera.camera_matrix, np.float64),
-                                   np.asarray(camera.distortion, np.float64), flags=cv2.SOLVEPNP_P3P)
-    best = None
-    for rvec, tvec in zip(rvecs, tvecs, strict=True):
-        rot, _ = cv2.Rodrigues(rvec)
-        centre = -rot.T @ tvec.ravel()
-        spread = float(np.std(np.log(width * np.linalg.norm(obj - centre, axis=1))))
-        if best is None or spread < best[0]:
-            pose = np.eye(4)
-            pose[:3, :3], pose[:3, 3] = rot.T, centre
-            best = (spread, pose)
-    return best[1]
-
-
-def window(detection, camera, *, margin: float = 4.0, multiple: int = 16) -> tuple[int, int, int, int]:
-    """(x0, y0, w, h) in px: a window around a detected blob, on the JPEG's 16 px grid, wider than tall."""
-    x0, y0, x1, y1 = detection.bbox_px
-    cx, cy = detection.centroid_px
-    half = margin * max(x1 - x0, y1 - y0, 64) / 2
-    h = int(np.ceil(2 * half / multiple) * multiple)
-    w = h + 4 * multiple
-    wx = int(np.clip(np.floor((cx - w / 2) / multiple) * multiple, 0, max(0, camera.width - w)))
-    wy = int(np.clip(np.floor((cy - h / 2) / multiple) * multiple, 0, max(0, camera.height - h)))
-    return wx, wy, min(w, camera.width), min(h, camera.height)
+    return solve(image, camera, leds, FREQS)
 
 
 def render_window(scene_params, pose, camera, win, *, spp: int, seed: int):
     """``(rgb, crop, seconds)``: the twin's phone JPEG (decoded RGB) of one native-timing window
-    ``win`` at ``pose``, the cropped preset, and the render time (s)."""
-    from vlcsim.isp import get_isp, phone_jpeg
-    from vlcsim.render import render
-    from vlcsim.scene import load_scene
-    from vlcsim.sensor import apply_sensor, lens_falloff
+    ``win`` at ``pose``, the cropped preset, and the render time (s)
+    (:func:`vlcsim.twin.render_window` of ``luxapose_rig`` at the EXIF exposure, ISO 100)."""
+    from vlcsim.twin import render_window as render
 
-    x0, y0, w, h = win
-    crop = camera.cropped(w, h, x0=x0, y0=y0)
-    t = time.perf_counter()
-    # The domes face the camera (their silhouette discs turned towards its centre).
-    at = dict(zip(("cam_x", "cam_y", "cam_z"), (f"{v:.6f}" for v in np.asarray(pose)[:3, 3]), strict=True))
-    scene = load_scene("luxapose_rig", camera=crop, spp=spp, max_depth=1,
-                       params={**at, **scene_params})
-    frame = render(scene, exposure_s=REQUESTED_EXPOSURE_S, t0_s=y0 * camera.row_time_s, seed=seed,
-                   camera_pose=lambda _t: pose)
-    seconds = time.perf_counter() - t
-    # Lens fall-off of the full sensor, cut to the window: the sensor's own fall-off normalizes
-    # the vignetting by the image's corner, which for a cropped preset is the crop's corner.
-    falloff = lens_falloff(camera)[y0:y0 + h, x0:x0 + w, None]
-    out = apply_sensor(frame.radiance * falloff, camera=crop, exposure_s=REQUESTED_EXPOSURE_S, iso=ISO,
-                       seed=seed, bayer=True, output="raw", falloff=False)
-    _, rgb = phone_jpeg(out.raw_dn, settings=get_isp("lumia1020"), black_level_dn=out.black_level_dn,
-                        white_level_dn=out.white_level_dn, bayer_pattern=crop.bayer_pattern)
-    return rgb, crop, seconds
+    return render("luxapose_rig", scene_params, pose, camera, win, spp=spp, seed=seed,
+                  exposure_s=REQUESTED_EXPOSURE_S, iso=ISO)
 
 
-def measure_led(rgb, crop, led_id):
+def measure_led(rgb, crop, led_id, candidates=None):
     """BlobStats of LED ``led_id`` in a window (``None`` where not found; a failed measurement is
-    a warning), detected against all the rig's candidates as in the whole photo (the default
-    merge gap is the lowest candidate's period)."""
+    a warning), detected against all the rig's candidates (``candidates``, default
+    :data:`FREQS`) as in the whole photo (the default merge gap is the lowest candidate's
+    period). The window is around that LED: a blob the detector finds but cannot name (too
+    few band periods to tell the candidates apart) is measured as it
+    (:func:`vlcsim.compare.measure`'s ``led_id``)."""
     from vlcsim.compare import measure
 
     try:
-        stats = measure(rgb, camera=crop, candidates_hz=FREQS)
+        stats = measure(rgb, camera=crop, candidates_hz=candidates or FREQS, led_id=led_id)
     except Exception as err:  # noqa: BLE001 — a failed measurement is a table entry
         warnings.warn(f"measure failed on LED {led_id}: {err}", stacklevel=2)
         return None
@@ -238,26 +158,6 @@ def jitter_draw(leds, k: int, params=None) -> dict:
     return out
 
 
-def led_table(real_blob, sim_blobs) -> dict:
-    """Metric → ``{"real", "sim", "pass"}`` (``pass`` ``None`` for :data:`EXTRA_METRICS`).
-    ``sim_blobs``: one BlobStats or a list of them (jitter draws): ``sim`` is the median of the
-    draws that measured it (NaN unless at least half did; each metric's own median), judged by
-    :data:`CRITERIA`, and ``sim_draws`` lists each draw's value."""
-    draws = sim_blobs if isinstance(sim_blobs, list) else [sim_blobs]
-    table = {}
-    for metric in EXTRA_METRICS + tuple(c[0] for c in CRITERIA):
-        r = float(getattr(real_blob, metric)) if real_blob else float("nan")
-        values = [float(getattr(b, metric)) if b else float("nan") for b in draws]
-        # A metric measured in fewer than half of the draws is a miss, not its lucky draws' value.
-        s = float(np.nanmedian(values)) if 2 * np.isfinite(values).sum() >= len(values) else float("nan")
-        crit = next((c for c in CRITERIA if c[0] == metric), None)
-        table[metric] = {"real": r, "sim": s,
-                         "pass": None if crit is None else passes(crit[1], crit[2], r, s)}
-        if len(draws) > 1:
-            table[metric]["sim_draws"] = values
-    return table
-
-
 def twin_photo(name: str, *, folder=REAL, params=None, spp: int = 4, seed: int = 1, leds=None,
                draws: int = 1, progress=None) -> dict:
     """``{"pose", "detected", "leds": {id: {"window", "render_s", metric: {real, sim, pass}}}}``
@@ -268,38 +168,45 @@ def twin_photo(name: str, *, folder=REAL, params=None, spp: int = 4, seed: int =
     (:func:`jitter_draw` ``k`` with render seed ``seed + k``) and the twin's value of each metric is
     the median over the draws (each draw's value in ``sim_draws``); ``render_s`` is their sum.
 
-    A photo smaller than the native 7712×4352 (a resized copy, same aspect ratio) is posed with the
-    lumia1020 scaled to its size (:meth:`~vlcsim.camera.CameraPreset.scaled`: τ_row grows as
-    the rows shrink); each LED's twin is rendered at native resolution and timing over the same
-    field and resized to the photo's window by pixel-area averaging (``cv2.INTER_AREA``; not
-    JPEG-encoded again, though a resized copy usually was), so both are measured at the photo's
-    scale. ``window`` is in the photo's pixels."""
+    A photo other than the native 7712×4352 is posed with the lumia1020 at its own pixels
+    (:func:`vlcsim.twin.photo_camera`): a resized copy (same aspect ratio) with the preset
+    scaled to its size (:meth:`~vlcsim.camera.CameraPreset.scaled`: τ_row grows as the rows
+    shrink), a crop at the native pixel scale (centred principal point; PnP's rotation takes up
+    the offset), a portrait one rotated by 90°; each LED's twin is rendered at native
+    resolution and timing over the same field and resized to the photo's window by pixel-area
+    averaging (``cv2.INTER_AREA``; not JPEG-encoded again, though a resized copy usually was),
+    so both are measured at the photo's scale. ``window`` is in the photo's pixels; ``how``
+    says which camera posed it. A photo that cannot be posed is a one-line
+    :class:`ParameterError` (:class:`TooFewLedsError` with fewer than three LEDs)."""
     import cv2
 
-    from vlcsim.camera import get_preset
     from vlcsim.errors import check_int
     from vlcsim.io import read_image
     from vlcsim.scene import list_leds
+    from vlcsim.twin import photo_camera, to_native
 
     draws = check_int("draws", draws, 1)
     native = get_preset("lumia1020")
     real = sensor_view(read_image(Path(folder) / name))
-    height, width = real.shape[:2]
-    camera = native if (width, height) == (native.width, native.height) else native.scaled(width, height)
+    camera, how = photo_camera(real.shape, native)
     rig = list_leds("luxapose_rig")
-    pose, found = solve_pose(real, camera, rig)
+    try:
+        pose, found = solve_pose(real, camera, rig)
+    except TooFewLedsError as err:  # say how the photo was taken (a crop, a resized copy)
+        raise TooFewLedsError(err.name, err.value, f"{err.expected}; the photo taken as {how}, "
+                              f"τ_row {camera.row_time_s * 1e6:.2f} µs") from None
     rows = {}
     for det in sorted(found, key=lambda d: d.frequency_hz):
         if leds is not None and det.led_id not in leds:
             continue
         win = window(det, camera)
         x0, y0, w, h = win
-        crop, native_win = camera.cropped(w, h, x0=x0, y0=y0), native_window(win, camera, native)
+        crop, native_win = camera.cropped(w, h, x0=x0, y0=y0), to_native(win, camera, native)
         sim_blobs, seconds = [], 0.0
         for k in range(draws):
             scene_params = {**(params or {}), **jitter_draw(rig, k, params)}
             sim_rgb, _, t = render_window(scene_params, pose, native, native_win, spp=spp, seed=seed + k)
-            if camera is not native:
+            if sim_rgb.shape[:2] != (h, w):
                 sim_rgb = cv2.resize(sim_rgb, (w, h), interpolation=cv2.INTER_AREA)
             sim_blobs.append(measure_led(sim_rgb, crop, det.led_id))
             seconds += t
@@ -307,17 +214,15 @@ def twin_photo(name: str, *, folder=REAL, params=None, spp: int = 4, seed: int =
         rows[det.led_id] = {"window": list(win), "render_s": seconds, **led_table(real_blob, sim_blobs)}
         if progress:
             progress(f"{name}: LED {det.led_id} Hz, window {w}×{h} at ({x0}, {y0}), {seconds:.1f} s")
-    return {"pose": pose, "detected": sorted(d.led_id for d in found), "leds": rows}
+    return {"pose": pose, "detected": sorted(d.led_id for d in found), "leds": rows, "how": how}
 
 
 def native_window(win, camera, native) -> tuple[int, int, int, int]:
     """(x0, y0, w, h) of the native sensor covering window ``win`` of ``camera`` (the native
-    camera scaled to a photo's size; the identity at native size), inside the sensor."""
-    sx, sy = native.width / camera.width, native.height / camera.height
-    x0, y0, w, h = win
-    nx0, ny0 = int(round(x0 * sx)), int(round(y0 * sy))
-    nx1, ny1 = int(round((x0 + w) * sx)), int(round((y0 + h) * sy))
-    return nx0, ny0, nx1 - nx0, ny1 - ny0
+    camera scaled or cropped to a photo; the identity at native size): :func:`vlcsim.twin.to_native`."""
+    from vlcsim.twin import to_native
+
+    return to_native(win, camera, native)
 
 
 def rows_of(name: str, res: dict, spp: int) -> list:
@@ -351,7 +256,8 @@ def run(scale: str, out_dir, seed: int = 0, *, photos=None) -> Entry:
     """Per LED, real vs twin: ``tiny`` the 4000 Hz LED of small_blob.jpg at 2 spp, ``quick`` every
     LED of small_blob.jpg (4 spp), ``full`` every photo in the folder (:func:`photos_in`; 4 spp,
     the median of :data:`DRAWS` jitter draws; a photo the twin cannot pose is a row of 0 LEDs
-    compared that says why); one note row without the photos. ``photos``: their folder
+    compared that says why) and, with both bundled photos, ``vlcsim fit-twin``'s criteria in
+    sample and cross-validated (:func:`fit_rows`); one note row without the photos. ``photos``: their folder
     (default :func:`photos_folder`'s)."""
     folder = photos_folder(photos)
     cmd = command(NAME, scale, seed) + (f" --photos {shlex.quote(str(photos))}" if photos else "")
@@ -378,11 +284,52 @@ def run(scale: str, out_dir, seed: int = 0, *, photos=None) -> Entry:
             rows.append(row(f"{name}: LEDs compared", None, 0.0, "LEDs", f"not posed: {err}"))
             continue
         rows += rows_of(name, res, spp)
+    fitted = ""
+    if scale == "full" and all((folder / n).is_file() for n in PHOTOS):
+        cv_rows, fitted = fit_rows(folder, spp=spp, draws=draws, seed=1 + seed)
+        rows += cv_rows
     return Entry(NAME, TITLE, [], rows, cmd,
                  summary=f"{', '.join(names)}; LEDs {'4000 Hz' if leds else 'all detected'}, {spp} spp, "
                          f"median of {draws} driver-jitter draw(s), "
                          f"lumia1020 at {EXPOSURE_S * 1e6:.2f} µs (two rows), ISO 100, Bayer raw → ISP "
-                         "→ JPEG q 95")
+                         "→ JPEG q 95" + fitted)
+
+
+def rig_map() -> list:
+    """The rig's LED map (:class:`vlcsim.positioning.locate.MapLed`) from the bundled scene."""
+    from vlcsim.positioning.locate import MapLed
+    from vlcsim.scene import list_leds
+
+    return [MapLed(led.led_id, float(led.waveform.frequency_hz), tuple(float(c) for c in led.centre_m))
+            for led in list_leds("luxapose_rig")]
+
+
+def fit_rows(folder, *, spp: int, draws: int, seed: int = 1) -> tuple[list, str]:
+    """Rows of ``vlcsim fit-twin`` on the two bundled photos (:func:`vlcsim.twin.cross_validation`:
+    the luminaires fitted into ``luxapose_rig``): per-LED criteria met in sample (fitted on both,
+    scored on both) and cross-validated (fitted on one photo, scored on the other, and the
+    reverse: the reported figure), and the summary's clause."""
+    from vlcsim.twin import cross_validation, pose_photo
+
+    camera, leds = get_preset("lumia1020"), rig_map()
+    posed = [pose_photo(Path(folder) / name, camera, leds, FREQS) for name in PHOTOS]
+    cv = cross_validation(posed, leds=leds, camera=camera, base="luxapose_rig",
+                          exposure_s=REQUESTED_EXPOSURE_S, iso=ISO, refine=1, spp=spp, draws=draws,
+                          seed=seed)
+    ins = cv["in_sample"]
+    folds = "; ".join(f"fitted on {', '.join(f['train'])}, scored on {', '.join(f['test'])}: "
+                      f"{f['criteria_met']} of {f['criteria_total']}" for f in cv["folds"])
+    rows = [row("fit-twin: per-LED criteria met, in sample", None, float(ins["criteria_met"]),
+                f"of {ins['criteria_total']}", "vlcsim fit-twin's luminaires (radius "
+                f"{1e3 * next(iter(ins['fit']['leds'].values()))['radius_m']:.1f} mm, cos^"
+                f"{ins['fit']['beam_n']:.2f}) fitted on both photos, scored on both"),
+            row("fit-twin: per-LED criteria met, cross-validated", None, float(cv["criteria_met"]),
+                f"of {cv['criteria_total']}", "the reported figure: fitted on one photo, scored on "
+                f"the other, and the reverse ({folds}); an LED the fitted photo does not show gets "
+                "the common level")]
+    share = cv["criteria_met"] / max(cv["criteria_total"], 1)
+    return rows, (f"; fit-twin: {ins['criteria_met']} of {ins['criteria_total']} in sample, "
+                  f"{cv['criteria_met']} of {cv['criteria_total']} ({share:.0%}) cross-validated")
 
 
 def resolve_photos(paths=(), *, folder=None, quick: bool = False) -> list[Path]:
@@ -406,10 +353,15 @@ def twin_photos(paths, *, params=None, spp: int = 4, draws: int = DRAWS, seed: i
 
     Returns ``{"photos": {name: {"pose", "leds"} or {"error"}}, "params", "spp",
     "criteria_met", "criteria_total"}``, each photo under its file name (the second of two
-    photos of one name under its path). A photo the twin cannot pose (:class:`TooFewLedsError`)
-    is an ``error`` entry and the others go on; a :class:`ParameterError` (e.g. an unknown scene
-    parameter) propagates.
+    photos of one name under its path). A photo the twin cannot pose or measure (fewer than
+    three LEDs, a size that is neither a resized copy nor a crop of the sensor, an unreadable
+    file: any :class:`ParameterError`) is an ``error`` entry, said in one line, and the others
+    go on; the scene parameters are checked first, so an unknown one stops the run before any
+    photo.
     """
+    from vlcsim.scene import read_scene_xml
+
+    read_scene_xml("luxapose_rig", params=params)  # an unknown scene parameter: nothing to go on with
     result = {"photos": {}, "params": params, "spp": spp}
     met = total = 0
     for path in map(Path, paths):
@@ -417,12 +369,13 @@ def twin_photos(paths, *, params=None, spp: int = 4, draws: int = DRAWS, seed: i
         try:
             res = twin_photo(path.name, folder=path.parent, params=params, spp=spp, seed=seed,
                              draws=draws)
-        except TooFewLedsError as err:
+        except ParameterError as err:
             say(f"{name}: skipped: {err}")
             result["photos"][name] = {"error": str(err)}
             continue
         pose = res["pose"]
-        say(f"{name}: camera at {np.round(pose[:3, 3], 3).tolist()} m, {len(res['detected'])} LEDs")
+        say(f"{name}: {res.get('how', 'native')}; camera at {np.round(pose[:3, 3], 3).tolist()} m, "
+            f"{len(res['detected'])} LEDs")
         for led_id, entry in res["leds"].items():
             x0, y0, w, h = entry["window"]
             say(f"  LED {led_id} Hz, window {w}×{h} at ({x0}, {y0}), render {entry['render_s']:.1f} s")
