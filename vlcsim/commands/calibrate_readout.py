@@ -12,19 +12,20 @@ from __future__ import annotations
 
 import sys
 
+from vlcsim.commands import add_command
 from vlcsim.errors import ParameterError
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "calibrate-readout",
-        help="measure the row time τ_row from photos of tags at known frequencies",
+    p = add_command(
+        sub, "calibrate-readout",
+        summary="measure the row time τ_row from photos of tags at known frequencies",
         description="Measure a camera's row readout time (τ_row) from photos of LED tags "
         "flickering at known frequencies, one photo per frequency: the band spacing in each "
         "photo is fitted against the frequencies. Optionally writes a camera file with the "
         "measured τ_row.",
-        epilog="example:\n  vlcsim calibrate-readout tag_1k.png tag_2k.png tag_3k.png "
-        "--frequencies-hz 1000,2000,3000 --camera iphone6")
+        examples=["vlcsim calibrate-readout tag_1k.png tag_2k.png tag_3k.png "
+                  "--frequencies-hz 1000,2000,3000 --camera iphone6"])
     p.add_argument("images", nargs="+", help="one photo per frequency (PNG/JPEG/TIFF)")
     p.add_argument("--frequencies-hz", required=True,
                    help="comma-separated tag frequency of each image, in order (Hz)")

@@ -8,14 +8,16 @@ at base ISO, unity-gain ISO, white level).
 
 from __future__ import annotations
 
+from vlcsim.commands import add_command
+
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "cameras", help="list camera presets (intrinsics, timing, sensor)",
+    p = add_command(
+        sub, "cameras", summary="list camera presets (intrinsics, timing, sensor)",
         description="List the camera presets: image size, row readout time, frame period, field "
         "of view, intrinsics and sensor numbers (gain, noise, white level). Any command's "
         "--camera takes one of these names or a camera file.",
-        epilog="example:\n  vlcsim cameras --json > cameras.json")
+        examples=["vlcsim cameras --json > cameras.json"])
     p.add_argument("--json", action="store_true",
                    help="print a JSON list of presets (the table goes to stderr)")
     p.set_defaults(func=run)

@@ -10,15 +10,17 @@ from __future__ import annotations
 
 import sys
 
+from vlcsim.commands import add_command
+
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "compare", help="compare LED blob statistics of a real and a simulated image",
+    p = add_command(
+        sub, "compare", summary="compare LED blob statistics of a real and a simulated image",
         description="Measure every LED blob in a real photo and in a simulated frame (blob "
         "diameters, band period, measured frequency with its σ and resolution, duty cycle, bright "
         "and dark levels, contrast, SNR) and print them side by side.",
-        epilog="example:\n  vlcsim compare photo.jpg render.png --camera lumia1020 "
-        "--candidates-hz 2000,2500,3000 --montage pair.png")
+        examples=["vlcsim compare photo.jpg render.png --camera lumia1020 "
+                  "--candidates-hz 2000,2500,3000 --montage pair.png"])
     p.add_argument("real", help="real photo (PNG/JPEG/TIFF)")
     p.add_argument("sim", help="simulated frame (PNG/JPEG/TIFF)")
     p.add_argument("--camera", required=True, help="camera preset (see 'vlcsim cameras')")

@@ -14,17 +14,19 @@ from __future__ import annotations
 import functools
 import sys
 
+from vlcsim.commands import add_command
+
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "dataset", help="write or validate a labelled synthetic dataset",
+    p = add_command(
+        sub, "dataset", summary="write or validate a labelled synthetic dataset",
         description="Render a labelled synthetic dataset described by a TOML config: images with "
         "LED ids, centroids and camera poses (a [dataset] table), a rendered video of a moving "
         "phone (a [video] table) or a benchmark population of generated rooms (a [generator] "
         "table). An interrupted run is completed by running it again. With --validate, check a "
         "dataset's files instead (exit status 1 on a problem).",
-        epilog="examples:\n  vlcsim dataset office.toml --out datasets/office\n"
-        "  vlcsim dataset --validate datasets/office")
+        examples=["vlcsim dataset office.toml --out datasets/office",
+                  "vlcsim dataset --validate datasets/office"])
     p.add_argument("config", nargs="?", help="dataset config (TOML), e.g. "
                    "experiments/dataset_office.toml")
     p.add_argument("--out", help="dataset folder (default: datasets/<config name>)")

@@ -11,17 +11,19 @@ import sys
 from importlib import resources
 from pathlib import Path
 
+from vlcsim.commands import add_command
+
 DEFAULT_SCENE = "office"
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "demo", help="run the whole chain on the default scene, then a small sweep",
+    p = add_command(
+        sub, "demo", summary="run the whole chain on the default scene, then a small sweep",
         description="Run the whole chain on the bundled office scene: render a rolling-shutter "
         "frame, expose it with the camera's sensor model, detect the LEDs by frequency and solve "
         "the camera's position against the scene's ground truth; then run a small frequency x "
         "exposure sweep and plot it. Everything is written into --out-dir.",
-        epilog="example:\n  vlcsim demo --out-dir demo")
+        examples=["vlcsim demo --out-dir demo"])
     p.add_argument("--out-dir", default="renders", help="output folder (default: renders)")
     p.add_argument("--scene", default=DEFAULT_SCENE,
                    help=f"bundled scene name or scene .xml file (default: {DEFAULT_SCENE})")

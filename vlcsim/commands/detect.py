@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import sys
 
+from vlcsim.commands import add_command
 from vlcsim.errors import ParameterError
 
 #: Defaults of the single-image options that have one (``--dataset`` refuses other values).
@@ -31,8 +32,8 @@ def register(sub) -> None:
     from vlcsim.detect.tone import FALSE_ALARM
     from vlcsim.score import DETECTORS
 
-    p = sub.add_parser(
-        "detect", help="detect LED ids (tag frequencies) and centroids in an image "
+    p = add_command(
+        sub, "detect", summary="detect LED ids (tag frequencies) and centroids in an image "
         "(or every image of a dataset)",
         description="Find the LEDs in a rolling-shutter photo and identify each by the frequency "
         "of its bands: id, frequency, SNR and centroid per LED. An image smaller than the "
@@ -40,8 +41,8 @@ def register(sub) -> None:
         "--crop-px. With --dataset, run a detector on every image of a benchmark dataset and "
         "write its predictions for 'vlcsim score'; with --check-plan, check a set of tag "
         "frequencies for a camera instead.",
-        epilog="examples:\n  vlcsim detect office.png --camera iphone6 --candidates-hz 600,900,1200,1500\n"
-        "  vlcsim detect --dataset bench --out predictions.json")
+        examples=["vlcsim detect office.png --camera iphone6 --candidates-hz 600,900,1200,1500",
+                  "vlcsim detect --dataset bench --out predictions.json"])
     p.add_argument("image", nargs="?", help="PNG/JPEG/TIFF frame from a rolling-shutter camera "
                    "(not with --check-plan or --dataset)")
     p.add_argument("--camera",

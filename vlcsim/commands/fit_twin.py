@@ -12,18 +12,19 @@ from __future__ import annotations
 
 import sys
 
+from vlcsim.commands import add_command
 from vlcsim.errors import ParameterError
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "fit-twin", help="fit a digital twin's LEDs to photos of a mapped room, write its scene",
+    p = add_command(
+        sub, "fit-twin", summary="fit a digital twin's LEDs to photos of a mapped room, write its scene",
         description="Build a digital twin of a room and phone from photos of its LEDs: each photo "
         "is posed against the LED map, the LEDs' luminaires (radius, intensity, beam, skirt, an "
         "intensity per LED) are fitted to the photos' bright bands, the scene is written, and the "
         "twin is rendered at every photo's pose and judged per LED against the photo.",
-        epilog="example:\n  vlcsim fit-twin a.jpg b.jpg --map experiments/luxapose_rig_map.toml "
-        "--camera lumia1020 --scene luxapose_rig --out twin.xml")
+        examples=["vlcsim fit-twin a.jpg b.jpg --map experiments/luxapose_rig_map.toml "
+                  "--camera lumia1020 --scene luxapose_rig --out twin.xml"])
     p.add_argument("photos", nargs="+", help="photos (JPEG/PNG/TIFF) of the mapped LEDs")
     p.add_argument("--map", required=True, help="LED map (TOML: [[led]] id, frequency_hz, "
                    "position_m = [x, y, z])")

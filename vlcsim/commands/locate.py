@@ -12,18 +12,19 @@ from __future__ import annotations
 
 import sys
 
+from vlcsim.commands import add_command
 from vlcsim.errors import ParameterError
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "locate", help="locate a photo against a map of LEDs (detect → PnP → pose)",
+    p = add_command(
+        sub, "locate", summary="locate a photo against a map of LEDs (detect → PnP → pose)",
         description="Find the camera's position and orientation from one photo of LEDs whose "
         "positions and frequencies are in a map: the LEDs are detected, then the pose is solved "
         "(PnP with three or more LEDs; with one or two, --gravity and the height or heading are "
         "needed). Every pose that explains the photo about equally well is printed, each with "
         "its position uncertainty.",
-        epilog="example:\n  vlcsim locate photo.jpg --camera lumia1020 --map leds.toml")
+        examples=["vlcsim locate photo.jpg --camera lumia1020 --map leds.toml"])
     p.add_argument("image", help="PNG/JPEG/TIFF frame from a rolling-shutter camera")
     p.add_argument("--camera", required=True,
                    help="camera preset (see 'vlcsim cameras') or camera file (.toml, .json)")

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import sys
 
+from vlcsim.commands import add_command
+
 
 def _pair(text: str):
     from vlcsim.errors import ParameterError
@@ -26,15 +28,15 @@ def _pair(text: str):
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "plan", help="plan where the LEDs go and at which frequencies, for the listed phones",
+    p = add_command(
+        sub, "plan", summary="plan where the LEDs go and at which frequencies, for the listed phones",
         description="Plan a VLC positioning deployment: a channel plan safe for every listed "
         "camera over its exposure range, the coverage, tags in view and predicted position error "
         "over the floor at hand-held poses, an optimised layout of N LEDs beside the regular "
         "grid, and the prediction checked by the renderer at K poses per camera.",
-        epilog="examples:\n  vlcsim plan office --cameras pixel4,iphone6 --out plans/office\n"
-        "  vlcsim plan 10x8x3 --cameras pixel4,iphone6 --leds 20 --json > plan.json\n"
-        "  vlcsim plan 10x8x3 --cameras pixel4 --layout plans/office/plan.json --check-points 0")
+        examples=["vlcsim plan office --cameras pixel4,iphone6 --out plans/office",
+                  "vlcsim plan 10x8x3 --cameras pixel4,iphone6 --leds 20 --json > plan.json",
+                  "vlcsim plan 10x8x3 --cameras pixel4 --layout plans/office/plan.json --check-points 0"])
     p.add_argument("room", help="a bundled scene (office …), a population config (.toml) or a "
                    "size LxWxH in m (10x8x3)")
     p.add_argument("--cameras", required=True, help="comma-separated camera presets or files")

@@ -9,14 +9,16 @@ from __future__ import annotations
 import functools
 import sys
 
+from vlcsim.commands import add_command
+
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "plot", help="plot a sweep result (Zarr store) to PNG files",
+    p = add_command(
+        sub, "plot", summary="plot a sweep result (Zarr store) to PNG files",
         description="Plot a result written by 'vlcsim sweep': heatmaps over two swept "
         "parameters (with the detection threshold's contour) and frequency-response curves, as "
         "PNG files.",
-        epilog="example:\n  vlcsim plot renders/example_sweep.zarr --out-dir plots")
+        examples=["vlcsim plot renders/example_sweep.zarr --out-dir plots"])
     p.add_argument("result", help="Zarr store written by 'vlcsim sweep'")
     p.add_argument("--out-dir", default="renders", help="folder for the PNG files (renders/)")
     p.add_argument("--prefix", help="file-name prefix (default: the sweep's name)")

@@ -15,6 +15,7 @@ Every size and σ is checked before any work (the run's memory is bounded, see
 
 from __future__ import annotations
 
+from vlcsim.commands import add_command
 from vlcsim.errors import ParameterError
 from vlcsim.io import check_writable_folder
 
@@ -42,13 +43,13 @@ def integer(text: str) -> float:
 
 def register(subparsers) -> None:
     """Add the ``position`` subcommand."""
-    p = subparsers.add_parser(
-        "position", help="EKF positioning Monte Carlo (one LED + IMU)",
+    p = add_command(
+        subparsers, "position", summary="EKF positioning Monte Carlo (one LED + IMU)",
         description="Monte Carlo of positioning with one LED and the phone's IMU (an extended "
         "Kalman filter): simulated walks, with the LED's image position either projected with "
         "pixel noise or detected in rendered videos; prints the position errors and the "
         "filter's consistency (NEES).",
-        epilog="example:\n  vlcsim position --trials 20 --duration-s 60 --plots plots")
+        examples=["vlcsim position --trials 20 --duration-s 60 --plots plots"])
     p.add_argument("--trials", type=integer, default=50)
     p.add_argument("--duration-s", type=float, default=120.0)
     p.add_argument("--seed", type=int, default=0)

@@ -10,6 +10,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from vlcsim.commands import add_command
 from vlcsim.errors import ParameterError
 
 #: ``--flag`` of each waveform override (``Waveform.overrides`` names).
@@ -20,13 +21,13 @@ OVERRIDE_FLAGS = {"frequency_hz": "--frequency-hz", "duty": "--duty", "bits": "-
 def register(sub) -> None:
     from vlcsim.waveforms import cli_kinds
 
-    p = sub.add_parser(
-        "render", help="render a rolling-shutter frame of a scene",
+    p = add_command(
+        sub, "render", summary="render a rolling-shutter frame of a scene",
         description="Render one rolling-shutter frame of a scene: every sensor row sees the "
         "flickering LEDs during its own exposure window. The output's extension picks what is "
         "written: .exr the linear radiance (with a PNG preview), .png the camera sensor's "
         "image, .jpg the phone's processed JPEG.",
-        epilog="example:\n  vlcsim render office --out office.png --width 640 --exposure-s 1.25e-4")
+        examples=["vlcsim render office --out office.png --width 640 --exposure-s 1.25e-4"])
     p.add_argument("scene", help="bundled scene name (see 'vlcsim scenes') or a scene .xml file")
     p.add_argument("--out", required=True, help="output .exr (linear radiance) or .png (camera)")
     p.add_argument("--strategy", default="single-pass",

@@ -10,19 +10,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from vlcsim.commands import add_command
 from vlcsim.errors import ParameterError
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "report", help="reproduce the thesis's chapter 3–4 results as a report",
+    p = add_command(
+        sub, "report", summary="reproduce the thesis's chapter 3–4 results as a report",
         description="Reproduce the figures and tables of the thesis's chapters 3 and 4 with the "
         "simulator and write a report: DIR/index.md (every figure, the table of thesis and "
         "simulated numbers, the command that regenerates each entry) and DIR/report.json. The "
         "'twin' entry compares against real Luxapose photos and is skipped, with a note, "
         "when none are found.",
-        epilog="examples:\n  vlcsim report --quick --out report\n"
-        "  vlcsim report --full --only twin --photos ~/luxapose --out report")
+        examples=["vlcsim report --quick --out report",
+                  "vlcsim report --full --only twin --photos ~/luxapose --out report"])
     scale = p.add_mutually_exclusive_group()
     for name, text in (("tiny", "smallest, for tests"), ("quick", "minutes here (default)"),
                        ("full", "thesis-sized runs")):

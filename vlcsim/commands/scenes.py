@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from vlcsim.commands import add_command
+
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "scenes", help="list bundled scenes (name, path, LED ids and frequencies)",
+    p = add_command(
+        sub, "scenes", summary="list bundled scenes (name, path, LED ids and frequencies)",
         description="List the scenes that ship with vlcsim: name, file and each LED's id, "
         "waveform and frequency. Commands that take a scene accept these names or a path to "
         "a scene .xml file.",
-        epilog="example:\n  vlcsim scenes --json > scenes.json")
+        examples=["vlcsim scenes --json > scenes.json"])
     p.add_argument("--json", action="store_true", help="print one JSON list")
     p.set_defaults(func=run)
 

@@ -11,16 +11,18 @@ from __future__ import annotations
 
 import sys
 
+from vlcsim.commands import add_command
+
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "score", help="score a detector's predictions on a benchmark dataset",
+    p = add_command(
+        sub, "score", summary="score a detector's predictions on a benchmark dataset",
         description="Score a detector's predictions on a benchmark dataset: recall, precision, "
         "false ids per frame, id accuracy and centroid error, each with its 95% interval, "
         "overall and per stratum. Predictions may come from any detector in the "
         "vlcsim-predictions format, e.g. from 'vlcsim detect --dataset'.",
-        epilog="example:\n  vlcsim detect --dataset bench --out predictions.json\n"
-        "  vlcsim score bench predictions.json --split test")
+        examples=["vlcsim detect --dataset bench --out predictions.json",
+                  "vlcsim score bench predictions.json --split test"])
     p.add_argument("dataset", help="vlcsim-population dataset folder (manifest.json, labels/)")
     p.add_argument("predictions", help="predictions file (vlcsim-predictions JSON, docs/score.md)")
     p.add_argument("--split", help="score only this split's images (e.g. test)")

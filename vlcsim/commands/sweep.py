@@ -13,16 +13,18 @@ import sys
 import time
 from pathlib import Path
 
+from vlcsim.commands import add_command
+
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "sweep", help="run a parameter sweep (TOML config) into a Zarr store",
+    p = add_command(
+        sub, "sweep", summary="run a parameter sweep (TOML config) into a Zarr store",
         description="Run a parameter sweep described by a TOML config (swept and fixed "
         "parameters, metrics) into one Zarr store, written as points finish. The config is "
         "checked before any work; --resume completes an interrupted store; --scheduler runs "
         "the points on a Dask cluster. 'vlcsim plot' draws the result.",
-        epilog="example:\n  vlcsim sweep my_sweep.toml --out my_sweep.zarr\n"
-        "  vlcsim plot my_sweep.zarr --out-dir plots")
+        examples=["vlcsim sweep my_sweep.toml --out my_sweep.zarr",
+                  "vlcsim plot my_sweep.zarr --out-dir plots"])
     p.add_argument("config", help="sweep config (TOML), e.g. vlcsim/data/example_sweep.toml in "
                    "a checkout")
     p.add_argument("--out", help="Zarr store to write (default: renders/<config name>.zarr)")

@@ -14,6 +14,8 @@ import functools
 import json
 import sys
 
+from vlcsim.commands import add_command
+
 
 def _centre(text: str) -> tuple:
     from vlcsim.errors import ParameterError
@@ -28,13 +30,13 @@ def _centre(text: str) -> tuple:
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "video", help="render a moving phone's video with IMU and ground truth",
+    p = add_command(
+        sub, "video", summary="render a moving phone's video with IMU and ground truth",
         description="Render a rolling-shutter video of a phone moving through a scene (a "
         "trajectory file, or a simulated walk), with its IMU stream, per-frame labels and the "
         "ground-truth poses. With --validate, check a video folder instead (exit status 1 on a "
         "problem).",
-        epilog="example:\n  vlcsim video office --walk loop --frames 30 --fps 10 --out walk")
+        examples=["vlcsim video office --walk loop --frames 30 --fps 10 --out walk"])
     p.add_argument("scene", nargs="?", default="office")
     p.add_argument("--out", help="output folder")
     p.add_argument("--config", help="TOML file with a [video] table (replaces the options)")
