@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     parser.add_argument("--draws", type=int, default=report_twin.DRAWS,
                         help="driver-jitter draws (median) of the scores")
     parser.add_argument("--spp", type=int, default=4)
-    parser.add_argument("--refine", type=int, default=1, help="bias-correction steps (0–5)")
+    parser.add_argument("--refine", type=int, default=2, help="bias-correction steps (0–5)")
     parser.add_argument("--per-led-radius", action="store_true", help="a radius per LED")
     parser.add_argument("--no-cut", action="store_true",
                         help="no disc edge in the fit (the radius where the skirt reaches 0.3 %%)")

@@ -56,9 +56,9 @@ def _map(path):
 def test_fit_twin_recovers_a_synthetic_rooms_luminaires(tmp_path, capsys):
     """Three renders of a synthetic room (five dome LEDs, known radius, intensities, beam and
     profile; 19–40° off axis) through the camera's sensor, ISP and JPEG: ``vlcsim fit-twin``
-    poses them (within 5 cm, PnP on 0.36 m of LEDs from 1.3 m) and recovers every intensity within 5 %, the radius within 5 % and
-    the beam exponent within 0.2; the written scene holds the fit; its JSON keeps the per-LED
-    criteria."""
+    poses them (within 5 cm: PnP on 0.36 m of LEDs from 1.3 m) and recovers every intensity
+    within 5 %, the radius within 5 % and the beam exponent within 0.2; the written scene holds
+    the fit; its JSON keeps the per-LED criteria."""
     scene = twin.write_scene(tmp_path / "truth.xml", LEDS, TRUTH)
     photos = []
     for k, pose in enumerate(POSES):

@@ -325,8 +325,10 @@ def test_a_photo_that_cannot_be_posed_is_skipped_and_the_run_goes_on(copies, mon
     """twin_photos over the 226×226 copy and the half copy (renders stubbed: a black window):
     the tiny one is an error entry said in one line, the half one is compared, and the summary
     line comes last; an unknown scene parameter still stops the run before any photo."""
-    monkeypatch.setattr(twin, "render_window",
-                        lambda params, pose, cam, win, **_: (np.zeros((win[3], win[2], 3), np.uint8), None, 0.0))
+    def black(params, pose, cam, win, **_):
+        return np.zeros((win[3], win[2], 3), np.uint8), None, 0.0
+
+    monkeypatch.setattr(twin, "render_window", black)
     lines = []
     out = twin.twin_photos([copies / "tiny.jpg", copies / "half.jpg"], draws=1, say=lines.append)
     assert "226×226" in out["photos"]["tiny.jpg"]["error"]
@@ -335,3 +337,30 @@ def test_a_photo_that_cannot_be_posed_is_skipped_and_the_run_goes_on(copies, mon
     assert out["criteria_total"] == 5 * len(twin.CRITERIA) and lines[-1].startswith("criteria met:")
     with pytest.raises(ParameterError, match="params"):
         twin.twin_photos([copies / "half.jpg"], params={"no_such": "1"}, say=lines.append)
+
+
+@pytest.mark.slow
+def test_a_twin_window_whose_blob_is_visible_is_measured():
+    """A near-axis view (camera on the floor at (0.05, 0.30, 0) m looking straight up): the 2000 Hz
+    LED's native-timing window holds a visible blob (hundreds of pixels above 50 codes) only
+    about 2.6 band periods tall, which the detector may name no candidate for; the twin's
+    measurement, told the window's LED, measures it, at the band period 1/(f·τ_row) within 5 %."""
+    from types import SimpleNamespace
+
+    from vlcsim.camera import get_preset
+
+    cam = get_preset("lumia1020")
+    centre = np.array([0.05, 0.30, 0.0])
+    pose = np.eye(4)
+    pose[:3, 3] = centre
+    c = np.array([W / 2, L / 2, 2.46]) - centre
+    u, v = cam.fx_px * c[0] / c[2] + cam.cx_px, cam.fy_px * c[1] / c[2] + cam.cy_px
+    half = 0.047 * cam.fx_px / np.linalg.norm(c)
+    det = SimpleNamespace(bbox_px=(int(u - half), int(v - half), int(u + half), int(v + half)),
+                          centroid_px=(u, v))
+    rgb, crop, _ = twin.render_window({}, pose, cam, twin.window(det, cam), spp=2, seed=1)
+    assert (rgb.mean(axis=2) > 50).sum() > 300
+    blob = twin.measure_led(rgb, crop, "2000")
+    assert blob is not None and blob.led_id == "2000"
+    assert blob.period_px == pytest.approx(1 / (2000 * cam.row_time_s), rel=0.05)
+    assert blob.diameter_10_px > 0 and np.isfinite(blob.bright_code)

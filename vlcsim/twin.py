@@ -748,23 +748,24 @@ def twin_views(posed: PosedPhoto, scene, native: CameraPreset, leds, photo_views
     return out
 
 
-def _corrected(fit: dict, seen: dict) -> dict:
-    """One bias-correction step: each parameter moved by the difference between the fit to the
-    photos (``fit``) and the same fit to the twin's renders made with it (``seen``): additive in
-    edge, skirt and beam exponent, multiplicative in radius and intensity."""
-    leds = {led: {"radius_m": v["radius_m"] ** 2 / seen["leds"][led]["radius_m"],
-                  "intensity_cd": v["intensity_cd"] ** 2 / seen["leds"][led]["intensity_cd"],
-                  "seen": v["seen"]}
+def _corrected(fit: dict, seen: dict, photos: dict) -> dict:
+    """One bias-correction step: each parameter of the current twin (``fit``) moved by the
+    difference between the fit to the photos (``photos``) and the same fit to the twin's renders
+    (``seen``), so that the twin's renders fit as the photos do: additive in edge, skirt and
+    beam exponent, multiplicative in radius and intensity."""
+    leds = {led: {"radius_m": v["radius_m"] * photos["leds"][led]["radius_m"] / seen["leds"][led]["radius_m"],
+                  "intensity_cd": v["intensity_cd"] * photos["leds"][led]["intensity_cd"]
+                  / seen["leds"][led]["intensity_cd"], "seen": v["seen"]}
             for led, v in fit["leds"].items()}
-    edge = float(np.clip(2 * fit["edge"] - seen["edge"], 0.005, 1.0))
-    length = float(np.clip(2 * fit["skirt_length"] - seen["skirt_length"], 0.01, 3.0))
-    beam = float(2 * fit["beam_n"] - seen["beam_n"])
+    edge = float(np.clip(fit["edge"] + photos["edge"] - seen["edge"], 0.005, 1.0))
+    length = float(np.clip(fit["skirt_length"] + photos["skirt_length"] - seen["skirt_length"], 0.01, 3.0))
+    beam = float(np.clip(fit["beam_n"] + photos["beam_n"] - seen["beam_n"], MIN_BEAM_N, MAX_BEAM_N))
     return {**fit, "leds": leds, "edge": edge, "skirt_length": length, "beam_n": beam,
             "params": luminaire_params(leds, edge=edge, skirt_length=length, beam_n=beam)}
 
 
 def fit_twin(paths, *, leds, camera: CameraPreset, exposure_s: float | None = None, iso: float = 100.0,
-             shared_radius: bool = True, base=None, refine: int = 1, spp: int = 4, seed: int = 1,
+             shared_radius: bool = True, base=None, refine: int = 2, spp: int = 4, seed: int = 1,
              disc_cut: bool = True, work_dir=None, say=None) -> dict:
     """Pose every photo of ``paths`` (a :class:`PosedPhoto` is taken as posed; a photo that
     cannot be posed is skipped with its reason, in one line through ``say``), fit the
@@ -823,10 +824,10 @@ def fit_twin(paths, *, leds, camera: CameraPreset, exposure_s: float | None = No
                                                                iso=iso)]
             seen = fit_luminaires(seen_views, cmap, shared_radius=shared_radius, all_ids=all_ids,
                                   disc_cut=disc_cut)
-            fit = _corrected(fit, seen)
+            fit = _corrected(fit, seen, first)
             if say:
                 say(f"refinement {step + 1}: the fit to the twin's own renders was "
-                    + ", ".join(f"{k} {seen[k]:.4g} (photos {first[k] if step == 0 else fit[k]:.4g})"
+                    + ", ".join(f"{k} {seen[k]:.4g} (photos {first[k]:.4g})"
                                 for k in ("edge", "skirt_length", "beam_n")))
     return {"posed": posed, "skipped": skipped, "fit": fit, "first_fit": first,
             "candidates": candidates, "exposure_s": exposure, "views": len(views)}
@@ -854,7 +855,7 @@ def score_twin(posed_photos, scene, camera: CameraPreset, candidates: dict, *, p
 
 
 def fit_and_score(train, test, *, leds, camera: CameraPreset, base=None, exposure_s: float | None = None,
-                  iso: float = 100.0, refine: int = 1, spp: int = 4, draws: int = 1, seed: int = 1,
+                  iso: float = 100.0, refine: int = 2, spp: int = 4, draws: int = 1, seed: int = 1,
                   shared_radius: bool = True, disc_cut: bool = True, work_dir=None, say=None) -> dict:
     """Fit on the photos ``train`` (:func:`fit_twin`), score the twin on ``test``
     (:func:`score_twin`, the median of ``draws`` driver-jitter draws where the scene has

@@ -41,8 +41,8 @@ def register(sub) -> None:
     p.add_argument("--iso", type=float, default=100.0, help="ISO of the photos (default 100)")
     p.add_argument("--per-led-radius", action="store_true",
                    help="a radius per LED (default one for alike LEDs)")
-    p.add_argument("--refine", type=int, default=1,
-                   help="bias-correction steps through the twin's renders (0–5, default 1)")
+    p.add_argument("--refine", type=int, default=2,
+                   help="bias-correction steps through the twin's renders (0–5, default 2)")
     p.add_argument("--spp", type=int, default=4, help="samples per pixel of the renders (default 4)")
     p.add_argument("--draws", type=int, default=1,
                    help="driver-jitter draws whose median scores the twin (default 1)")

@@ -21,7 +21,10 @@ consistent; only the readout direction's sign, hence the band phase, is lost):
 
 The LED phases of the real photo are unknown (the twin's are arbitrary): only phase-free numbers
 are compared. The report entry (:func:`run`) tabulates, per LED, the real and the twin's value of
-each criterion and how many criteria hold; without the photos it returns one note row.
+each criterion and how many criteria hold; at ``--full`` also ``vlcsim fit-twin``'s criteria met
+in sample and cross-validated (fitted on one photo, scored on the other, and the reverse:
+:func:`fit_rows`, the reported figure); without the photos it returns one note row. The pose,
+windows, measurement and criteria are :mod:`vlcsim.twin`'s.
 """
 
 from __future__ import annotations
@@ -314,7 +317,7 @@ def fit_rows(folder, *, spp: int, draws: int, seed: int = 1) -> tuple[list, str]
     camera, leds = get_preset("lumia1020"), rig_map()
     posed = [pose_photo(Path(folder) / name, camera, leds, FREQS) for name in PHOTOS]
     cv = cross_validation(posed, leds=leds, camera=camera, base="luxapose_rig",
-                          exposure_s=REQUESTED_EXPOSURE_S, iso=ISO, refine=1, spp=spp, draws=draws,
+                          exposure_s=REQUESTED_EXPOSURE_S, iso=ISO, refine=2, spp=spp, draws=draws,
                           seed=seed)
     ins = cv["in_sample"]
     folds = "; ".join(f"fitted on {', '.join(f['train'])}, scored on {', '.join(f['test'])}: "
