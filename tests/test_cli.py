@@ -143,8 +143,9 @@ JSON_COMMANDS = {
     "demo": lambda w: ["demo", "--out-dir", w / "demo", "--scene", "wall_plain", "--camera",
                        "generic640", "--width", 160, "--spp", 1, "--no-sweep"],
     "score": lambda w: ["score", *_population(w)],
-    "plan": lambda w: ["plan", "4x4x3", "--cameras", "pixel4", "--leds", 4, "--check-points", 0,
-                       "--out", w / "plan"],
+    "plan": lambda w: ["plan", "4x4x3", "--cameras", "pixel4", "--leds", 2, "--width", 320,
+                       "--grid-step", 1.0, "--poses", 1, "--max-evaluations", 2,
+                       "--check-points", 0],
     "fit-twin": lambda w: ["fit-twin", _office(w)[0], "--map", _office(w)[1], "--camera",
                            "generic640", "--exposure-s", 1.25e-4, "--no-score"],
 }

@@ -62,6 +62,8 @@ def register(sub) -> None:
     p.add_argument("--check-points", type=int, default=3, help="rendered checks per camera (0: "
                    "none)")
     p.add_argument("--spp", type=int, default=4, help="samples per pixel of the check's renders")
+    p.add_argument("--check-isp", default="neutral", help="the phone ISP that develops the "
+                   "check's frames into a JPEG (neutral, lumia1020; none: the sensor's image)")
     p.add_argument("--plan-rows", type=int, help="rows of the smallest decodable blob (default "
                    "96 at 640 px, scaled with --width)")
     p.add_argument("--led-diameter", type=float, default=0.6, help="LED disc diameter (m; "
@@ -85,7 +87,9 @@ def run(args) -> int:
         objective=args.objective, mount_grid_m=args.mount_grid, mount_margin_m=args.mount_margin,
         max_evaluations=args.max_evaluations,
         check_points=check_int("check_points", args.check_points, 0, 1000),
-        spp=check_int("spp", args.spp, 1, 1024), plan_rows=args.plan_rows,
+        spp=check_int("spp", args.spp, 1, 1024),
+        check_isp=None if args.check_isp == "none" else args.check_isp,
+        plan_rows=args.plan_rows,
         led_diameter_m=args.led_diameter)
     folder = None
     if args.out:

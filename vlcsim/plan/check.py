@@ -1,14 +1,16 @@
 """The rendered check: the prediction against the full chain at K sampled poses per camera.
 
 Per camera, ``K`` poses are drawn (seeded) from the evaluated ones, half among those the model
-gives a fix and half among the rest (both kinds get checked; fewer when a kind has fewer poses).
+gives a fix (of them, half among the PnP fixes where there are any) and half among the rest, so
+every kind gets checked (fewer when a kind has fewer poses).
 Each is rendered and run through the chain:
 
 * the room as a population record (:class:`vlcsim.population.rooms.Room`: the planned box with
   its wall, ceiling and floor reflectances, the LEDs as the model's Lambertian disc tags, each on
   its channel), seen from the pose (:func:`vlcsim.population.rooms.load_room`, ``mi.load_dict``);
 * rendered in one rolling-shutter pass (:func:`vlcsim.render.render`) at the metered exposure,
-  then sensor → detector (:func:`vlcsim.chain.process_frame`, the CFAR rule) at the setup's ISO;
+  then sensor (→ the phone's ISP and JPEG with ``isp``, :data:`vlcsim.isp.ISP_PRESETS`) →
+  detector (:func:`vlcsim.chain.process_frame`, the CFAR rule) at the setup's ISO;
 * the detector is told the plan's channels; a detected channel names the LED of that channel
   whose image from the prior (the true pose) is nearest the blob; a channel detected twice is
   dropped (the model's ambiguity rule), and so is a blob cut by the frame's edge (the model's
@@ -26,6 +28,10 @@ orientation and height) at the points where both agree on a fix (``None`` withou
 ``p90_error_ratio_pnp`` the same over the PnP points alone. The EKF's steady-state figure, which
 the planner's coverage uses at 1–2 tags, needs a sequence of frames and is not checked here (the
 EKF's own Monte Carlo checks it: ``docs/positioning.md``).
+
+The planner's default runs the check's frames through the ``neutral`` phone ISP and its JPEG
+(quality 95): the centroid σ floor stands for the jitter of a phone's JPEG centroids, which the
+sensor's image alone lacks.
 
 Cost: one render per checked pose (640×480, 4 spp, max depth 3: about 2–4 s each on 2 cores
 after Dr.Jit's kernels are compiled once, ~10 s) plus sensor and detector (< 1 s).
@@ -84,17 +90,21 @@ class CheckedPoint:
 
 def pick_points(model: Model, evaluation, *, per_camera: int, seed: int) -> list[tuple]:
     """``[(camera, (i, j)), …]``: ``per_camera`` pose indices per camera, half with a predicted
-    fix and half without (seeded; see the module doc)."""
+    fix (half of those PnP, where any) and half without (seeded; see the module doc)."""
     k = check_int("check_points", per_camera, 0, 1000)
     rng = np.random.default_rng([int(seed), 24])
     out = []
     for s in model.setups:
         method = evaluation.maps[s.name].method
         flat = method.ravel()
-        fix, none = np.flatnonzero(flat > 0), np.flatnonzero(flat == 0)
-        n_fix = min(len(fix), max(k - min(len(none), k // 2), 0))
-        n_none = min(len(none), k - n_fix)
-        chosen = np.concatenate([rng.choice(fix, n_fix, replace=False),
+        pnp, ekf, none = (np.flatnonzero(flat == m) for m in (2, 1, 0))
+        n_fix = min(len(pnp) + len(ekf), max(k - min(len(none), k // 2), 0))
+        n_pnp = min(len(pnp), (n_fix + 1) // 2)
+        n_ekf = min(len(ekf), n_fix - n_pnp)
+        n_pnp = min(len(pnp), n_fix - n_ekf)
+        n_none = min(len(none), k - n_pnp - n_ekf)
+        chosen = np.concatenate([rng.choice(pnp, n_pnp, replace=False),
+                                 rng.choice(ekf, n_ekf, replace=False),
                                  rng.choice(none, n_none, replace=False)]).astype(int)
         out += [(s.name, tuple(int(v) for v in np.unravel_index(c, method.shape)))
                 for c in sorted(chosen)]
@@ -121,8 +131,11 @@ def planned_room(model: Model, positions_m, frequencies_hz, setup):
 
 
 def simulate(model: Model, setup, world_from_camera, positions_m, frequencies_hz, *,
-             seed: int, spp: int = SPP, max_depth: int = MAX_DEPTH, refine: bool = True) -> dict:
-    """Render one pose and run the chain (see the module doc): ``{ids, method, error_m}``."""
+             seed: int, spp: int = SPP, max_depth: int = MAX_DEPTH, refine: bool = True,
+             isp: str | None = None) -> dict:
+    """Render one pose and run the chain (see the module doc): ``{ids, method, error_m}``;
+    ``isp`` names a phone ISP (:data:`vlcsim.isp.ISP_PRESETS`) whose JPEG the detector reads
+    (``None``: the sensor's image)."""
     from vlcsim.chain import (
         REFINE_ITERATIONS,
         process_frame,
@@ -148,9 +161,14 @@ def simulate(model: Model, setup, world_from_camera, positions_m, frequencies_hz
         channels.setdefault(float(led.waveform.frequency_hz), []).append(led)
     waveforms = {f"C{k}": leds[0].waveform for k, leds in enumerate(channels.values())}
     members = {f"C{k}": leds for k, leds in enumerate(channels.values())}
+    settings = None
+    if isp is not None:
+        from vlcsim.isp import get_isp
+
+        settings = get_isp(isp)
     result = process_frame(frame.radiance, camera=scene.camera, exposure_s=setup.exposure_s,
                            waveforms=waveforms, iso=setup.iso, seed=int(seed) + 1,
-                           world_from_camera=pose, solve_pose=False,
+                           world_from_camera=pose, solve_pose=False, isp=settings,
                            detect_options={"outlines": {k: "disk" for k in waveforms}})
     cam = scene.camera
     names = [d.led_id for d in result.detections]
@@ -193,7 +211,8 @@ def simulate(model: Model, setup, world_from_camera, positions_m, frequencies_hz
 
 
 def rendered_check(model: Model, poses: Poses, evaluation, positions_m, frequencies_hz, *,
-                   per_camera: int, seed: int, spp: int = SPP, progress=None) -> dict:
+                   per_camera: int, seed: int, spp: int = SPP, isp: str | None = None,
+                   progress=None) -> dict:
     """Check the prediction at ``per_camera`` poses per camera (see the module doc):
     ``{"checked_points": […], "prediction_agreement": {…}}``."""
     setups = {s.name: s for s in model.setups}
@@ -205,7 +224,7 @@ def rendered_check(model: Model, poses: Poses, evaluation, positions_m, frequenc
         pred = model.predict(s, pose, positions_m, frequencies_hz)
         t = time.perf_counter()
         sim = simulate(model, s, pose, positions_m, frequencies_hz, seed=int(seed) + 101 * n,
-                       spp=spp)
+                       spp=spp, isp=isp)
         points.append(CheckedPoint(
             camera=name, index=(i, j), position_m=tuple(float(v) for v in pose[:3, 3]),
             predicted_ids=tuple(f"T{k}" for k in np.flatnonzero(pred.decodable)),

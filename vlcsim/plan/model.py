@@ -45,18 +45,21 @@ the rendered check uses the true pose, which picks the same LED whenever the pri
 reuse distance, since co-visible LEDs get distinct channels where the plan allows).
 
 **Position error** (the predicted RMS 3-D error, m): with ≥ 3 decodable tags, PnP's first-order
-covariance (:func:`vlcsim.positioning.uncertainty.position_covariance`: the sandwich form of
-the least-squares pose) with each centroid's σ from the centroid σ model
+covariance (:func:`vlcsim.positioning.uncertainty.position_covariance`: the sandwich form of the
+least-squares pose) with each centroid's σ from the centroid σ model
 (:func:`~vlcsim.positioning.uncertainty.centroid_sigma_px` of the blob: its floor
-``√(0.35² + (0.003·D)²)`` px; the chain places hidden readout edges from the mapped LED size, so
-no hidden-edge term), error ``√tr Σ``. With 1–2 decodable tags (or collinear ones), the one-LED +
-IMU EKF's steady-state RMS error (:func:`ekf_error_m`: the thesis EKF's Monte Carlo,
-:func:`vlcsim.positioning.montecarlo.run_monte_carlo`, with one LED at the ceiling height and the
-centroid σ of a tag at that distance, its expected hidden readout edges included:
-:func:`blob_sigma_px`). With none: no fix (``inf``). Beside it, the single frame's error that a
-rendered frame can check (``frame_error_m``): the position from those 1–2 tags with the
-orientation (and, for one, the height) held known, as the IMU gives them
-(``position_covariance`` with no rotation free and the position's ``xy`` or ``xyz``).
+``√(0.35² + (0.003·D)²)`` px; no hidden-edge term: the detector fits an ellipse to a disc's lit
+rows' edges, and the chain places a mask's hidden edges from the mapped LED's size), plus the
+perspective bias of each blob's centroid (a disc's image centroid is not the image of its
+centre: :func:`polygon_centroid` of the projected outline), propagated through the solver's
+gain (:func:`fix_error_m`): error ``√(tr Σ + |b|²)``. With 1–2 decodable tags (or collinear
+ones), the one-LED + IMU EKF's steady-state RMS error (:func:`ekf_error_m`: the thesis EKF's
+Monte Carlo, :func:`vlcsim.positioning.montecarlo.run_monte_carlo`, with one LED at the ceiling
+height and the centroid σ floor of a tag at that distance). With none: no fix (``inf``). Beside
+it, the single frame's error that a rendered frame can check (``frame_error_m``): the position
+from those 1–2 tags with the orientation (and, for one, the height) held known, as the IMU gives
+them (``position_covariance`` with no rotation free and the position's ``xy`` or ``xyz``), with
+the same bias term.
 
 **Coverage** at a target error: the share of sampled poses whose predicted error is at most
 ``target_error_m``; the p90 error counts the poses without a fix as ``inf``.
@@ -383,7 +386,7 @@ class Model:
             if math.isfinite(e):
                 return "pnp", e, e
         use = slice(0, min(count, 2))
-        sigma = np.array([blob_sigma_px(r, c, p, self.led.duty, refined=False)
+        sigma = np.array([blob_sigma_px(r, c, p, self.led.duty, refined=True)
                           for r, c, p in zip(rows[use], cols[use], period[use], strict=True)])
         frame = fix_error_m(world_from_camera, positions_m[use], setup.camera, sigma, bias[use],
                             rotation_axes="", position_axes="xy" if len(sigma) == 1 else "xyz")
@@ -423,10 +426,12 @@ def fix_error_m(world_from_camera, positions_m, camera, sigma_px, bias_px, *,
 def blob_sigma_px(rows: float, cols: float, period_rows: float, duty: float, *,
                   refined: bool) -> tuple[float, float]:
     """``(σ_x, σ_y)`` (px) of a tag blob's centroid by the centroid σ model
-    (:func:`centroid_sigma_px`): its floor, plus — unless ``refined`` (the chain places hidden
-    readout edges from the mapped LED's size after a first pose) — the expected hidden-edge term:
-    each end of the blob lies in a dark band with probability ``1 − duty``, hidden within the
-    band's ``(1 − duty)·period_rows`` rows."""
+    (:func:`centroid_sigma_px`): its floor, plus — unless ``refined`` — the expected hidden-edge
+    term of a mask centroid: each end of the blob lies in a dark band with probability
+    ``1 − duty``, hidden within the band's ``(1 − duty)·period_rows`` rows. The planner's discs
+    take ``refined``: the detector fits an ellipse to a disc's lit rows' edges, whose centroid a
+    hidden edge does not bias (the σ model's rule), and the chain's PnP places the hidden edges of
+    a mask centroid from the mapped LED's size."""
     plain = np.array(centroid_sigma_px(blob_detection(rows, cols)))
     if refined:
         return float(plain[0]), float(plain[1])
@@ -483,14 +488,14 @@ def ekf_error_m(setup: CameraSetup, led_z_m: float, led: LedModel, frequency_hz:
     """Steady-state RMS position error (m) of the thesis EKF (one LED + IMU, BMI160 noise, 10 fps
     camera, 100 Hz IMU; :func:`vlcsim.positioning.montecarlo.run_monte_carlo`, :data:`EKF_TRIALS`
     × :data:`EKF_DURATION_S` s, seed 0, the second half's RMS) with the LED at ``led_z_m`` and the
-    centroid σ of its blob seen from the walk's height (:func:`blob_sigma_px`, hidden edges
-    included, the RMS of both axes), in the native camera's pixels."""
+    centroid σ of its blob seen from the walk's height (:func:`blob_sigma_px`: the floor, the
+    RMS of both axes), in the native camera's pixels."""
     native = get_preset(setup.name)
     scale = native.width / setup.camera.width
     distance = max(led_z_m - EKF_WALK_HEIGHT_M, 0.1)
     d_px = setup.camera.fy_px * led.diameter_m / distance
     period = 1.0 / (float(frequency_hz) * setup.camera.row_time_s)
-    sx, sy = blob_sigma_px(d_px, d_px, period, led.duty, refined=False)
+    sx, sy = blob_sigma_px(d_px, d_px, period, led.duty, refined=True)
     sigma = math.sqrt((sx ** 2 + sy ** 2) / 2) * scale
     return _ekf_rms(setup.name, round(float(led_z_m), 4), round(float(sigma), 4))
 

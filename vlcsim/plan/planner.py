@@ -51,6 +51,7 @@ class PlanSettings:
     max_evaluations: int = 200
     check_points: int = 3
     spp: int = 4
+    check_isp: str | None = "neutral"
     plan_rows: int | None = None
     led_diameter_m: float = 0.6
     led_intensity_cd: float | None = None   # default: the 0.6 m disc's luminance kept
@@ -102,6 +103,10 @@ def run_plan(s: PlanSettings, *, progress=None) -> tuple[dict, dict]:
     intensity = (base.intensity_cd * (s.led_diameter_m / base.diameter_m) ** 2
                  if s.led_intensity_cd is None else s.led_intensity_cd)
     led = LedModel(diameter_m=s.led_diameter_m, intensity_cd=intensity)
+    if s.check_isp is not None:
+        from vlcsim.isp import get_isp
+
+        get_isp(s.check_isp)
     setups = [camera_setup(c, width_px=s.width_px, exposure_range_s=s.exposure_range_s, led=led,
                            iso=s.iso) for c in check_cameras(s.cameras)]
     rows = s.rows
@@ -161,7 +166,7 @@ def run_plan(s: PlanSettings, *, progress=None) -> tuple[dict, dict]:
     say(f"layout ({source}, {len(positions)} LEDs): coverage {ev.summary['coverage_fraction']:.3f}"
         f" at {s.target_error_m:g} m, p90 {ev.summary['p90_position_error_m']:.3f} m")
     check = rendered_check(model, poses, ev, positions, freqs, per_camera=s.check_points,
-                           seed=s.seed, spp=s.spp, progress=say) if s.check_points else {
+                           seed=s.seed, spp=s.spp, isp=s.check_isp, progress=say) if s.check_points else {
         "checked_points": [], "prediction_agreement": {"points": 0,
                                                        "decode_agreement_fraction": None,
                                                        "p90_error_ratio": None}}
