@@ -25,6 +25,12 @@ def test_json_contract_and_outputs(tmp_path, capsys):
                 "prediction_agreement"):
         assert key in doc
     assert 0.0 <= doc["coverage_fraction"] <= 1.0
+    # the p90 over the poses with a fix never exceeds the one that counts no fix as infinite
+    assert 0.0 < doc["fix_fraction"] <= 1.0 and doc["p90_position_error_with_fix_m"] > 0
+    if doc["p90_position_error_m"] is not None:
+        assert doc["p90_position_error_with_fix_m"] <= doc["p90_position_error_m"]
+    else:
+        assert doc["fix_fraction"] < 0.9
     assert len(doc["plan"]["leds"]) == 4
     assert all(v["safe"] for v in doc["plan"]["check"].values())
     assert {led["frequency_hz"] for led in doc["plan"]["leds"]} <= set(doc["plan"]["channels_hz"])

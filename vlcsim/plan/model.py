@@ -514,10 +514,13 @@ class CameraMap:
     def summary(self, target_error_m: float) -> dict:
         e = self.error_m.ravel()
         p90 = float(np.percentile(e, 90, method="higher"))
+        fixed = e[np.isfinite(e)]
         return {"coverage_fraction": float(np.mean(e <= target_error_m)),
                 "fix_fraction": float(np.mean(np.isfinite(e))),
                 "pnp_fraction": float(np.mean(self.method == 2)),
                 "p90_position_error_m": p90,
+                "p90_position_error_with_fix_m": float(np.percentile(fixed, 90, method="higher"))
+                if fixed.size else math.inf,
                 "median_position_error_m": float(np.percentile(e, 50, method="higher")),
                 "mean_tags_in_view": float(self.in_view.mean()),
                 "mean_decodable_tags": float(self.decodable.mean())}
@@ -537,7 +540,9 @@ def evaluate(model: Model, poses: Poses, positions_m, frequencies_hz, *,
              target_error_m: float) -> Evaluation:
     """Every camera at every sampled pose (:meth:`Model.predict`); the summary per camera and
     overall: ``coverage_fraction`` the worst camera's, ``p90_position_error_m`` the worst
-    camera's (``inf`` where more than 10% of its poses have no fix)."""
+    camera's (``inf`` where more than 10% of its poses have no fix),
+    ``p90_position_error_with_fix_m`` the worst camera's over its poses with a fix and
+    ``fix_fraction`` the worst camera's share of poses with a fix."""
     target = check_positive("target_error_m", target_error_m, "m")
     pos = np.asarray(positions_m, float)
     n = len(pos)
@@ -560,6 +565,9 @@ def evaluate(model: Model, poses: Poses, positions_m, frequencies_hz, *,
     per = {k: m.summary(target) for k, m in maps.items()}
     summary = {"coverage_fraction": min(v["coverage_fraction"] for v in per.values()),
                "p90_position_error_m": max(v["p90_position_error_m"] for v in per.values()),
+               "p90_position_error_with_fix_m": max(v["p90_position_error_with_fix_m"]
+                                                    for v in per.values()),
+               "fix_fraction": min(v["fix_fraction"] for v in per.values()),
                "per_camera": per}
     return Evaluation(maps=maps, covisibility=covis, target_error_m=target, summary=summary)
 

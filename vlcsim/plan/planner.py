@@ -188,6 +188,8 @@ def run_plan(s: PlanSettings, *, progress=None) -> tuple[dict, dict]:
                     "check": plan_report(setups, channels, plan_rows=rows)},
            "coverage_fraction": ev.summary["coverage_fraction"],
            "p90_position_error_m": ev.summary["p90_position_error_m"],
+           "p90_position_error_with_fix_m": ev.summary["p90_position_error_with_fix_m"],
+           "fix_fraction": ev.summary["fix_fraction"],
            "per_camera": ev.summary["per_camera"],
            "optimisation": optimisation,
            "checked_points": check["checked_points"],
