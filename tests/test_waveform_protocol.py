@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -168,3 +169,37 @@ def test_render_row_means_and_command_overrides(triangle):
     assert out == {"tag": triangle(321.0)}
     with pytest.raises(ParameterError, match="--duty"):
         override_waveforms(scene.leds, waveform="test_triangle", frequency_hz=321.0, duty=0.3)
+
+
+def test_a_list_field_is_parsed_from_scene_xml_by_its_declaration():
+    """The vlc_led plugin parses a kind's list fields from their XML strings as the class
+    declares them (``list_fields``): no list of names in the plugin."""
+    from vlcsim.plugins.textures.vlc_led import waveform_spec_from_properties
+
+    @dataclass(frozen=True)
+    class Steps(Waveform):
+        levels: tuple
+        step_s: float
+        kind = "test_steps"
+        list_fields: ClassVar[dict] = {"levels": float}
+
+        @property
+        def average(self) -> float:
+            return float(np.mean(self.levels))
+
+    try:
+        spec = waveform_spec_from_properties({"waveform": "test_steps", "levels": "0.2, 1, 0.5",
+                                              "step_s": 1e-3})
+        assert spec["levels"] == [0.2, 1.0, 0.5]
+        ook = waveform_spec_from_properties({"waveform": "ook", "bits": "1011",
+                                             "symbol_rate_hz": 1000.0})
+        assert ook["bits"] == [1, 0, 1, 1]
+        fsk = waveform_spec_from_properties({"waveform": "fsk", "symbols": "0, 1, 1",
+                                             "frequencies_hz": "800, 1200",
+                                             "symbol_rate_hz": 100.0})
+        assert fsk["symbols"] == [0, 1, 1] and fsk["frequencies_hz"] == [800.0, 1200.0]
+        # one value is a one-element list
+        assert waveform_spec_from_properties({"waveform": "test_steps", "levels": "1",
+                                              "step_s": 1e-3})["levels"] == [1.0]
+    finally:
+        WAVEFORMS.pop("test_steps", None)

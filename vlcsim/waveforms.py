@@ -16,6 +16,7 @@ give the declarative form used in scene files and metadata.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
+from typing import ClassVar
 
 import numpy as np
 
@@ -62,6 +63,9 @@ class Waveform:
     overrides: tuple[str, ...] | None = None
     #: Highest harmonic of the series (None: unbounded; see :meth:`fourier_coefficients`).
     series_harmonics: int | None = None
+    #: List-valued fields and their element type, given in a scene's XML as strings:
+    #: ``"1, 0, 1"`` (or binary digits without commas, ``"1011"``, for an ``int`` field).
+    list_fields: ClassVar[dict] = {}
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -430,6 +434,7 @@ class OOK(_PeriodicPiecewiseLinear):
     bits: tuple
     symbol_rate_hz: float
     manchester: bool = True
+    list_fields: ClassVar[dict] = {"bits": int}
     phase_rad: float = 0.0
     rise_s: float = 0.0
     fall_s: float = 0.0
@@ -564,6 +569,7 @@ class FSK(Waveform):
     duty: float = 0.5
     _squares: tuple = field(init=False, repr=False, compare=False)
     kind = "fsk"
+    list_fields: ClassVar[dict] = {"symbols": int, "frequencies_hz": float}
 
     def __post_init__(self):
         freqs = tuple(check_positive("frequencies_hz", f, "Hz") for f in self.frequencies_hz)

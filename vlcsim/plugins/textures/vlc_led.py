@@ -57,23 +57,27 @@ import numpy as np
 
 from vlcsim import luminaire as lum
 from vlcsim.errors import ParameterError
-from vlcsim.waveforms import waveform_from_dict
+from vlcsim.waveforms import WAVEFORMS, waveform_from_dict
 
 PLUGIN_NAME = "vlc_led"
-LIST_KEYS = frozenset({"bits", "symbols", "frequencies_hz"})
 _CLASSES: dict[str, type] = {}  # variant name → class
 
 
 def waveform_spec_from_properties(props: dict) -> dict:
-    """Waveform dict from texture properties (lists given as strings such as ``"1011"``/``"1,2"``)."""
+    """Waveform dict from texture properties: the kind's list fields (``Waveform.list_fields``)
+    given as strings such as ``"1, 0, 1"``, or binary digits ``"1011"`` for an integer field."""
     spec = {"kind": props.get("waveform", "square")}
+    cls = WAVEFORMS.get(spec["kind"])
+    list_fields = getattr(cls, "list_fields", {})
     for name, value in props.items():
         if name == "waveform" or name in lum.KEYS:
             continue
-        if name in LIST_KEYS and isinstance(value, str):
-            items = list(value) if name == "bits" and "," not in value else value.split(",")
+        kind = list_fields.get(name)
+        if kind is not None and isinstance(value, str):
+            compact = kind is int and "," not in value and set(value.strip()) <= {"0", "1"}
+            items = list(value.strip()) if compact else value.split(",")
             try:
-                value = [float(v) if name == "frequencies_hz" else int(v) for v in items if v.strip()]
+                value = [kind(v) for v in items if v.strip()]
             except ValueError:
                 raise ParameterError(name, value, "a list of numbers (e.g. '1011' or '1, 0, 1')") \
                     from None
