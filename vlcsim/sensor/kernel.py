@@ -178,7 +178,9 @@ def _core(layout: _Layout, flat, leds, weights, qe, cfa, gain, offset, table, pa
         pixel = local_row * layout.shape[1] + (col - layout.origin_px[1])
         lam = radiance(pixel * 3 + c) * dr.gather(m.Float, qe, c)
     else:
-        lam = radiance(dr.arange(m.UInt, elements)) * dr.gather(m.Float, qe, channel)
+        # element i of a given radiance is flat[i]: no gather; a basis is composed per element
+        own = flat if layout.leds is None else radiance(dr.arange(m.UInt, elements))
+        lam = own * dr.gather(m.Float, qe, channel)
     if layout.gain:
         lam = lam * gain
     lam = lam + dark
