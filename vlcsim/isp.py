@@ -381,8 +381,10 @@ def read_raw(path) -> tuple[np.ndarray, dict]:
     return read_image(path, name="raw"), meta
 
 
-#: Neutral settings: no colour change, sRGB-like display gamma without toe or shoulder, q = 95.
-NEUTRAL = IspSettings(source="neutral: identity white balance and colour matrix, γ = 2.2")
+#: Neutral settings: no colour change, the sensor's display gamma ``x^(1/2.2)`` (its ``"gamma"``
+#: output) without toe or shoulder, q = 95.
+NEUTRAL = IspSettings(tone=ToneCurve(gamma=2.2, power=1.0),
+                      source="neutral: identity white balance and colour matrix, γ = 2.2")
 
 #: Per-camera ISP settings; ``lumia1020`` is calibrated on the two Luxapose photos by
 #: ``experiments/compare_real.py --calibrate`` (each value's fit: ``docs/optics_isp.md``

@@ -251,6 +251,68 @@ def test_predicted_snr_matches_the_detector_statistic_on_simulated_noise():
         assert np.mean(measured) == pytest.approx(predicted, abs=1.5), fill
 
 
+def test_predicted_snr_follows_the_isp_the_jpeg_went_through():
+    """The same blob developed by the lumia1020 ISP (white balance, 14.75× digital gain, toe and
+    shoulder; planar raw, no JPEG): the predicted SNR with ``isp`` is the mean of the detector's
+    SNR over noise draws within 1.5 dB, below the ISP's clipping and in it (the bright phases
+    clip, the dark bands stay), where the sensor's own γ 2.2 output would predict otherwise."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from vlcsim.detect.background import detrend, profile, to_gray
+    from vlcsim.detect.spectrum import analyze
+    from vlcsim.isp import develop, get_isp
+    from vlcsim.render.binning import binned_means, sub_rows
+    from vlcsim.render.frames import Basis, compose
+    from vlcsim.sensor import NoiseSwitches, apply_sensor
+    from vlcsim.sensor.radiometry import photons_per_radiance
+    from vlcsim.waveforms import Square
+
+    camera = replace(get_preset("generic640").scaled(160), prnu=0.0, dsnu_e=0.0, column_fpn_e=0.0,
+                     vignetting_corner=1.0)
+    exposure, iso = 2e-4, 800.0
+    timing = camera.rolling_shutter(exposure_s=exposure)
+    mask = np.zeros((camera.height, camera.width), bool)
+    mask[30:90, 60:100] = True
+    per_radiance = (photons_per_radiance(camera, exposure) * np.asarray(camera.quantum_efficiency)).mean()
+    tone = Square(700.0, duty=0.5)
+    isp = get_isp("lumia1020")
+    for fill in (0.05, 0.3):
+        led = np.zeros((camera.height, camera.width, 3), np.float32)
+        led[mask] = fill * camera.saturation_capacity_e(iso) / per_radiance
+        basis = Basis(leds={"T": led}, ambient=np.zeros_like(led), metadata={})
+        args = (SimpleNamespace(led_id="T"), basis, {"T": tone}, mask)
+        predicted = pd.predicted_snr_db(*args, camera=camera, timing=timing, iso=iso, isp=isp)
+        plain = pd.predicted_snr_db(*args, camera=camera, timing=timing, iso=iso)
+        radiance = compose(basis, {"T": binned_means(tone, timing, sub_rows(camera))})
+        measured = []
+        for seed in range(12):
+            raw = apply_sensor(radiance, camera=camera, exposure_s=exposure, iso=iso, seed=seed,
+                               noise=NoiseSwitches(prnu=False, dsnu=False, column=False),
+                               falloff=False, output="raw", bayer=False)
+            image = develop(raw.raw_dn, settings=isp, black_level_dn=raw.black_level_dn,
+                            white_level_dn=raw.white_level_dn, dither_seed=seed)
+            x = profile(to_gray(image) / 255, mask=mask)
+            measured.append(analyze(detrend(x), row_time_s=camera.row_time_s,
+                                    candidates_hz=[700.0]).snr_db[0])
+        assert np.mean(measured) == pytest.approx(predicted, abs=1.5), fill
+        assert abs(plain - np.mean(measured)) > 3.0, fill   # the ISP is what the label follows
+
+
+def test_auto_exposure_meters_the_developed_picture():
+    """Through an ISP with digital gain g the brightest pixels reach the fill after the gain:
+    the exposure is 1/g of the sensor output's."""
+    from vlcsim.isp import get_isp
+
+    camera = get_preset("generic640").scaled(64)
+    radiance = np.full((camera.height, camera.width, 3), 0.01, np.float32)
+    radiance[:4, :4] = 5.0
+    isp = get_isp("lumia1020")
+    plain = pd.auto_exposure(radiance, camera, iso=100, low_s=1e-9, high_s=1.0)
+    assert pd.auto_exposure(radiance, camera, iso=100, low_s=1e-9, high_s=1.0, isp=isp) \
+        == pytest.approx(plain / isp.exposure_gain, rel=1e-12)
+
+
 @pytest.mark.slow
 def test_dataset_command_writes_a_population_from_a_generator_config(tmp_path):
     import subprocess

@@ -61,9 +61,8 @@ MOTION_POSE_SAMPLES = 4
 #: periods in the exposure) reads this, not −∞.
 MIN_PREDICTED_SNR_DB = -40.0
 GAMMA = 2.2   # the encoding of the predicted SNR's profile (the sensor's default output)
-#: Σw² of the Rec. 601 luma weights: the variance of the gray of three independent channels
-#: (the detector's gray, vlcsim.detect.background.to_gray)
-LUMA_NOISE = 0.299 ** 2 + 0.587 ** 2 + 0.114 ** 2
+#: Rec. 601 luma weights (R, G, B): the detector's gray (vlcsim.detect.background.to_gray)
+LUMA = (0.299, 0.587, 0.114)
 
 
 def _write_json(path: Path, obj) -> None:
@@ -108,11 +107,13 @@ def direct_radiance(led, camera_position_m, declared: float | None = None
             distance)
 
 
-def auto_exposure(radiance_mean: np.ndarray, camera, *, iso: float, low_s: float, high_s: float
-                  ) -> float:
+def auto_exposure(radiance_mean: np.ndarray, camera, *, iso: float, low_s: float, high_s: float,
+                  isp=None) -> float:
     """Exposure (s) that puts the brightest 0.1% of pixels of the mean-level radiance at
-    :data:`AUTO_EXPOSURE_FILL` of the full well at ``iso``, within ``[low_s, high_s]`` (a phone's
-    highlight-priority metering, as VLC apps lock it)."""
+    :data:`AUTO_EXPOSURE_FILL` of the output's range, within ``[low_s, high_s]`` (a phone's
+    highlight-priority metering, as VLC apps lock it): of the full well at ``iso`` for the
+    sensor's own output, of the ISP's range (``isp``: the full well over its exposure gain) for
+    a JPEG, since a phone meters the picture it develops."""
     from vlcsim.sensor.radiometry import photons_per_radiance
 
     per_s = photons_per_radiance(camera, 1.0) * np.asarray(camera.quantum_efficiency)
@@ -120,21 +121,25 @@ def auto_exposure(radiance_mean: np.ndarray, camera, *, iso: float, low_s: float
     bright = float(np.percentile(electrons, 99.9))
     if not bright > 0:
         return high_s
-    return float(np.clip(AUTO_EXPOSURE_FILL * camera.saturation_capacity_e(iso) / bright, low_s,
-                         high_s))
+    gain = 1.0 if isp is None else isp.exposure_gain
+    return float(np.clip(AUTO_EXPOSURE_FILL * camera.saturation_capacity_e(iso) / (gain * bright),
+                         low_s, high_s))
 
 
 def predicted_snr_db(led, basis, waveforms: dict, mask: np.ndarray, *, camera, timing,
-                     iso: float) -> float | None:
+                     iso: float, isp=None) -> float | None:
     """The SNR (dB, Eq. 3.6) the sampled tone model predicts for a tag's row profile over its
-    mask: each mask pixel's electrons ``ā + b̄·M(r)`` (b̄ the tag's basis image, ā the other
-    lights at their mean level; M(r) the tag's exact window means, binned over the rows'
-    sub-rows: the sampled tone, every harmonic and alias included), clipped at the full well and
-    gamma-encoded (γ 2.2, 8 bits), averaged over the mask's pixels of each row; cubic detrend
-    and Hann window, as the detector. The noise is the shot, read, dark, ADC-step, row and 8-bit
-    noise of those row means (through the encoding) plus the noise-free profile's own spectral
-    floor (its edges, harmonics and clipping, by the detector's median estimate). No PRNU/DSNU,
-    ISP, JPEG or optics. At least :data:`MIN_PREDICTED_SNR_DB`; ``None`` below 4 rows."""
+    mask: each mask pixel's electrons per channel ``ā + b̄·M(r)`` (b̄ the tag's basis image, ā
+    the other lights at their mean level; M(r) the tag's exact window means, binned over the
+    rows' sub-rows: the sampled tone, every harmonic and alias included), clipped at the full
+    well and encoded as the frame was (:func:`output_transfer`: the sensor's γ 2.2 for a PNG;
+    the ISP's white balance, colour matrix, exposure gain, black offset and tone curve for a
+    JPEG, ``isp``), 8 bits, the detector's gray (Rec. 601 luma), averaged over the mask's pixels
+    of each row; cubic detrend and Hann window, as the detector. The noise is the shot, read,
+    dark, ADC-step, row and 8-bit noise of those row means (through the encoding's slope, per
+    channel) plus the noise-free profile's own spectral floor (its edges, harmonics and
+    clipping, by the detector's median estimate). No PRNU/DSNU, JPEG quantization or optics.
+    At least :data:`MIN_PREDICTED_SNR_DB`; ``None`` below 4 rows."""
     from vlcsim.detect.background import detrend
     from vlcsim.detect.spectrum import get_window, goertzel, noise_power
     from vlcsim.render.binning import binned_means, sub_rows
@@ -148,8 +153,8 @@ def predicted_snr_db(led, basis, waveforms: dict, mask: np.ndarray, *, camera, t
     count = np.maximum(sub.sum(axis=1), 1)
     per_rad = photons_per_radiance(camera, timing.exposure_s) * np.asarray(camera.quantum_efficiency)
 
-    def electrons(img):   # mean-channel electrons per pixel of the blob's rows
-        return np.asarray(img[r0:r1], np.float64) @ per_rad / 3
+    def electrons(img):   # electrons per pixel and channel of the blob's rows (R, W, 3)
+        return np.asarray(img[r0:r1], np.float64) * per_rad
 
     b = electrons(basis.leds[led.led_id])
     a = electrons(basis.ambient)
@@ -162,26 +167,33 @@ def predicted_snr_db(led, basis, waveforms: dict, mask: np.ndarray, *, camera, t
     tone = waveforms[led.led_id]
     m = binned_means(tone, rows_timing, sub_rows(camera))
     full = camera.saturation_capacity_e(iso)
-    electrons_ij = np.clip(a + b * m[:, None], 0.0, full)
-    # the 8-bit gamma encoding (γ = 2.2 of the ADC's range), as the detector sees the image
+    electrons_ij = np.clip(a + b * m[:, None, None], 0.0, full)
     adc_e = (camera.white_level_dn - camera.black_level_dn) / camera.gain_dn_per_e(iso)
+    encode = output_transfer(isp)
+    luma = np.asarray(LUMA, np.float64)
 
-    def encode(e):   # the sensor's output: x = (DN − black)/(white − black), V = x^(1/γ)
-        return (np.clip(e, 0.0, full) / adc_e) ** (1 / GAMMA)
+    def relative(e):   # the ADC's relative linear output, clipped at the full well
+        return np.clip(e, 0.0, full) / adc_e
 
-    def spread(e, sigma):   # the encoded value's σ for a σ in electrons (finite, also near 0)
-        return (encode(e + sigma) - encode(e - sigma)) / 2
+    def spread(e, sigma):   # each output channel's σ (code fraction) for a σ (e⁻) per channel
+        return np.abs(encode(relative(e + sigma)) - encode(relative(e - sigma))) / 2
 
-    v_ij = encode(electrons_ij)
+    v_ij = encode(relative(electrons_ij)) @ luma            # the detector's gray, in [0, 1]
     step_e = 1 / camera.gain_dn_per_e(iso)                   # one ADC step (e⁻)
     var_e = quantized_variance(electrons_ij + camera.read_noise_e ** 2
                                + camera.dark_current_e_per_s * timing.exposure_s, step_e)
     code = 1 / 255
-    var_v = quantized_variance(spread(electrons_ij, np.sqrt(var_e)) ** 2, code)   # 8-bit channel
-    # the detector's gray: Rec. 601 luma of three independently noisy channels, rounded again
-    var_gray = quantized_variance(LUMA_NOISE * var_v, code)
+    # each input channel's noise through the encoding (channels are independent in the raw)
+    var_out = np.zeros_like(electrons_ij)
+    for c in range(3):
+        sigma = np.zeros_like(electrons_ij)
+        sigma[..., c] = np.sqrt(var_e[..., c])
+        var_out += spread(electrons_ij, sigma) ** 2
+    var_v = quantized_variance(var_out, code)                # each 8-bit output channel
+    var_gray = quantized_variance(var_v @ luma ** 2, code)   # the gray, rounded again
     signal = np.where(sub, v_ij, 0).sum(axis=1) / count
-    row_sigma = np.where(sub, spread(electrons_ij, camera.row_noise_e), 0).sum(axis=1) / count
+    row_spread = spread(electrons_ij, np.full_like(electrons_ij, camera.row_noise_e)) @ luma
+    row_sigma = np.where(sub, row_spread, 0).sum(axis=1) / count
     noise_var = np.where(sub, var_gray, 0).sum(axis=1) / count ** 2 + row_sigma ** 2
     x = detrend(signal, degree=min(3, signal.size - 2))
     w = get_window("hann", x.size)
@@ -192,6 +204,19 @@ def predicted_snr_db(led, basis, waveforms: dict, mask: np.ndarray, *, camera, t
     floor = noise_power(windowed, window="hann", exclude_cycles=[nu]) if x.size >= 8 else 0.0
     noise = float(np.mean(noise_var) * np.sum(w ** 2)) + floor
     return max(float(10 * np.log10(max(power, 1e-300) / noise)), MIN_PREDICTED_SNR_DB)
+
+
+def output_transfer(isp=None):
+    """The frame's encoding of relative linear raw values (…, 3) in [0, 1] → output values
+    (…, 3) in [0, 1] before 8-bit rounding: the sensor's ``"gamma"`` output ``x^(1/γ)``
+    (γ = :data:`GAMMA`, a PNG) without ``isp``; with an :class:`vlcsim.isp.IspSettings` its
+    :func:`vlcsim.isp.develop` chain (white balance, colour matrix × exposure gain, black
+    offset, tone curve), without its demosaic, denoiser, sharpening and dither."""
+    if isp is None:
+        return lambda x: np.clip(x, 0.0, 1.0) ** (1 / GAMMA)
+    matrix = np.asarray(isp.ccm, np.float64) * isp.exposure_gain * np.asarray(isp.wb_gains)
+    offset = np.asarray(isp.black_offset, np.float64)
+    return lambda x: isp.tone(np.asarray(x, np.float64) @ matrix.T + offset)
 
 
 def quantized_variance(variance, step: float):
@@ -258,8 +283,10 @@ def _rotate_point(xy, height: int):
     return None if xy is None else [float(height - 1 - xy[1]), float(xy[0])]
 
 
-def _label_leds(scene, room: Room, view: View, basis, waveforms, *, camera, timing, iso, portrait):
-    """Per-emitter labels and the label map (sensor frame)."""
+def _label_leds(scene, room: Room, view: View, basis, waveforms, *, camera, timing, iso, portrait,
+                isp=None):
+    """Per-emitter labels and the label map (sensor frame); ``isp``: the JPEG's ISP settings
+    (``None``: the sensor's PNG), for the predicted SNR."""
     from vlcsim.sweep.geometry import project_leds
 
     pose = np.asarray(view.world_from_camera, np.float64)
@@ -304,7 +331,8 @@ def _label_leds(scene, room: Room, view: View, basis, waveforms, *, camera, timi
         strata = {"distance_m": distance, "rows": rows, "pixels": int(xs.size),
                   "periods": rows * f * timing.row_time_s if f else None,
                   "predicted_snr_db": predicted_snr_db(led, basis, waveforms, static_map == n + 1,
-                                                       camera=camera, timing=timing, iso=iso)
+                                                       camera=camera, timing=timing, iso=iso,
+                                                       isp=isp)
                   if f and xs.size else None,
                   "incidence_deg": incidence, "motion_blur_px": blur_px}
         mask_centroid = [float(xs.mean()), float(ys.mean())] if xs.size else None
@@ -428,8 +456,11 @@ def write_room(out: Path, config: PopulationConfig, room: Room, first_image: int
             mean_level = mean_level + led.waveform.average * basis.leds[led.led_id]
         for image in view.images:
             waveforms = _waveforms(scene, image)
+            isp = (None if image.jpeg_quality is None else
+                   dataclasses.replace(get_isp(image.isp), jpeg_quality=image.jpeg_quality))
             exposure = image.exposure_s if image.exposure_s is not None else auto_exposure(
-                mean_level, camera, iso=image.iso, low_s=min(exposures), high_s=max(exposures))
+                mean_level, camera, iso=image.iso, low_s=min(exposures), high_s=max(exposures),
+                isp=isp)
             timing = camera.rolling_shutter(exposure_s=exposure, t0_s=image.t0_s)
             bins = sub_rows(camera)
             means = {k: binned_means(w, timing, bins) for k, w in waveforms.items()}
@@ -453,13 +484,13 @@ def write_room(out: Path, config: PopulationConfig, room: Room, first_image: int
                 sensed = apply_sensor(radiance, camera=camera, exposure_s=exposure, iso=image.iso,
                                       seed=image.seed, output="raw", bayer=True,
                                       engine=config.sensor_engine)
-                settings = dataclasses.replace(get_isp(image.isp), jpeg_quality=image.jpeg_quality)
-                data, _ = phone_jpeg(sensed.raw_dn, settings=settings, bayer_pattern=camera.bayer_pattern,
+                data, _ = phone_jpeg(sensed.raw_dn, settings=isp, bayer_pattern=camera.bayer_pattern,
                                      black_level_dn=sensed.black_level_dn,
                                      white_level_dn=sensed.white_level_dn)
                 pixels, suffix = data, "jpg"
             leds, label_map = _label_leds(scene, room, view, basis, waveforms, camera=camera,
-                                          timing=timing, iso=image.iso, portrait=view.portrait)
+                                          timing=timing, iso=image.iso, portrait=view.portrait,
+                                          isp=isp)
             files = {"image": f"images/{i}.{suffix}", "mask": f"masks/{i}.png"}
             if view.portrait:
                 label_map = np.rot90(label_map, k=-1)
@@ -472,7 +503,7 @@ def write_room(out: Path, config: PopulationConfig, room: Room, first_image: int
 
                     pixels = encode_jpeg(np.ascontiguousarray(np.rot90(decode_jpeg(pixels), k=-1)),
                                          quality=image.jpeg_quality,
-                                         subsampling=settings.chroma_subsampling)
+                                         subsampling=isp.chroma_subsampling)
                 with atomic_path(out / files["image"]) as tmp:
                     tmp.write_bytes(pixels)
             write_png(out / files["mask"], np.ascontiguousarray(label_map))
