@@ -220,9 +220,10 @@ class ToneModel:
             return coef, np.full(gram.shape, np.inf)
         return inverse @ rhs, inverse
 
-    def residual_variance(self, nu: float) -> float:
-        """RSS₁/(N − p₁) of the full model at ``nu`` (the frequency fit's objective)."""
-        x = self._tones(nu, self.orders(nu) + [1])
+    def residual_variance(self, nu: float, *, harmonics: bool = True) -> float:
+        """RSS₁/(N − p₁) of the full model at ``nu``; ``harmonics=False``: of the nuisance and
+        the fundamental alone (the frequency fit's objective)."""
+        x = self._tones(nu, (self.orders(nu) if harmonics else []) + [1])
         coef, _ = self._solve(x)
         r = self.y_residual - x @ coef
         return float(r @ r) / max(self.samples - self.rank - x.shape[1], 1)
@@ -368,21 +369,33 @@ def frequency_crb(fit: ToneFit) -> float:
 
 
 def fit_frequency(model: ToneModel, *, cycles_per_row: float, span_cycles: float,
-                  noise=None) -> ToneFit:
-    """The tone fit at the ν within ``cycles_per_row ± span_cycles`` that minimises the residual:
-    the strongest line of the envelope-weighted, nuisance-free profile's periodogram there (an
-    8× zero-padded FFT), refined by bounded Brent on the residual within half a bin of it;
-    ``noise`` as in :meth:`ToneModel.fit` for the returned fit."""
+                  noise=None, min_cycles: float = 0.0) -> ToneFit:
+    """The tone fit at the least-squares frequency of the strongest line within ``cycles_per_row
+    ± span_cycles`` and at or above ``min_cycles`` (cycles/row): the line is found as the
+    minimum of the residual variance of the nuisance and one envelope-weighted sinusoid on a
+    grid of ``1/(8N)`` cycles/row, and its frequency refined by bounded Brent on the full
+    model's (harmonics included, which would otherwise pull the fundamental) within two grid
+    steps; ``noise`` as in :meth:`ToneModel.fit` for the returned fit. A line at another frequency that leaks into the candidate is found
+    where it is.
+
+    The objective projects the sinusoid on what the nuisance leaves, not a periodogram of the
+    nuisance-free residual: on a blob of a few periods the nuisance (the outline, the detrend)
+    and the envelope take part of the tone, so the periodogram's peak can sit a bin away from
+    the least-squares one (a 23-row, 2.8-period blob of the benchmark population: 0.086 against
+    0.126 cycles/row, the tag's 0.123). The search has no harmonics: with them a sub-harmonic
+    ν/2 would fit the line ν by its second harmonic, and more. ``min_cycles`` keeps the search above the
+    blob's shape: below about two cycles over the profile a short blob's outline, which the
+    nuisance does not fit exactly, is often better fitted by a slow "tone" than the tag's line
+    is."""
     n = model.samples
-    lo = max(cycles_per_row - span_cycles, 0.5 / n)
+    lo = max(cycles_per_row - span_cycles, 0.5 / n, min(min_cycles, cycles_per_row))
     hi = min(cycles_per_row + span_cycles, 0.5 - 0.5 / n)
-    grid = np.fft.rfftfreq(8 * n)
-    inside = np.flatnonzero((grid >= lo) & (grid <= hi))
-    if not hi > lo or inside.size == 0:
+    if not hi > lo:
         return model.fit(cycles_per_row, noise=noise)
-    power = np.abs(np.fft.rfft(model.y_residual * model.envelope, 8 * n)[inside]) ** 2
-    peak = float(grid[inside[int(np.argmax(power))]])
-    a, b = max(lo, peak - 0.5 / n), min(hi, peak + 0.5 / n)
+
+    grid = np.linspace(lo, hi, max(int(np.ceil((hi - lo) * 8 * n)) + 1, 2))
+    k = int(np.argmin([model.residual_variance(float(g), harmonics=False) for g in grid]))
+    a, b = grid[max(k - 2, 0)], grid[min(k + 2, grid.size - 1)]
     best = scipy.optimize.minimize_scalar(model.residual_variance, bounds=(a, b), method="bounded",
                                           options={"xatol": 1e-4 / n}).x
     return model.fit(float(best), noise=noise)

@@ -203,7 +203,8 @@ def predicted_snr_db(led, basis, waveforms: dict, mask: np.ndarray, *, camera, t
     # the noise-free profile's own floor (blob edges, harmonics, saturation) plus its noise
     floor = noise_power(windowed, window="hann", exclude_cycles=[nu]) if x.size >= 8 else 0.0
     noise = float(np.mean(noise_var) * np.sum(w ** 2)) + floor
-    return max(float(10 * np.log10(max(power, 1e-300) / noise)), MIN_PREDICTED_SNR_DB)
+    # (a toe's zero slope at black can leave a dark blob without noise, and without a tone)
+    return max(float(10 * np.log10(max(power, 1e-300) / max(noise, 1e-300))), MIN_PREDICTED_SNR_DB)
 
 
 def output_transfer(isp=None):
