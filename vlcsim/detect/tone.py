@@ -375,8 +375,8 @@ def fit_frequency(model: ToneModel, *, cycles_per_row: float, span_cycles: float
     minimum of the residual variance of the nuisance and one envelope-weighted sinusoid on a
     grid of ``1/(8N)`` cycles/row, and its frequency refined by bounded Brent on the full
     model's (harmonics included, which would otherwise pull the fundamental) within two grid
-    steps; ``noise`` as in :meth:`ToneModel.fit` for the returned fit. A line at another frequency that leaks into the candidate is found
-    where it is.
+    steps; ``noise`` as in :meth:`ToneModel.fit` for the returned fit. A line at another
+    frequency that leaks into the candidate is found where it is.
 
     The objective projects the sinusoid on what the nuisance leaves, not a periodogram of the
     nuisance-free residual: on a blob of a few periods the nuisance (the outline, the detrend)
