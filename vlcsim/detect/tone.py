@@ -220,10 +220,31 @@ class ToneModel:
             return coef, np.full(gram.shape, np.inf)
         return inverse @ rhs, inverse
 
-    def residual_variance(self, nu: float, *, harmonics: bool = True) -> float:
-        """RSS₁/(N − p₁) of the full model at ``nu``; ``harmonics=False``: of the nuisance and
-        the fundamental alone (the frequency fit's objective)."""
-        x = self._tones(nu, (self.orders(nu) if harmonics else []) + [1])
+    def line_variance(self, nus) -> np.ndarray:
+        """RSS/(N − q − 2) of the nuisance and one envelope-weighted sinusoid at each of ``nus``
+        (cycles/row), at once: the frequency search's objective."""
+        nus = np.asarray(nus, dtype=np.float64)
+        w = 2.0 * np.pi * np.outer(np.arange(self.samples, dtype=np.float64), nus)
+        yr = self.y_residual
+        cols = []
+        for t in (np.cos(w), np.sin(w)):
+            t *= self.envelope[:, None]
+            t -= self.basis @ (self.basis.T @ t)
+            cols.append(t)
+        c, s = cols
+        gcc, gss, gcs = (c * c).sum(axis=0), (s * s).sum(axis=0), (c * s).sum(axis=0)
+        rc, rs = yr @ c, yr @ s
+        det = gcc * gss - gcs ** 2
+        good = det > 1e-12 * np.maximum(gcc * gss, 1e-300)
+        # rhsᵀ·G⁻¹·rhs for each 2×2 Gram matrix G (closed form)
+        explained = np.where(good, (gss * rc ** 2 - 2 * gcs * rc * rs + gcc * rs ** 2)
+                             / np.where(good, det, 1.0), 0.0)
+        rss = np.maximum(float(yr @ yr) - explained, 0.0)
+        return rss / max(self.samples - self.rank - 2, 1)
+
+    def residual_variance(self, nu: float) -> float:
+        """RSS₁/(N − p₁) of the full model at ``nu`` (the frequency fit's refinement)."""
+        x = self._tones(nu, self.orders(nu) + [1])
         coef, _ = self._solve(x)
         r = self.y_residual - x @ coef
         return float(r @ r) / max(self.samples - self.rank - x.shape[1], 1)
@@ -394,7 +415,7 @@ def fit_frequency(model: ToneModel, *, cycles_per_row: float, span_cycles: float
         return model.fit(cycles_per_row, noise=noise)
 
     grid = np.linspace(lo, hi, max(int(np.ceil((hi - lo) * 8 * n)) + 1, 2))
-    k = int(np.argmin([model.residual_variance(float(g), harmonics=False) for g in grid]))
+    k = int(np.argmin(model.line_variance(grid)))
     a, b = grid[max(k - 2, 0)], grid[min(k + 2, grid.size - 1)]
     best = scipy.optimize.minimize_scalar(model.residual_variance, bounds=(a, b), method="bounded",
                                           options={"xatol": 1e-4 / n}).x
