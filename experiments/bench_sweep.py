@@ -6,7 +6,9 @@ detector → metrics in the workers. The naive path re-renders every point with
 ``vlcsim.render.render`` (single pass) and runs the same sensor, detector and metrics; it is
 timed on a few points in the same run and extrapolated to the 400 points.
 ``points_per_second`` is end to end: worker start-up, store creation, basis renders, every point,
-Zarr writes.
+Zarr writes. ``time_to_first_point_s`` is from the call of ``run_sweep`` to the first point
+stored (store creation, worker start, basis renders, the first task); ``sweep_import_s`` is this
+process's import of ``vlcsim.sweep`` before it (0 when already imported).
 
 The naive cost grows with spp while the engine's only spp-dependent cost is the one-off basis
 render, so the speed-up depends on spp: ``--spp 64 256`` measures each in the same run (the
@@ -85,19 +87,35 @@ def _square(scene, led_id, frequency_hz):
 
 
 def _cpu_s() -> float:
-    """CPU seconds of this process and its finished children (the sweep's workers)."""
+    """CPU seconds of this process and its finished children, and of the fork server that the
+    sweep's workers are forks of, with its finished children (the workers: their time goes to
+    the server, not to this process, once they end)."""
     usage = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
-    return sum(u.ru_utime + u.ru_stime for u in usage)
+    total = sum(u.ru_utime + u.ru_stime for u in usage)
+    from multiprocessing import forkserver
+
+    pid = getattr(getattr(forkserver, "_forkserver", None), "_forkserver_pid", None)
+    if pid is not None:  # (private, but the only way to find the server)
+        import psutil  # (a dependency of dask.distributed)
+
+        try:
+            t = psutil.Process(pid).cpu_times()
+            total += t.user + t.system + t.children_user + t.children_system
+        except psutil.NoSuchProcess:
+            pass
+    return total
 
 
 def measure(*, n: int, width: int, height: int, spp: int, sensor: str, naive_points: int,
             camera: str = "generic640", engine: str = "numpy",
             workers: int | None) -> dict:
     """Run the sweep end to end, then time the naive path on ``naive_points`` points."""
+    import_start = time.perf_counter()
     from vlcsim.sweep import run_sweep
     from vlcsim.sweep.config import sweep_camera
     from vlcsim.sweep.pipeline import load_cached_scene
 
+    import_s = time.perf_counter() - import_start
     cfg = config(n, spp, width, height, bayer=sensor == "bayer", camera=camera, engine=engine)
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
@@ -133,6 +151,7 @@ def measure(*, n: int, width: int, height: int, spp: int, sensor: str, naive_poi
             "sweep_cpu_s": cpu_s, "load_average_1min_before": load,
             "points_per_second": points / sweep_s, "steady_points_per_second": steady_pps,
             "time_to_first_point_s": stamps[0] - sweep_start,
+            "sweep_import_s": import_s,
             "naive_s_per_point": naive_per_point_s, "naive_points_timed": len(picks),
             "naive_extrapolated_s": naive_total_s, "speedup_vs_naive": naive_total_s / sweep_s,
             "max_snr_difference_db_naive_vs_basis": agree,
@@ -203,7 +222,9 @@ def main(argv=None) -> int:
               f"{r['speedup_vs_naive']:8.1f}× {r['max_snr_difference_db_naive_vs_basis']:5.2f}dB")
     for s in sensors:
         print(f"  sensor {s}: {SENSORS[s]}")
-    print("  first pt: store, worker start and basis renders; steady: compose → sensor → detect; "
+    print("  first pt: store creation, worker start and basis renders, then the first point "
+          "(vlcsim.sweep's import before it: sweep_import_s in the JSON); "
+          "steady: compose → sensor → detect; "
           "CPU: sweep's CPU seconds (all processes); naive/pt: timed on "
           f"{args.naive_points} points, extrapolated; |ΔSNR|: naive vs basis (Monte Carlo noise)")
     top = runs[0]

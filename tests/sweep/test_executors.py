@@ -82,3 +82,26 @@ def test_stale_temporary_folders_are_removed():
     (dead / "shared1.pickle.partial").write_bytes(b"x")
     clean_stale_temp()
     assert not dead.exists()
+
+
+@pytest.mark.slow
+def test_workers_get_this_process_environment_and_vlcsim(monkeypatch):
+    """Local workers (forks of the fork server where there is one) see this process's
+    environment as it is when the pool starts, and import vlcsim from where this process does;
+    workers that imported it from elsewhere are replaced by spawned ones."""
+    import vlcsim
+
+    monkeypatch.setenv("VLCSIM_TEST_WORKER_ENV", "from-the-parent")
+    probe = "(__import__('os').environ.get('VLCSIM_TEST_WORKER_ENV'), __import__('vlcsim').__file__)"
+    executor = LocalExecutor(1)
+    try:
+        assert executor.submit(eval, probe).result() == ("from-the-parent", vlcsim.__file__)
+    finally:
+        executor.close()
+    monkeypatch.setattr(vlcsim, "__file__", "/elsewhere/vlcsim/__init__.py")
+    executor = LocalExecutor(1)
+    try:
+        assert executor.submit(eval, "1 + 1").result() == 2
+        assert executor._context.get_start_method() == "spawn"
+    finally:
+        executor.close()

@@ -39,6 +39,15 @@ def test_task_chunks_are_guided_and_cover_every_point():
     assert sizes == sorted(sizes, reverse=True)
 
 
+def test_first_group_tasks_ramp_up_from_one_point():
+    """The sweep's first group starts with tasks of 1, 2, 4 … points (its first point comes back
+    alone), then the guided sizes; every point once, in order."""
+    chunks = list(task_chunks(iter(range(400)), 400, 2, ramp=True))
+    sizes = [len(c) for c in chunks]
+    assert sizes[:6] == [1, 2, 4, 8, 16, 32] and max(sizes) == 32 and sizes[-1] == 1
+    assert [i for c in chunks for i in c] == list(range(400))
+
+
 @pytest.mark.slow
 def test_interrupted_sweep_resumes_to_identical_store(serial, config, tmp_path, make,
                                                       assert_same):

@@ -245,3 +245,102 @@ def test_overwrite_removes_only_what_vlcsim_wrote(config, tmp_path):
     _, lock = open_store(real, config, resume=False, overwrite=True)
     lock.release()
     assert not (real / "snr_db" / "c").exists() and is_sweep_store(real)
+
+
+def _xarray_store(path, config):
+    """The store as ``xarray.Dataset.to_zarr`` writes it: the reference of ``create_store``."""
+    import warnings
+
+    import dask.array as da
+    import xarray as xr
+
+    from vlcsim.sweep.metrics import METRICS
+    from vlcsim.sweep.parameters import PARAMETERS
+    from vlcsim.sweep.store import DONE, SEED, provenance, store_chunks
+
+    dims, shape, coords = tuple(config.axes), config.shape, {}
+    for name, values in config.axes.items():
+        p = PARAMETERS[name]
+        coords[name] = (name, np.array(values, dtype=object if p.kind == "str" else None),
+                        {"units": p.unit, "long_name": p.description, "level": p.level})
+    for name, value in config.fixed.items():
+        p = PARAMETERS[name]
+        coords[name] = ((), np.array(value, dtype=object if p.kind == "str" else None),
+                        {"units": p.unit, "long_name": p.description, "level": p.level,
+                         "fixed": 1})
+    chunks, _ = store_chunks(config)
+    data = {m: (dims, da.full(shape, np.nan, chunks=chunks),
+                {"units": METRICS[m].unit, "long_name": METRICS[m].description})
+            for m in config.metrics}
+    data[SEED] = (dims, da.zeros(shape, dtype=np.int64, chunks=chunks),
+                  {"units": "1", "long_name": "sensor-noise seed of the point"})
+    data[DONE] = (dims, da.zeros(shape, dtype=np.uint8, chunks=chunks),
+                  {"units": "1", "long_name": "1 once the point is stored"})
+    ds = xr.Dataset(data, coords=coords, attrs=provenance(config))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds.to_zarr(str(path), mode="w", encoding={v: {"chunks": chunks} for v in data},
+                   compute=False)
+
+
+@pytest.mark.parametrize("kind", ["base", "kinds", "bool_axis", "no_axes", "fixed_scene",
+                                  "large"])
+def test_store_files_equal_xarrays_to_zarr(raw_config, kind, tmp_path, monkeypatch):
+    """``create_store`` writes with zarr alone (no xarray, pandas or Dask to import at start-up)
+    exactly the files, byte for byte, that xarray's ``to_zarr`` writes for the same Dataset:
+    float, int, bool and string coordinates, swept or fixed, no axes, several chunks."""
+    from vlcsim.sweep import config_from_dict
+    from vlcsim.sweep import store as store_module
+
+    monkeypatch.setattr(store_module, "git_revision", lambda: "0" * 40)  # a commit may land
+    raw = raw_config()
+    if kind in ("kinds", "fixed_scene"):
+        raw["sweep"].pop("scene")
+    raw.update({
+        "base": {},
+        "kinds": {"fixed": {"iso": 100, "bayer": True, "render_seed": 3},
+                  "axes": {"scene": ["wall_plain", "wall"], "seed": [1, 2, 3],
+                           "exposure_s": [1e-4], "spp": [2, 4]}},
+        "bool_axis": {"fixed": {"spp": 4}, "axes": {"bayer": [False, True], "iso": [100, 200]}},
+        "no_axes": {"axes": {}},
+        "fixed_scene": {"fixed": {"scene": "wall_plain", "spp": 4},
+                        "axes": {"frequency_hz": [300.0]}},
+        "large": {"sweep": {**raw["sweep"], "chunk_points": 1000},
+                  "axes": {"frequency_hz": {"start": 300, "stop": 800, "num": 300},
+                           "exposure_s": {"start": 1e-4, "stop": 2e-3, "num": 7}}},
+    }[kind])
+    cfg = config_from_dict(raw)
+    store_module.create_store(tmp_path / "ours", cfg)
+    _xarray_store(tmp_path / "xarray", cfg)
+
+    def files(root):
+        return {p.relative_to(root).as_posix(): p.read_bytes()
+                for p in sorted(root.rglob("*")) if p.is_file()}
+
+    ours, reference = files(tmp_path / "ours"), files(tmp_path / "xarray")
+    assert sorted(ours) == sorted(reference)
+    for name, content in reference.items():
+        assert ours[name] == content, name
+
+
+def test_store_creation_imports_neither_xarray_nor_dask(tmp_path):
+    """Start-up: ``vlcsim.sweep`` and the store's creation import no xarray, pandas or Dask (nor
+    the detector, which only point tasks run); xarray comes only to open the finished store."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import vlcsim
+
+    example = Path(vlcsim.__file__).parent / "data" / "example_sweep.toml"
+    code = ("import sys\n"
+            "from vlcsim.sweep import load_config\n"
+            "from vlcsim.sweep.store import open_store\n"
+            "_, lock = open_store(sys.argv[1], load_config(sys.argv[2]), resume=False,"
+            " overwrite=False)\n"
+            "lock.release()\n"
+            "print(sorted(m for m in ('xarray', 'pandas', 'dask', 'vlcsim.detect', 'mitsuba')"
+            " if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "s.zarr"), str(example)],
+                         capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

@@ -125,18 +125,25 @@ def compute_point(config: SweepConfig, index: tuple) -> dict:
     return evaluate_point(config, setup, point)
 
 
-def task_chunks(indices: Iterable, total: int, workers: int) -> Iterator[list]:
+def task_chunks(indices: Iterable, total: int, workers: int, *, ramp: bool = False
+                ) -> Iterator[list]:
     """Split a group's ``total`` points into tasks of decreasing size (guided scheduling): each
     task is a quarter of the remaining points per worker, at most :data:`MAX_POINTS_PER_TASK`,
     so large tasks amortise the per-task costs (pickling, one Zarr write per task) and small
-    ones at the end keep every worker busy until the last point."""
-    it, left = iter(indices), total
+    ones at the end keep every worker busy until the last point.
+
+    With ``ramp`` (the sweep's first group) the sizes start at 1 and double up to the guided
+    size (1, 2, 4, …, 32): the first points come back as soon as they are computed instead of
+    with 31 others, at the cost of a few more tasks.
+    """
+    it, left, cap = iter(indices), total, 1 if ramp else MAX_POINTS_PER_TASK
     while left > 0:
-        size = max(1, min(MAX_POINTS_PER_TASK, math.ceil(left / (4 * workers))))
+        size = max(1, min(cap, MAX_POINTS_PER_TASK, math.ceil(left / (4 * workers))))
         chunk = list(itertools.islice(it, size))
         if not chunk:
             return
         left -= len(chunk)
+        cap *= 2
         yield chunk
 
 
@@ -168,7 +175,6 @@ def run_sweep(config: SweepConfig | str | Path, out, *, scheduler=None, workers:
         ``on_point(index, metrics)`` after each point is stored (raising stops the sweep; the
         store keeps every point stored so far).
     """
-    import xarray as xr
     from tqdm import tqdm
 
     if not isinstance(config, SweepConfig):
@@ -194,6 +200,8 @@ def run_sweep(config: SweepConfig | str | Path, out, *, scheduler=None, workers:
             writer.close()
         if lock is not None:
             lock.release()
+    import xarray as xr  # only now: its import (pandas, Dask) would delay the first point
+
     return xr.open_zarr(str(out), chunks=None)
 
 
@@ -235,6 +243,7 @@ def run_groups(executor, config, groups: Iterator, make_task: Callable, finished
     Used by sweeps and by :func:`vlcsim.dataset.write_dataset`.
     """
     renders, feeds, pending = {}, deque(), {}
+    started = False  # the first group's tasks ramp up from one point (task_chunks)
     limit = TASKS_PER_WORKER * executor.workers
     ahead = max(RENDERS_AHEAD, executor.render_slots)
 
@@ -271,7 +280,9 @@ def run_groups(executor, config, groups: Iterator, make_task: Callable, finished
             if future in renders:
                 count, items = renders.pop(future)
                 feeds.append(_Group(executor.share(future),
-                                    task_chunks(items, count, executor.workers)))
+                                    task_chunks(items, count, executor.workers,
+                                                ramp=not started)))
+                started = True
             else:
                 group = pending.pop(future)
                 result = future.result()

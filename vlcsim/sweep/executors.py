@@ -4,13 +4,19 @@ The engine calls the same methods whatever runs the work (``render`` — a basis
 ``submit``, ``wait_first``, ``share`` — turn a finished task's result into an argument for later
 tasks — and ``close``); ``renders_here`` says whether ``render`` runs in this process:
 
-* :class:`LocalExecutor` (default): a ``spawn`` process pool sized to the cores (``spawn``, not
-  ``fork``, so no worker inherits a half-initialised Dr.Jit). The workers start at once and
-  import the point pipeline (numpy, SciPy, OpenCV, sensor, detector — never Mitsuba) while this
-  process renders the basis images (Mitsuba uses every core anyway). Shared objects (basis
+* :class:`LocalExecutor` (default): a process pool sized to the cores, whose workers are forks
+  of a clean fork server (``forkserver``, not ``fork``: no worker inherits this process's
+  threads or a half-initialised Dr.Jit; ``spawn`` where there is none). The server imports the
+  point pipeline (numpy, SciPy, OpenCV, sensor, detector — never Mitsuba,
+  :data:`WORKER_MODULES`) once, and every worker inherits it, instead of each importing it
+  again; they start at once, while this process creates the store and renders the basis
+  images (Mitsuba uses every core anyway). A worker gets this process's environment and
+  ``sys.path``, as a spawned one would; one that imported vlcsim from elsewhere (a fork server
+  started with another path) makes the pool start again with ``spawn``. Shared objects (basis
   images) go to a temporary pickle file that each worker reads once and caches. Workers die
-  with their parent (``PR_SET_PDEATHSIG`` on Linux, else a parent-pid watchdog), and the
-  temporary folder of a sweep that was killed is removed by the next one.
+  with their parent (a thread waits on the parent's sentinel; ``PR_SET_PDEATHSIG`` too when
+  the sweep's process is the worker's parent), and the temporary folder of a sweep that was
+  killed is removed by the next one.
 * :class:`DaskExecutor`: a ``distributed.Client`` on a scheduler address (or a Client); render
   tasks run on the cluster and a shared result stays there as a future that Dask moves to the
   workers that need it.
@@ -21,7 +27,9 @@ from __future__ import annotations
 
 import concurrent.futures
 import ctypes
+import importlib
 import multiprocessing
+import multiprocessing.connection
 import os
 import pickle
 import shutil
@@ -63,18 +71,33 @@ class SharedFile:
         self.path = path
 
 
+def _init_worker(parent_pid: int, environ: dict) -> None:
+    """Worker initializer: the sweep's environment (a fork server's child inherits the server's,
+    which may be older), and the worker ends with the sweep's process."""
+    os.environ.clear()
+    os.environ.update(environ)
+    _die_with_parent(parent_pid)
+
+
 def _die_with_parent(parent_pid: int) -> None:
-    """Worker initializer: end this worker when the sweep's process ends, even by SIGKILL."""
-    if sys.platform.startswith("linux"):
+    """End this worker when the sweep's process ends, even by SIGKILL.
+
+    A thread waits on the parent's sentinel (a pipe that reads EOF once the sweep's process is
+    gone: spawned or forked by the fork server alike); without one it polls the parent's pid.
+    When the sweep's process is the worker's parent (spawn), ``PR_SET_PDEATHSIG`` on Linux too.
+    """
+    if sys.platform.startswith("linux") and os.getppid() == parent_pid:
         libc = ctypes.CDLL(None, use_errno=True)
-        if libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0:
-            if os.getppid() != parent_pid:  # the parent died before the call
-                os._exit(1)
-            return
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    parent = multiprocessing.parent_process()
+    sentinel = parent.sentinel if parent is not None and parent.pid == parent_pid else None
 
     def watch():
-        while os.getppid() == parent_pid:
-            time.sleep(0.5)
+        if sentinel is not None:
+            multiprocessing.connection.wait([sentinel])  # ready at EOF: the parent is gone
+        else:
+            while pid_alive(parent_pid):
+                time.sleep(0.5)
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True, name="vlcsim-parent-watchdog").start()
@@ -88,14 +111,32 @@ def clean_stale_temp() -> None:
             shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _import_pipeline() -> None:
-    """Import what point tasks need (not Mitsuba), so the first task does not pay for it."""
-    import cv2  # noqa: F401
+#: What point tasks import (not Mitsuba): the fork server imports it once for every worker.
+WORKER_MODULES = ("cv2", "vlcsim.detect", "vlcsim.render", "vlcsim.sensor", "vlcsim.sweep.metrics",
+                  "vlcsim.sweep.executors")
 
-    import vlcsim.detect  # noqa: F401
-    import vlcsim.render  # noqa: F401  (compose; Mitsuba itself is imported lazily)
-    import vlcsim.sensor  # noqa: F401
-    import vlcsim.sweep.metrics  # noqa: F401
+
+def _import_pipeline() -> str:
+    """Import what point tasks need (not Mitsuba; :mod:`vlcsim.render` imports it lazily), so the
+    first task does not pay for it; returns where vlcsim was imported from."""
+    for name in WORKER_MODULES:
+        importlib.import_module(name)
+    import vlcsim
+
+    return vlcsim.__file__
+
+
+def pool_context(method: str | None = None):
+    """The multiprocessing context of local workers: a fork server that imports
+    :data:`WORKER_MODULES` once (each worker a fork of it: one import for all workers, and no
+    Dr.Jit in it to inherit) where the platform has one, else ``spawn``."""
+    if method is None:
+        method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() \
+            else "spawn"
+    context = multiprocessing.get_context(method)
+    if method == "forkserver":
+        context.set_forkserver_preload(list(WORKER_MODULES))  # (once the server runs: no-op)
+    return context
 
 
 def _finished(fn, *args) -> concurrent.futures.Future:
@@ -153,7 +194,8 @@ class SerialExecutor:
 
 
 class LocalExecutor:
-    """A pool of ``workers`` spawned processes (default: one per core), started at once.
+    """A pool of ``workers`` processes (default: one per core; :func:`pool_context`), started at
+    once.
 
     Basis renders run in this process (``render_workers=False``, the default: Mitsuba's LLVM
     backend uses every core, and the workers never import it), or with ``render_workers=True``
@@ -170,16 +212,51 @@ class LocalExecutor:
         self.render_slots = 1 if self.renders_here else self.workers
         self.render_threads = max(1, (os.cpu_count() or 1) // self.workers)
         clean_stale_temp()
-        self._pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_die_with_parent, initargs=(os.getpid(),))
         self._tmp = tempfile.TemporaryDirectory(prefix=f"{TEMP_PREFIX}{os.getpid()}-")
         self._count = 0
-        for _ in range(self.workers):  # spawn the workers and import the pipeline there now
-            self._pool.submit(_import_pipeline)
+        self._start(pool_context())
+
+    def _start(self, context) -> None:
+        """Start the workers and import the pipeline there, from a thread: a fork server's first
+        worker is forked only once the server has imported the pipeline, and this process
+        creates the store and renders meanwhile."""
+        self._context = context
+        self._pool = concurrent.futures.ProcessPoolExecutor(
+            max_workers=self.workers, mp_context=context, initializer=_init_worker,
+            initargs=(os.getpid(), dict(os.environ)))
+        self._started: list = []
+        self._checked = False
+
+        def start():
+            for _ in range(self.workers):
+                self._started.append(self._pool.submit(_import_pipeline))
+
+        self._starter = threading.Thread(target=start, daemon=True, name="vlcsim-worker-start")
+        self._starter.start()
+
+    def _ready(self) -> concurrent.futures.ProcessPoolExecutor:
+        """The pool, once its workers have started (the first task would wait for them anyway).
+        Workers that imported vlcsim from elsewhere than this process (a fork server started
+        with another ``sys.path``) are replaced by spawned ones."""
+        if not self._checked:
+            self._starter.join()
+            self._checked = True
+            import vlcsim
+
+            found = set()
+            for future in self._started:
+                try:
+                    found.add(future.result())
+                except Exception:  # noqa: BLE001 - a broken pool fails the first task
+                    pass
+            if found - {vlcsim.__file__} and self._context.get_start_method() != "spawn":
+                self._pool.shutdown(wait=True)
+                self._start(multiprocessing.get_context("spawn"))
+                return self._ready()
+        return self._pool
 
     def submit(self, fn, *args):
-        return self._pool.submit(fn, *args)
+        return self._ready().submit(fn, *args)
 
     def _next_path(self) -> str:
         self._count += 1
@@ -190,7 +267,7 @@ class LocalExecutor:
         that writes the basis to a temporary file."""
         if self.renders_here:
             return _finished(fn, *args)
-        return self._pool.submit(_render_to_file, self._next_path(), self.render_threads, fn, *args)
+        return self._ready().submit(_render_to_file, self._next_path(), self.render_threads, fn, *args)
 
     def share(self, future):
         obj = future.result()
@@ -210,6 +287,7 @@ class LocalExecutor:
         return done
 
     def close(self):
+        self._starter.join()
         self._pool.shutdown(wait=True, cancel_futures=True)
         self._tmp.cleanup()
 

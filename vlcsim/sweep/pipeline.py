@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from vlcsim.camera import CameraPreset
-from vlcsim.detect.spectrum import SNR_THRESHOLD_DB
 from vlcsim.sweep.config import sweep_camera
 from vlcsim.sweep.geometry import project_leds
 from vlcsim.sweep.metrics import METRICS
@@ -228,6 +227,8 @@ def run_point(config, setup: GroupSetup, point: dict) -> PointContext:
         if swept is None or window == windows.get(config.led):
             swept = (window, radiance, result.sensor)
     window, radiance, sensor = swept
+    from vlcsim.detect.spectrum import SNR_THRESHOLD_DB  # (the detector: point tasks only)
+
     return PointContext(config=config, point=point, setup=setup, camera=camera, timing=timing,
                         waveforms=waveforms, radiance=radiance, sensor=sensor,
                         detections=detections, seed=seed, window=window,

@@ -25,6 +25,7 @@ so a forged ``zarr.json`` beside a user's files deletes nothing.
 
 from __future__ import annotations
 
+import base64
 import hashlib
 import json
 import math
@@ -90,41 +91,70 @@ def provenance(config: SweepConfig) -> dict:
 def create_store(path, config: SweepConfig) -> None:
     """Write the empty store (coordinates, units, provenance; no data chunks yet) at ``path``.
 
-    The data variables are lazy (Dask, one Dask chunk per Zarr chunk) and not computed: only
-    their metadata is written, and an unwritten chunk reads as the fill value (NaN for metrics,
-    0 for ``done`` and the seed), so creating a large store costs no per-chunk work. The fixed
-    parameters are scalar coordinates with their units (``ds.iso``, ``ds.spp``).
+    Only metadata and the coordinates' values are written: an unwritten chunk reads as the fill
+    value (NaN for metrics, 0 for ``done`` and the seed), so creating a large store costs no
+    per-chunk work. The fixed parameters are scalar coordinates with their units (``ds.iso``,
+    ``ds.spp``).
+
+    The files are those that ``xarray.Dataset.to_zarr(..., compute=False)`` writes for the
+    Dataset of the coordinates and lazy fill-valued variables (xarray's CF encoding: a
+    ``coordinates`` attribute naming the scalar coordinates, NaN fill value and ``_FillValue``
+    on floating-point arrays; consolidated metadata), byte for byte
+    (``tests/sweep/test_store.py``), made with zarr alone: importing xarray, pandas and Dask
+    took most of the sweep's start-up.
     """
-    import dask.array as da
-    import xarray as xr
+    import zarr
 
     dims = tuple(config.axes)
-    shape = config.shape
-    coords = {}
+    chunks, _ = store_chunks(config)
+    coords = []  # (name, values, dims, attributes): written with their values
     for name, values in config.axes.items():
         p = PARAMETERS[name]
-        arr = np.array(values, dtype=object if p.kind == "str" else None)
-        coords[name] = (name, arr, {"units": p.unit, "long_name": p.description,
-                                    "level": p.level})
+        coords.append((name, np.array(values, dtype=object if p.kind == "str" else None), (name,),
+                       {"units": p.unit, "long_name": p.description, "level": p.level}))
     for name, value in config.fixed.items():
         p = PARAMETERS[name]
-        coords[name] = ((), np.array(value, dtype=object if p.kind == "str" else None),
-                        {"units": p.unit, "long_name": p.description, "level": p.level,
-                         "fixed": 1})
-    chunks, _ = store_chunks(config)
-    data = {}
-    for m in config.metrics:
-        data[m] = (dims, da.full(shape, np.nan, chunks=chunks),
-                   {"units": METRICS[m].unit, "long_name": METRICS[m].description})
-    data[SEED] = (dims, da.zeros(shape, dtype=np.int64, chunks=chunks),
-                  {"units": "1", "long_name": "sensor-noise seed of the point"})
-    data[DONE] = (dims, da.zeros(shape, dtype=np.uint8, chunks=chunks),
-                  {"units": "1", "long_name": "1 once the point is stored"})
-    ds = xr.Dataset(data, coords=coords, attrs=provenance(config))
-    encoding = {v: {"chunks": chunks} for v in data}
+        coords.append((name, np.array(value, dtype=object if p.kind == "str" else None), (),
+                       {"units": p.unit, "long_name": p.description, "level": p.level,
+                        "fixed": 1}))
+    scalars = {"coordinates": " ".join(sorted(config.fixed))} if config.fixed else {}
+    data = [(m, np.float64, {"units": METRICS[m].unit, "long_name": METRICS[m].description})
+            for m in config.metrics]  # (name, dtype, attributes): metadata only
+    data.append((SEED, np.int64, {"units": "1", "long_name": "sensor-noise seed of the point"}))
+    data.append((DONE, np.uint8, {"units": "1", "long_name": "1 once the point is stored"}))
+
+    def create(group, name, *, shape, dtype, chunks, dims, attrs):
+        dtype = np.dtype(dtype)
+        fill = np.nan if dtype.kind == "f" else None  # xarray: NaN for floats, else zarr's
+        if fill is not None:
+            attrs = {**attrs, "_FillValue": base64.standard_b64encode(
+                np.array(fill, dtype=dtype).tobytes()).decode()}
+        array = group.create(name, shape=shape, dtype=str if dtype.kind == "O" else dtype,
+                             fill_value=fill, chunks=chunks, dimension_names=dims,
+                             overwrite=True, config={})
+        array.attrs.put(attrs)
+        return array
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # zarr 3: string dtypes / consolidated metadata notes
-        ds.to_zarr(str(path), mode="w", encoding=encoding, compute=False)
+        group = zarr.open_group(str(path), mode="w")
+        group.attrs.put({k: _attr_value(v) for k, v in provenance(config).items()})
+        for name, dtype, attrs in data:
+            create(group, name, shape=config.shape, dtype=dtype, chunks=chunks, dims=dims,
+                   attrs={**attrs, **scalars})
+        for name, values, var_dims, attrs in coords:
+            create(group, name, shape=values.shape, dtype=values.dtype, chunks="auto",
+                   dims=var_dims, attrs=attrs)[...] = values
+        zarr.consolidate_metadata(group.store, zarr_format=3)
+
+
+def _attr_value(value):
+    """An attribute value as xarray encodes it for Zarr (NumPy arrays and scalars → Python)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
 def store_format(path) -> str | None:
