@@ -30,11 +30,15 @@ def test_toe_power_sets_the_slope_at_black():
         assert np.log(y[1] / y[0]) / np.log(2) == pytest.approx(exponent, rel=1e-3)
 
 
-def test_the_neutral_isp_is_the_sensors_gamma_output():
-    """``neutral`` develops a planar raw as the sensor's ``"gamma"`` output does: round(255·x^(1/2.2))."""
+def test_the_gamma_isp_is_the_sensors_gamma_output_and_neutral_is_linear():
+    """``gamma`` develops a planar raw as the sensor's ``"gamma"`` output does,
+    round(255·x^(1/2.2)); ``neutral`` as round(255·x)."""
     rng = np.random.default_rng(3)
     raw = rng.integers(64, 1024, (16, 16, 3)).astype(np.uint16)
-    out = isp.develop(raw, settings=isp.NEUTRAL, black_level_dn=64, white_level_dn=1023)
+    linear = isp.develop(raw, settings=isp.get_isp("neutral"), black_level_dn=64,
+                         white_level_dn=1023).astype(float)
+    assert np.max(np.abs(linear - np.rint(255 * (raw - 64.0) / 959))) <= 1
+    out = isp.develop(raw, settings=isp.get_isp("gamma"), black_level_dn=64, white_level_dn=1023)
     expected = np.clip(np.rint(255 * ((raw - 64.0) / 959) ** (1 / 2.2)), 0, 255)
     assert np.max(np.abs(out - expected)) <= 1   # float32 in develop: a value on a .5 may round either way
     assert np.mean(out == expected) > 0.99

@@ -381,16 +381,22 @@ def read_raw(path) -> tuple[np.ndarray, dict]:
     return read_image(path, name="raw"), meta
 
 
-#: Neutral settings: no colour change, the sensor's display gamma ``x^(1/2.2)`` (its ``"gamma"``
-#: output) without toe or shoulder, q = 95.
-NEUTRAL = IspSettings(tone=ToneCurve(gamma=2.2, power=1.0),
-                      source="neutral: identity white balance and colour matrix, γ = 2.2")
+#: Neutral settings: no colour change and a linear tone curve (``ToneCurve()``: toe power = γ,
+#: no shoulder, so ``T(x) = x``), q = 95: the raw signal, developed and JPEG-encoded as it is.
+NEUTRAL = IspSettings(source="neutral: identity white balance, colour matrix and tone curve "
+                             "(linear)")
+#: The sensor's ``"gamma"`` output as a phone ISP: no colour change, display encoding
+#: ``x^(1/2.2)`` (toe power 1, no shoulder), q = 95. A phone's JPEG is display-referred: in a
+#: linear 8-bit JPEG a dim LED is a few codes, and its bands are rounded away.
+GAMMA = IspSettings(tone=ToneCurve(gamma=2.2, power=1.0),
+                    source="gamma: identity white balance and colour matrix, display γ = 2.2")
 
 #: Per-camera ISP settings; ``lumia1020`` is calibrated on the two Luxapose photos by
 #: ``experiments/compare_real.py --calibrate`` (each value's fit: ``docs/optics_isp.md``
 #: §``ISP_PRESETS["lumia1020"]``).
 ISP_PRESETS: dict[str, IspSettings] = {
     "neutral": NEUTRAL,
+    "gamma": GAMMA,
     "lumia1020": IspSettings(
         wb_gains=(0.986, 1.0, 1.5799), exposure_gain=14.75,
         tone=ToneCurve(gamma=2.2, power=3.661, knee=0.9418),

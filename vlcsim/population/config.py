@@ -253,7 +253,7 @@ CAMERA_KEYS = {
 CAMERA_DEFAULTS = {"preset": {"choice": ["iphone6", "pixel4", "lumia1020"]}, "scale": 0.1,
                    "height_m": [0.9, 1.7], "tilt_deg": [0.0, 45.0], "roll_deg": [-5.0, 5.0],
                    "portrait": 0.25, "exposure_s": {"log": [3e-5, 5e-4]}, "iso": [100.0, 800.0],
-                   "isp": {"choice": ["neutral", "lumia1020"]}, "jpeg_quality": {"int": [70, 98]},
+                   "isp": {"choice": ["gamma", "lumia1020"]}, "jpeg_quality": {"int": [70, 98]},
                    "png_share": 0.2, "auto_exposure": 0.3,
                    "aim": {"choice": ["up", "across"], "weights": [0.65, 0.35]},
                    "across_tilt_deg": [60.0, 90.0], "aim_offset_m": [0.0, 1.0],
