@@ -133,37 +133,16 @@ def test_a_tag_not_among_the_candidates_gets_no_neighbours_id():
     assert detect(frame, camera=CAM, candidates_hz=[0.8 * f, 1.2 * f]) == []
 
 
-def test_line_variance_is_the_least_squares_residual_of_nuisance_and_one_sinusoid():
-    # The frequency search's vectorised objective against lstsq on the full design (nuisance
-    # plus envelope-weighted cos/sin) at each frequency, on a dome-like lit profile.
-    rng = np.random.default_rng(2)
-    n = 37
-    rows = np.arange(n)
-    light = 1 + 3 * np.sqrt(np.clip(1 - ((rows - 18) / 19) ** 2, 0, None))
-    y = light * (1 + 0.3 * np.cos(2 * np.pi * 0.12 * rows + 0.4)) + rng.normal(0, 0.05, n)
-    outline = 10 * np.sqrt(np.clip(1 - ((rows - 18) / 19) ** 2, 0, None))
-    model = ToneModel(y, nuisance(n, degree=3, outline=outline))
-    nus = np.array([0.05, 0.1, 0.12, 0.2371, 0.41])
-    for nu, got in zip(nus, model.line_variance(nus), strict=True):
-        w = 2 * np.pi * nu * rows
-        design = np.column_stack([model.basis, model.envelope * np.cos(w),
-                                  model.envelope * np.sin(w)])
-        _, rss, *_ = np.linalg.lstsq(design, y, rcond=None)
-        assert got == pytest.approx(float(rss[0]) / (n - design.shape[1]), rel=1e-9)
-
-
-def test_a_short_blobs_frequency_is_its_least_squares_line_not_a_sub_harmonic():
+def test_a_short_dome_blobs_frequency_is_its_least_squares_line():
     # 2.6 periods over a 26-row dome-like blob with its outline and a square wave's harmonics:
-    # the fit lands within 2% of the tag, not at ν/2 (which would fit the line by its second
-    # harmonic) nor at the blob's shape.
+    # the fit lands within 2% of the tag.
     rows, nu = 26, 0.1
     n = np.arange(rows)
     dome = np.sqrt(np.clip(1 - ((n - 12.5) / 13.5) ** 2, 0, None))
     square = 0.5 + 0.5 * np.sign(np.cos(2 * np.pi * nu * n + 0.7))
     y = dome * (0.4 + 0.6 * square)
     model = ToneModel(y, nuisance(rows, degree=3, outline=20 * dome))
-    fit = fit_frequency(model, cycles_per_row=nu * 1.02, span_cycles=0.03 * nu + 3 / rows,
-                        min_cycles=2 / rows)
+    fit = fit_frequency(model, cycles_per_row=nu * 1.02, span_cycles=0.03 * nu + 3 / rows)
     assert fit.cycles_per_row == pytest.approx(nu, rel=0.02)
 
 

@@ -743,8 +743,7 @@ def _decide_cfar(raw, detrended, region: _Region, *, ids, freqs, timing, window,
         # The strongest line within three bins beyond the tolerance: a line at another
         # frequency that leaks into the candidate is found where it is.
         span = tolerance * nu[i] + 3 / n
-        fit = fit_frequency(model, cycles_per_row=float(nu[i]), span_cycles=span, noise=noise[i],
-                            min_cycles=lo)
+        fit = fit_frequency(model, cycles_per_row=float(nu[i]), span_cycles=span, noise=noise[i])
         sigma = frequency_crb(fit)
         offset = abs(fit.cycles_per_row - nu[i])
         if offset > tolerance * nu[i] + 3 * sigma or offset > span - 0.05 / n:

@@ -220,30 +220,8 @@ class ToneModel:
             return coef, np.full(gram.shape, np.inf)
         return inverse @ rhs, inverse
 
-    def line_variance(self, nus) -> np.ndarray:
-        """RSS/(N − q − 2) of the nuisance and one envelope-weighted sinusoid at each of ``nus``
-        (cycles/row), at once: the frequency search's objective."""
-        nus = np.asarray(nus, dtype=np.float64)
-        w = 2.0 * np.pi * np.outer(np.arange(self.samples, dtype=np.float64), nus)
-        yr = self.y_residual
-        cols = []
-        for t in (np.cos(w), np.sin(w)):
-            t *= self.envelope[:, None]
-            t -= self.basis @ (self.basis.T @ t)
-            cols.append(t)
-        c, s = cols
-        gcc, gss, gcs = (c * c).sum(axis=0), (s * s).sum(axis=0), (c * s).sum(axis=0)
-        rc, rs = yr @ c, yr @ s
-        det = gcc * gss - gcs ** 2
-        good = det > 1e-12 * np.maximum(gcc * gss, 1e-300)
-        # rhsᵀ·G⁻¹·rhs for each 2×2 Gram matrix G (closed form)
-        explained = np.where(good, (gss * rc ** 2 - 2 * gcs * rc * rs + gcc * rs ** 2)
-                             / np.where(good, det, 1.0), 0.0)
-        rss = np.maximum(float(yr @ yr) - explained, 0.0)
-        return rss / max(self.samples - self.rank - 2, 1)
-
     def residual_variance(self, nu: float) -> float:
-        """RSS₁/(N − p₁) of the full model at ``nu`` (the frequency fit's refinement)."""
+        """RSS₁/(N − p₁) of the full model at ``nu`` (the frequency fit's objective)."""
         x = self._tones(nu, self.orders(nu) + [1])
         coef, _ = self._solve(x)
         r = self.y_residual - x @ coef
@@ -390,36 +368,35 @@ def frequency_crb(fit: ToneFit) -> float:
 
 
 def fit_frequency(model: ToneModel, *, cycles_per_row: float, span_cycles: float,
-                  noise=None, min_cycles: float = 0.0) -> ToneFit:
-    """The tone fit at the least-squares frequency of the strongest line within ``cycles_per_row
-    ± span_cycles`` and at or above ``min_cycles`` (cycles/row): the line is found as the
-    minimum of the residual variance of the nuisance and one envelope-weighted sinusoid on a
-    grid of ``1/(8N)`` cycles/row, and its frequency refined by bounded Brent on the full
-    model's (harmonics included, which would otherwise pull the fundamental) within two grid
-    steps; ``noise`` as in :meth:`ToneModel.fit` for the returned fit. A line at another
-    frequency that leaks into the candidate is found where it is.
+                  noise=None) -> ToneFit:
+    """The tone fit at the least-squares frequency of the line that the candidate
+    ``cycles_per_row`` sees within ``± span_cycles``; ``noise`` as in :meth:`ToneModel.fit` for
+    the returned fit.
 
-    The objective projects the sinusoid on what the nuisance leaves, not a periodogram of the
-    nuisance-free residual: on a blob of a few periods the nuisance (the outline, the detrend)
-    and the envelope take part of the tone, so the periodogram's peak can sit a bin away from
-    the least-squares one (a 23-row, 2.8-period blob of the benchmark population: 0.086 against
-    0.126 cycles/row, the tag's 0.123). The search has no harmonics: with them a sub-harmonic
-    ν/2 would fit the line ν by its second harmonic, and more. ``min_cycles`` keeps the search above the
-    blob's shape: below about two cycles over the profile a short blob's outline, which the
-    nuisance does not fit exactly, is often better fitted by a slow "tone" than the tag's line
-    is."""
+    Two starts, each refined by bounded Brent on the full model's residual variance within half
+    a bin: the strongest line of the envelope-weighted, nuisance-free profile's periodogram over
+    the span (an 8× zero-padded FFT: a line at another frequency that leaks into the candidate
+    is found where it is) and the candidate itself; the one with the smaller residual is kept.
+    On a blob of a few periods the nuisance (the outline, the detrend) and the envelope take
+    part of the tone, so the periodogram's peak can sit a bin away from the least-squares line
+    (a 23-row, 2.8-period blob of the benchmark population: 0.086 cycles/row and a residual
+    variance 5× the one at 0.126, the tag's 0.123): the periodogram alone lost it."""
     n = model.samples
-    lo = max(cycles_per_row - span_cycles, 0.5 / n, min(min_cycles, cycles_per_row))
+    lo = max(cycles_per_row - span_cycles, 0.5 / n)
     hi = min(cycles_per_row + span_cycles, 0.5 - 0.5 / n)
-    if not hi > lo:
+    grid = np.fft.rfftfreq(8 * n)
+    inside = np.flatnonzero((grid >= lo) & (grid <= hi))
+    if not hi > lo or inside.size == 0:
         return model.fit(cycles_per_row, noise=noise)
-
-    grid = np.linspace(lo, hi, max(int(np.ceil((hi - lo) * 8 * n)) + 1, 2))
-    k = int(np.argmin(model.line_variance(grid)))
-    a, b = grid[max(k - 2, 0)], grid[min(k + 2, grid.size - 1)]
-    best = scipy.optimize.minimize_scalar(model.residual_variance, bounds=(a, b), method="bounded",
-                                          options={"xatol": 1e-4 / n}).x
-    return model.fit(float(best), noise=noise)
+    power = np.abs(np.fft.rfft(model.y_residual * model.envelope, 8 * n)[inside]) ** 2
+    peak = float(grid[inside[int(np.argmax(power))]])
+    best = []
+    for start in (peak, min(max(cycles_per_row, lo), hi)):
+        a, b = max(lo, start - 0.5 / n), min(hi, start + 0.5 / n)
+        x = scipy.optimize.minimize_scalar(model.residual_variance, bounds=(a, b),
+                                           method="bounded", options={"xatol": 1e-4 / n}).x
+        best.append((model.residual_variance(float(x)), float(x)))
+    return model.fit(min(best)[1], noise=noise)
 
 
 @dataclass(frozen=True)
