@@ -7,7 +7,8 @@ The fit is ``vlcsim fit-twin``'s (:mod:`vlcsim.twin`): each photo of ``../shared
 posed against ``experiments/luxapose_rig_map.toml`` with the lumia1020 at the EXIF 60 µs (its
 camera model integrates two rows, 42.07 µs), the domes' radius, core, skirt, beam exponent and
 per-LED intensities fitted to the photos' bright bands (a per-LED offset about the common level,
-held to the alike LEDs' spread; an LED no fitted photo shows gets the common level), one
+held to the alike LEDs' spread; an LED no fitted photo shows gets the common level), each tag's
+oscillator offset from the fitted photos' measured frequencies (``led_<id>_frequency_error``), one
 bias-correction step through the twin's own renders, the values put into the bundled
 ``luxapose_rig`` scene (its driver jitter and the rest kept). Then the twin is rendered at each
 photo's pose and judged per LED by the issue's criteria (median of ``--draws`` driver-jitter
@@ -92,6 +93,9 @@ def main(argv=None) -> int:
         return 2
     for k, v in result["in_sample"]["fit"]["params"].items():
         print(f"    <default name=\"{k}\" value=\"{v}\"/>")
+    for led, v in sorted(result["in_sample"]["frequency"].items()):
+        print(f"LED {led}: oscillator offset {1e2 * v['frequency_error']:+.3f} ± {1e2 * v['sigma']:.3f} % "
+              f"({v['views']} views)")
     print(f"criteria met in sample: {result['in_sample']['criteria_met']} of "
           f"{result['in_sample']['criteria_total']}")
     if "cross_validated" in result:

@@ -163,3 +163,49 @@ def test_no_photo_posed_is_one_line_exit_2(tmp_path, capsys):
     captured = capsys.readouterr()
     assert captured.out == "" and "dark.jpg: skipped: detected map LEDs" in captured.err
     assert captured.err.strip().splitlines()[-1].startswith("vlcsim fit-twin: error: photos=")
+
+
+#: A 160×120 phone looking straight up at two large domes 1.2 m above it (40 rows tall: 5 and
+#: 6 band periods), 25 µs rows, 50 µs exposure.
+SMALL = replace(CAM, width=320, height=240, fx_px=800.0, fy_px=800.0, cx_px=159.5, cy_px=119.5)
+PAIR = [MapLed("p", 5000.0, (0.1, 0.0, 2.4)), MapLed("q", 6000.0, (-0.1, 0.0, 2.4))]
+
+
+def test_oscillator_offsets_are_recovered_from_a_render_and_written_into_the_scene(tmp_path):
+    """Two tags whose oscillators run +1.5 % and −1.0 % off their channels (``frequency_error``
+    in the scene): :func:`fit_frequency_offsets` recovers each offset from the render's measured
+    band frequencies within 3σ (its σ: the Cramér–Rao bound, < 0.5 % on these 10-period
+    blobs), and a twin written on a
+    base scene that does not declare the offsets carries them into its waveforms."""
+    from vlcsim.detect import detect
+    from vlcsim.scene import list_leds
+
+    truth = {"p": 0.015, "q": -0.010}
+    params = {"led_edge": "0.5", "led_skirt_length": "0.1",
+              **{f"led_{m.led_id}_radius_m": "0.06" for m in PAIR},
+              **{f"led_{m.led_id}_intensity_cd": "150" for m in PAIR},
+              **{f"led_{k}_frequency_error": str(v) for k, v in truth.items()}}
+    scene = twin.write_scene(tmp_path / "truth.xml", PAIR, params)
+    assert {i.led_id: i.waveform.frequency_error for i in list_leds(scene)} == truth
+    pose = look_at((0.0, 0.0, 1.2), up=(1.0, 0.0, 0.0))
+    rgb, _, _ = twin.render_window(scene, {}, pose, SMALL, (0, 0, SMALL.width, SMALL.height), spp=4,
+                                   seed=1, exposure_s=SMALL.exposure_s, iso=100.0)
+    candidates = {m.led_id: m.frequency_hz for m in PAIR}
+    found = detect(rgb, camera=SMALL, candidates_hz=candidates)
+    posed = twin.PosedPhoto("render", rgb, SMALL, "native", pose, tuple(found))
+    fitted = twin.fit_frequency_offsets([posed], candidates)
+    assert set(fitted) == set(truth)
+    for led, error in truth.items():
+        got = fitted[led]
+        assert abs(got["frequency_error"] - error) < max(3 * got["sigma"], 1e-4), (led, got)
+        assert 0 < got["sigma"] < 5e-3 and got["views"] == 1   # well below the offsets
+    # into a base scene that declares no offsets (only its luminaire values): added per LED
+    base = tmp_path / "base.xml"
+    base.write_text(twin.scene_xml(PAIR).replace(
+        '                <float name="frequency_error" value="$led_p_frequency_error"/>\n', "")
+        .replace('    <default name="led_p_frequency_error" value="0"/>\n', ""), encoding="utf-8")
+    out = twin.write_twin(tmp_path / "twin.xml", base, PAIR,
+                          {f"led_{k}_frequency_error": f"{v['frequency_error']:.6f}"
+                           for k, v in fitted.items()})
+    written = {i.led_id: i.waveform.frequency_error for i in list_leds(out)}
+    assert written == pytest.approx({k: v["frequency_error"] for k, v in fitted.items()}, abs=1e-6)

@@ -75,6 +75,8 @@ MIN_BEAM_N, MAX_BEAM_N = 0.05, 20.0
 BEAM_PRIOR = (1.0, 1.0)
 #: Aspect-ratio tolerance of a resized copy (as :meth:`CameraPreset.scaled`).
 ASPECT_TOLERANCE = 0.01
+#: A fitted oscillator offset is written into the twin where it exceeds this many σ (else 0).
+OFFSET_SIGMAS = 3.0
 
 
 def passes(kind: str, tol: float, real: float, sim: float) -> bool:
@@ -286,6 +288,40 @@ def measure_led(rgb, crop, led_id, candidates: dict):
         return None
     blobs = [b for b in stats.blobs if b.led_id == led_id]
     return max(blobs, key=lambda b: b.snr_db) if blobs else None
+
+
+def fit_frequency_offsets(posed_photos, candidates: dict) -> dict:
+    """Each tag oscillator's relative frequency offset from the photos: ``{led_id:
+    {"frequency_error", "sigma", "views", "measured_hz"}}`` for every LED measured in a window
+    of some photo (:func:`measure_led`: the detector's refined tone frequency ``period_hz`` and
+    its Cramér–Rao σ ``frequency_sigma_hz``). The offset is the inverse-variance mean of
+    ``f_measured/f_nominal − 1`` over the LED's views, its σ that of the mean, scaled up by the
+    views' scatter about it where that exceeds their σ (√(χ²/(n − 1)), the Birge ratio) —
+    what :class:`vlcsim.waveforms.Square`'s ``frequency_error`` is (the LED runs at
+    ``frequency_hz·(1 + frequency_error)``)."""
+    seen: dict = {}
+    for p in posed_photos:
+        for det in p.detections:
+            x0, y0, w, h = window(det, p.camera)
+            crop = p.camera.cropped(w, h, x0=x0, y0=y0)
+            b = measure_led(p.image[y0:y0 + h, x0:x0 + w], crop, det.led_id, candidates)
+            if b is None or not (np.isfinite(b.period_hz) and np.isfinite(b.frequency_sigma_hz)
+                                 and b.frequency_sigma_hz > 0):
+                continue
+            f0 = float(candidates[det.led_id])
+            seen.setdefault(det.led_id, []).append((b.period_hz / f0 - 1, b.frequency_sigma_hz / f0,
+                                                    b.period_hz))
+    out = {}
+    for led, rows in seen.items():
+        e, sig, hz = (np.array(c, dtype=np.float64) for c in zip(*rows, strict=True))
+        w = 1 / sig ** 2
+        mean = float(np.sum(w * e) / np.sum(w))
+        sigma = float(1 / np.sqrt(np.sum(w)))
+        if e.size > 1:
+            sigma *= max(1.0, float(np.sqrt(np.sum(w * (e - mean) ** 2) / (e.size - 1))))
+        out[led] = {"frequency_error": float(np.clip(mean, -0.1, 0.1)), "sigma": sigma,
+                    "views": int(e.size), "measured_hz": hz.tolist()}
+    return out
 
 
 def led_table(real_blob, sim_blobs) -> dict:
@@ -588,6 +624,7 @@ def scene_xml(leds, params: dict | None = None, *, radius_m: float = 0.02,
         values[f"led_{i}_intensity_cd"] = f"{intensity_cd:g}"
         values[f"led_{i}_jitter_seed"] = str(n + 1)  # each driver its own jitter table
         values[f"led_{i}_phase_rad"] = f"{1.3 * n % (2 * np.pi):.2f}"  # arbitrary, distinct phases
+        values[f"led_{i}_frequency_error"] = "0"  # the tag oscillator's offset (fit_frequency_offsets)
     for k, v in (params or {}).items():
         if k not in values:
             raise ParameterError("scene parameter", k, "one of " + ", ".join(sorted(values)))
@@ -629,6 +666,7 @@ def scene_xml(leds, params: dict | None = None, *, radius_m: float = 0.02,
                   '                <float name="skirt_length" value="$led_skirt_length"/>',
                   '                <string name="waveform" value="square"/>',
                   f'                <float name="frequency_hz" value="{float(led.frequency_hz):.9g}"/>',
+                  f'                <float name="frequency_error" value="$led_{i}_frequency_error"/>',
                   '                <float name="jitter_s" value="$led_jitter_s"/>',
                   '                <float name="rise_tau_s" value="$led_tau_s"/>',
                   '                <float name="fall_tau_s" value="$led_tau_s"/>',
@@ -699,21 +737,51 @@ def luminaire_params(leds: dict, *, edge: float, skirt_length: float, beam_n: fl
     return params
 
 
+def _declare_frequency_errors(text: str, names) -> str:
+    """A scene's XML text with each ``led_<id>_frequency_error`` of ``names`` that it does not
+    declare added: a ``<default>`` (0) after its last one and a ``frequency_error`` float in
+    LED ``<id>``'s ``vlc_led`` texture (after its ``frequency_hz``)."""
+    import re
+
+    for name in names:
+        if re.search(rf'<default\s+name="{re.escape(name)}"', text):
+            continue
+        led = name[len("led_"):-len("_frequency_error")]
+        tag = re.search(rf'<string\s+name="led_id"\s+value="{re.escape(led)}"\s*/>', text)
+        freq = tag and re.compile(r'\n([ \t]*)<float\s+name="frequency_hz"[^>]*/>').search(text, tag.end())
+        if not freq or re.search(r'name="frequency_error"', text[tag.end():freq.start()]):
+            raise ParameterError("scene", f"LED {led}", "a vlc_led texture with led_id and "
+                                 "frequency_hz (where the fitted frequency error goes)")
+        text = (text[:freq.end()] + f'\n{freq.group(1)}<float name="frequency_error" value="${name}"/>'
+                + text[freq.end():])
+        last = list(re.finditer(r'\n([ \t]*)<default\s[^>]*/>', text))[-1]
+        text = (text[:last.end()] + f'\n{last.group(1)}<default name="{name}" value="0"/>'
+                + text[last.end():])
+    return text
+
+
 def write_twin(path, base, leds, params: dict) -> Path:
     """Write the twin to ``path`` atomically: ``base`` (a bundled scene or an XML file declaring
     the luminaire parameters) with its ``<default>`` values replaced by ``params``, or, with
-    ``base=None``, a new scene of the map's ``leds`` (:func:`scene_xml`)."""
+    ``base=None``, a new scene of the map's ``leds`` (:func:`scene_xml`). A fitted
+    ``led_<id>_frequency_error`` that ``base`` does not declare is added to it
+    (:func:`_declare_frequency_errors`)."""
     import re
+    import tempfile
 
     from vlcsim.io import atomic_path
     from vlcsim.scene import read_scene_xml, scene_path
 
     if base is None:
         return write_scene(path, leds, params)
-    read_scene_xml(base, params=params)  # every parameter declared
     text = scene_path(base).read_text(encoding="utf-8")
+    text = _declare_frequency_errors(text, [k for k in params if k.endswith("_frequency_error")])
     for k, v in params.items():
         text = re.sub(rf'(<default\s+name="{re.escape(k)}"\s+value=")[^"]*(")', rf"\g<1>{v}\g<2>", text)
+    with tempfile.TemporaryDirectory() as tmp:  # every parameter declared
+        check = Path(tmp) / "twin.xml"
+        check.write_text(text, encoding="utf-8")
+        read_scene_xml(check, params=params)
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
@@ -760,13 +828,15 @@ def _corrected(fit: dict, seen: dict, photos: dict) -> dict:
     edge = float(np.clip(fit["edge"] + photos["edge"] - seen["edge"], 0.005, 1.0))
     length = float(np.clip(fit["skirt_length"] + photos["skirt_length"] - seen["skirt_length"], 0.01, 3.0))
     beam = float(np.clip(fit["beam_n"] + photos["beam_n"] - seen["beam_n"], MIN_BEAM_N, MAX_BEAM_N))
+    kept = {k: v for k, v in fit["params"].items() if k.endswith("_frequency_error")}
     return {**fit, "leds": leds, "edge": edge, "skirt_length": length, "beam_n": beam,
-            "params": luminaire_params(leds, edge=edge, skirt_length=length, beam_n=beam)}
+            "params": {**luminaire_params(leds, edge=edge, skirt_length=length, beam_n=beam), **kept}}
 
 
 def fit_twin(paths, *, leds, camera: CameraPreset, exposure_s: float | None = None, iso: float = 100.0,
              shared_radius: bool = True, base=None, refine: int = 2, spp: int = 4, seed: int = 1,
-             disc_cut: bool = True, work_dir=None, say=None) -> dict:
+             disc_cut: bool = True, frequency_offsets: bool = True, work_dir=None,
+             say=None) -> dict:
     """Pose every photo of ``paths`` (a :class:`PosedPhoto` is taken as posed; a photo that
     cannot be posed is skipped with its reason, in one line through ``say``), fit the
     luminaires on all posed photos' views (:func:`fit_luminaires`), then ``refine``
@@ -775,10 +845,14 @@ def fit_twin(paths, *, leds, camera: CameraPreset, exposure_s: float | None = No
     by what the pipeline (pixels, demosaicing, JPEG, the band sampling) shifted it by.
     ``base``: the scene the luminaire values go into (:func:`write_twin`; ``None``: a new scene
     of the map); ``exposure_s``: the exposure asked of the camera (default its own);
-    ``work_dir``: where the intermediate twins are written.
+    ``work_dir``: where the intermediate twins are written. ``frequency_offsets``: each seen
+    tag's oscillator offset fitted from the photos' measured frequencies
+    (:func:`fit_frequency_offsets`) goes into the scene as ``led_<id>_frequency_error`` where
+    it exceeds :data:`OFFSET_SIGMAS` σ (else the tag stays at its channel).
 
     Returns ``{"posed", "skipped" {name: reason}, "fit" (params, leds, edge, skirt_length,
-    beam_n, rms_codes…), "first_fit", "candidates", "exposure_s", "views"}``;
+    beam_n, rms_codes…), "first_fit", "frequency" (:func:`fit_frequency_offsets`),
+    "candidates", "exposure_s", "views"}``;
     :class:`ParameterError` when no photo could be posed."""
     import tempfile
 
@@ -814,8 +888,18 @@ def fit_twin(paths, *, leds, camera: CameraPreset, exposure_s: float | None = No
     cmap = {led: code_map(map_camera, exposure_s=exposure, iso=iso, frequency_hz=f)
             for led, f in candidates.items() if any(v.led_id == led for v in views)}
     all_ids = list(candidates)
+    frequency = fit_frequency_offsets(posed, candidates) if frequency_offsets else {}
+    # an offset the photos cannot tell from zero (within OFFSET_SIGMAS σ) stays zero
+    offsets = {f"led_{led}_frequency_error": f"{v['frequency_error']:.6f}" for led, v in frequency.items()
+               if abs(v["frequency_error"]) > OFFSET_SIGMAS * v["sigma"]}
+    if say:
+        for led, v in sorted(frequency.items()):
+            say(f"LED {led}: oscillator offset {1e2 * v['frequency_error']:+.3f} ± "
+                f"{1e2 * v['sigma']:.3f} % ({v['views']} views, "
+                + ", ".join(f"{f:.1f}" for f in v["measured_hz"]) + " Hz)")
     fit = first = fit_luminaires(views, cmap, shared_radius=shared_radius, all_ids=all_ids,
                                  disc_cut=disc_cut)
+    fit = first = {**fit, "params": {**fit["params"], **offsets}}
     with tempfile.TemporaryDirectory(dir=work_dir) as tmp:
         for step in range(refine):
             scene = write_twin(Path(tmp) / f"twin_{step}.xml", base, leds, fit["params"])
@@ -830,7 +914,7 @@ def fit_twin(paths, *, leds, camera: CameraPreset, exposure_s: float | None = No
                     + ", ".join(f"{k} {seen[k]:.4g} (photos {first[k]:.4g})"
                                 for k in ("edge", "skirt_length", "beam_n")))
     return {"posed": posed, "skipped": skipped, "fit": fit, "first_fit": first,
-            "candidates": candidates, "exposure_s": exposure, "views": len(views)}
+            "frequency": frequency, "candidates": candidates, "exposure_s": exposure, "views": len(views)}
 
 
 def score_twin(posed_photos, scene, camera: CameraPreset, candidates: dict, *, params=None,
@@ -856,7 +940,8 @@ def score_twin(posed_photos, scene, camera: CameraPreset, candidates: dict, *, p
 
 def fit_and_score(train, test, *, leds, camera: CameraPreset, base=None, exposure_s: float | None = None,
                   iso: float = 100.0, refine: int = 2, spp: int = 4, draws: int = 1, seed: int = 1,
-                  shared_radius: bool = True, disc_cut: bool = True, work_dir=None, say=None) -> dict:
+                  shared_radius: bool = True, disc_cut: bool = True, frequency_offsets: bool = True,
+                  work_dir=None, say=None) -> dict:
     """Fit on the photos ``train`` (:func:`fit_twin`), score the twin on ``test``
     (:func:`score_twin`, the median of ``draws`` driver-jitter draws where the scene has
     ``led_<id>_jitter_seed``): ``{"fit", "train", "test", "criteria_met", "criteria_total",
@@ -867,7 +952,7 @@ def fit_and_score(train, test, *, leds, camera: CameraPreset, base=None, exposur
 
     res = fit_twin(train, leds=leds, camera=camera, exposure_s=exposure_s, iso=iso, base=base,
                    refine=refine, spp=spp, seed=seed, shared_radius=shared_radius, disc_cut=disc_cut,
-                   work_dir=work_dir, say=say)
+                   frequency_offsets=frequency_offsets, work_dir=work_dir, say=say)
     with tempfile.TemporaryDirectory(dir=work_dir) as tmp:
         scene = write_twin(Path(tmp) / "twin.xml", base, leds, res["fit"]["params"])
         seeds = {info.led_id: info.waveform.jitter_seed for info in list_leds(scene)}
@@ -875,6 +960,7 @@ def fit_and_score(train, test, *, leds, camera: CameraPreset, base=None, exposur
                            exposure_s=res["exposure_s"], iso=iso, draws=draws,
                            jitter_seeds=seeds if draws > 1 else None)
     return {"fit": {k: v for k, v in res["fit"].items() if k != "beam_log_residuals"},
+            "frequency": res["frequency"],
             "train": [p.name for p in res["posed"]], "test": [p.name for p in test],
             "criteria_met": score["criteria_met"], "criteria_total": score["criteria_total"],
             "per_led": score["per_led"]}

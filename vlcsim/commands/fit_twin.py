@@ -4,8 +4,9 @@ of a room and phone from photos of its mapped LEDs.
 Poses each photo against the map (any size: native, a resized copy, a crop; one that cannot be
 posed is skipped with its reason), fits the LEDs' dome luminaires (radius, intensity, cosⁿ beam,
 core and skirt, an intensity per LED) to the photos' bright bands with a bias correction through
-the twin's own renders, writes the scene (atomically) and prints, per photo and LED, how many of
-the sim-vs-real criteria the twin meets (:mod:`vlcsim.twin`).
+the twin's own renders, fits each tag's oscillator offset from the photos' measured frequencies
+(``led_<id>_frequency_error``; JSON ``frequency``), writes the scene (atomically) and prints,
+per photo and LED, how many of the sim-vs-real criteria the twin meets (:mod:`vlcsim.twin`).
 """
 
 from __future__ import annotations
@@ -129,7 +130,7 @@ def run(args) -> int:
                "out": args.out, "exposure_s": res["exposure_s"], "iso": args.iso,
                "params": fit["params"], "leds": fit["leds"], "beam_n": fit["beam_n"],
                "edge": fit["edge"], "skirt_length": fit["skirt_length"],
-               "rms_codes": fit["rms_codes"],
+               "rms_codes": fit["rms_codes"], "frequency": res.get("frequency", {}),
                "photos": {p.name: {"how": p.how, "world_from_camera": p.pose.tolist(),
                                    "detected": sorted(d.led_id for d in p.detections)}
                           for p in res["posed"]},
