@@ -299,23 +299,28 @@ def test_sigkilled_sweep_leaves_no_process_and_no_temporary(tmp_path):
 
     import zarr
 
-    raw = changed(SWEEP, "axes", seed=list(range(400)))
+    # 4000 points: the store's one chunk is written when its points are done, so the sweep is
+    # killed while its points are computed (its store, workers and temporary folder exist).
+    raw = changed(SWEEP, "axes", seed=list(range(2000)))
     cfg = tmp_path / "k.toml"
     cfg.write_text(toml(raw))
     out = tmp_path / "k.zarr"
     proc = subprocess.Popen([sys.executable, "-m", "vlcsim.cli", "sweep", cfg, "--out", out,
                              "--workers", "2", "--no-progress"], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
-    children, done = [], 0
-    while proc.poll() is None and done < 3:
+    children, temps, started = [], [], None
+    while proc.poll() is None and (started is None or time.monotonic() < started + 1.0):
         time.sleep(0.1)
         try:
-            done = int(np.asarray(zarr.open_group(str(out), mode="r")["done"][...]).sum())
+            zarr.open_group(str(out), mode="r")["done"]
         except (FileNotFoundError, KeyError, ValueError):
             continue
         children = _children(proc.pid)
+        temps = list(Path(tempfile.gettempdir()).glob(f"vlcsim-sweep-{proc.pid}-*"))
+        if started is None and len(children) >= 2 and temps:
+            started = time.monotonic()
     assert proc.poll() is None, "the sweep finished before it could be killed"
-    temps = list(Path(tempfile.gettempdir()).glob(f"vlcsim-sweep-{proc.pid}-*"))
+    assert int(np.asarray(zarr.open_group(str(out), mode="r")["done"][...]).sum()) < 4000
     assert len(children) >= 2 and temps
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
