@@ -431,6 +431,10 @@ def write_room(out: Path, config: PopulationConfig, room: Room, first_image: int
 
     start = time.perf_counter()
     basis_s = 0.0
+    # Free what earlier scenes left (a previous room's, a caller's) before this room takes its
+    # registry slots: freed later, mid-room, they would shift a view's slots and cost it a
+    # kernel of its own (as one view of a test's second room was, after other tests ran).
+    gc.collect()
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     dr.kernel_history()            # clear
     views = draw_views(config, room)
