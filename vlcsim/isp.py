@@ -172,6 +172,16 @@ class IspSettings:
         object.__setattr__(self, "jpeg_quality", check_int("jpeg_quality", self.jpeg_quality, 1, 100))
         check_choice("chroma_subsampling", self.chroma_subsampling, tuple(SUBSAMPLING))
 
+    def colour(self, x) -> np.ndarray:
+        """White balance, colour matrix × exposure gain and black offset on relative linear RGB
+        (…, 3), in ``x``'s floating dtype: what :func:`develop` applies before its denoiser and
+        tone curve."""
+        x = np.asarray(x)
+        dtype = x.dtype if x.dtype.kind == "f" else np.dtype(np.float64)
+        x = x.astype(dtype, copy=False) * np.asarray(self.wb_gains, dtype)
+        m = np.asarray(self.ccm, dtype) * dtype.type(self.exposure_gain)
+        return x @ m.T + np.asarray(self.black_offset, dtype)
+
     def to_dict(self) -> dict:
         """Plain-dict form (for sidecars and ``--json``)."""
         d = asdict(self)
@@ -251,10 +261,7 @@ def develop(raw, *, settings: IspSettings, black_level_dn: float, white_level_dn
         rgb = raw
     else:
         raise ParameterError("raw", f"shape {raw.shape}", "H×W (mosaic) or H×W×3")
-    x = (rgb.astype(np.float32) - np.float32(black)) / np.float32(span)
-    x *= np.asarray(settings.wb_gains, np.float32)
-    m = np.asarray(settings.ccm, np.float32) * np.float32(settings.exposure_gain)
-    x = x @ m.T + np.asarray(settings.black_offset, np.float32)
+    x = settings.colour((rgb.astype(np.float32) - np.float32(black)) / np.float32(span))
     if settings.denoise == "gaussian":
         x = _gaussian_blur(x, settings.denoise_sigma_px)
     elif settings.denoise == "bilateral":

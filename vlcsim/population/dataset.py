@@ -211,13 +211,11 @@ def output_transfer(isp=None):
     """The frame's encoding of relative linear raw values (…, 3) in [0, 1] → output values
     (…, 3) in [0, 1] before 8-bit rounding: the sensor's ``"gamma"`` output ``x^(1/γ)``
     (γ = :data:`GAMMA`, a PNG) without ``isp``; with an :class:`vlcsim.isp.IspSettings` its
-    :func:`vlcsim.isp.develop` chain (white balance, colour matrix × exposure gain, black
-    offset, tone curve), without its demosaic, denoiser, sharpening and dither."""
+    :func:`vlcsim.isp.develop` chain (:meth:`~vlcsim.isp.IspSettings.colour`, then the tone
+    curve), without its demosaic, denoiser, sharpening and dither."""
     if isp is None:
         return lambda x: np.clip(x, 0.0, 1.0) ** (1 / GAMMA)
-    matrix = np.asarray(isp.ccm, np.float64) * isp.exposure_gain * np.asarray(isp.wb_gains)
-    offset = np.asarray(isp.black_offset, np.float64)
-    return lambda x: isp.tone(np.asarray(x, np.float64) @ matrix.T + offset)
+    return lambda x: isp.tone(isp.colour(np.asarray(x, np.float64)))
 
 
 def quantized_variance(variance, step: float):
