@@ -133,17 +133,22 @@ def test_a_tag_not_among_the_candidates_gets_no_neighbours_id():
     assert detect(frame, camera=CAM, candidates_hz=[0.8 * f, 1.2 * f]) == []
 
 
-def test_a_short_dome_blobs_frequency_is_its_least_squares_line():
-    # 2.6 periods over a 26-row dome-like blob with its outline and a square wave's harmonics:
-    # the fit lands within 2% of the tag.
-    rows, nu = 26, 0.1
+def test_a_two_period_dome_blobs_frequency_is_its_least_squares_line():
+    # 2 periods of a 40% duty square wave over a 20-row dome-like blob with its outline: the
+    # fit lands within 2.5% of the tag in every draw. The periodogram of the nuisance-free
+    # residual alone put 11 of these 12 fits 27–29% above it (the nuisance takes part of the
+    # tone), at a larger residual than the candidate's own start reaches.
+    rows, nu, duty = 20, 0.1, 0.4
     n = np.arange(rows)
-    dome = np.sqrt(np.clip(1 - ((n - 12.5) / 13.5) ** 2, 0, None))
-    square = 0.5 + 0.5 * np.sign(np.cos(2 * np.pi * nu * n + 0.7))
-    y = dome * (0.4 + 0.6 * square)
-    model = ToneModel(y, nuisance(rows, degree=3, outline=20 * dome))
-    fit = fit_frequency(model, cycles_per_row=nu * 1.02, span_cycles=0.03 * nu + 3 / rows)
-    assert fit.cycles_per_row == pytest.approx(nu, rel=0.02)
+    dome = np.sqrt(np.clip(1 - ((n - (rows - 1) / 2) / (rows / 2)) ** 2, 0, None))
+    base = nuisance(rows, degree=3, outline=20 * dome)
+    for seed in range(6):
+        for phase in (0.125, 0.375):   # cycles
+            square = (np.mod(nu * n + phase, 1) < duty).astype(float)
+            y = dome * (0.4 + 0.6 * square) + np.random.default_rng(seed).normal(0, 0.01, rows)
+            fit = fit_frequency(ToneModel(y, base), cycles_per_row=nu * 1.02,
+                                span_cycles=0.03 * nu + 3 / rows)
+            assert fit.cycles_per_row == pytest.approx(nu, rel=0.025), (seed, phase)
 
 
 def test_fitted_frequency_is_within_its_cramer_rao_sigma():
